@@ -1,0 +1,579 @@
+//! The command line: parse (clap), build the validated setup, call the library, print.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use serde::Serialize;
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::eval::cpu::CpuEvaluator;
+use crate::eval::Evaluator;
+use crate::model::rise::Gains;
+use crate::model::scenario::Start;
+use crate::output::{num, prepare_dir, read_gains_file, write_atomic};
+use crate::pso::{self, PsoResult, PsoSettings};
+use crate::sim::{simulate_recorded, ClosedLoop};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "rise-pso",
+    version,
+    about = "Tune a RISE controller for a 3-DOF planar arm by particle swarm optimization"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print the MRSE (eq. 10) of gain sets as CSV: ks,beta1,alpha2,mrse.
+    Evaluate(EvaluateArgs),
+    /// Simulate one gain set and write its trajectory as CSV.
+    Simulate(SimulateArgs),
+    /// Run one PSO and print the best gains, cost and history.
+    Tune(TuneArgs),
+    /// Regenerate the paper's Tables 2 and 3 for both initial states.
+    Paper(PaperArgs),
+    /// Print the default configuration (the paper's settings) as TOML.
+    Config(ConfigArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The GPU backend when an adapter is found, else cpu.
+    Auto,
+    /// The f64 reference simulator on every CPU thread.
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Gpu,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+}
+
+#[derive(Args, Debug)]
+struct ScenarioArgs {
+    /// TOML configuration (robot, scenario, controller, pso); flags override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
+    #[arg(long)]
+    start: Option<Start>,
+    /// The scalar a of α1 = a·I.
+    #[arg(long)]
+    alpha1: Option<f64>,
+    /// Horizon T [s].
+    #[arg(long, value_name = "T")]
+    horizon: Option<f64>,
+    /// RK4 step and sampling period [s].
+    #[arg(long)]
+    dt: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+struct BackendArgs {
+    /// Which backend evaluates the closed loops.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    backend: Backend,
+    /// CPU threads (default: every hardware thread).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+struct PsoArgs {
+    /// Swarm size.
+    #[arg(long)]
+    particles: Option<usize>,
+    /// Iterations (the first evaluates the initial swarm).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Lower bounds of (ks, beta1, alpha2).
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_name = "L1,L2,L3")]
+    lower: Option<Vec<f64>>,
+    /// Upper bounds of (ks, beta1, alpha2).
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_name = "U1,U2,U3")]
+    upper: Option<Vec<f64>>,
+    /// Velocity bound.
+    #[arg(long)]
+    vmax: Option<f64>,
+    /// Seed of the PSO's random stream.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+}
+
+#[derive(Args, Debug)]
+struct EvaluateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// A gain set KS,BETA1,ALPHA2 (repeatable).
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Vec<Gains>,
+    /// CSV file with header ks,beta1,alpha2.
+    #[arg(long, value_name = "FILE", conflicts_with = "gains")]
+    gains_file: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct SimulateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The gain set KS,BETA1,ALPHA2.
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Gains,
+    /// Write DIR/trajectory.csv instead of printing it.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct TuneArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    pso: PsoArgs,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Args, Debug)]
+struct PaperArgs {
+    /// Seed of the PSO's random stream.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// The scalar a of α1 = a·I.
+    #[arg(long)]
+    alpha1: Option<f64>,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Also write paper.json, table3.csv and history.csv into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct ConfigArgs {
+    /// Print the paper's defaults as TOML.
+    #[arg(long)]
+    print_default: bool,
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                let _ = e.print();
+                return if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    2
+                } else {
+                    0
+                };
+            }
+            // One line: clap's first line names the flag and the problem.
+            let text = e.render().to_string();
+            let line = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("error: bad arguments");
+            eprintln!("rise-pso: {}", line.trim_start_matches("error: "));
+            return 2;
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("rise-pso: {e}");
+            1
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Evaluate(a) => evaluate(a),
+        Command::Simulate(a) => simulate(a),
+        Command::Tune(a) => tune(a),
+        Command::Paper(a) => paper(a),
+        Command::Config(a) => config(a),
+    }
+}
+
+fn load_config(s: &ScenarioArgs) -> Result<Config> {
+    let mut c = match &s.config {
+        Some(path) => Config::load(path)?,
+        None => Config::default(),
+    };
+    if let Some(v) = s.start {
+        c.scenario.start = v;
+    }
+    if let Some(v) = s.alpha1 {
+        c.controller.alpha1 = v;
+    }
+    if let Some(v) = s.horizon {
+        c.scenario.horizon = v;
+    }
+    if let Some(v) = s.dt {
+        c.scenario.dt = v;
+    }
+    Ok(c)
+}
+
+impl PsoArgs {
+    fn apply(&self, p: &mut PsoSettings) {
+        if let Some(v) = self.particles {
+            p.particles = v;
+        }
+        if let Some(v) = self.iterations {
+            p.iterations = v;
+        }
+        if let Some(v) = &self.lower {
+            p.lower = v.clone();
+        }
+        if let Some(v) = &self.upper {
+            p.upper = v.clone();
+        }
+        if let Some(v) = self.vmax {
+            p.vmax = v;
+        }
+    }
+}
+
+/// Builds the evaluator a `--backend` asks for, saying on stderr which one `auto` chose.
+pub fn make_evaluator(
+    backend: Backend,
+    threads: Option<usize>,
+    cl: ClosedLoop,
+) -> Result<Box<dyn Evaluator>> {
+    match backend {
+        Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cl, threads)?)),
+        Backend::Gpu => Err(Error::device(
+            "this build has no GPU backend yet; use --backend cpu",
+        )),
+        Backend::Auto => {
+            let e = CpuEvaluator::new(cl, threads)?;
+            eprintln!(
+                "rise-pso: backend auto -> {} (no GPU backend in this build)",
+                e.describe()
+            );
+            Ok(Box::new(e))
+        }
+    }
+}
+
+fn evaluate(a: EvaluateArgs) -> Result<()> {
+    let cfg = load_config(&a.scenario)?;
+    let cl = cfg.closed_loop()?;
+    let gains = match &a.gains_file {
+        Some(path) => read_gains_file(path)?,
+        None if a.gains.is_empty() => {
+            return Err(Error::input(
+                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
+            ))
+        }
+        None => a.gains.clone(),
+    };
+    let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+    let mrse = ev.evaluate(&gains)?;
+    let mut out = String::from("ks,beta1,alpha2,mrse\n");
+    for (g, m) in gains.iter().zip(&mrse) {
+        out.push_str(&format!(
+            "{},{},{},{}\n",
+            num(g.ks),
+            num(g.beta1),
+            num(g.alpha2),
+            num(*m)
+        ));
+    }
+    print_stdout(&out)
+}
+
+fn simulate(a: SimulateArgs) -> Result<()> {
+    let cfg = load_config(&a.scenario)?;
+    let cl = cfg.closed_loop()?;
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let (samples, mrse) = simulate_recorded(&cl, &a.gains);
+    let mut csv = String::from("t,q1,q2,q3,qd1,qd2,qd3,e1_1,e1_2,e1_3,tau1,tau2,tau3\n");
+    for s in &samples {
+        let cols: Vec<String> = std::iter::once(s.t)
+            .chain(s.q)
+            .chain(s.qd)
+            .chain(s.e1)
+            .chain(s.tau)
+            .map(num)
+            .collect();
+        csv.push_str(&cols.join(","));
+        csv.push('\n');
+    }
+    eprintln!("rise-pso: mrse = {}", num(mrse));
+    match out_dir {
+        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
+        None => print_stdout(&csv),
+    }
+}
+
+#[derive(Serialize)]
+struct TuneReport<'a> {
+    seed: u64,
+    backend: &'a str,
+    start: Start,
+    alpha1: f64,
+    ks: f64,
+    beta1: f64,
+    alpha2: f64,
+    best_cost: f64,
+    evaluations: usize,
+    history: &'a [f64],
+    settings: &'a PsoSettings,
+}
+
+fn tune(a: TuneArgs) -> Result<()> {
+    let mut cfg = load_config(&a.scenario)?;
+    a.pso.apply(&mut cfg.pso);
+    cfg.pso.validate(3)?;
+    let cl = cfg.closed_loop()?;
+    let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+    let r = pso::tune(&cfg.pso, a.pso.seed, ev.as_mut(), |_, _| {})?;
+    let g = Gains::from_slice(&r.best);
+    match a.format {
+        Format::Json => {
+            let rep = TuneReport {
+                seed: a.pso.seed,
+                backend: ev.backend(),
+                start: cfg.scenario.start,
+                alpha1: cfg.controller.alpha1,
+                ks: g.ks,
+                beta1: g.beta1,
+                alpha2: g.alpha2,
+                best_cost: r.best_cost,
+                evaluations: r.evaluations,
+                history: &r.history,
+                settings: &cfg.pso,
+            };
+            print_stdout(&(to_json(&rep)? + "\n"))
+        }
+        Format::Text => {
+            let mut s = format!(
+                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}\nbest cost (MRSE): {}\nhistory (best cost after each iteration):\n",
+                ev.describe(), a.pso.seed, cfg.scenario.start, num(cfg.controller.alpha1),
+                num(g.ks), num(g.beta1), num(g.alpha2), num(r.best_cost)
+            );
+            for (k, h) in r.history.iter().enumerate() {
+                s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
+            }
+            print_stdout(&s)
+        }
+    }
+}
+
+/// One row of the regenerated Table 3.
+#[derive(Serialize, Clone, Debug)]
+pub struct PaperRow {
+    pub start: Start,
+    pub alpha1: f64,
+    pub ks: f64,
+    pub beta1: f64,
+    pub alpha2: f64,
+    pub best_cost: f64,
+    pub paper_gains_cost: f64,
+    pub history: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct PaperReport<'a> {
+    seed: u64,
+    backend: &'a str,
+    rows: &'a [PaperRow],
+}
+
+/// The paper's best cost in Table 3.
+pub const PAPER_BEST_COST: f64 = 0.001139;
+
+fn paper(a: PaperArgs) -> Result<()> {
+    let mut base = Config::default();
+    if let Some(v) = a.alpha1 {
+        base.controller.alpha1 = v;
+    }
+    base.closed_loop()?;
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let mut rows = Vec::new();
+    let mut backend_name = "";
+    let mut described = String::new();
+    for start in Start::ALL {
+        let mut cfg = base.clone();
+        cfg.scenario.start = start;
+        let cl = cfg.closed_loop()?;
+        let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+        backend_name = ev.backend();
+        described = ev.describe();
+        let r: PsoResult = pso::tune(&cfg.pso, a.seed, ev.as_mut(), |_, _| {})?;
+        let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
+        let g = Gains::from_slice(&r.best);
+        rows.push(PaperRow {
+            start,
+            alpha1: cfg.controller.alpha1,
+            ks: g.ks,
+            beta1: g.beta1,
+            alpha2: g.alpha2,
+            best_cost: r.best_cost,
+            paper_gains_cost,
+            history: r.history,
+        });
+    }
+    let json = to_json(&PaperReport {
+        seed: a.seed,
+        backend: backend_name,
+        rows: &rows,
+    })? + "\n";
+    let text = paper_text(&base, a.seed, &described, &rows);
+    if let Some(dir) = out_dir {
+        write_atomic(&dir.join("paper.json"), json.as_bytes())?;
+        write_atomic(&dir.join("table3.csv"), table3_csv(&rows).as_bytes())?;
+        write_atomic(&dir.join("history.csv"), history_csv(&rows).as_bytes())?;
+        write_atomic(&dir.join("table.txt"), text.as_bytes())?;
+    }
+    match a.format {
+        Format::Json => print_stdout(&json),
+        Format::Text => print_stdout(&text),
+    }
+}
+
+fn paper_text(cfg: &Config, seed: u64, backend: &str, rows: &[PaperRow]) -> String {
+    let p = &cfg.pso;
+    let s = &cfg.scenario;
+    let mut out = String::new();
+    out.push_str("Table 2. PSO settings\n");
+    let fmt_v = |v: &[f64]| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(" ");
+    for (k, v) in [
+        ("Population size", p.particles.to_string()),
+        ("No. of iterations (k)", p.iterations.to_string()),
+        ("v_max", num(p.vmax)),
+        ("w", num(p.inertia)),
+        ("c1", num(p.c1)),
+        ("c2", num(p.c2)),
+        (
+            "Lower bound (ks beta1 alpha2)",
+            format!("({})", fmt_v(&p.lower)),
+        ),
+        (
+            "Upper bound (ks beta1 alpha2)",
+            format!("({})", fmt_v(&p.upper)),
+        ),
+    ] {
+        out.push_str(&format!("  {k:<31} {v}\n"));
+    }
+    out.push_str(&format!(
+        "\nTable 3. RISE gains found by PSO (seed {seed}, {backend}; alpha1 = {}, T = {} s, dt = {} s)\n",
+        num(cfg.controller.alpha1),
+        num(s.horizon),
+        num(s.dt)
+    ));
+    out.push_str(&format!(
+        "  {:<9} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
+        "source", "start", "ks", "beta1", "alpha2", "best cost", "paper gains' cost"
+    ));
+    out.push_str(&format!(
+        "  {:<9} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
+        "paper",
+        "zero",
+        "25.32",
+        "16.7",
+        "29.3",
+        num(PAPER_BEST_COST),
+        "-"
+    ));
+    for r in rows {
+        out.push_str(&format!(
+            "  {:<9} {:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}\n",
+            "rise-pso",
+            r.start.name(),
+            r.ks,
+            r.beta1,
+            r.alpha2,
+            r.best_cost,
+            r.paper_gains_cost
+        ));
+    }
+    out
+}
+
+fn table3_csv(rows: &[PaperRow]) -> String {
+    let mut s = String::from("start,alpha1,ks,beta1,alpha2,best_cost,paper_gains_cost\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            r.start,
+            num(r.alpha1),
+            num(r.ks),
+            num(r.beta1),
+            num(r.alpha2),
+            num(r.best_cost),
+            num(r.paper_gains_cost)
+        ));
+    }
+    s
+}
+
+fn history_csv(rows: &[PaperRow]) -> String {
+    let mut s = String::from("iteration");
+    for r in rows {
+        s.push_str(&format!(",{}", r.start));
+    }
+    s.push('\n');
+    let n = rows.iter().map(|r| r.history.len()).max().unwrap_or(0);
+    for k in 0..n {
+        s.push_str(&(k + 1).to_string());
+        for r in rows {
+            s.push(',');
+            if let Some(h) = r.history.get(k) {
+                s.push_str(&num(*h));
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn config(a: ConfigArgs) -> Result<()> {
+    if !a.print_default {
+        return Err(Error::input(
+            "nothing to do: use `rise-pso config --print-default`",
+        ));
+    }
+    let text = toml::to_string_pretty(&Config::default())
+        .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
+    print_stdout(&text)
+}
+
+fn to_json(v: &impl Serialize) -> Result<String> {
+    serde_json::to_string(v).map_err(|e| Error::config(format!("cannot serialize: {e}")))
+}
+
+/// Prints to stdout; a closed pipe is not a crash.
+fn print_stdout(s: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(s.as_bytes()).and_then(|_| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(Error::io("cannot write", "stdout", e)),
+    }
+}

@@ -1,0 +1,45 @@
+//! One error type per boundary, each with a message a user can act on.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong between the user and a result.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A setting (flag or config file) that makes no sense.
+    #[error("invalid setting: {0}")]
+    Config(String),
+    /// Malformed user input (gains, CSV files).
+    #[error("invalid input: {0}")]
+    Input(String),
+    /// A file or directory could not be read or written.
+    #[error("{action} {path}: {source}")]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The GPU (or its absence) stopped the work.
+    #[error("gpu: {0}")]
+    Device(String),
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub fn config(msg: impl Into<String>) -> Self {
+        Error::Config(msg.into())
+    }
+    pub fn input(msg: impl Into<String>) -> Self {
+        Error::Input(msg.into())
+    }
+    pub fn device(msg: impl Into<String>) -> Self {
+        Error::Device(msg.into())
+    }
+    pub fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            action,
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,21 @@
+// Index loops mirror the WGSL shader, which has no iterators.
+#![allow(clippy::needless_range_loop)]
+
+//! rise-pso: tunes the gains (ks, β1, α2) of a RISE feedback controller for a 3-DOF planar
+//! arm by particle swarm optimization, evaluating every particle's closed loop in one batch.
+//!
+//! Data flows one way: [`config::Config`] → [`sim::ClosedLoop`] (validated plain data) →
+//! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration.
+
+pub mod app;
+pub mod config;
+pub mod error;
+pub mod eval;
+pub mod model;
+pub mod output;
+pub mod pso;
+pub mod sim;
+
+pub use error::{Error, Result};
+pub use eval::Evaluator;
+pub use model::rise::Gains;

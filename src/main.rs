@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(rise_pso::app::main());
+}

@@ -1,0 +1,5 @@
+//! What is simulated: plain data and pure f64 functions.
+
+pub mod rise;
+pub mod robot;
+pub mod scenario;

@@ -1,0 +1,195 @@
+//! The RISE feedback controller of Section III, eqs. (5)–(8).
+//!
+//! e1 = q_d − q (5), e2 = ė1 + α1 e1 (6), and the control law (8) written with its integral as
+//! a state ν: τ = (ks+1)(e2 − e2(0)) + ν, ν̇ = (ks+1) α2 e2 + β1 sgn(e2), ν(0) = 0.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::model::scenario::Reference;
+
+/// The three gains the PSO tunes (Table 3's columns).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct Gains {
+    pub ks: f64,
+    pub beta1: f64,
+    pub alpha2: f64,
+}
+
+impl Gains {
+    pub const fn new(ks: f64, beta1: f64, alpha2: f64) -> Gains {
+        Gains { ks, beta1, alpha2 }
+    }
+    /// The paper's published gains (Table 3).
+    pub const PAPER: Gains = Gains::new(25.32, 16.7, 29.3);
+
+    pub fn to_array(self) -> [f64; 3] {
+        [self.ks, self.beta1, self.alpha2]
+    }
+    pub fn from_slice(x: &[f64]) -> Gains {
+        Gains::new(x[0], x[1], x[2])
+    }
+    pub fn is_finite(&self) -> bool {
+        self.ks.is_finite() && self.beta1.is_finite() && self.alpha2.is_finite()
+    }
+}
+
+impl fmt::Display for Gains {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{},{},{}", self.ks, self.beta1, self.alpha2)
+    }
+}
+
+impl FromStr for Gains {
+    type Err = String;
+    /// Parses `KS,BETA1,ALPHA2`; every value must be a finite number.
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        if parts.len() != 3 {
+            return Err(format!(
+                "expected three gains KS,BETA1,ALPHA2, got {} value(s) in '{s}'",
+                parts.len()
+            ));
+        }
+        let mut v = [0.0; 3];
+        for (slot, p) in v.iter_mut().zip(&parts) {
+            let x: f64 = p
+                .parse()
+                .map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
+            if !x.is_finite() {
+                return Err(format!("gains must be finite, got '{p}' (in '{s}')"));
+            }
+            *slot = x;
+        }
+        Ok(Gains::new(v[0], v[1], v[2]))
+    }
+}
+
+/// Controller settings that are not tuned: α1 = a·I. The paper never gives `a`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerParams {
+    /// The scalar a of α1 = a·I (eq. 6).
+    pub alpha1: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        ControllerParams { alpha1: 5.0 }
+    }
+}
+
+impl ControllerParams {
+    pub fn validate(&self) -> Result<()> {
+        if !self.alpha1.is_finite() || self.alpha1 <= 0.0 {
+            return Err(Error::config(format!(
+                "alpha1 must be a finite number > 0, got {}",
+                self.alpha1
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// sgn with sgn(0) = 0.
+#[inline(always)]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// The control law of one particle, its constants fixed at t = 0.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RiseLaw {
+    /// ks + 1.
+    pub ks1: f64,
+    pub alpha1: f64,
+    pub alpha2: f64,
+    pub beta1: f64,
+    /// e2(0), subtracted so that τ(0) = 0.
+    pub e2_0: [f64; 3],
+}
+
+/// Position and filtered tracking errors, eqs. (5)–(6).
+#[derive(Clone, Copy, Debug)]
+pub struct Errors {
+    pub e1: [f64; 3],
+    pub e2: [f64; 3],
+}
+
+#[inline(always)]
+pub fn errors(alpha1: f64, r: &Reference, q: &[f64; 3], qdot: &[f64; 3]) -> Errors {
+    let mut e1 = [0.0; 3];
+    let mut e2 = [0.0; 3];
+    for j in 0..3 {
+        e1[j] = r.qd[j] - q[j];
+        let e1_dot = r.qd_dot[j] - qdot[j];
+        e2[j] = e1_dot + alpha1 * e1[j];
+    }
+    Errors { e1, e2 }
+}
+
+impl RiseLaw {
+    pub fn new(
+        gains: &Gains,
+        alpha1: f64,
+        r0: &Reference,
+        q0: &[f64; 3],
+        qdot0: &[f64; 3],
+    ) -> Self {
+        RiseLaw {
+            ks1: gains.ks + 1.0,
+            alpha1,
+            alpha2: gains.alpha2,
+            beta1: gains.beta1,
+            e2_0: errors(alpha1, r0, q0, qdot0).e2,
+        }
+    }
+
+    /// τ = (ks+1)(e2 − e2(0)) + ν  (eq. 8).
+    #[inline(always)]
+    pub fn torque(&self, e2: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|j| self.ks1 * (e2[j] - self.e2_0[j]) + nu[j])
+    }
+
+    /// ν̇ = (ks+1) α2 e2 + β1 sgn(e2)  (the integrand of eq. 8).
+    #[inline(always)]
+    pub fn nu_dot(&self, e2: &[f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|j| self.ks1 * self.alpha2 * e2[j] + self.beta1 * sgn(e2[j]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_parse() {
+        assert_eq!("1,2,3".parse::<Gains>().unwrap(), Gains::new(1.0, 2.0, 3.0));
+        assert_eq!(
+            " 1.5, 2e1 ,3".parse::<Gains>().unwrap(),
+            Gains::new(1.5, 20.0, 3.0)
+        );
+        assert!("1,2".parse::<Gains>().is_err());
+        assert!("1,2,3,4".parse::<Gains>().is_err());
+        assert!("1,x,3".parse::<Gains>().is_err());
+        assert!("1,NaN,3".parse::<Gains>().is_err());
+        assert!("1,inf,3".parse::<Gains>().is_err());
+    }
+
+    #[test]
+    fn sign_of_zero_is_zero() {
+        assert_eq!(sgn(0.0), 0.0);
+        assert_eq!(sgn(-0.0), 0.0);
+        assert_eq!(sgn(1e-300), 1.0);
+        assert_eq!(sgn(-2.0), -1.0);
+    }
+}

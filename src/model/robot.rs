@@ -1,0 +1,408 @@
+//! The 3-DOF planar arm of Section II: Table 1, d1..d6 (eq. 3), M(q), C(q,q̇)q̇ and G(q).
+//!
+//! `RobotParams` is plain configuration data (serde, defaults = Table 1); `Plant` holds the
+//! constants derived from it once, and the functions below are pure.
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Table 1 of the paper plus gravity. Index 0 is joint 1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotParams {
+    /// Link masses m_i [kg].
+    pub masses: [f64; 3],
+    /// Link lengths a_i [m].
+    pub lengths: [f64; 3],
+    /// Moments of inertia I_oi [kg m²].
+    pub inertias: [f64; 3],
+    /// Gravitational acceleration g [m/s²].
+    pub gravity: f64,
+}
+
+impl Default for RobotParams {
+    fn default() -> Self {
+        RobotParams {
+            masses: [1.2, 1.5, 3.0],
+            lengths: [0.5, 0.4, 0.3],
+            inertias: [43.33e-3, 25.08e-3, 32.67e-3],
+            gravity: 9.81,
+        }
+    }
+}
+
+impl RobotParams {
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("robot.masses", &self.masses),
+            ("robot.lengths", &self.lengths),
+            ("robot.inertias", &self.inertias),
+        ] {
+            if v.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+                return Err(Error::config(format!(
+                    "{name} must be three finite numbers > 0, got {v:?}"
+                )));
+            }
+        }
+        if !self.gravity.is_finite() {
+            return Err(Error::config(format!(
+                "robot.gravity must be finite, got {}",
+                self.gravity
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Constants of the dynamics derived once from [`RobotParams`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plant {
+    /// d1..d6 of eq. (3), `d[0]` = d1.
+    pub d: [f64; 6],
+    /// Gravity coefficients: g1 = gc1 c1 + gc2 c12 + gc3 c123, g2 = gc2 c12 + gc3 c123,
+    /// g3 = gc3 c123, with gc1 = g a1 (m1/2 + m2 + m3), gc2 = g a2 (m2/2 + m3), gc3 = g a3 m3/2
+    /// (the printed G(q) with its terms grouped by cosine).
+    pub gc: [f64; 3],
+}
+
+impl Plant {
+    pub fn new(p: &RobotParams) -> Plant {
+        let [m1, m2, m3] = p.masses;
+        let [a1, a2, a3] = p.lengths;
+        let [i1, i2, i3] = p.inertias;
+        let g = p.gravity;
+        let d = [
+            0.5 * ((0.25 * m1 + m2 + m3) * a1 * a1 + i1),
+            0.5 * ((0.25 * m2 + m3) * a2 * a2 + i2),
+            0.5 * (0.25 * m3 * a3 * a3 + i3),
+            (0.5 * m2 + m3) * a1 * a2,
+            0.5 * m3 * a1 * a3,
+            0.5 * m3 * a2 * a3,
+        ];
+        let gc = [
+            g * a1 * (0.5 * m1 + m2 + m3),
+            g * a2 * (0.5 * m2 + m3),
+            g * a3 * 0.5 * m3,
+        ];
+        Plant { d, gc }
+    }
+}
+
+/// The sines and cosines the dynamics need, from three `sin_cos` calls and angle-sum
+/// identities (s_i = sin q_i, c_ij = cos(q_i + q_j), c123 = cos(q1 + q2 + q3)).
+#[derive(Clone, Copy, Debug)]
+pub struct Trig {
+    pub c1: f64,
+    pub s2: f64,
+    pub c2: f64,
+    pub s3: f64,
+    pub c3: f64,
+    pub s23: f64,
+    pub c23: f64,
+    pub c12: f64,
+    pub c123: f64,
+}
+
+impl Trig {
+    #[inline(always)]
+    pub fn new(q: &[f64; 3]) -> Trig {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s3, c3) = q[2].sin_cos();
+        Trig::from_sin_cos([s1, s2, s3], [c1, c2, c3])
+    }
+
+    #[inline(always)]
+    pub fn from_sin_cos(s: [f64; 3], c: [f64; 3]) -> Trig {
+        let [s1, s2, s3] = s;
+        let [c1, c2, c3] = c;
+        let s12 = s1 * c2 + c1 * s2;
+        let c12 = c1 * c2 - s1 * s2;
+        let s23 = s2 * c3 + c2 * s3;
+        let c23 = c2 * c3 - s2 * s3;
+        let c123 = c12 * c3 - s12 * s3;
+        Trig {
+            c1,
+            s2,
+            c2,
+            s3,
+            c3,
+            s23,
+            c23,
+            c12,
+            c123,
+        }
+    }
+}
+
+/// The six distinct entries of the symmetric inertia matrix M(q), as printed in Section II.
+#[derive(Clone, Copy, Debug)]
+pub struct Inertia {
+    pub m11: f64,
+    pub m12: f64,
+    pub m13: f64,
+    pub m22: f64,
+    pub m23: f64,
+    pub m33: f64,
+}
+
+#[inline(always)]
+pub fn inertia(p: &Plant, t: &Trig) -> Inertia {
+    let [d1, d2, d3, d4, d5, d6] = p.d;
+    Inertia {
+        m11: 2.0 * (d1 + d2 + d3) + 2.0 * d4 * t.c2 + 2.0 * d5 * t.c23 + 2.0 * d6 * t.c3,
+        m12: 2.0 * (d2 + d3) + d4 * t.c2 + d5 * t.c23 + 2.0 * d6 * t.c3,
+        m13: 2.0 * d3 + d5 * t.c23 + d6 * t.c3,
+        m22: 2.0 * (d2 + d3) + 2.0 * d6 * t.c3,
+        m23: 2.0 * d3 + d6 * t.c3,
+        m33: 2.0 * d3,
+    }
+}
+
+/// C(q,q̇)q̇ with C_ij as printed in Section II.
+#[inline(always)]
+pub fn coriolis_times_qdot(p: &Plant, t: &Trig, qdot: &[f64; 3]) -> [f64; 3] {
+    let [_, _, _, d4, d5, d6] = p.d;
+    let [w1, w2, w3] = *qdot;
+    let w12 = w1 + w2;
+    let w123 = w12 + w3;
+    let c11 = -w2 * d4 * t.s2 - d5 * t.s23 * (w2 + w3) - d6 * t.s3 * w3;
+    let c12 = -d4 * t.s2 * w12 - d5 * t.s23 * w123 - d6 * t.s3 * w3;
+    let c13 = -(d5 * t.s23 + d6 * t.s3) * w123;
+    let c21 = (d4 * t.s2 + d5 * t.s23) * w1 - d6 * t.s3 * w3;
+    let c22 = -d6 * t.s3 * w3;
+    let c23 = -d6 * t.s3 * w123;
+    let c31 = d5 * t.s23 * w1 + d6 * t.s3 * w12;
+    let c32 = d6 * t.s3 * w12;
+    [
+        c11 * w1 + c12 * w2 + c13 * w3,
+        c21 * w1 + c22 * w2 + c23 * w3,
+        c31 * w1 + c32 * w2,
+    ]
+}
+
+/// G(q) as printed in Section II.
+#[inline(always)]
+pub fn gravity(p: &Plant, t: &Trig) -> [f64; 3] {
+    let [gc1, gc2, gc3] = p.gc;
+    [
+        gc1 * t.c1 + gc2 * t.c12 + gc3 * t.c123,
+        gc2 * t.c12 + gc3 * t.c123,
+        gc3 * t.c123,
+    ]
+}
+
+/// Solves M x = b in closed form (adjugate of the symmetric 3×3 M over its determinant).
+#[inline(always)]
+pub fn solve_inertia(m: &Inertia, b: &[f64; 3]) -> [f64; 3] {
+    let a11 = m.m22 * m.m33 - m.m23 * m.m23;
+    let a12 = m.m13 * m.m23 - m.m12 * m.m33;
+    let a13 = m.m12 * m.m23 - m.m13 * m.m22;
+    let a22 = m.m11 * m.m33 - m.m13 * m.m13;
+    let a23 = m.m12 * m.m13 - m.m11 * m.m23;
+    let a33 = m.m11 * m.m22 - m.m12 * m.m12;
+    let inv_det = 1.0 / (m.m11 * a11 + m.m12 * a12 + m.m13 * a13);
+    [
+        (a11 * b[0] + a12 * b[1] + a13 * b[2]) * inv_det,
+        (a12 * b[0] + a22 * b[1] + a23 * b[2]) * inv_det,
+        (a13 * b[0] + a23 * b[1] + a33 * b[2]) * inv_det,
+    ]
+}
+
+/// q̈ = M(q)⁻¹ (τ − C(q,q̇)q̇ − G(q) − τ_d): eq. (1) solved for the acceleration.
+#[inline(always)]
+pub fn forward_dynamics(
+    p: &Plant,
+    q: &[f64; 3],
+    qdot: &[f64; 3],
+    tau: &[f64; 3],
+    tau_d: &[f64; 3],
+) -> [f64; 3] {
+    let t = Trig::new(q);
+    let m = inertia(p, &t);
+    let cq = coriolis_times_qdot(p, &t, qdot);
+    let g = gravity(p, &t);
+    let b = [
+        tau[0] - cq[0] - g[0] - tau_d[0],
+        tau[1] - cq[1] - g[1] - tau_d[1],
+        tau[2] - cq[2] - g[2] - tau_d[2],
+    ];
+    solve_inertia(&m, &b)
+}
+
+/// M(q) as a matrix (for analysis and tests; the simulator uses [`inertia`]).
+pub fn inertia_matrix(p: &Plant, q: &[f64; 3]) -> Matrix3<f64> {
+    let m = inertia(p, &Trig::new(q));
+    Matrix3::new(
+        m.m11, m.m12, m.m13, //
+        m.m12, m.m22, m.m23, //
+        m.m13, m.m23, m.m33,
+    )
+}
+
+/// C(q,q̇) as a matrix, entry by entry as printed (for analysis and tests).
+pub fn coriolis_matrix(p: &Plant, q: &[f64; 3], qdot: &[f64; 3]) -> Matrix3<f64> {
+    let t = Trig::new(q);
+    let [_, _, _, d4, d5, d6] = p.d;
+    let [w1, w2, w3] = *qdot;
+    let w123 = w1 + w2 + w3;
+    Matrix3::new(
+        -w2 * d4 * t.s2 - d5 * t.s23 * (w2 + w3) - d6 * t.s3 * w3,
+        -d4 * t.s2 * (w1 + w2) - d5 * t.s23 * w123 - d6 * t.s3 * w3,
+        -(d5 * t.s23 + d6 * t.s3) * w123,
+        (d4 * t.s2 + d5 * t.s23) * w1 - d6 * t.s3 * w3,
+        -d6 * t.s3 * w3,
+        -d6 * t.s3 * w123,
+        d5 * t.s23 * w1 + d6 * t.s3 * (w1 + w2),
+        d6 * t.s3 * (w1 + w2),
+        0.0,
+    )
+}
+
+/// Potential energy whose gradient is G(q): g Σ (coefficients) sin(...).
+pub fn potential_energy(p: &Plant, q: &[f64; 3]) -> f64 {
+    let [gc1, gc2, gc3] = p.gc;
+    gc1 * q[0].sin() + gc2 * (q[0] + q[1]).sin() + gc3 * (q[0] + q[1] + q[2]).sin()
+}
+
+/// Kinetic plus potential energy of the arm.
+pub fn total_energy(p: &Plant, q: &[f64; 3], qdot: &[f64; 3]) -> f64 {
+    let w = Vector3::from(*qdot);
+    0.5 * (w.transpose() * inertia_matrix(p, q) * w)[(0, 0)] + potential_energy(p, q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plant() -> Plant {
+        Plant::new(&RobotParams::default())
+    }
+
+    fn grid() -> Vec<[f64; 3]> {
+        let vals: Vec<f64> = (0..9).map(|i| -3.0 + 0.75 * i as f64).collect();
+        let mut out = Vec::new();
+        for &a in &vals {
+            for &b in &vals {
+                for &c in &vals {
+                    out.push([a, b, c]);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn inertia_is_symmetric_positive_definite_over_a_grid() {
+        let p = plant();
+        for q in grid() {
+            let m = inertia_matrix(&p, &q);
+            assert_eq!(m, m.transpose());
+            let eig = m.symmetric_eigenvalues();
+            assert!(eig.min() > 1e-3, "M({q:?}) has eigenvalue {}", eig.min());
+        }
+    }
+
+    #[test]
+    fn mdot_minus_2c_is_skew_symmetric() {
+        let p = plant();
+        let h = 1e-6;
+        for (k, q) in grid().into_iter().enumerate() {
+            let w = [
+                (k as f64 * 0.37).sin() * 2.0,
+                (k as f64 * 0.61).cos() * 1.5,
+                (k as f64 * 0.17).sin() - 0.3,
+            ];
+            // Ṁ = d/dt M(q + t q̇) by central differences.
+            let qp = [q[0] + h * w[0], q[1] + h * w[1], q[2] + h * w[2]];
+            let qm = [q[0] - h * w[0], q[1] - h * w[1], q[2] - h * w[2]];
+            let mdot = (inertia_matrix(&p, &qp) - inertia_matrix(&p, &qm)) / (2.0 * h);
+            let n = mdot - 2.0 * coriolis_matrix(&p, &q, &w);
+            let asym = (n + n.transpose()).abs().max();
+            assert!(asym < 1e-7, "Ṁ − 2C not skew at q={q:?}: {asym}");
+        }
+    }
+
+    #[test]
+    fn coriolis_product_matches_matrix() {
+        let p = plant();
+        for q in grid().into_iter().step_by(7) {
+            let w = [0.3 - q[2], 1.1 + q[0], -0.7 * q[1]];
+            let full = coriolis_matrix(&p, &q, &w) * Vector3::from(w);
+            let fast = coriolis_times_qdot(&p, &Trig::new(&q), &w);
+            for i in 0..3 {
+                assert!((full[i] - fast[i]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn gravity_is_gradient_of_potential() {
+        let p = plant();
+        let h = 1e-6;
+        for q in grid().into_iter().step_by(5) {
+            let g = gravity(&p, &Trig::new(&q));
+            for i in 0..3 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[i] += h;
+                qm[i] -= h;
+                let num = (potential_energy(&p, &qp) - potential_energy(&p, &qm)) / (2.0 * h);
+                assert!((num - g[i]).abs() < 1e-6, "dV/dq{i} {num} vs G {}", g[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn closed_form_solve_inverts_inertia() {
+        let p = plant();
+        for q in grid().into_iter().step_by(11) {
+            let b = [1.0, -2.0, 0.5];
+            let x = solve_inertia(&inertia(&p, &Trig::new(&q)), &b);
+            let back = inertia_matrix(&p, &q) * Vector3::from(x);
+            for i in 0..3 {
+                assert!((back[i] - b[i]).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Largest relative energy drift of the free arm over 10 s of RK4 with step h.
+    fn free_arm_energy_drift(h: f64) -> f64 {
+        let p = plant();
+        let f = |x: &[f64; 6]| -> [f64; 6] {
+            let q = [x[0], x[1], x[2]];
+            let w = [x[3], x[4], x[5]];
+            let a = forward_dynamics(&p, &q, &w, &[0.0; 3], &[0.0; 3]);
+            [w[0], w[1], w[2], a[0], a[1], a[2]]
+        };
+        let mut x = [0.3, -0.5, 1.0, 0.5, -1.0, 0.8];
+        let e0 = total_energy(&p, &[x[0], x[1], x[2]], &[x[3], x[4], x[5]]);
+        let mut worst: f64 = 0.0;
+        for _ in 0..(10.0 / h).round() as usize {
+            let k1 = f(&x);
+            let k2 = f(&std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]));
+            let k3 = f(&std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]));
+            let k4 = f(&std::array::from_fn(|i| x[i] + h * k3[i]));
+            for i in 0..6 {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            let e = total_energy(&p, &[x[0], x[1], x[2]], &[x[3], x[4], x[5]]);
+            worst = worst.max(((e - e0) / e0.abs().max(1.0)).abs());
+        }
+        worst
+    }
+
+    /// The unforced, undisturbed arm conserves energy up to RK4's truncation error: the drift is
+    /// small at dt = 1 ms and shrinks like dt⁴. A C that is not the Christoffel one, or a G that
+    /// is not a gradient, leaves a drift that does not vanish with dt.
+    #[test]
+    fn free_arm_conserves_energy_under_rk4() {
+        let coarse = free_arm_energy_drift(1e-3);
+        let fine = free_arm_energy_drift(5e-4);
+        eprintln!("energy drift: dt=1ms {coarse:e}, dt=0.5ms {fine:e}");
+        assert!(coarse < 1e-5, "energy drift {coarse}");
+        assert!(coarse / fine > 10.0, "drift not 4th order: {coarse} vs {fine}");
+    }
+}

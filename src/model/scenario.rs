@@ -1,0 +1,249 @@
+//! What the arm is asked to do (Section V): the desired trajectory q_d(t), the disturbance
+//! τ_d(t), the initial state, the horizon T and the step dt.
+//!
+//! q_d and τ_d are sums of one sinusoid per joint, `amplitude · sin(frequency · t + phase)`;
+//! the defaults are the paper's q_d = [sin t, cos t, sin(t + π/3)] and
+//! τ_d = [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t].
+
+use std::f64::consts::FRAC_PI_2;
+use std::f64::consts::FRAC_PI_3;
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// One sinusoid per joint: `amplitude[j] · sin(frequency[j] · t + phase[j])`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sinusoids {
+    pub amplitude: [f64; 3],
+    /// Angular frequency [rad/s].
+    pub frequency: [f64; 3],
+    /// Phase [rad].
+    pub phase: [f64; 3],
+}
+
+impl Sinusoids {
+    /// The paper's desired trajectory: [sin t, cos t, sin(t + π/3)].
+    pub fn paper_trajectory() -> Sinusoids {
+        Sinusoids {
+            amplitude: [1.0, 1.0, 1.0],
+            frequency: [1.0, 1.0, 1.0],
+            phase: [0.0, FRAC_PI_2, FRAC_PI_3],
+        }
+    }
+
+    /// The paper's disturbance: [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t].
+    pub fn paper_disturbance() -> Sinusoids {
+        Sinusoids {
+            amplitude: [0.2, 0.1, 0.1],
+            frequency: [2.0, 2.0, 1.0],
+            phase: [0.0, FRAC_PI_2, 0.0],
+        }
+    }
+
+    /// Value and time derivative at t.
+    #[inline]
+    pub fn eval(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        let mut v = [0.0; 3];
+        let mut dv = [0.0; 3];
+        for j in 0..3 {
+            let (s, c) = (self.frequency[j] * t + self.phase[j]).sin_cos();
+            v[j] = self.amplitude[j] * s;
+            dv[j] = self.amplitude[j] * self.frequency[j] * c;
+        }
+        (v, dv)
+    }
+
+    fn validate(&self, name: &str) -> Result<()> {
+        let all = self
+            .amplitude
+            .iter()
+            .chain(&self.frequency)
+            .chain(&self.phase);
+        if all.into_iter().any(|x| !x.is_finite()) {
+            return Err(Error::config(format!(
+                "{name}: every number must be finite"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The initial state of the arm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Start {
+    /// q(0) = q̇(0) = 0, as the paper writes.
+    #[default]
+    Zero,
+    /// q(0) = q_d(0), q̇(0) = q̇_d(0): the arm starts on the trajectory.
+    Trajectory,
+}
+
+impl Start {
+    pub const ALL: [Start; 2] = [Start::Zero, Start::Trajectory];
+    pub fn name(self) -> &'static str {
+        match self {
+            Start::Zero => "zero",
+            Start::Trajectory => "trajectory",
+        }
+    }
+}
+
+impl fmt::Display for Start {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Start {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "zero" => Ok(Start::Zero),
+            "trajectory" => Ok(Start::Trajectory),
+            _ => Err(format!("unknown start '{s}' (expected zero or trajectory)")),
+        }
+    }
+}
+
+/// The scenario of Section V with every choice the paper leaves open made explicit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Horizon T [s].
+    pub horizon: f64,
+    /// RK4 step dt [s]; also the sampling period of the MRSE (eq. 10).
+    pub dt: f64,
+    pub start: Start,
+    /// Desired trajectory q_d(t).
+    pub desired: Sinusoids,
+    /// Disturbance τ_d(t), entering as M q̈ + C q̇ + G + τ_d = τ (eq. 1).
+    pub disturbance: Sinusoids,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            horizon: 10.0,
+            dt: 1e-3,
+            start: Start::Zero,
+            desired: Sinusoids::paper_trajectory(),
+            disturbance: Sinusoids::paper_disturbance(),
+        }
+    }
+}
+
+/// Largest number of steps a scenario may ask for.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
+impl Scenario {
+    pub fn validate(&self) -> Result<()> {
+        if !self.horizon.is_finite() || self.horizon <= 0.0 {
+            return Err(Error::config(format!(
+                "horizon must be a finite number > 0, got {}",
+                self.horizon
+            )));
+        }
+        if !self.dt.is_finite() || self.dt <= 0.0 {
+            return Err(Error::config(format!(
+                "dt must be a finite number > 0, got {}",
+                self.dt
+            )));
+        }
+        if self.dt > self.horizon {
+            return Err(Error::config(format!(
+                "dt ({}) must not exceed the horizon ({})",
+                self.dt, self.horizon
+            )));
+        }
+        let n = self.horizon / self.dt;
+        if n.round() > MAX_STEPS as f64 {
+            return Err(Error::config(format!(
+                "horizon/dt = {n:.0} steps exceeds the limit of {MAX_STEPS}"
+            )));
+        }
+        if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
+            return Err(Error::config(format!(
+                "horizon ({}) is not a whole number of steps dt ({}): {n} steps",
+                self.horizon, self.dt
+            )));
+        }
+        self.desired.validate("desired")?;
+        self.disturbance.validate("disturbance")?;
+        Ok(())
+    }
+
+    /// N = T/dt, the number of RK4 steps and of MRSE samples.
+    pub fn steps(&self) -> u64 {
+        (self.horizon / self.dt).round() as u64
+    }
+
+    /// The reference the controller and the plant see at time t.
+    #[inline]
+    pub fn reference(&self, t: f64) -> Reference {
+        let (qd, qd_dot) = self.desired.eval(t);
+        let (tau_d, _) = self.disturbance.eval(t);
+        Reference { qd, qd_dot, tau_d }
+    }
+
+    /// Initial [q, q̇].
+    pub fn initial_state(&self) -> ([f64; 3], [f64; 3]) {
+        match self.start {
+            Start::Zero => ([0.0; 3], [0.0; 3]),
+            Start::Trajectory => self.desired.eval(0.0),
+        }
+    }
+}
+
+/// q_d, q̇_d and τ_d at one instant: the same for every particle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Reference {
+    pub qd: [f64; 3],
+    pub qd_dot: [f64; 3],
+    pub tau_d: [f64; 3],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_reference_values() {
+        let s = Scenario::default();
+        let t = 0.7;
+        let r = s.reference(t);
+        let pi3 = std::f64::consts::FRAC_PI_3;
+        let want_qd = [t.sin(), t.cos(), (t + pi3).sin()];
+        let want_dqd = [t.cos(), -t.sin(), (t + pi3).cos()];
+        let want_tau = [0.2 * (2.0 * t).sin(), 0.1 * (2.0 * t).cos(), 0.1 * t.sin()];
+        for j in 0..3 {
+            assert!((r.qd[j] - want_qd[j]).abs() < 1e-15);
+            assert!((r.qd_dot[j] - want_dqd[j]).abs() < 1e-15);
+            assert!((r.tau_d[j] - want_tau[j]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn validation_refuses_bad_steps() {
+        let with = |horizon: f64, dt: f64| Scenario {
+            horizon,
+            dt,
+            ..Scenario::default()
+        };
+        for (t, dt) in [
+            (10.0, 0.0),
+            (10.0, 20.0),
+            (10.0, 0.003),
+            (10.0, f64::NAN),
+            (-1.0, 1e-3),
+        ] {
+            assert!(with(t, dt).validate().is_err(), "T={t} dt={dt}");
+        }
+        assert!(with(10.0, 1e-3).validate().is_ok());
+        assert_eq!(with(10.0, 1e-3).steps(), 10_000);
+    }
+}

@@ -1,0 +1,111 @@
+//! Files a user keeps: written whole or not at all, and the CSV/number formats they use.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::model::rise::Gains;
+
+/// Writes `contents` to `path` through a temporary file in the same directory and a rename, so
+/// a reader never sees a half-written file.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(contents)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io("cannot write", path, e)
+    })
+}
+
+/// Creates an output directory (and its parents) before any long work starts.
+pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Error::io("cannot create output directory", dir, e))?;
+    if !dir.is_dir() {
+        return Err(Error::input(format!(
+            "{} is not a directory",
+            dir.display()
+        )));
+    }
+    Ok(dir.to_path_buf())
+}
+
+/// A number as CSV and text print it: shortest round-trip form, `inf` for +∞.
+pub fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+/// Reads a gains CSV file with header `ks,beta1,alpha2`.
+pub fn read_gains_file(path: &Path) -> Result<Vec<Gains>> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Error::io("cannot read gains file", path, e))?;
+    parse_gains_csv(&text).map_err(|m| Error::input(format!("{}: {m}", path.display())))
+}
+
+pub fn parse_gains_csv(text: &str) -> std::result::Result<Vec<Gains>, String> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let header: Vec<String> = match lines.next() {
+        Some((_, h)) => h.split(',').map(|c| c.trim().to_string()).collect(),
+        None => return Err("empty file (expected header ks,beta1,alpha2)".into()),
+    };
+    if header != ["ks", "beta1", "alpha2"] {
+        return Err(format!(
+            "line 1: expected header ks,beta1,alpha2, got '{}'",
+            header.join(",")
+        ));
+    }
+    let gains = lines
+        .map(|(i, l)| {
+            l.parse::<Gains>()
+                .map_err(|m| format!("line {}: {m}", i + 1))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    if gains.is_empty() {
+        return Err("no gain sets after the header".into());
+    }
+    Ok(gains)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_csv() {
+        let g = parse_gains_csv("ks,beta1,alpha2\n1,2,3\n\n4, 5 ,6\n").unwrap();
+        assert_eq!(
+            g,
+            vec![Gains::new(1.0, 2.0, 3.0), Gains::new(4.0, 5.0, 6.0)]
+        );
+        assert!(parse_gains_csv("").is_err());
+        assert!(parse_gains_csv("a,b,c\n1,2,3").is_err());
+        assert!(parse_gains_csv("ks,beta1,alpha2\n").is_err());
+        let e = parse_gains_csv("ks,beta1,alpha2\n1,2,3\n1,2\n").unwrap_err();
+        assert!(e.starts_with("line 3"), "{e}");
+        assert!(parse_gains_csv("ks,beta1,alpha2\n1,nan,3\n").is_err());
+    }
+
+    #[test]
+    fn atomic_write_replaces_whole_file() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("x.csv");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "two");
+        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
+        assert!(write_atomic(&d.path().join("no/such/dir/x"), b"z").is_err());
+    }
+}

@@ -1,0 +1,438 @@
+//! Particle swarm optimization (Section IV, eqs. 9, 11, 12; Table 2), run on the host.
+//!
+//! The swarm is ask/tell: [`Swarm::positions`] gives the whole swarm's positions, the caller
+//! evaluates them in one batch, [`Swarm::tell`] takes the costs back and moves the swarm. So
+//! the optimizer never knows which backend evaluates, and many swarms can share one batch.
+//!
+//! Update rule (eq. 9 with the constriction of eqs. 11–12 folded into w, c1, c2):
+//! v ← w v + c1 r1 (pBest − x) + c2 r2 (gBest − x), v clamped to ±v_max, x ← x + v, x clamped
+//! to the bounds. pBest and gBest change only on strict improvement. Iteration 1 evaluates the
+//! initial swarm; each iteration adds one entry (best cost so far) to the history.
+
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::eval::Evaluator;
+use crate::model::rise::Gains;
+
+/// Largest swarm accepted (its state is a few vectors of `particles × dim` f64).
+pub const MAX_PARTICLES: usize = 10_000_000;
+/// Largest iteration count accepted.
+pub const MAX_ITERATIONS: usize = 1_000_000;
+
+/// Table 2, every entry configurable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PsoSettings {
+    /// Population size.
+    pub particles: usize,
+    /// Number of iterations k; iteration 1 is the evaluation of the initial swarm.
+    pub iterations: usize,
+    /// Inertia weight w = χ (eq. 12).
+    pub inertia: f64,
+    /// Cognitive factor c1 = χ φ1.
+    pub c1: f64,
+    /// Social factor c2 = χ φ2.
+    pub c2: f64,
+    /// Velocity bound v_max, the same in every dimension.
+    pub vmax: f64,
+    /// Lower bound of the search box (ks, β1, α2).
+    pub lower: Vec<f64>,
+    /// Upper bound of the search box.
+    pub upper: Vec<f64>,
+}
+
+/// χ of eq. (11) for φ1 = φ2 = 2.05, as the paper rounds it.
+pub const CHI: f64 = 0.7298;
+
+impl Default for PsoSettings {
+    fn default() -> Self {
+        PsoSettings {
+            particles: 20,
+            iterations: 50,
+            inertia: CHI,
+            c1: 1.4962,
+            c2: 1.4962,
+            vmax: 3.0,
+            lower: vec![0.0; 3],
+            upper: vec![30.0; 3],
+        }
+    }
+}
+
+impl PsoSettings {
+    pub fn dim(&self) -> usize {
+        self.lower.len()
+    }
+
+    pub fn validate(&self, dim: usize) -> Result<()> {
+        if self.particles == 0 || self.particles > MAX_PARTICLES {
+            return Err(Error::config(format!(
+                "particles must be in 1..={MAX_PARTICLES}, got {}",
+                self.particles
+            )));
+        }
+        if self.iterations == 0 || self.iterations > MAX_ITERATIONS {
+            return Err(Error::config(format!(
+                "iterations must be in 1..={MAX_ITERATIONS}, got {}",
+                self.iterations
+            )));
+        }
+        for (name, v) in [("inertia", self.inertia), ("c1", self.c1), ("c2", self.c2)] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(Error::config(format!(
+                    "{name} must be a finite number >= 0, got {v}"
+                )));
+            }
+        }
+        if !self.vmax.is_finite() || self.vmax <= 0.0 {
+            return Err(Error::config(format!(
+                "vmax must be a finite number > 0, got {}",
+                self.vmax
+            )));
+        }
+        if self.lower.len() != dim || self.upper.len() != dim {
+            return Err(Error::config(format!(
+                "bounds must have {dim} values each, got lower {} and upper {}",
+                self.lower.len(),
+                self.upper.len()
+            )));
+        }
+        for (d, (lo, hi)) in self.lower.iter().zip(&self.upper).enumerate() {
+            if !lo.is_finite() || !hi.is_finite() || lo >= hi {
+                return Err(Error::config(format!(
+                    "bounds of dimension {}: need finite lower < upper, got {lo} and {hi}",
+                    d + 1
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a run stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    Iterations,
+}
+
+/// One swarm's state.
+pub struct Swarm {
+    settings: PsoSettings,
+    dim: usize,
+    rng: ChaCha8Rng,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    pbest_x: Vec<f64>,
+    pbest_f: Vec<f64>,
+    gbest_x: Vec<f64>,
+    gbest_f: f64,
+    history: Vec<f64>,
+}
+
+/// A uniform number in [0, 1) from 53 random bits: portable across machines and crate versions.
+#[inline]
+fn uniform(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+impl Swarm {
+    /// Positions uniform in the box, velocities uniform in ±v_max, from a ChaCha8 stream seeded
+    /// with `seed`.
+    pub fn new(settings: &PsoSettings, seed: u64) -> Result<Swarm> {
+        let dim = settings.dim();
+        settings.validate(dim)?;
+        let n = settings.particles;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut x = Vec::with_capacity(n * dim);
+        for _ in 0..n {
+            for d in 0..dim {
+                let (lo, hi) = (settings.lower[d], settings.upper[d]);
+                x.push(lo + uniform(&mut rng) * (hi - lo));
+            }
+        }
+        let vmax = settings.vmax;
+        let v = (0..n * dim)
+            .map(|_| -vmax + 2.0 * vmax * uniform(&mut rng))
+            .collect();
+        Ok(Swarm {
+            settings: settings.clone(),
+            dim,
+            rng,
+            pbest_x: x.clone(),
+            x,
+            v,
+            pbest_f: vec![f64::INFINITY; n],
+            gbest_x: vec![0.0; dim],
+            gbest_f: f64::INFINITY,
+            history: Vec::with_capacity(settings.iterations),
+        })
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// Positions to evaluate next, particle-major (`particles × dim`).
+    pub fn positions(&self) -> &[f64] {
+        &self.x
+    }
+    pub fn is_done(&self) -> bool {
+        self.history.len() >= self.settings.iterations
+    }
+    pub fn history(&self) -> &[f64] {
+        &self.history
+    }
+    pub fn best(&self) -> (&[f64], f64) {
+        (&self.gbest_x, self.gbest_f)
+    }
+
+    /// Takes the costs of [`Swarm::positions`], updates pBest/gBest, records the iteration, and
+    /// moves the swarm if iterations remain. NaN costs count as +∞.
+    pub fn tell(&mut self, costs: &[f64]) {
+        let (n, dim) = (self.settings.particles, self.dim);
+        assert_eq!(costs.len(), n, "one cost per particle");
+        assert!(!self.is_done(), "tell after the last iteration");
+        let first = self.history.is_empty();
+        for i in 0..n {
+            let f = if costs[i].is_nan() {
+                f64::INFINITY
+            } else {
+                costs[i]
+            };
+            let xi = &self.x[i * dim..(i + 1) * dim];
+            // On the first iteration every particle's pBest is its start, whatever its cost.
+            if first || f < self.pbest_f[i] {
+                self.pbest_f[i] = f;
+                self.pbest_x[i * dim..(i + 1) * dim].copy_from_slice(xi);
+            }
+            if (first && i == 0) || f < self.gbest_f {
+                self.gbest_f = f;
+                self.gbest_x.copy_from_slice(xi);
+            }
+        }
+        self.history.push(self.gbest_f);
+        if !self.is_done() {
+            self.advance();
+        }
+    }
+
+    /// Eq. (9): velocity update, velocity clamp, position update, position clamp.
+    fn advance(&mut self) {
+        let s = &self.settings;
+        let dim = self.dim;
+        for i in 0..s.particles {
+            for d in 0..dim {
+                let k = i * dim + d;
+                let r1 = uniform(&mut self.rng);
+                let r2 = uniform(&mut self.rng);
+                let x = self.x[k];
+                let v = s.inertia * self.v[k]
+                    + s.c1 * r1 * (self.pbest_x[k] - x)
+                    + s.c2 * r2 * (self.gbest_x[d] - x);
+                let v = v.clamp(-s.vmax, s.vmax);
+                self.v[k] = v;
+                self.x[k] = (x + v).clamp(s.lower[d], s.upper[d]);
+            }
+        }
+    }
+
+    pub fn into_result(self) -> PsoResult {
+        PsoResult {
+            best: self.gbest_x,
+            best_cost: self.gbest_f,
+            evaluations: self.history.len() * self.settings.particles,
+            history: self.history,
+            stop: StopReason::Iterations,
+        }
+    }
+}
+
+/// What a finished run reports.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PsoResult {
+    pub best: Vec<f64>,
+    pub best_cost: f64,
+    /// Best cost so far after each iteration.
+    pub history: Vec<f64>,
+    pub evaluations: usize,
+    pub stop: StopReason,
+}
+
+/// Runs one swarm to the end; `cost` evaluates a whole swarm (`particles × dim` positions) per
+/// call. `on_iteration(k, best)` is called after each iteration.
+pub fn minimize(
+    settings: &PsoSettings,
+    seed: u64,
+    mut cost: impl FnMut(&[f64]) -> Result<Vec<f64>>,
+    mut on_iteration: impl FnMut(usize, f64),
+) -> Result<PsoResult> {
+    let mut swarm = Swarm::new(settings, seed)?;
+    while !swarm.is_done() {
+        let costs = cost(swarm.positions())?;
+        swarm.tell(&costs);
+        on_iteration(swarm.history().len(), swarm.best().1);
+    }
+    Ok(swarm.into_result())
+}
+
+/// Positions (`n × 3`) as gain sets.
+pub fn positions_to_gains(x: &[f64]) -> Vec<Gains> {
+    x.chunks_exact(3).map(Gains::from_slice).collect()
+}
+
+/// Tunes the three gains with an evaluator: one batched call per iteration.
+pub fn tune(
+    settings: &PsoSettings,
+    seed: u64,
+    evaluator: &mut dyn Evaluator,
+    on_iteration: impl FnMut(usize, f64),
+) -> Result<PsoResult> {
+    if settings.dim() != 3 {
+        return Err(Error::config(format!(
+            "tuning (ks, beta1, alpha2) needs 3-dimensional bounds, got {}",
+            settings.dim()
+        )));
+    }
+    minimize(
+        settings,
+        seed,
+        |x| evaluator.evaluate(&positions_to_gains(x)),
+        on_iteration,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(x: &[f64], dim: usize, f: impl Fn(&[f64]) -> f64) -> Result<Vec<f64>> {
+        Ok(x.chunks_exact(dim).map(f).collect())
+    }
+
+    fn boxed(dim: usize, lo: f64, hi: f64, particles: usize, iterations: usize) -> PsoSettings {
+        PsoSettings {
+            particles,
+            iterations,
+            lower: vec![lo; dim],
+            upper: vec![hi; dim],
+            ..PsoSettings::default()
+        }
+    }
+
+    #[test]
+    fn finds_sphere_minimum_inside_box() {
+        let centre = [3.0, -1.5, 7.25];
+        let s = boxed(3, -10.0, 10.0, 20, 100);
+        let r = minimize(
+            &s,
+            1,
+            |x| {
+                rows(x, 3, |p| {
+                    p.iter().zip(&centre).map(|(a, c)| (a - c) * (a - c)).sum()
+                })
+            },
+            |_, _| {},
+        )
+        .unwrap();
+        for (b, c) in r.best.iter().zip(&centre) {
+            assert!((b - c).abs() < 1e-3, "{:?}", r.best);
+        }
+        assert!(r.best_cost < 1e-6);
+    }
+
+    #[test]
+    fn finds_rosenbrock_minimum_inside_box() {
+        let s = boxed(3, -2.0, 2.0, 40, 1000);
+        let rosen = |p: &[f64]| {
+            (0..p.len() - 1)
+                .map(|i| 100.0 * (p[i + 1] - p[i] * p[i]).powi(2) + (1.0 - p[i]).powi(2))
+                .sum::<f64>()
+        };
+        let r = minimize(&s, 3, |x| rows(x, 3, rosen), |_, _| {}).unwrap();
+        for b in &r.best {
+            assert!((b - 1.0).abs() < 1e-2, "{:?} cost {}", r.best, r.best_cost);
+        }
+    }
+
+    #[test]
+    fn history_is_monotone_with_one_entry_per_iteration() {
+        let s = boxed(3, 0.0, 30.0, 20, 50);
+        let r = minimize(
+            &s,
+            9,
+            |x| rows(x, 3, |p| p.iter().map(|v| (v - 4.0).abs()).sum()),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(r.history.len(), 50);
+        assert!(r.history.windows(2).all(|w| w[1] <= w[0]));
+        assert_eq!(r.evaluations, 1000);
+    }
+
+    #[test]
+    fn same_seed_same_run_other_seed_other_run() {
+        let s = boxed(3, 0.0, 30.0, 20, 30);
+        let f = |x: &[f64]| rows(x, 3, |p| (p[0] - 1.0).powi(2) + p[1].sin() + p[2]);
+        let a = minimize(&s, 42, f, |_, _| {}).unwrap();
+        let b = minimize(&s, 42, f, |_, _| {}).unwrap();
+        let c = minimize(&s, 43, f, |_, _| {}).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a.best, c.best);
+    }
+
+    #[test]
+    fn positions_stay_in_box_and_all_infinite_costs_are_survivable() {
+        let s = boxed(3, 0.0, 30.0, 20, 20);
+        let mut swarm = Swarm::new(&s, 5).unwrap();
+        while !swarm.is_done() {
+            assert!(swarm.positions().iter().all(|v| (0.0..=30.0).contains(v)));
+            let costs = vec![f64::NAN; 20];
+            swarm.tell(&costs);
+        }
+        let r = swarm.into_result();
+        assert_eq!(r.best_cost, f64::INFINITY);
+        assert_eq!(r.best.len(), 3);
+    }
+
+    #[test]
+    fn refuses_bad_settings() {
+        let ok = PsoSettings::default();
+        assert!(ok.validate(3).is_ok());
+        let bad = [
+            PsoSettings {
+                particles: 0,
+                ..ok.clone()
+            },
+            PsoSettings {
+                iterations: 0,
+                ..ok.clone()
+            },
+            PsoSettings {
+                vmax: 0.0,
+                ..ok.clone()
+            },
+            PsoSettings {
+                vmax: f64::NAN,
+                ..ok.clone()
+            },
+            PsoSettings {
+                lower: vec![0.0; 2],
+                ..ok.clone()
+            },
+            PsoSettings {
+                lower: vec![30.0; 3],
+                ..ok.clone()
+            },
+            PsoSettings {
+                particles: MAX_PARTICLES + 1,
+                ..ok.clone()
+            },
+        ];
+        for b in bad {
+            assert!(b.validate(3).is_err(), "{b:?}");
+        }
+    }
+}
