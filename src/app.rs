@@ -66,13 +66,13 @@ struct ScenarioArgs {
     #[arg(long)]
     start: Option<Start>,
     /// The scalar a of α1 = a·I.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     alpha1: Option<f64>,
     /// Horizon T [s].
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     horizon: Option<f64>,
     /// RK4 step and sampling period [s].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     dt: Option<f64>,
 }
 
@@ -89,22 +89,22 @@ struct BackendArgs {
 #[derive(Args, Debug)]
 struct PsoArgs {
     /// Swarm size.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     particles: Option<usize>,
     /// Iterations (the first evaluates the initial swarm).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     iterations: Option<usize>,
     /// Lower bounds of (ks, beta1, alpha2).
-    #[arg(long, value_delimiter = ',', num_args = 1.., value_name = "L1,L2,L3")]
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "L1,L2,L3")]
     lower: Option<Vec<f64>>,
     /// Upper bounds of (ks, beta1, alpha2).
-    #[arg(long, value_delimiter = ',', num_args = 1.., value_name = "U1,U2,U3")]
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "U1,U2,U3")]
     upper: Option<Vec<f64>>,
     /// Velocity bound.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     vmax: Option<f64>,
     /// Seed of the PSO's random stream.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
     seed: u64,
 }
 
@@ -149,10 +149,10 @@ struct TuneArgs {
 #[derive(Args, Debug)]
 struct PaperArgs {
     /// Seed of the PSO's random stream.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
     seed: u64,
     /// The scalar a of α1 = a·I.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     alpha1: Option<f64>,
     #[command(flatten)]
     backend: BackendArgs,

@@ -9,8 +9,8 @@
 //! - the sign term is evaluated at every RK4 stage (no zero-order hold);
 //! - the MRSE averages ‖e1(t_i)‖ over the N = T/dt samples t_i = i·dt, i = 1..N (t = 0 is
 //!   excluded);
-//! - a run whose state stops being finite is diverged: its integration stops and its fitness
-//!   is +∞.
+//! - a run is diverged once a state component exceeds `scenario.divergence_bound` (1e6 by
+//!   default) in magnitude or stops being finite: its integration stops and its fitness is +∞.
 
 use crate::error::Result;
 use crate::model::rise::{errors, ControllerParams, Gains, RiseLaw};
@@ -110,6 +110,12 @@ pub fn tracking_error_norm(r: &Reference, x: &State) -> f64 {
     (e0 * e0 + e1 * e1 + e2 * e2).sqrt()
 }
 
+/// False once any component exceeds the bound in magnitude or is NaN.
+#[inline(always)]
+pub fn within_bound(x: &State, bound: f64) -> bool {
+    x.iter().all(|v| v.abs() <= bound)
+}
+
 /// Particles integrated in lockstep by [`simulate_group`]: the reference (q_d, q̇_d, τ_d), the
 /// same for all of them, is computed once per stage time for the whole group.
 pub const GROUP: usize = 16;
@@ -146,6 +152,7 @@ pub fn simulate_group(
 
     let n = cl.steps();
     let h = cl.scenario.dt;
+    let bound = cl.scenario.divergence_bound;
     let mut r0 = cl.scenario.reference(0.0);
     for i in 0..n {
         let t0 = i as f64 * h;
@@ -157,7 +164,7 @@ pub fn simulate_group(
                 continue;
             }
             let xn = rk4_step(&cl.plant, &law[l], &r0, &rh, &r1, &x[l], h);
-            if xn.iter().all(|v| v.is_finite()) {
+            if within_bound(&xn, bound) {
                 x[l] = xn;
                 sum[l] += tracking_error_norm(&r1, &xn);
                 on_sample(l, t1, &xn, &law[l], &r1);

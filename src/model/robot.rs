@@ -403,6 +403,9 @@ mod tests {
         let fine = free_arm_energy_drift(5e-4);
         eprintln!("energy drift: dt=1ms {coarse:e}, dt=0.5ms {fine:e}");
         assert!(coarse < 1e-5, "energy drift {coarse}");
-        assert!(coarse / fine > 10.0, "drift not 4th order: {coarse} vs {fine}");
+        assert!(
+            coarse / fine > 10.0,
+            "drift not 4th order: {coarse} vs {fine}"
+        );
     }
 }

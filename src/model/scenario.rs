@@ -123,6 +123,10 @@ pub struct Scenario {
     pub desired: Sinusoids,
     /// Disturbance τ_d(t), entering as M q̈ + C q̇ + G + τ_d = τ (eq. 1).
     pub disturbance: Sinusoids,
+    /// A run is diverged once any state component (q, q̇ or ν) exceeds this in magnitude or
+    /// stops being finite. A bound well inside f32's range makes the verdict the same in f32 and
+    /// f64.
+    pub divergence_bound: f64,
 }
 
 impl Default for Scenario {
@@ -133,6 +137,7 @@ impl Default for Scenario {
             start: Start::Zero,
             desired: Sinusoids::paper_trajectory(),
             disturbance: Sinusoids::paper_disturbance(),
+            divergence_bound: 1e6,
         }
     }
 }
@@ -170,6 +175,15 @@ impl Scenario {
             return Err(Error::config(format!(
                 "horizon ({}) is not a whole number of steps dt ({}): {n} steps",
                 self.horizon, self.dt
+            )));
+        }
+        if !self.divergence_bound.is_finite()
+            || self.divergence_bound <= 0.0
+            || self.divergence_bound > 1e30
+        {
+            return Err(Error::config(format!(
+                "divergence_bound must be in (0, 1e30], got {}",
+                self.divergence_bound
             )));
         }
         self.desired.validate("desired")?;

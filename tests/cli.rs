@@ -1,0 +1,281 @@
+//! The command line from outside: bad input, determinism, the paper's table, atomic outputs.
+
+mod common;
+use common::*;
+
+/// Lines of stderr that are ours (lavapipe's XDG_RUNTIME_DIR note is not).
+fn our_lines(err: &str) -> Vec<&str> {
+    err.lines()
+        .filter(|l| !l.trim().is_empty() && !l.contains("XDG_RUNTIME_DIR"))
+        .collect()
+}
+
+fn assert_refused(args: &[&str]) {
+    let o = run(args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{args:?} was accepted");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    let lines = our_lines(&err);
+    assert_eq!(lines.len(), 1, "{args:?}: want one line, got {err}");
+    assert!(lines[0].starts_with("rise-pso: "), "{args:?}: {err}");
+    assert!(stdout(&o).is_empty(), "{args:?} printed {}", stdout(&o));
+}
+
+#[test]
+fn bad_input_is_one_line_and_nonzero() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let bad_toml = d("bad.toml", "[robot]\nmasses = [1.0, 2.0\n");
+    let unknown = d("unknown.toml", "[robot]\nmass = [1.0, 2.0, 3.0]\n");
+    let negative_mass = d("neg.toml", "[robot]\nmasses = [1.0, -2.0, 3.0]\n");
+    let bad_gains = d("bad.csv", "ks,beta1,alpha2\n1,2,3\n4,five,6\n");
+    let no_header = d("nohdr.csv", "1,2,3\n");
+    let a_file = d("plain", "x");
+    let under_file = format!("{a_file}/sub");
+    let e = |rest: &[&str]| {
+        let mut v = vec!["evaluate", "--backend", "cpu"];
+        v.extend_from_slice(rest);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let t = |rest: &[&str]| {
+        let mut v = vec!["tune", "--backend", "cpu", "--iterations", "2"];
+        v.extend_from_slice(rest);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let cases: Vec<Vec<String>> = vec![
+        e(&["--gains", "1,2"]),
+        e(&["--gains", "1,2,3,4"]),
+        e(&["--gains", "1,x,3"]),
+        e(&["--gains", "nan,1,1"]),
+        e(&["--gains", "1,inf,1"]),
+        e(&[]),
+        e(&["--gains", "1,1,1", "--dt", "0"]),
+        e(&["--gains", "1,1,1", "--dt", "-0.001"]),
+        e(&["--gains", "1,1,1", "--dt", "11"]),
+        e(&["--gains", "1,1,1", "--dt", "nan"]),
+        e(&["--gains", "1,1,1", "--dt", "0.003"]),
+        e(&["--gains", "1,1,1", "--horizon", "0"]),
+        e(&["--gains", "1,1,1", "--horizon", "-5"]),
+        e(&["--gains", "1,1,1", "--horizon", "inf"]),
+        e(&["--gains", "1,1,1", "--alpha1", "0"]),
+        e(&["--gains", "1,1,1", "--alpha1", "-1"]),
+        e(&["--gains", "1,1,1", "--alpha1", "NaN"]),
+        e(&["--gains", "1,1,1", "--start", "sideways"]),
+        e(&["--gains", "1,1,1", "--config", "/no/such/config.toml"]),
+        e(&["--gains", "1,1,1", "--config", &bad_toml]),
+        e(&["--gains", "1,1,1", "--config", &unknown]),
+        e(&["--gains", "1,1,1", "--config", &negative_mass]),
+        e(&["--gains-file", "/no/such/gains.csv"]),
+        e(&["--gains-file", &bad_gains]),
+        e(&["--gains-file", &no_header]),
+        vec![
+            "evaluate".into(),
+            "--backend".into(),
+            "quantum".into(),
+            "--gains".into(),
+            "1,1,1".into(),
+        ],
+        t(&["--particles", "0"]),
+        t(&["--particles", "99999999999"]),
+        t(&["--particles", "-3"]),
+        t(&["--iterations", "0"]),
+        t(&["--seed", "-1"]),
+        t(&["--seed", "123456789012345678901234567890"]),
+        t(&["--lower", "1,2,3", "--upper", "0,0,0"]),
+        t(&["--lower", "1,2"]),
+        t(&["--upper", "1,2,3,4"]),
+        t(&["--lower", "nan,0,0"]),
+        t(&["--vmax", "0"]),
+        t(&["--vmax", "-1"]),
+        t(&["--format", "xml"]),
+        vec![
+            "simulate".into(),
+            "--gains".into(),
+            "1,1,1".into(),
+            "--out".into(),
+            under_file.clone(),
+        ],
+        vec![
+            "paper".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--out".into(),
+            under_file.clone(),
+        ],
+        vec!["paper".into(), "--alpha1".into(), "0".into()],
+        vec!["frobnicate".into()],
+    ];
+    for c in &cases {
+        let args: Vec<&str> = c.iter().map(String::as_str).collect();
+        assert_refused(&args);
+    }
+}
+
+#[test]
+fn evaluate_keeps_order_and_prints_inf_for_divergence() {
+    let o = run(&[
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--gains",
+        "0.1,0.1,29.9",
+        "--gains",
+        "25.32,16.7,29.3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "ks,beta1,alpha2,mrse");
+    assert_eq!(lines[1], "0.1,0.1,29.9,inf");
+    assert!(lines[2].starts_with("25.32,16.7,29.3,0.0468128687"));
+}
+
+#[test]
+fn auto_backend_says_which_on_stderr() {
+    let o = run(&["evaluate", "--gains", "1,1,1", "--horizon", "0.1"]);
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("backend auto -> "), "{}", stderr(&o));
+}
+
+#[test]
+fn paper_is_deterministic_and_no_worse_than_the_papers_gains() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper");
+    let a = run(&[
+        "paper",
+        "--seed",
+        "7",
+        "--format",
+        "json",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let b = run(&[
+        "paper",
+        "--seed",
+        "7",
+        "--format",
+        "json",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    assert_eq!(a.stdout, b.stdout, "same seed, different bytes");
+    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    assert_eq!(v["seed"], 7);
+    assert_eq!(v["backend"], "cpu");
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, start) in rows.iter().zip(["zero", "trajectory"]) {
+        assert_eq!(row["start"], start);
+        assert_eq!(row["alpha1"], 5.0);
+        let best = row["best_cost"].as_f64().unwrap();
+        let paper = row["paper_gains_cost"].as_f64().unwrap();
+        assert!(
+            best <= paper,
+            "{start}: best {best} worse than the paper's gains {paper}"
+        );
+        let h: Vec<f64> = row["history"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(h.len(), 50);
+        assert!(h.windows(2).all(|w| w[1] <= w[0]));
+        assert_eq!(*h.last().unwrap(), best);
+        for k in ["ks", "beta1", "alpha2"] {
+            let g = row[k].as_f64().unwrap();
+            assert!((0.0..=30.0).contains(&g));
+        }
+    }
+    // The files written with --out: complete, and no temporary left behind.
+    let json = std::fs::read(out.join("paper.json")).unwrap();
+    assert_eq!(json, a.stdout);
+    for f in ["table3.csv", "history.csv", "table.txt"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert_eq!(hist.lines().count(), 51);
+}
+
+#[test]
+fn tune_seeds_are_reproducible() {
+    let args = |seed: &str| {
+        run(&[
+            "tune",
+            "--backend",
+            "cpu",
+            "--particles",
+            "8",
+            "--iterations",
+            "5",
+            "--horizon",
+            "1",
+            "--start",
+            "trajectory",
+            "--seed",
+            seed,
+            "--format",
+            "json",
+        ])
+    };
+    let (a, b, c) = (args("1"), args("1"), args("2"));
+    assert!(a.status.success(), "{}", stderr(&a));
+    assert_eq!(a.stdout, b.stdout);
+    assert_ne!(a.stdout, c.stdout);
+}
+
+#[test]
+fn simulate_writes_a_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&[
+        "simulate",
+        "--gains",
+        "25.32,16.7,29.3",
+        "--horizon",
+        "1",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,q1,q2,q3,qd1,qd2,qd3,e1_1,e1_2,e1_3,tau1,tau2,tau3"
+    );
+    assert_eq!(lines.count(), 1001);
+}
+
+#[test]
+fn default_config_loads_back_unchanged() {
+    let o = run(&["config", "--print-default"]);
+    assert!(o.status.success());
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, &o.stdout).unwrap();
+    let with = run(&[
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--config",
+        p.to_str().unwrap(),
+        "--gains",
+        "25.32,16.7,29.3",
+    ]);
+    let without = run(&["evaluate", "--backend", "cpu", "--gains", "25.32,16.7,29.3"]);
+    assert!(with.status.success(), "{}", stderr(&with));
+    assert_eq!(with.stdout, without.stdout);
+}

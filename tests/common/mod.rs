@@ -1,0 +1,89 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rise-pso"))
+}
+
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+pub fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run rise-pso")
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One reference file: gain sets and, per "start/alpha1=a" key, their MRSE (None = diverged).
+pub struct Reference {
+    pub gains: Vec<[f64; 3]>,
+    pub cases: Vec<(String, f64, Vec<Option<f64>>)>,
+}
+
+pub fn load_reference(name: &str) -> Reference {
+    let text = std::fs::read_to_string(data(name)).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let gains = v["gains"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            let a = g.as_array().unwrap();
+            [
+                a[0].as_f64().unwrap(),
+                a[1].as_f64().unwrap(),
+                a[2].as_f64().unwrap(),
+            ]
+        })
+        .collect();
+    let mut cases = Vec::new();
+    for (key, vals) in v["values"].as_object().unwrap() {
+        let (start, alpha) = key.split_once('/').unwrap();
+        let start = if start.contains("trajectory") {
+            "trajectory"
+        } else {
+            "zero"
+        };
+        let alpha1: f64 = alpha.trim_start_matches("alpha1=").parse().unwrap();
+        let vals = vals
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64())
+            .collect();
+        cases.push((start.to_string(), alpha1, vals));
+    }
+    Reference { gains, cases }
+}
+
+/// Writes a gains CSV file and returns its path.
+pub fn gains_file(dir: &Path, gains: &[[f64; 3]]) -> PathBuf {
+    let mut s = String::from("ks,beta1,alpha2\n");
+    for g in gains {
+        s.push_str(&format!("{},{},{}\n", g[0], g[1], g[2]));
+    }
+    let p = dir.join("gains.csv");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+/// Parses `evaluate` output: the mrse column.
+pub fn mrse_column(csv: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("ks,beta1,alpha2,mrse"));
+    lines
+        .map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap())
+        .collect()
+}
