@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
+use crate::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::Evaluator;
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
@@ -39,6 +40,8 @@ enum Command {
     Paper(PaperArgs),
     /// Print the default configuration (the paper's settings) as TOML.
     Config(ConfigArgs),
+    /// List the GPU adapters wgpu finds, best first.
+    Devices(DevicesArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -76,14 +79,20 @@ struct ScenarioArgs {
     dt: Option<f64>,
 }
 
-#[derive(Args, Debug)]
-struct BackendArgs {
+#[derive(Args, Debug, Clone)]
+pub struct BackendArgs {
     /// Which backend evaluates the closed loops.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    backend: Backend,
+    pub backend: Backend,
     /// CPU threads (default: every hardware thread).
-    #[arg(long)]
-    threads: Option<usize>,
+    #[arg(long, allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// GPU shader precision (f64 needs an adapter with SHADER_F64).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    pub precision: Precision,
+    /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -164,6 +173,12 @@ struct PaperArgs {
 }
 
 #[derive(Args, Debug)]
+struct DevicesArgs {
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Args, Debug)]
 struct ConfigArgs {
     /// Print the paper's defaults as TOML.
     #[arg(long)]
@@ -215,6 +230,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Tune(a) => tune(a),
         Command::Paper(a) => paper(a),
         Command::Config(a) => config(a),
+        Command::Devices(a) => devices(a),
     }
 }
 
@@ -259,23 +275,66 @@ impl PsoArgs {
 }
 
 /// Builds the evaluator a `--backend` asks for, saying on stderr which one `auto` chose.
-pub fn make_evaluator(
-    backend: Backend,
-    threads: Option<usize>,
-    cl: ClosedLoop,
-) -> Result<Box<dyn Evaluator>> {
-    match backend {
-        Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cl, threads)?)),
-        Backend::Gpu => Err(Error::device(
-            "this build has no GPU backend yet; use --backend cpu",
-        )),
+///
+/// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
+/// adapter (lavapipe, llvmpipe) is slower than the CPU backend, so `auto` then uses `cpu`.
+pub fn make_evaluator(b: &BackendArgs, cl: ClosedLoop) -> Result<Box<dyn Evaluator>> {
+    let gpu = |cl: ClosedLoop| {
+        GpuEvaluator::new(
+            cl,
+            GpuOptions {
+                precision: b.precision,
+                adapter: b.adapter.clone(),
+                ..GpuOptions::default()
+            },
+        )
+    };
+    match b.backend {
+        Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cl, b.threads)?)),
+        Backend::Gpu => Ok(Box::new(gpu(cl)?)),
         Backend::Auto => {
-            let e = CpuEvaluator::new(cl, threads)?;
-            eprintln!(
-                "rise-pso: backend auto -> {} (no GPU backend in this build)",
-                e.describe()
-            );
+            let found = list_adapters();
+            let real = found.iter().any(|a| a.device_type != "Cpu")
+                && (b.precision == Precision::F32 || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
+            if real || b.adapter.is_some() {
+                match gpu(cl.clone()) {
+                    Ok(e) => {
+                        eprintln!("rise-pso: backend auto -> {}", e.describe());
+                        return Ok(Box::new(e));
+                    }
+                    Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
+                }
+            }
+            let e = CpuEvaluator::new(cl, b.threads)?;
+            let why = if found.is_empty() {
+                "no GPU adapter found".to_string()
+            } else if real {
+                "the GPU failed".to_string()
+            } else {
+                format!("only software adapters found ({}); --backend gpu uses them", found[0].name)
+            };
+            eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
             Ok(Box::new(e))
+        }
+    }
+}
+
+fn devices(a: DevicesArgs) -> Result<()> {
+    let all = list_adapters();
+    match a.format {
+        Format::Json => print_stdout(&(to_json(&all)? + "\n")),
+        Format::Text => {
+            if all.is_empty() {
+                return print_stdout("no GPU adapter found\n");
+            }
+            let mut s = format!("{:<44} {:<8} {:<14} {:<4} {}\n", "name", "backend", "type", "f64", "driver");
+            for d in &all {
+                s.push_str(&format!(
+                    "{:<44} {:<8} {:<14} {:<4} {}\n",
+                    d.name, d.backend, d.device_type, if d.f64 { "yes" } else { "no" }, d.driver
+                ));
+            }
+            print_stdout(&s)
         }
     }
 }
@@ -292,7 +351,7 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
         }
         None => a.gains.clone(),
     };
-    let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+    let mut ev = make_evaluator(&a.backend, cl)?;
     let mrse = ev.evaluate(&gains)?;
     let mut out = String::from("ks,beta1,alpha2,mrse\n");
     for (g, m) in gains.iter().zip(&mrse) {
@@ -351,7 +410,7 @@ fn tune(a: TuneArgs) -> Result<()> {
     a.pso.apply(&mut cfg.pso);
     cfg.pso.validate(3)?;
     let cl = cfg.closed_loop()?;
-    let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+    let mut ev = make_evaluator(&a.backend, cl)?;
     let r = pso::tune(&cfg.pso, a.pso.seed, ev.as_mut(), |_, _| {})?;
     let g = Gains::from_slice(&r.best);
     match a.format {
@@ -422,7 +481,7 @@ fn paper(a: PaperArgs) -> Result<()> {
         let mut cfg = base.clone();
         cfg.scenario.start = start;
         let cl = cfg.closed_loop()?;
-        let mut ev = make_evaluator(a.backend.backend, a.backend.threads, cl)?;
+        let mut ev = make_evaluator(&a.backend, cl)?;
         backend_name = ev.backend();
         described = ev.describe();
         let r: PsoResult = pso::tune(&cfg.pso, a.seed, ev.as_mut(), |_, _| {})?;

@@ -1,6 +1,7 @@
 //! The seam between the optimizer and the backends: one batched call per swarm.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::error::Result;
 use crate::model::rise::Gains;

@@ -1,0 +1,11 @@
+// sin_cos of the precision prelude over an array: lets the host test the f64 trigonometry.
+@group(0) @binding(0) var<storage, read> xs: array<real>;
+@group(0) @binding(1) var<storage, read_write> out: array<vec2<real>>;
+
+@compute @workgroup_size(64)
+fn sin_cos_check(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i < arrayLength(&xs)) {
+        out[i] = sin_cos(xs[i]);
+    }
+}

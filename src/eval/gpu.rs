@@ -1,0 +1,686 @@
+//! The GPU backend: `shaders/closed_loop.wgsl` through wgpu, one invocation per gain set.
+//!
+//! Made once and reused across PSO iterations: instance, adapter, device, pipeline, buffers.
+//! Buffers grow only when a batch needs more room. A batch is split into chunks that fit the
+//! adapter's storage-binding and workgroup limits; a horizon into dispatches of bounded work,
+//! with the state kept on the device between them. Only the fitness comes back.
+
+use std::borrow::Cow;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use serde::Serialize;
+use wgpu::util::DeviceExt;
+
+use crate::error::{Error, Result};
+use crate::eval::Evaluator;
+use crate::model::rise::Gains;
+use crate::sim::ClosedLoop;
+
+/// Floating-point width of the shader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// 32-bit: every GPU has it.
+    F32,
+    /// 64-bit: needs SHADER_F64 on the adapter.
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+    fn bytes(self) -> u64 {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+    fn prelude(self) -> &'static str {
+        match self {
+            Precision::F32 => include_str!("../../shaders/prelude_f32.wgsl"),
+            Precision::F64 => include_str!("../../shaders/prelude_f64.wgsl"),
+        }
+    }
+    /// f64 values as the shader's `real`, little-endian bytes.
+    fn pack(self, v: &[f64]) -> Vec<u8> {
+        match self {
+            Precision::F32 => {
+                let f: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+                bytemuck::cast_slice(&f).to_vec()
+            }
+            Precision::F64 => bytemuck::cast_slice(v).to_vec(),
+        }
+    }
+    fn unpack(self, b: &[u8]) -> Vec<f64> {
+        match self {
+            Precision::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(b)
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+            Precision::F64 => bytemuck::pod_collect_to_vec::<u8, f64>(b),
+        }
+    }
+}
+
+/// How the GPU backend is set up.
+#[derive(Clone, Debug)]
+pub struct GpuOptions {
+    pub precision: Precision,
+    /// Pick the adapter whose name contains this (case-insensitive).
+    pub adapter: Option<String>,
+    /// Cap on gain sets per chunk (default: what the adapter's limits allow).
+    pub max_chunk: Option<usize>,
+    /// Particle-steps per dispatch, so no single dispatch runs for seconds.
+    pub work_per_dispatch: u64,
+    /// Longest wait for one dispatch before the backend gives up.
+    pub timeout: Duration,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions {
+            precision: Precision::F32,
+            adapter: None,
+            max_chunk: None,
+            work_per_dispatch: 1 << 26,
+            timeout: Duration::from_secs(120),
+        }
+    }
+}
+
+/// One adapter as `rise-pso devices` lists it.
+#[derive(Clone, Debug, Serialize)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub f64: bool,
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn summary(a: &wgpu::Adapter) -> AdapterSummary {
+    let i = a.get_info();
+    AdapterSummary {
+        name: i.name.clone(),
+        backend: format!("{:?}", i.backend).to_lowercase(),
+        device_type: format!("{:?}", i.device_type),
+        driver: format!("{} {}", i.driver, i.driver_info).trim().to_string(),
+        f64: a.features().contains(wgpu::Features::SHADER_F64),
+    }
+}
+
+/// Every adapter wgpu finds, best first.
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    ranked_adapters(&instance()).iter().map(summary).collect()
+}
+
+/// Real GPUs before virtual and software ones; Vulkan/Metal/DX12 before GL.
+fn ranked_adapters(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
+    let mut all = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+    let rank = |a: &wgpu::Adapter| {
+        let i = a.get_info();
+        let t = match i.device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        let b = u8::from(i.backend == wgpu::Backend::Gl);
+        (t, b)
+    };
+    all.sort_by_key(rank);
+    all
+}
+
+fn one_line(s: impl std::fmt::Display) -> String {
+    s.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Instance, adapter, device and queue, made once.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    limits: wgpu::Limits,
+    /// The first uncaptured device error or loss, if any.
+    fault: Arc<Mutex<Option<String>>>,
+}
+
+impl GpuContext {
+    pub fn new(adapter_name: Option<&str>, need_f64: bool) -> Result<GpuContext> {
+        let instance = instance();
+        let all = ranked_adapters(&instance);
+        if all.is_empty() {
+            return Err(Error::device(
+                "no GPU adapter found (install a driver, or Mesa's lavapipe: apt-get install mesa-vulkan-drivers)",
+            ));
+        }
+        let names = || {
+            all.iter()
+                .map(|a| a.get_info().name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut candidates: Vec<&wgpu::Adapter> = all.iter().collect();
+        if let Some(want) = adapter_name {
+            let w = want.to_lowercase();
+            candidates.retain(|a| a.get_info().name.to_lowercase().contains(&w));
+            if candidates.is_empty() {
+                return Err(Error::device(format!(
+                    "no adapter matches '{want}' (found: {})",
+                    names()
+                )));
+            }
+        }
+        if need_f64 {
+            candidates.retain(|a| a.features().contains(wgpu::Features::SHADER_F64));
+            if candidates.is_empty() {
+                return Err(Error::device(format!(
+                    "no adapter with f64 shaders (SHADER_F64) among: {}; use --precision f32",
+                    names()
+                )));
+            }
+        }
+        let adapter = candidates[0];
+        let mut features = wgpu::Features::empty();
+        if need_f64 {
+            features |= wgpu::Features::SHADER_F64;
+        }
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("rise-pso"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::device(format!("cannot open {}: {}", adapter.get_info().name, one_line(e))))?;
+        let fault = Arc::new(Mutex::new(None::<String>));
+        let f = fault.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut slot = f.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| one_line(e));
+        }));
+        let f = fault.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            let mut slot = f.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| format!("device lost ({reason:?}): {}", one_line(msg)));
+        });
+        Ok(GpuContext {
+            device,
+            queue,
+            adapter: summary(adapter),
+            limits,
+            fault,
+        })
+    }
+
+    fn check(&self) -> Result<()> {
+        let slot = self.fault.lock().unwrap_or_else(|p| p.into_inner());
+        match slot.as_ref() {
+            Some(msg) => Err(Error::device(msg.clone())),
+            None => Ok(()),
+        }
+    }
+
+    /// Submits and waits, at most `timeout`.
+    fn submit_and_wait(&self, cmd: wgpu::CommandBuffer, timeout: Duration) -> Result<()> {
+        let idx = self.queue.submit([cmd]);
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(idx),
+                timeout: Some(timeout),
+            })
+            .map_err(|e| Error::device(format!("waiting for the GPU: {}", one_line(e))))?;
+        self.check()
+    }
+
+    /// Runs `make` inside validation and out-of-memory error scopes.
+    fn scoped<T>(&self, what: &str, make: impl FnOnce() -> T) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = make();
+        let v = pollster::block_on(val.pop());
+        let o = pollster::block_on(oom.pop());
+        if let Some(e) = v.or(o) {
+            return Err(Error::device(format!("{what}: {}", one_line(e))));
+        }
+        Ok(out)
+    }
+
+    /// A compute pipeline from a precision prelude and a shader body.
+    fn pipeline(
+        &self,
+        precision: Precision,
+        body: &str,
+        entry: &str,
+    ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
+        let source = format!("{}\n{}", precision.prelude(), body);
+        self.scoped("compiling the shader", || {
+            let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(entry),
+                source: wgpu::ShaderSource::Wgsl(Cow::Owned(source)),
+            });
+            let pipeline = self
+                .device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(entry),
+                    layout: None,
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                });
+            let bgl = pipeline.get_bind_group_layout(0);
+            (pipeline, bgl)
+        })
+    }
+
+    fn read_back(&self, buf: &wgpu::Buffer, size: u64, timeout: Duration) -> Result<Vec<u8>> {
+        let slice = buf.slice(..size);
+        let done = Arc::new(Mutex::new(None));
+        let d = done.clone();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            *d.lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(timeout),
+            })
+            .map_err(|e| Error::device(format!("waiting for the read-back: {}", one_line(e))))?;
+        self.check()?;
+        match done.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Err(Error::device(format!("read-back: {}", one_line(e)))),
+            None => return Err(Error::device("read-back did not complete")),
+        }
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| Error::device(format!("read-back: {}", one_line(e))))?
+            .to_vec();
+        buf.unmap();
+        Ok(bytes)
+    }
+}
+
+/// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
+const TABLE_STEPS: u64 = 16_384;
+const WORKGROUP: u32 = 64;
+/// Reals per gain set in the state buffer: four vec4.
+const STATE_REALS: u64 = 16;
+
+struct Buffers {
+    capacity: usize,
+    gains: wgpu::Buffer,
+    /// Bound in `bind_group`; kept here so its lifetime is plain.
+    _state: wgpu::Buffer,
+    fitness: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// The closed loops of a batch, in WGSL.
+pub struct GpuEvaluator {
+    ctx: GpuContext,
+    cl: ClosedLoop,
+    opts: GpuOptions,
+    pipeline: wgpu::ComputePipeline,
+    bgl: wgpu::BindGroupLayout,
+    params: wgpu::Buffer,
+    segment: wgpu::Buffer,
+    table: wgpu::Buffer,
+    /// Steps the table buffer holds, and the step it starts at now.
+    table_steps: u64,
+    table_step0: Option<u64>,
+    chunk_cap: usize,
+    buffers: Option<Buffers>,
+}
+
+impl GpuEvaluator {
+    pub fn new(cl: ClosedLoop, opts: GpuOptions) -> Result<GpuEvaluator> {
+        let p = opts.precision;
+        let ctx = GpuContext::new(opts.adapter.as_deref(), p == Precision::F64)?;
+        let (pipeline, bgl) =
+            ctx.pipeline(p, include_str!("../../shaders/closed_loop.wgsl"), "closed_loop")?;
+
+        // Params: see `struct Params` in the shader.
+        let pl = &cl.plant;
+        let (q0, qdot0) = cl.scenario.initial_state();
+        let r0 = cl.scenario.reference(0.0);
+        let e1_0: Vec<f64> = (0..3).map(|j| r0.qd[j] - q0[j]).collect();
+        let e1_dot_0: Vec<f64> = (0..3).map(|j| r0.qd_dot[j] - qdot0[j]).collect();
+        let params = [
+            pl.d[0], pl.d[1], pl.d[2], pl.d[3], //
+            pl.d[4], pl.d[5], pl.gc[0], pl.gc[1], //
+            pl.gc[2], cl.controller.alpha1, cl.scenario.dt, cl.scenario.divergence_bound, //
+            e1_0[0], e1_0[1], e1_0[2], 1.0 / cl.steps() as f64, //
+            e1_dot_0[0], e1_dot_0[1], e1_dot_0[2], 0.0,
+        ];
+        let table_steps = cl.steps().min(TABLE_STEPS);
+        let (params, segment, table) = ctx.scoped("allocating GPU buffers", || {
+            let params = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("params"),
+                contents: &p.pack(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let segment = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("segment"),
+                size: 32,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let table = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("table"),
+                size: (table_steps + 1) * 32 * p.bytes(),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (params, segment, table)
+        })?;
+
+        let stride = STATE_REALS * p.bytes();
+        let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
+        let by_buffer = ctx.limits.max_buffer_size / stride;
+        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) * u64::from(WORKGROUP);
+        let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
+        if let Some(m) = opts.max_chunk {
+            chunk_cap = chunk_cap.min(m.max(1));
+        }
+        let mut ev = GpuEvaluator {
+            ctx,
+            cl,
+            opts,
+            pipeline,
+            bgl,
+            params,
+            segment,
+            table,
+            table_steps,
+            table_step0: None,
+            chunk_cap,
+            buffers: None,
+        };
+        ev.fill_table(0)?;
+        Ok(ev)
+    }
+
+    pub fn adapter(&self) -> &AdapterSummary {
+        &self.ctx.adapter
+    }
+    pub fn precision(&self) -> Precision {
+        self.opts.precision
+    }
+    /// Gain sets per chunk.
+    pub fn chunk_capacity(&self) -> usize {
+        self.chunk_cap
+    }
+
+    /// The per-step reference records of `shaders/closed_loop.wgsl` for steps
+    /// step0..step0 + table_steps (plus one), computed in f64: the differences of q_d and q̇_d
+    /// over a half and a whole step are taken here, before rounding to the shader's precision.
+    fn fill_table(&mut self, step0: u64) -> Result<()> {
+        if self.table_step0 == Some(step0) {
+            return Ok(());
+        }
+        let h = self.cl.scenario.dt;
+        let sc = &self.cl.scenario;
+        let mut v = Vec::with_capacity((self.table_steps as usize + 1) * 32);
+        let diff = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        for n in step0..=step0 + self.table_steps {
+            // The same time expressions as sim.rs: t_n = n·dt, t_n + dt/2, (n+1)·dt.
+            let t0 = n as f64 * h;
+            let r0 = sc.reference(t0);
+            let rh = sc.reference(t0 + 0.5 * h);
+            let r1 = sc.reference((n + 1) as f64 * h);
+            for a in [
+                r0.qd,
+                r0.qd_dot,
+                r0.tau_d,
+                rh.tau_d,
+                diff(rh.qd, r0.qd),
+                diff(rh.qd_dot, r0.qd_dot),
+                diff(r1.qd, r0.qd),
+                diff(r1.qd_dot, r0.qd_dot),
+            ] {
+                v.extend_from_slice(&a);
+                v.push(0.0);
+            }
+        }
+        self.ctx
+            .queue
+            .write_buffer(&self.table, 0, &self.opts.precision.pack(&v));
+        self.table_step0 = Some(step0);
+        Ok(())
+    }
+
+    fn ensure_capacity(&mut self, n: usize) -> Result<()> {
+        if self.buffers.as_ref().is_some_and(|b| b.capacity >= n) {
+            return Ok(());
+        }
+        let p = self.opts.precision;
+        let n64 = n as u64;
+        let ctx = &self.ctx;
+        let storage = |label, size| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_DST
+                    | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        };
+        let buffers = ctx.scoped("allocating GPU buffers", || {
+            let gains = storage("gains", n64 * 4 * p.bytes());
+            let state = storage("state", n64 * STATE_REALS * p.bytes());
+            let fitness = storage("fitness", n64 * p.bytes());
+            let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: n64 * p.bytes(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let entries = [
+                &self.params,
+                &self.segment,
+                &gains,
+                &self.table,
+                &state,
+                &fitness,
+            ];
+            let entries: Vec<wgpu::BindGroupEntry> = entries
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+            let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("closed_loop"),
+                layout: &self.bgl,
+                entries: &entries,
+            });
+            Buffers {
+                capacity: n,
+                gains,
+                _state: state,
+                fitness,
+                staging,
+                bind_group,
+            }
+        })?;
+        self.buffers = Some(buffers);
+        Ok(())
+    }
+
+    fn evaluate_chunk(&mut self, gains: &[Gains], out: &mut Vec<f64>) -> Result<()> {
+        let count = gains.len();
+        self.ensure_capacity(count)?;
+        let p = self.opts.precision;
+        let flat: Vec<f64> = gains
+            .iter()
+            .flat_map(|g| [g.ks, g.beta1, g.alpha2, 0.0])
+            .collect();
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        self.ctx.queue.write_buffer(&b.gains, 0, &p.pack(&flat));
+
+        let n = self.cl.steps();
+        let per_dispatch = (self.opts.work_per_dispatch / count as u64).clamp(1, self.table_steps);
+        let groups = (count as u32).div_ceil(WORKGROUP);
+        let mut step0 = 0;
+        while step0 < n {
+            let steps = per_dispatch.min(n - step0);
+            let table_step0 = self.table_step0.unwrap_or(0);
+            if step0 < table_step0 || step0 + steps > table_step0 + self.table_steps {
+                self.fill_table(step0)?;
+            }
+            let last = step0 + steps == n;
+            let seg: [u32; 8] = [
+                step0 as u32,
+                steps as u32,
+                u32::from(step0 == 0),
+                u32::from(last),
+                count as u32,
+                self.table_step0.unwrap_or(0) as u32,
+                0,
+                0,
+            ];
+            self.ctx
+                .queue
+                .write_buffer(&self.segment, 0, bytemuck::cast_slice(&seg));
+            let Some(b) = self.buffers.as_ref() else {
+                return Err(Error::device("buffers missing"));
+            };
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("closed_loop"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &b.bind_group, &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            if last {
+                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, count as u64 * p.bytes());
+            }
+            self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
+            step0 += steps;
+        }
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        let bytes = self
+            .ctx
+            .read_back(&b.staging, count as u64 * p.bytes(), self.opts.timeout)?;
+        out.extend(p.unpack(&bytes).into_iter().map(|m| {
+            if m >= 0.0 && m.is_finite() {
+                m
+            } else {
+                f64::INFINITY
+            }
+        }));
+        Ok(())
+    }
+
+    /// sin and cos of `xs` as the shader's `sin_cos` computes them (to test the f64 path).
+    pub fn sin_cos(&self, xs: &[f64]) -> Result<Vec<(f64, f64)>> {
+        let p = self.opts.precision;
+        let ctx = &self.ctx;
+        let (pipeline, bgl) =
+            ctx.pipeline(p, include_str!("../../shaders/sin_cos_check.wgsl"), "sin_cos_check")?;
+        let n = xs.len().max(1) as u64;
+        let (input, output, staging, bg) = ctx.scoped("allocating GPU buffers", || {
+            let input = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("xs"),
+                contents: &p.pack(xs),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            let output = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("sin_cos"),
+                size: n * 2 * p.bytes(),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: n * 2 * p.bytes(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bg = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &bgl,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: input.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: output.as_entire_binding(),
+                    },
+                ],
+            });
+            (input, output, staging, bg)
+        })?;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.dispatch_workgroups((xs.len() as u32).div_ceil(WORKGROUP), 1, 1);
+        }
+        enc.copy_buffer_to_buffer(&output, 0, &staging, 0, n * 2 * p.bytes());
+        ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
+        let v = p.unpack(&ctx.read_back(&staging, n * 2 * p.bytes(), self.opts.timeout)?);
+        drop(input);
+        Ok(v.chunks_exact(2).take(xs.len()).map(|c| (c[0], c[1])).collect())
+    }
+}
+
+impl Evaluator for GpuEvaluator {
+    fn describe(&self) -> String {
+        format!(
+            "gpu ({}, {} on {}, {})",
+            self.opts.precision.name(),
+            self.ctx.adapter.name,
+            self.ctx.adapter.backend,
+            self.ctx.adapter.device_type
+        )
+    }
+    fn backend(&self) -> &'static str {
+        "gpu"
+    }
+    fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
+        let mut out = Vec::with_capacity(gains.len());
+        let cap = self.chunk_cap;
+        for chunk in gains.chunks(cap) {
+            self.evaluate_chunk(chunk, &mut out)?;
+        }
+        Ok(out)
+    }
+}
