@@ -1,14 +1,22 @@
 // One invocation = one gain set's whole closed loop: the RISE law (eqs. 5-8), the arm's
 // dynamics (eq. 1), classic RK4, and the MRSE (eq. 10) accumulated in registers.
 //
-// This is the twin of src/sim.rs (and src/model/*.rs): the same functions in the same order
-// with the same names, and the same RK4 on x = [q, q̇, ν] with the same stage points. One
-// difference, for f32: the state is *stored* as its deviation from the reference,
-// e1 = q_d − q and ė1 = q̇_d − q̇, and advanced as
-//     e1(t + c·h) = e1(t) + [q_d(t + c·h) − q_d(t)] − c·h·k_q,
-// with the bracket computed in f64 on the host (`table`). In exact arithmetic this is RK4 on q;
-// in f32 it rounds the small tracking error instead of q ≈ 1. q itself (for the trigonometry)
-// is q_d − e1.
+// The twin of src/sim.rs and src/model/*.rs: the same functions in the same order with the
+// same names, and the same RK4 on x = [q, q̇, ν] with the same stage points. One difference,
+// so that f32 is accurate: every large quantity is carried as its deviation from the reference
+// trajectory, which is the same for every particle and is computed once, in f64, on the host
+// (`table`):
+//   e1 = q_d − q and ė1 = q̇_d − q̇ instead of q and q̇;
+//   μ = ν − (ks+1) e2(0) − τ_nom(t) instead of ν, with τ_nom the reference's inverse dynamics
+//   M(q_d)q̈_d + C(q_d,q̇_d)q̇_d + G(q_d) + τ_d (what ν learns: ≈ 20 N·m);
+//   M, C and G as changes from their values on the reference, by angle-difference identities;
+//   sin/cos of q from those of q_d and of e1/2.
+// An RK4 stage x + c·h·k of q-RK4 becomes, for e1,
+//   e1 + c·h·ė1(k) + D,   D = [q_d(t + c·h) − q_d(t)] − c·h·q̇_d(t_k),
+// where t_k is the time of the stage that gave k and D, the reference's own stage defect, is
+// computed on the host; the same for ė1 (with q̇_d, q̈_d) and μ (with τ_nom). In exact
+// arithmetic this is RK4 on [q, q̇, ν]; in f32 it rounds small numbers instead of q ≈ 1 and
+// ν ≈ τ_nom ≈ 20. The stored deviations are accumulated with Kahan compensation.
 //
 // A precision prelude (prelude_f32.wgsl or prelude_f64.wgsl) is prepended: it defines `real`,
 // the constants ZERO, HALF, ONE, TWO, SIX and sin_cos(x).
@@ -39,58 +47,65 @@ struct Segment {
 @group(0) @binding(1) var<uniform> segment: Segment;
 // (ks, beta1, alpha2, unused) per gain set.
 @group(0) @binding(2) var<storage, read> gains: array<vec4<real>>;
-// Per step n (from segment.table_step0), eight vec4, the same for every particle:
-// q_d(t_n), q̇_d(t_n), τ_d(t_n), τ_d(t_n + h/2), q_d(t_n + h/2) − q_d(t_n),
-// q̇_d(t_n + h/2) − q̇_d(t_n), q_d(t_n+1) − q_d(t_n), q̇_d(t_n+1) − q̇_d(t_n).
+// Per step n (from segment.table_step0), RECORD vec4, the same for every particle; see
+// `step_reference`. Written by `fill_table` in src/eval/gpu.rs.
 @group(0) @binding(3) var<storage, read> table: array<vec4<real>>;
-// Per gain set: (e1, sum), (ė1, sum compensation), (ν, alive), (e2(0), unused).
+// Per gain set, eight vec4: (e1, sum), (ė1, sum compensation), (μ, alive), (e2(0), _),
+// and the Kahan compensations of e1, ė1 and μ.
 @group(0) @binding(4) var<storage, read_write> state: array<vec4<real>>;
 // MRSE per gain set; −1 marks a diverged run (+∞ on the host).
 @group(0) @binding(5) var<storage, read_write> fitness: array<real>;
 
-// What the controller and plant need from the reference over one RK4 step.
+const RECORD: u32 = 20u;
+
+// sin and cos of q_d at one stage time.
+struct RefTrig { s: vec3<real>, c: vec3<real> }
+
+// The reference over one RK4 step, t_n to t_n+1 = t_n + h (record n, and record n + 1 for t_n+1).
 struct StepReference {
-    qd: vec3<real>,
-    qd_dot: vec3<real>,
-    tau_d0: vec3<real>,
-    tau_dh: vec3<real>,
-    tau_d1: vec3<real>,
-    dqd_h: vec3<real>,
-    dqd_dot_h: vec3<real>,
-    dqd_1: vec3<real>,
-    dqd_dot_1: vec3<real>,
+    qd_dot0: vec3<real>,   // q̇_d at t_n, t_n + h/2, t_n+1
+    qd_doth: vec3<real>,
+    qd_dot1: vec3<real>,
+    qd_ddot0: vec3<real>,  // q̈_d at the same times
+    qd_ddoth: vec3<real>,
+    qd_ddot1: vec3<real>,
+    trig0: RefTrig,
+    trigh: RefTrig,
+    trig1: RefTrig,
+    dtau_nom_h: vec3<real>, // τ_nom(t_n + h/2) − τ_nom(t_n), τ_nom the inverse dynamics on q_d
+    dtau_nom_1: vec3<real>, // τ_nom(t_n+1) − τ_nom(t_n)
+    // Stage defects of q_d (for e1) and of q̇_d (for ė1) for stages 2, 3, 4 and the update.
+    de2: vec3<real>, de3: vec3<real>, de4: vec3<real>, de5: vec3<real>,
+    dd2: vec3<real>, dd3: vec3<real>, dd4: vec3<real>, dd5: vec3<real>,
+    qd1: vec3<real>,       // q_d(t_n+1) and τ_nom(t_n+1), for the divergence test
+    tau_nom1: vec3<real>,
 }
 
 fn step_reference(n: u32) -> StepReference {
-    let b = 8u * n;
+    let b = RECORD * n;
+    let nx = b + RECORD;
     return StepReference(
-        table[b].xyz, table[b + 1u].xyz, table[b + 2u].xyz, table[b + 3u].xyz,
-        table[b + 10u].xyz, table[b + 4u].xyz, table[b + 5u].xyz, table[b + 6u].xyz,
-        table[b + 7u].xyz,
+        table[b + 1u].xyz, table[b + 2u].xyz, table[nx + 1u].xyz,
+        table[b + 3u].xyz, table[b + 4u].xyz, table[nx + 3u].xyz,
+        RefTrig(table[b + 5u].xyz, table[b + 6u].xyz),
+        RefTrig(table[b + 7u].xyz, table[b + 8u].xyz),
+        RefTrig(table[nx + 5u].xyz, table[nx + 6u].xyz),
+        table[b + 10u].xyz, table[b + 11u].xyz,
+        table[b + 12u].xyz, table[b + 13u].xyz, table[b + 14u].xyz, table[b + 15u].xyz,
+        table[b + 16u].xyz, table[b + 17u].xyz, table[b + 18u].xyz, table[b + 19u].xyz,
+        table[nx].xyz, table[nx + 9u].xyz,
     );
+}
+
+// τ_nom(t_n) of record n.
+fn tau_nom_at(n: u32) -> vec3<real> {
+    return table[RECORD * n + 9u].xyz;
 }
 
 // ---- model/robot.rs ---------------------------------------------------------------------
 
-struct Trig {
-    c1: real, s2: real, c2: real, s3: real, c3: real,
-    s23: real, c23: real, c12: real, c123: real,
-}
-
-fn trig(q: vec3<real>) -> Trig {
-    let sc1 = sin_cos(q.x);
-    let sc2 = sin_cos(q.y);
-    let sc3 = sin_cos(q.z);
-    let s1 = sc1.x; let c1 = sc1.y;
-    let s2 = sc2.x; let c2 = sc2.y;
-    let s3 = sc3.x; let c3 = sc3.y;
-    let s12 = s1 * c2 + c1 * s2;
-    let c12 = c1 * c2 - s1 * s2;
-    let s23 = s2 * c3 + c2 * s3;
-    let c23 = c2 * c3 - s2 * s3;
-    let c123 = c12 * c3 - s12 * s3;
-    return Trig(c1, s2, c2, s3, c3, s23, c23, c12, c123);
-}
+// The sines and cosines M and C need (the rest of robot.rs's Trig serves G, here ΔG).
+struct Trig { s2: real, c2: real, s3: real, c3: real, s23: real, c23: real }
 
 struct Inertia { m11: real, m12: real, m13: real, m22: real, m23: real, m33: real }
 
@@ -107,9 +122,11 @@ fn inertia(t: Trig) -> Inertia {
     );
 }
 
-fn coriolis_times_qdot(t: Trig, qdot: vec3<real>) -> vec3<real> {
+// C(q, w) v with C_ij as printed (C is linear in its velocity argument w);
+// coriolis_times_qdot of robot.rs is coriolis(t, q̇, q̇).
+fn coriolis(t: Trig, w: vec3<real>, v: vec3<real>) -> vec3<real> {
     let d4 = params.d1234.w; let d5 = params.d56_gc12.x; let d6 = params.d56_gc12.y;
-    let w1 = qdot.x; let w2 = qdot.y; let w3 = qdot.z;
+    let w1 = w.x; let w2 = w.y; let w3 = w.z;
     let w12 = w1 + w2;
     let w123 = w12 + w3;
     let c11 = -w2 * d4 * t.s2 - d5 * t.s23 * (w2 + w3) - d6 * t.s3 * w3;
@@ -121,18 +138,9 @@ fn coriolis_times_qdot(t: Trig, qdot: vec3<real>) -> vec3<real> {
     let c31 = d5 * t.s23 * w1 + d6 * t.s3 * w12;
     let c32 = d6 * t.s3 * w12;
     return vec3<real>(
-        c11 * w1 + c12 * w2 + c13 * w3,
-        c21 * w1 + c22 * w2 + c23 * w3,
-        c31 * w1 + c32 * w2,
-    );
-}
-
-fn gravity(t: Trig) -> vec3<real> {
-    let gc1 = params.d56_gc12.z; let gc2 = params.d56_gc12.w; let gc3 = params.gc3_alpha1_dt_bound.x;
-    return vec3<real>(
-        gc1 * t.c1 + gc2 * t.c12 + gc3 * t.c123,
-        gc2 * t.c12 + gc3 * t.c123,
-        gc3 * t.c123,
+        c11 * v.x + c12 * v.y + c13 * v.z,
+        c21 * v.x + c22 * v.y + c23 * v.z,
+        c31 * v.x + c32 * v.y,
     );
 }
 
@@ -151,13 +159,102 @@ fn solve_inertia(m: Inertia, b: vec3<real>) -> vec3<real> {
     );
 }
 
-fn forward_dynamics(q: vec3<real>, qdot: vec3<real>, tau: vec3<real>, tau_d: vec3<real>) -> vec3<real> {
-    let t = trig(q);
-    let m = inertia(t);
-    let cq = coriolis_times_qdot(t, qdot);
-    let g = gravity(t);
-    let b = tau - cq - g - tau_d;
-    return solve_inertia(m, b);
+// ---- the dynamics as deviations from the reference ---------------------------------------
+
+// sin E and vers E = 1 − cos E, accurate relative to E however small.
+struct SinVers { s: real, v: real }
+
+fn sin_vers(e: real) -> SinVers {
+    let h = sin_cos(HALF * e);
+    return SinVers(TWO * h.x * h.y, TWO * h.x * h.x);
+}
+
+// Of a sum of angles.
+fn sin_vers_sum(a: SinVers, b: SinVers) -> SinVers {
+    return SinVers(a.s + b.s - a.s * b.v - a.v * b.s, a.v + b.v - a.v * b.v + a.s * b.s);
+}
+
+// sin(A − E) − sin A and cos(A − E) − cos A: small when E is.
+fn sin_drop(sa: real, ca: real, e: SinVers) -> real {
+    return -sa * e.v - ca * e.s;
+}
+fn cos_drop(sa: real, ca: real, e: SinVers) -> real {
+    return sa * e.s - ca * e.v;
+}
+
+// Sine and cosine of q_d's joint 2, 3 and 2+3 angles, and of 1, 1+2, 1+2+3 (for G).
+struct RefAngles {
+    s2: real, c2: real, s3: real, c3: real, s23: real, c23: real,
+    s1: real, c1: real, s12: real, c12: real, s123: real, c123: real,
+}
+
+fn ref_angles(r: RefTrig) -> RefAngles {
+    let s12 = r.s.x * r.c.y + r.c.x * r.s.y;
+    let c12 = r.c.x * r.c.y - r.s.x * r.s.y;
+    return RefAngles(
+        r.s.y, r.c.y, r.s.z, r.c.z,
+        r.s.y * r.c.z + r.c.y * r.s.z, r.c.y * r.c.z - r.s.y * r.s.z,
+        r.s.x, r.c.x, s12, c12, s12 * r.c.z + c12 * r.s.z, c12 * r.c.z - s12 * r.s.z,
+    );
+}
+
+// At q = q_d − e1: the trig of q, its deviation from the reference's, and G(q) − G(q_d).
+struct Kinematics { t: Trig, td: Trig, dt: Trig, dg: vec3<real> }
+
+fn kinematics(r: RefTrig, e1: vec3<real>) -> Kinematics {
+    let a = ref_angles(r);
+    let e_1 = sin_vers(e1.x);
+    let e_2 = sin_vers(e1.y);
+    let e_3 = sin_vers(e1.z);
+    let e_23 = sin_vers_sum(e_2, e_3);
+    let e_12 = sin_vers_sum(e_1, e_2);
+    let e_123 = sin_vers_sum(e_12, e_3);
+    let td = Trig(a.s2, a.c2, a.s3, a.c3, a.s23, a.c23);
+    let dt = Trig(
+        sin_drop(a.s2, a.c2, e_2), cos_drop(a.s2, a.c2, e_2),
+        sin_drop(a.s3, a.c3, e_3), cos_drop(a.s3, a.c3, e_3),
+        sin_drop(a.s23, a.c23, e_23), cos_drop(a.s23, a.c23, e_23),
+    );
+    let t = Trig(td.s2 + dt.s2, td.c2 + dt.c2, td.s3 + dt.s3, td.c3 + dt.c3, td.s23 + dt.s23, td.c23 + dt.c23);
+    // G is gc-weighted cosines of q1, q1 + q2, q1 + q2 + q3 (robot.rs's gravity).
+    let dc1 = cos_drop(a.s1, a.c1, e_1);
+    let dc12 = cos_drop(a.s12, a.c12, e_12);
+    let dc123 = cos_drop(a.s123, a.c123, e_123);
+    let gc1 = params.d56_gc12.z; let gc2 = params.d56_gc12.w; let gc3 = params.gc3_alpha1_dt_bound.x;
+    let dg = vec3<real>(
+        gc1 * dc1 + gc2 * dc12 + gc3 * dc123,
+        gc2 * dc12 + gc3 * dc123,
+        gc3 * dc123,
+    );
+    return Kinematics(t, td, dt, dg);
+}
+
+// [M(q) − M(q_d)] v: M is affine in c2, c3, c23.
+fn inertia_change_times(dt: Trig, v: vec3<real>) -> vec3<real> {
+    let d4 = params.d1234.w; let d5 = params.d56_gc12.x; let d6 = params.d56_gc12.y;
+    let m11 = TWO * d4 * dt.c2 + TWO * d5 * dt.c23 + TWO * d6 * dt.c3;
+    let m12 = d4 * dt.c2 + d5 * dt.c23 + TWO * d6 * dt.c3;
+    let m13 = d5 * dt.c23 + d6 * dt.c3;
+    let m22 = TWO * d6 * dt.c3;
+    let m23 = d6 * dt.c3;
+    return vec3<real>(
+        m11 * v.x + m12 * v.y + m13 * v.z,
+        m12 * v.x + m22 * v.y + m23 * v.z,
+        m13 * v.x + m23 * v.y,
+    );
+}
+
+// ë1 = q̈_d − q̈ from eq. (1): M(q) ë1 = M(q) q̈_d + C(q,q̇)q̇ + G(q) + τ_d − τ, every term taken
+// as a change from the reference's inverse dynamics τ_nom = M(q_d)q̈_d + C(q_d,q̇_d)q̇_d +
+// G(q_d) + τ_d:
+//   M(q) ë1 = [M(q) − M(q_d)] q̈_d + [C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d] + [G(q) − G(q_d)] − (τ − τ_nom),
+// where, with q̇ = q̇_d − ė1 and C linear in its velocity argument,
+//   C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d = C_{q−q_d}(q̇)q̇ − C_{q_d}(q̇)ė1 − C_{q_d}(ė1)q̇_d.
+fn error_dynamics(k: Kinematics, qdot: vec3<real>, qd_dot: vec3<real>, e1_dot: vec3<real>,
+                  qd_ddot: vec3<real>, tau_minus_nom: vec3<real>) -> vec3<real> {
+    let dcq = coriolis(k.dt, qdot, qdot) - coriolis(k.td, qdot, e1_dot) - coriolis(k.td, e1_dot, qd_dot);
+    let b = inertia_change_times(k.dt, qd_ddot) + dcq + k.dg - tau_minus_nom;
+    return solve_inertia(inertia(k.t), b);
 }
 
 // ---- model/rise.rs ----------------------------------------------------------------------
@@ -169,8 +266,9 @@ fn sgn(x: vec3<real>) -> vec3<real> {
         - select(vec3<real>(ZERO), vec3<real>(ONE), x < vec3<real>(ZERO));
 }
 
-fn torque(law: RiseLaw, e2: vec3<real>, nu: vec3<real>) -> vec3<real> {
-    return law.ks1 * (e2 - law.e2_0) + nu;
+// τ − τ_nom = (ks+1) e2 + μ   (eq. 8 with ν = μ + (ks+1) e2(0) + τ_nom).
+fn torque(law: RiseLaw, e2: vec3<real>, mu: vec3<real>) -> vec3<real> {
+    return law.ks1 * e2 + mu;
 }
 
 fn nu_dot(law: RiseLaw, e2: vec3<real>) -> vec3<real> {
@@ -179,46 +277,61 @@ fn nu_dot(law: RiseLaw, e2: vec3<real>) -> vec3<real> {
 
 // ---- sim.rs -----------------------------------------------------------------------------
 
-// x = [q, q̇, ν] at an RK4 stage, carried with its deviations e1 = q_d − q, ė1 = q̇_d − q̇.
-struct Stage { q: vec3<real>, qdot: vec3<real>, e1: vec3<real>, e1_dot: vec3<real>, nu: vec3<real> }
-// ẋ = [q̇, q̈, ν̇].
-struct Rate { q: vec3<real>, qdot: vec3<real>, nu: vec3<real> }
+// x = [q, q̇, ν] at an RK4 stage, as (e1, ė1, μ) plus q̇ itself.
+struct Stage { qdot: vec3<real>, e1: vec3<real>, e1_dot: vec3<real>, mu: vec3<real> }
+// ẋ = [q̇, q̈, ν̇], carried as (ė1, ë1, ν̇): q̇ = q̇_d − ė1, q̈ = q̈_d − ë1.
+struct Rate { e1_dot: vec3<real>, e1_ddot: vec3<real>, nu: vec3<real> }
 
-fn closed_loop_rhs(law: RiseLaw, tau_d: vec3<real>, x: Stage) -> Rate {
+fn closed_loop_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>, x: Stage) -> Rate {
     let e2 = x.e1_dot + law.alpha1 * x.e1;
-    let tau = torque(law, e2, x.nu);
-    let qddot = forward_dynamics(x.q, x.qdot, tau, tau_d);
-    return Rate(x.qdot, qddot, nu_dot(law, e2));
+    let tau = torque(law, e2, x.mu);
+    let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, x.e1_dot, qd_ddot, tau);
+    return Rate(x.e1_dot, e1_ddot, nu_dot(law, e2));
 }
 
-// x + c·h·k, with the deviations moved by the reference's change over c·h.
-fn stage(x: Stage, ch: real, k: Rate, dqd: vec3<real>, dqd_dot: vec3<real>) -> Stage {
-    return Stage(
-        x.q + ch * k.q,
-        x.qdot + ch * k.qdot,
-        x.e1 + dqd - ch * k.q,
-        x.e1_dot + dqd_dot - ch * k.qdot,
-        x.nu + ch * k.nu,
-    );
+// Change of the stored deviations over c·h at rate k, with the reference's stage defects.
+struct Increment { e1: vec3<real>, e1_dot: vec3<real>, mu: vec3<real> }
+
+fn increment(ch: real, k: Rate, de: vec3<real>, dd: vec3<real>, dtau_nom: vec3<real>) -> Increment {
+    return Increment(de + ch * k.e1_dot, dd + ch * k.e1_ddot, ch * k.nu - dtau_nom);
 }
 
-fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Stage {
-    let k1 = closed_loop_rhs(law, r.tau_d0, x);
-    let k2 = closed_loop_rhs(law, r.tau_dh, stage(x, HALF * h, k1, r.dqd_h, r.dqd_dot_h));
-    let k3 = closed_loop_rhs(law, r.tau_dh, stage(x, HALF * h, k2, r.dqd_h, r.dqd_dot_h));
-    let k4 = closed_loop_rhs(law, r.tau_d1, stage(x, h, k3, r.dqd_1, r.dqd_dot_1));
+// The stage x + d, at a time where the reference velocity is qd_dot.
+fn stage(x: Stage, d: Increment, qd_dot: vec3<real>) -> Stage {
+    let e1_dot = x.e1_dot + d.e1_dot;
+    return Stage(qd_dot - e1_dot, x.e1 + d.e1, e1_dot, x.mu + d.mu);
+}
+
+fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Increment {
+    let hh = HALF * h;
+    let k1 = closed_loop_rhs(law, r.trig0, r.qd_dot0, r.qd_ddot0, x);
+    let x2 = stage(x, increment(hh, k1, r.de2, r.dd2, r.dtau_nom_h), r.qd_doth);
+    let k2 = closed_loop_rhs(law, r.trigh, r.qd_doth, r.qd_ddoth, x2);
+    let x3 = stage(x, increment(hh, k2, r.de3, r.dd3, r.dtau_nom_h), r.qd_doth);
+    let k3 = closed_loop_rhs(law, r.trigh, r.qd_doth, r.qd_ddoth, x3);
+    let x4 = stage(x, increment(h, k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
+    let k4 = closed_loop_rhs(law, r.trig1, r.qd_dot1, r.qd_ddot1, x4);
     let k = Rate(
-        (k1.q + TWO * k2.q + TWO * k3.q + k4.q) / SIX,
-        (k1.qdot + TWO * k2.qdot + TWO * k3.qdot + k4.qdot) / SIX,
+        (k1.e1_dot + TWO * k2.e1_dot + TWO * k3.e1_dot + k4.e1_dot) / SIX,
+        (k1.e1_ddot + TWO * k2.e1_ddot + TWO * k3.e1_ddot + k4.e1_ddot) / SIX,
         (k1.nu + TWO * k2.nu + TWO * k3.nu + k4.nu) / SIX,
     );
-    return stage(x, h, k, r.dqd_1, r.dqd_dot_1);
+    return increment(h, k, r.de5, r.dd5, r.dtau_nom_1);
+}
+
+// Compensated (Kahan) accumulation: x += d, carrying the rounding error in c.
+struct Acc { x: vec3<real>, c: vec3<real> }
+
+fn accumulate(s: Acc, d: vec3<real>) -> Acc {
+    let y = d - s.c;
+    let t = s.x + y;
+    return Acc(t, (t - s.x) - y);
 }
 
 // The divergence test of sim.rs, on q, q̇ and ν (NaN fails every comparison).
-fn within_bound(x: Stage, bound: real) -> bool {
+fn within_bound(q: vec3<real>, qdot: vec3<real>, nu: vec3<real>, bound: real) -> bool {
     let b = vec3<real>(bound);
-    return all(abs(x.q) <= b) && all(abs(x.qdot) <= b) && all(abs(x.nu) <= b);
+    return all(abs(q) <= b) && all(abs(qdot) <= b) && all(abs(nu) <= b);
 }
 
 @compute @workgroup_size(64)
@@ -232,50 +345,54 @@ fn closed_loop(@builtin(global_invocation_id) gid: vec3<u32>) {
     let bound = params.gc3_alpha1_dt_bound.w;
     let g = gains[i];
 
-    // Stored between dispatches: e1, ė1, ν (q and q̇ are rebuilt from the reference).
-    var e1: vec3<real>;
-    var e1_dot: vec3<real>;
-    var nu: vec3<real>;
+    // Stored between dispatches: e1, ė1, μ with their Kahan compensations, the MRSE sum and
+    // its compensation, and whether the run is alive.
+    var e1: Acc;
+    var e1_dot: Acc;
+    var mu: Acc;
     var sum: real;
     var comp: real;
     var alive: real;
     var e2_0: vec3<real>;
+    let base = 8u * i;
     if (segment.first == 1u) {
-        e1 = params.e1_0_inv_n.xyz;
-        e1_dot = params.e1_dot_0.xyz;
-        nu = vec3<real>(ZERO);
+        let zero = vec3<real>(ZERO);
+        e1 = Acc(params.e1_0_inv_n.xyz, zero);
+        e1_dot = Acc(params.e1_dot_0.xyz, zero);
         sum = ZERO;
         comp = ZERO;
         alive = ONE;
-        e2_0 = e1_dot + alpha1 * e1;
+        e2_0 = e1_dot.x + alpha1 * e1.x;
+        // ν(0) = 0.
+        mu = Acc(-(g.x + ONE) * e2_0 - tau_nom_at(segment.step0 - segment.table_step0), zero);
     } else {
-        let s0 = state[4u * i];
-        let s1 = state[4u * i + 1u];
-        let s2 = state[4u * i + 2u];
-        e1 = s0.xyz;
-        e1_dot = s1.xyz;
-        nu = s2.xyz;
+        let s0 = state[base];
+        let s1 = state[base + 1u];
+        let s2 = state[base + 2u];
+        e1 = Acc(s0.xyz, state[base + 4u].xyz);
+        e1_dot = Acc(s1.xyz, state[base + 5u].xyz);
+        mu = Acc(s2.xyz, state[base + 6u].xyz);
         sum = s0.w;
         comp = s1.w;
         alive = s2.w;
-        e2_0 = state[4u * i + 3u].xyz;
+        e2_0 = state[base + 3u].xyz;
     }
     let law = RiseLaw(g.x + ONE, alpha1, g.z, g.y, e2_0);
 
     if (alive > HALF) {
         for (var k = 0u; k < segment.steps; k++) {
             let r = step_reference(segment.step0 + k - segment.table_step0);
-            let x = Stage(r.qd - e1, r.qd_dot - e1_dot, e1, e1_dot, nu);
-            let xn = rk4_step(law, r, x, h);
-            if (!within_bound(xn, bound)) {
+            let x = Stage(r.qd_dot0 - e1_dot.x, e1.x, e1_dot.x, mu.x);
+            let d = rk4_step(law, r, x, h);
+            e1 = accumulate(e1, d.e1);
+            e1_dot = accumulate(e1_dot, d.e1_dot);
+            mu = accumulate(mu, d.mu);
+            if (!within_bound(r.qd1 - e1.x, r.qd_dot1 - e1_dot.x, mu.x + law.ks1 * e2_0 + r.tau_nom1, bound)) {
                 alive = ZERO;
                 break;
             }
-            e1 = xn.e1;
-            e1_dot = xn.e1_dot;
-            nu = xn.nu;
             // ‖e1(t_i)‖, summed with Kahan compensation.
-            let y = sqrt(dot(e1, e1)) - comp;
+            let y = sqrt(dot(e1.x, e1.x)) - comp;
             let t = sum + y;
             comp = (t - sum) - y;
             sum = t;
@@ -285,9 +402,12 @@ fn closed_loop(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (segment.last == 1u) {
         fitness[i] = select(-ONE, sum * params.e1_0_inv_n.w, alive > HALF);
     } else {
-        state[4u * i] = vec4<real>(e1, sum);
-        state[4u * i + 1u] = vec4<real>(e1_dot, comp);
-        state[4u * i + 2u] = vec4<real>(nu, alive);
-        state[4u * i + 3u] = vec4<real>(e2_0, ZERO);
+        state[base] = vec4<real>(e1.x, sum);
+        state[base + 1u] = vec4<real>(e1_dot.x, comp);
+        state[base + 2u] = vec4<real>(mu.x, alive);
+        state[base + 3u] = vec4<real>(e2_0, ZERO);
+        state[base + 4u] = vec4<real>(e1.c, ZERO);
+        state[base + 5u] = vec4<real>(e1_dot.c, ZERO);
+        state[base + 6u] = vec4<real>(mu.c, ZERO);
     }
 }

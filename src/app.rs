@@ -295,7 +295,8 @@ pub fn make_evaluator(b: &BackendArgs, cl: ClosedLoop) -> Result<Box<dyn Evaluat
         Backend::Auto => {
             let found = list_adapters();
             let real = found.iter().any(|a| a.device_type != "Cpu")
-                && (b.precision == Precision::F32 || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
+                && (b.precision == Precision::F32
+                    || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
             if real || b.adapter.is_some() {
                 match gpu(cl.clone()) {
                     Ok(e) => {
@@ -311,7 +312,10 @@ pub fn make_evaluator(b: &BackendArgs, cl: ClosedLoop) -> Result<Box<dyn Evaluat
             } else if real {
                 "the GPU failed".to_string()
             } else {
-                format!("only software adapters found ({}); --backend gpu uses them", found[0].name)
+                format!(
+                    "only software adapters found ({}); --backend gpu uses them",
+                    found[0].name
+                )
             };
             eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
             Ok(Box::new(e))
@@ -327,11 +331,18 @@ fn devices(a: DevicesArgs) -> Result<()> {
             if all.is_empty() {
                 return print_stdout("no GPU adapter found\n");
             }
-            let mut s = format!("{:<44} {:<8} {:<14} {:<4} {}\n", "name", "backend", "type", "f64", "driver");
+            let mut s = format!(
+                "{:<44} {:<8} {:<14} {:<4} {}\n",
+                "name", "backend", "type", "f64", "driver"
+            );
             for d in &all {
                 s.push_str(&format!(
                     "{:<44} {:<8} {:<14} {:<4} {}\n",
-                    d.name, d.backend, d.device_type, if d.f64 { "yes" } else { "no" }, d.driver
+                    d.name,
+                    d.backend,
+                    d.device_type,
+                    if d.f64 { "yes" } else { "no" },
+                    d.driver
                 ));
             }
             print_stdout(&s)

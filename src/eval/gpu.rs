@@ -15,7 +15,9 @@ use wgpu::util::DeviceExt;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
 use crate::model::rise::Gains;
+use crate::model::robot::{coriolis_times_qdot, gravity, inertia_matrix, Trig};
 use crate::sim::ClosedLoop;
+use nalgebra::Vector3;
 
 /// Floating-point width of the shader.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -143,7 +145,10 @@ fn ranked_adapters(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
 }
 
 fn one_line(s: impl std::fmt::Display) -> String {
-    s.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+    s.to_string()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Instance, adapter, device and queue, made once.
@@ -205,7 +210,13 @@ impl GpuContext {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         }))
-        .map_err(|e| Error::device(format!("cannot open {}: {}", adapter.get_info().name, one_line(e))))?;
+        .map_err(|e| {
+            Error::device(format!(
+                "cannot open {}: {}",
+                adapter.get_info().name,
+                one_line(e)
+            ))
+        })?;
         let fault = Arc::new(Mutex::new(None::<String>));
         let f = fault.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -268,10 +279,12 @@ impl GpuContext {
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
         let source = format!("{}\n{}", precision.prelude(), body);
         self.scoped("compiling the shader", || {
-            let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(entry),
-                source: wgpu::ShaderSource::Wgsl(Cow::Owned(source)),
-            });
+            let module = self
+                .device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(entry),
+                    source: wgpu::ShaderSource::Wgsl(Cow::Owned(source)),
+                });
             let pipeline = self
                 .device
                 .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -318,8 +331,10 @@ impl GpuContext {
 /// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
 const TABLE_STEPS: u64 = 16_384;
 const WORKGROUP: u32 = 64;
-/// Reals per gain set in the state buffer: four vec4.
-const STATE_REALS: u64 = 16;
+/// vec4 per step in the reference table (`RECORD` in the shader).
+const RECORD: usize = 20;
+/// Reals per gain set in the state buffer: eight vec4.
+const STATE_REALS: u64 = 32;
 
 struct Buffers {
     capacity: usize,
@@ -352,8 +367,11 @@ impl GpuEvaluator {
     pub fn new(cl: ClosedLoop, opts: GpuOptions) -> Result<GpuEvaluator> {
         let p = opts.precision;
         let ctx = GpuContext::new(opts.adapter.as_deref(), p == Precision::F64)?;
-        let (pipeline, bgl) =
-            ctx.pipeline(p, include_str!("../../shaders/closed_loop.wgsl"), "closed_loop")?;
+        let (pipeline, bgl) = ctx.pipeline(
+            p,
+            include_str!("../../shaders/closed_loop.wgsl"),
+            "closed_loop",
+        )?;
 
         // Params: see `struct Params` in the shader.
         let pl = &cl.plant;
@@ -362,19 +380,36 @@ impl GpuEvaluator {
         let e1_0: Vec<f64> = (0..3).map(|j| r0.qd[j] - q0[j]).collect();
         let e1_dot_0: Vec<f64> = (0..3).map(|j| r0.qd_dot[j] - qdot0[j]).collect();
         let params = [
-            pl.d[0], pl.d[1], pl.d[2], pl.d[3], //
-            pl.d[4], pl.d[5], pl.gc[0], pl.gc[1], //
-            pl.gc[2], cl.controller.alpha1, cl.scenario.dt, cl.scenario.divergence_bound, //
-            e1_0[0], e1_0[1], e1_0[2], 1.0 / cl.steps() as f64, //
-            e1_dot_0[0], e1_dot_0[1], e1_dot_0[2], 0.0,
+            pl.d[0],
+            pl.d[1],
+            pl.d[2],
+            pl.d[3], //
+            pl.d[4],
+            pl.d[5],
+            pl.gc[0],
+            pl.gc[1], //
+            pl.gc[2],
+            cl.controller.alpha1,
+            cl.scenario.dt,
+            cl.scenario.divergence_bound, //
+            e1_0[0],
+            e1_0[1],
+            e1_0[2],
+            1.0 / cl.steps() as f64, //
+            e1_dot_0[0],
+            e1_dot_0[1],
+            e1_dot_0[2],
+            0.0,
         ];
         let table_steps = cl.steps().min(TABLE_STEPS);
         let (params, segment, table) = ctx.scoped("allocating GPU buffers", || {
-            let params = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("params"),
-                contents: &p.pack(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
+            let params = ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("params"),
+                    contents: &p.pack(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
             let segment = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("segment"),
                 size: 32,
@@ -383,7 +418,7 @@ impl GpuEvaluator {
             });
             let table = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("table"),
-                size: (table_steps + 1) * 32 * p.bytes(),
+                size: (table_steps + 1) * RECORD as u64 * 4 * p.bytes(),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
@@ -393,7 +428,8 @@ impl GpuEvaluator {
         let stride = STATE_REALS * p.bytes();
         let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
         let by_buffer = ctx.limits.max_buffer_size / stride;
-        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) * u64::from(WORKGROUP);
+        let by_groups =
+            u64::from(ctx.limits.max_compute_workgroups_per_dimension) * u64::from(WORKGROUP);
         let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
         if let Some(m) = opts.max_chunk {
             chunk_cap = chunk_cap.min(m.max(1));
@@ -427,33 +463,68 @@ impl GpuEvaluator {
         self.chunk_cap
     }
 
-    /// The per-step reference records of `shaders/closed_loop.wgsl` for steps
-    /// step0..step0 + table_steps (plus one), computed in f64: the differences of q_d and q̇_d
-    /// over a half and a whole step are taken here, before rounding to the shader's precision.
+    /// The per-step reference records of `shaders/closed_loop.wgsl` (see `step_reference`
+    /// there) for steps step0..=step0 + table_steps, computed in f64: the changes of the
+    /// reference's inverse dynamics τ_nom and the stage defects of q_d and q̇_d are taken here, before rounding to the
+    /// shader's precision.
     fn fill_table(&mut self, step0: u64) -> Result<()> {
         if self.table_step0 == Some(step0) {
             return Ok(());
         }
         let h = self.cl.scenario.dt;
         let sc = &self.cl.scenario;
-        let mut v = Vec::with_capacity((self.table_steps as usize + 1) * 32);
-        let diff = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let plant = &self.cl.plant;
+        // q_d, q̇_d, q̈_d, τ_nom, sin q_d, cos q_d at t.
+        let at = |t: f64| {
+            let r = sc.reference(t);
+            let qd_ddot = sc.desired.second_derivative(t);
+            // τ_nom = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + G(q_d) + τ_d.
+            let trig = Trig::new(&r.qd);
+            let m = inertia_matrix(plant, &r.qd) * Vector3::from(qd_ddot);
+            let cq = coriolis_times_qdot(plant, &trig, &r.qd_dot);
+            let g = gravity(plant, &trig);
+            let tau_nom: [f64; 3] = std::array::from_fn(|j| m[j] + cq[j] + g[j] + r.tau_d[j]);
+            let s = r.qd.map(f64::sin);
+            let c = r.qd.map(f64::cos);
+            (r.qd, r.qd_dot, qd_ddot, tau_nom, s, c)
+        };
+        // a − b − c·w, per component.
+        let defect = |a: [f64; 3], b: [f64; 3], c: f64, w: [f64; 3]| {
+            std::array::from_fn::<f64, 3, _>(|j| (a[j] - b[j]) - c * w[j])
+        };
+        let mut v = Vec::with_capacity((self.table_steps as usize + 1) * RECORD * 4);
         for n in step0..=step0 + self.table_steps {
             // The same time expressions as sim.rs: t_n = n·dt, t_n + dt/2, (n+1)·dt.
             let t0 = n as f64 * h;
-            let r0 = sc.reference(t0);
-            let rh = sc.reference(t0 + 0.5 * h);
-            let r1 = sc.reference((n + 1) as f64 * h);
-            for a in [
-                r0.qd,
-                r0.qd_dot,
-                r0.tau_d,
-                rh.tau_d,
-                diff(rh.qd, r0.qd),
-                diff(rh.qd_dot, r0.qd_dot),
-                diff(r1.qd, r0.qd),
-                diff(r1.qd_dot, r0.qd_dot),
-            ] {
+            let (qd0, v0, a0, nom0, s0, c0) = at(t0);
+            let (qdh, vh, ah, nomh, sh, ch) = at(t0 + 0.5 * h);
+            let (qd1, v1, a1, nom1, _, _) = at((n + 1) as f64 * h);
+            let simpson = |x0: [f64; 3], xh: [f64; 3], x1: [f64; 3]| {
+                std::array::from_fn::<f64, 3, _>(|j| (x0[j] + 4.0 * xh[j] + x1[j]) / 6.0)
+            };
+            let record: [[f64; 3]; RECORD] = [
+                qd0,
+                v0,
+                vh,
+                a0,
+                ah,
+                s0,
+                c0,
+                sh,
+                ch,
+                nom0,
+                defect(nomh, nom0, 0.0, nom0),
+                defect(nom1, nom0, 0.0, nom0),
+                defect(qdh, qd0, 0.5 * h, v0),
+                defect(qdh, qd0, 0.5 * h, vh),
+                defect(qd1, qd0, h, vh),
+                defect(qd1, qd0, h, simpson(v0, vh, v1)),
+                defect(vh, v0, 0.5 * h, a0),
+                defect(vh, v0, 0.5 * h, ah),
+                defect(v1, v0, h, ah),
+                defect(v1, v0, h, simpson(a0, ah, a1)),
+            ];
+            for a in record {
                 v.extend_from_slice(&a);
                 v.push(0.0);
             }
@@ -605,15 +676,20 @@ impl GpuEvaluator {
     pub fn sin_cos(&self, xs: &[f64]) -> Result<Vec<(f64, f64)>> {
         let p = self.opts.precision;
         let ctx = &self.ctx;
-        let (pipeline, bgl) =
-            ctx.pipeline(p, include_str!("../../shaders/sin_cos_check.wgsl"), "sin_cos_check")?;
+        let (pipeline, bgl) = ctx.pipeline(
+            p,
+            include_str!("../../shaders/sin_cos_check.wgsl"),
+            "sin_cos_check",
+        )?;
         let n = xs.len().max(1) as u64;
         let (input, output, staging, bg) = ctx.scoped("allocating GPU buffers", || {
-            let input = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("xs"),
-                contents: &p.pack(xs),
-                usage: wgpu::BufferUsages::STORAGE,
-            });
+            let input = ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("xs"),
+                    contents: &p.pack(xs),
+                    usage: wgpu::BufferUsages::STORAGE,
+                });
             let output = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("sin_cos"),
                 size: n * 2 * p.bytes(),
@@ -658,7 +734,10 @@ impl GpuEvaluator {
         ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
         let v = p.unpack(&ctx.read_back(&staging, n * 2 * p.bytes(), self.opts.timeout)?);
         drop(input);
-        Ok(v.chunks_exact(2).take(xs.len()).map(|c| (c[0], c[1])).collect())
+        Ok(v.chunks_exact(2)
+            .take(xs.len())
+            .map(|c| (c[0], c[1]))
+            .collect())
     }
 }
 

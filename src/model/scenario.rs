@@ -57,6 +57,14 @@ impl Sinusoids {
         (v, dv)
     }
 
+    /// Second time derivative at t.
+    pub fn second_derivative(&self, t: f64) -> [f64; 3] {
+        std::array::from_fn(|j| {
+            let w = self.frequency[j];
+            -self.amplitude[j] * w * w * (w * t + self.phase[j]).sin()
+        })
+    }
+
     fn validate(&self, name: &str) -> Result<()> {
         let all = self
             .amplitude

@@ -1,0 +1,346 @@
+//! The WGSL shader against the CPU reference, on whatever adapter wgpu finds (in CI: Mesa's
+//! lavapipe). With RISE_PSO_REQUIRE_GPU set, no adapter is a failure; without it, these tests
+//! say loudly that they skipped.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rise_pso::eval::cpu::CpuEvaluator;
+use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
+use rise_pso::model::rise::ControllerParams;
+use rise_pso::model::robot::RobotParams;
+use rise_pso::model::scenario::{Scenario, Start};
+use rise_pso::sim::ClosedLoop;
+use rise_pso::{Evaluator, Gains};
+
+/// None (after saying so) when there is no adapter and none is required.
+fn gpu_available(precision: Precision) -> bool {
+    let all = list_adapters();
+    let ok = all.iter().any(|a| precision == Precision::F32 || a.f64);
+    if !ok {
+        let msg = format!(
+            "no GPU adapter with {} found (adapters: {:?})",
+            precision.name(),
+            all.iter().map(|a| &a.name).collect::<Vec<_>>()
+        );
+        if std::env::var_os("RISE_PSO_REQUIRE_GPU").is_some() {
+            panic!("RISE_PSO_REQUIRE_GPU is set but {msg}");
+        }
+        eprintln!("\n!!!!! SKIPPED GPU TEST: {msg} !!!!!\n");
+    }
+    ok
+}
+
+fn closed_loop(start: Start, alpha1: f64, horizon: f64) -> ClosedLoop {
+    let scenario = Scenario {
+        start,
+        horizon,
+        ..Scenario::default()
+    };
+    ClosedLoop::new(
+        &RobotParams::default(),
+        &scenario,
+        &ControllerParams { alpha1 },
+    )
+    .unwrap()
+}
+
+fn gpu(cl: &ClosedLoop, precision: Precision) -> GpuEvaluator {
+    GpuEvaluator::new(
+        cl.clone(),
+        GpuOptions {
+            precision,
+            ..GpuOptions::default()
+        },
+    )
+    .unwrap()
+}
+
+/// 300 gain sets: 3/4 uniform in the paper's box, 1/4 in its diverging corner.
+fn random_gains(seed: u64, n: usize) -> Vec<Gains> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            if i % 4 == 3 {
+                Gains::new(
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(25.0..30.0),
+                )
+            } else {
+                Gains::new(
+                    rng.random_range(0.0..30.0),
+                    rng.random_range(0.0..30.0),
+                    rng.random_range(0.0..30.0),
+                )
+            }
+        })
+        .collect()
+}
+
+struct Comparison {
+    worst: f64,
+    p95: f64,
+    median: f64,
+    compared: usize,
+    diverged: usize,
+    /// Runs one side calls diverged and the other failed but finite (MRSE >= 1).
+    verdict_flips: usize,
+}
+
+/// Relative differences where the CPU's MRSE < 1, and the divergence verdicts. A run whose
+/// MRSE is >= 1 has failed to track: the arm slips over and whirls, and near the upright
+/// position rounding decides which way it falls, so its value is not compared (as the issue
+/// asks: "agrees wherever MRSE < 1"). Its verdict may differ only as a failure either way: one
+/// side diverged, the other finite with MRSE >= 1; such flips are counted.
+fn compare(cpu: &[f64], gpu: &[f64], gains: &[Gains], what: &str) -> Comparison {
+    let mut rel = Vec::new();
+    let mut diverged = 0;
+    let mut verdict_flips = 0;
+    for ((c, g), k) in cpu.iter().zip(gpu).zip(gains) {
+        assert!(!g.is_nan(), "{what} {k:?}: NaN");
+        diverged += usize::from(c.is_infinite());
+        if *c < 1.0 {
+            assert!(g.is_finite(), "{what} {k:?}: cpu {c}, gpu diverged");
+            rel.push((((g - c) / c).abs(), *k, *c, *g));
+        } else if c.is_infinite() != g.is_infinite() {
+            let finite = if c.is_finite() { *c } else { *g };
+            assert!(finite >= 1.0, "{what} {k:?}: cpu {c}, gpu {g}");
+            verdict_flips += 1;
+        }
+    }
+    rel.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (r, k, c, g) in rel.iter().rev().take(2) {
+        eprintln!("  {what}: largest: {k:?} cpu {c} gpu {g} rel {r:.2e}");
+    }
+    Comparison {
+        worst: rel.last().unwrap().0,
+        p95: rel[(rel.len() * 95) / 100].0,
+        median: rel[rel.len() / 2].0,
+        compared: rel.len(),
+        diverged,
+        verdict_flips,
+    }
+}
+
+/// Tolerances on the relative difference over the runs with MRSE < 1.
+struct Tolerance {
+    worst: f64,
+    p95: f64,
+    median: f64,
+}
+
+fn check_precision(precision: Precision, tol: Tolerance) {
+    if !gpu_available(precision) {
+        return;
+    }
+    let gains = random_gains(2024, 300);
+    let mut total_diverged = 0;
+    for start in Start::ALL {
+        for alpha1 in [1.0, 5.0] {
+            let cl = closed_loop(start, alpha1, 10.0);
+            let cpu = CpuEvaluator::new(cl.clone(), None)
+                .unwrap()
+                .evaluate(&gains)
+                .unwrap();
+            let mut g = gpu(&cl, precision);
+            let got = g.evaluate(&gains).unwrap();
+            let what = format!("{} {start} alpha1={alpha1}", precision.name());
+            let c = compare(&cpu, &got, &gains, &what);
+            eprintln!(
+                "{what} on {}: worst {:.3e}, p95 {:.3e}, median {:.3e} over {} runs with MRSE < 1; {} diverged, {} verdict flips among failed runs",
+                g.adapter().name, c.worst, c.p95, c.median, c.compared, c.diverged, c.verdict_flips
+            );
+            assert!(c.compared >= 50);
+            assert!(
+                c.verdict_flips <= 3,
+                "{what}: {} verdict flips",
+                c.verdict_flips
+            );
+            assert!(c.worst <= tol.worst, "{what}: worst {}", c.worst);
+            assert!(c.p95 <= tol.p95, "{what}: p95 {}", c.p95);
+            assert!(c.median <= tol.median, "{what}: median {}", c.median);
+            total_diverged += c.diverged;
+        }
+    }
+    assert!(
+        total_diverged >= 20,
+        "the sample must include diverging runs"
+    );
+}
+
+#[test]
+fn f32_shader_matches_cpu_reference() {
+    // Measured on lavapipe: median <= 8e-6 in all four scenarios. The tail is set by the sign
+    // term: with start trajectory and alpha1 = 1 a few runs' f32 and f64 paths agree to 1e-4
+    // for 8 s and then part at an episode where sgn(e2) flips at different steps, worst 1.6e-2
+    // (see README, "How close f32 gets").
+    check_precision(
+        Precision::F32,
+        Tolerance {
+            worst: 3e-2,
+            p95: 5e-3,
+            median: 2e-4,
+        },
+    );
+}
+
+#[test]
+fn f64_shader_matches_cpu_reference() {
+    check_precision(
+        Precision::F64,
+        Tolerance {
+            worst: 1e-7,
+            p95: 1e-9,
+            median: 1e-12,
+        },
+    );
+}
+
+/// The f64 path's own sin/cos (lavapipe's built-ins return NaN for f64) to near f64 accuracy,
+/// over the range the arm's angles reach and beyond.
+#[test]
+fn f64_sin_cos_is_accurate() {
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let g = gpu(&closed_loop(Start::Zero, 5.0, 0.01), Precision::F64);
+    let mut xs: Vec<f64> = (0..4001).map(|i| -200.0 + 0.1 * i as f64 + 1e-3).collect();
+    xs.extend([
+        0.0,
+        -0.0,
+        1e-300,
+        std::f64::consts::FRAC_PI_4,
+        1e5 + 0.3,
+        -1e6 + 0.7,
+    ]);
+    let sc = g.sin_cos(&xs).unwrap();
+    let mut worst: f64 = 0.0;
+    for (x, (s, c)) in xs.iter().zip(sc) {
+        let (es, ec) = x.sin_cos();
+        // Absolute error against std, scaled by the argument's ulp (reduction error grows with |x|).
+        let tol = 4.0 * f64::EPSILON * (1.0 + x.abs() * 1e-3);
+        let err = (s - es).abs().max((c - ec).abs());
+        assert!(err <= tol, "sin_cos({x}) = ({s}, {c}), want ({es}, {ec})");
+        worst = worst.max(err);
+    }
+    eprintln!("f64 sin_cos worst absolute error {worst:.2e}");
+}
+
+/// A batch split into several chunks, and a horizon split into several dispatches (with a
+/// reference table refilled between them), give the same fitness as one chunk and one dispatch.
+#[test]
+fn chunks_and_split_horizons_agree() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let cl = closed_loop(Start::Trajectory, 5.0, 20.0);
+    let gains = random_gains(7, 700);
+    let whole = gpu(&cl, Precision::F32).evaluate(&gains).unwrap();
+    let mut split = GpuEvaluator::new(
+        cl.clone(),
+        GpuOptions {
+            max_chunk: Some(256),
+            work_per_dispatch: 256 * 1500,
+            ..GpuOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(split.chunk_capacity(), 256);
+    let parts = split.evaluate(&gains).unwrap();
+    assert_eq!(whole.len(), 700);
+    for (a, b) in whole.iter().zip(&parts) {
+        assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+    }
+    // And the evaluator is reusable: a smaller batch after a larger one.
+    let again = split.evaluate(&gains[..10]).unwrap();
+    assert_eq!(&again[..], &parts[..10]);
+    // The 20 s horizon exceeds the 16384-step table: this is the refilled-table path.
+    let cpu = CpuEvaluator::new(cl, None)
+        .unwrap()
+        .evaluate(&gains)
+        .unwrap();
+    let c = compare(&cpu, &parts, &gains, "f32 20 s");
+    eprintln!(
+        "f32 20 s: worst {:.3e}, p95 {:.3e}, median {:.3e}",
+        c.worst, c.p95, c.median
+    );
+    assert!(
+        c.worst <= 3e-2 && c.p95 <= 5e-3 && c.median <= 2e-4,
+        "worst {} p95 {} median {}",
+        c.worst,
+        c.p95,
+        c.median
+    );
+}
+
+/// Five million gain sets in one call (a short horizon keeps it quick on a software adapter).
+#[test]
+fn five_million_gain_sets() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let scenario = Scenario {
+        horizon: 0.002,
+        ..Scenario::default()
+    };
+    let cl = ClosedLoop::new(
+        &RobotParams::default(),
+        &scenario,
+        &ControllerParams::default(),
+    )
+    .unwrap();
+    let n = 5_000_000;
+    let gains: Vec<Gains> = (0..n)
+        .map(|i| Gains::new((i % 31) as f64, (i % 17) as f64, (i % 29) as f64))
+        .collect();
+    let mut g = gpu(&cl, Precision::F32);
+    let got = g.evaluate(&gains).unwrap();
+    assert_eq!(got.len(), n);
+    let cpu = CpuEvaluator::new(cl, None).unwrap();
+    let mut cpu = cpu;
+    for i in [0, 1, 4_999_999, 2_345_678, 1_048_575, 1_048_576] {
+        let want = cpu.evaluate(&gains[i..=i]).unwrap()[0];
+        assert!(
+            ((got[i] - want) / want).abs() < 1e-4,
+            "{i}: {} vs {want}",
+            got[i]
+        );
+    }
+    eprintln!("5e6 gain sets in chunks of {}", g.chunk_capacity());
+}
+
+#[test]
+fn cli_gpu_backend_agrees_on_the_shared_reference() {
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let r = common::load_reference("mrse_reference.json");
+    let dir = tempfile::tempdir().unwrap();
+    let file = common::gains_file(dir.path(), &r.gains);
+    for (start, alpha1, want) in &r.cases {
+        let a = alpha1.to_string();
+        let o = common::run(&[
+            "evaluate",
+            "--backend",
+            "gpu",
+            "--precision",
+            "f64",
+            "--start",
+            start,
+            "--alpha1",
+            &a,
+            "--gains-file",
+            file.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        let got = common::mrse_column(&common::stdout(&o));
+        for (g, w) in got.iter().zip(want) {
+            match w {
+                None => assert_eq!(*g, f64::INFINITY),
+                Some(w) => assert!(((g - w) / w).abs() <= 1e-7, "{start} {a}: {g} vs {w}"),
+            }
+        }
+    }
+}
