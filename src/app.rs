@@ -42,6 +42,8 @@ enum Command {
     Config(ConfigArgs),
     /// List the GPU adapters wgpu finds, best first.
     Devices(DevicesArgs),
+    /// Measure a backend's throughput in particle-steps per second.
+    Bench(BenchArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -173,6 +175,31 @@ struct PaperArgs {
 }
 
 #[derive(Args, Debug)]
+struct BenchArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// Gain sets, drawn uniformly from the paper's box [0, 30]^3.
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
+    particles: usize,
+    /// RK4 steps per gain set (the horizon is steps × dt).
+    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
+    steps: u64,
+    /// Seed of the gain sets.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    seed: u64,
+    /// Timed repetitions after the warm-up; the fastest is reported.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    repeat: usize,
+    /// Also compare a sample of 64 gain sets with the CPU reference.
+    #[arg(long)]
+    check: bool,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Args, Debug)]
 struct DevicesArgs {
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -231,6 +258,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Paper(a) => paper(a),
         Command::Config(a) => config(a),
         Command::Devices(a) => devices(a),
+        Command::Bench(a) => bench(a),
     }
 }
 
@@ -621,6 +649,140 @@ fn history_csv(rows: &[PaperRow]) -> String {
         s.push('\n');
     }
     s
+}
+
+/// Largest batch `bench` accepts.
+const MAX_BENCH_PARTICLES: usize = 100_000_000;
+
+#[derive(Serialize)]
+struct BenchCheck {
+    sampled: usize,
+    compared: usize,
+    max_rel_diff: f64,
+    verdict_mismatches: usize,
+}
+
+#[derive(Serialize)]
+struct BenchReport {
+    backend: &'static str,
+    adapter: String,
+    precision: &'static str,
+    particles: usize,
+    steps: u64,
+    start: Start,
+    alpha1: f64,
+    seconds: f64,
+    particle_steps_per_second: f64,
+    diverged: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    check: Option<BenchCheck>,
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
+    // particle-step is work on every backend and peer.
+    let mut cfg = load_config(&a.scenario)?;
+    if a.scenario.start.is_none() && a.scenario.config.is_none() {
+        cfg.scenario.start = Start::Trajectory;
+    }
+    if a.scenario.alpha1.is_none() && a.scenario.config.is_none() {
+        cfg.controller.alpha1 = 1.0;
+    }
+    if a.particles == 0 || a.particles > MAX_BENCH_PARTICLES {
+        return Err(Error::config(format!(
+            "--particles must be in 1..={MAX_BENCH_PARTICLES}, got {}",
+            a.particles
+        )));
+    }
+    if a.steps == 0 || a.steps > crate::model::scenario::MAX_STEPS {
+        return Err(Error::config(format!(
+            "--steps must be in 1..={}, got {}",
+            crate::model::scenario::MAX_STEPS,
+            a.steps
+        )));
+    }
+    if a.repeat == 0 {
+        return Err(Error::config("--repeat must be at least 1"));
+    }
+    cfg.scenario.horizon = a.steps as f64 * cfg.scenario.dt;
+    let cl = cfg.closed_loop()?;
+    let gains = bench_gains(a.particles, a.seed);
+    let mut ev = make_evaluator(&a.backend, cl.clone())?;
+    // Warm-up: buffers allocated, threads started, caches warm; not timed.
+    ev.prepare(gains.len())?;
+    ev.evaluate(&gains[..gains.len().min(64)])?;
+    let mut best = f64::INFINITY;
+    let mut mrse = Vec::new();
+    for _ in 0..a.repeat {
+        let t0 = std::time::Instant::now();
+        mrse = ev.evaluate(&gains)?;
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    let check = if a.check {
+        let idx: Vec<usize> = (0..64.min(gains.len()))
+            .map(|k| k * gains.len() / 64.min(gains.len()))
+            .collect();
+        let sample: Vec<Gains> = idx.iter().map(|&i| gains[i]).collect();
+        let reference = CpuEvaluator::new(cl, a.backend.threads)?.evaluate(&sample)?;
+        let mut c = BenchCheck {
+            sampled: sample.len(),
+            compared: 0,
+            max_rel_diff: 0.0,
+            verdict_mismatches: 0,
+        };
+        for (&i, r) in idx.iter().zip(&reference) {
+            let g = mrse[i];
+            if r.is_infinite() != g.is_infinite() {
+                c.verdict_mismatches += 1;
+            } else if r.is_finite() {
+                c.compared += 1;
+                c.max_rel_diff = c.max_rel_diff.max(((g - r) / r).abs());
+            }
+        }
+        Some(c)
+    } else {
+        None
+    };
+    let rep = BenchReport {
+        backend: ev.backend(),
+        adapter: ev.device(),
+        precision: ev.precision(),
+        particles: a.particles,
+        steps: a.steps,
+        start: cfg.scenario.start,
+        alpha1: cfg.controller.alpha1,
+        seconds: best,
+        particle_steps_per_second: a.particles as f64 * a.steps as f64 / best,
+        diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
+        check,
+    };
+    match a.format {
+        Format::Json => print_stdout(&(to_json(&rep)? + "\n")),
+        Format::Text => {
+            let mut s = format!(
+                "{} {} on {}: {} particles x {} steps in {:.4} s = {:.4e} particle-steps/s ({} diverged; start {}, alpha1 {})\n",
+                rep.backend, rep.precision, rep.adapter, rep.particles, rep.steps, rep.seconds,
+                rep.particle_steps_per_second, rep.diverged, rep.start, num(rep.alpha1)
+            );
+            if let Some(c) = &rep.check {
+                s.push_str(&format!(
+                    "check against the cpu reference: {} sampled, {} compared, largest relative difference {:.3e}, {} verdict mismatches\n",
+                    c.sampled, c.compared, c.max_rel_diff, c.verdict_mismatches
+                ));
+            }
+            print_stdout(&s)
+        }
+    }
+}
+
+/// `n` gain sets uniform in the paper's box [0, 30]^3 from a ChaCha8 stream: the same on every
+/// machine.
+pub fn bench_gains(n: usize, seed: u64) -> Vec<Gains> {
+    let box_ = PsoSettings::default();
+    pso::uniform_in_box(&box_.lower, &box_.upper, n, seed)
+        .chunks_exact(3)
+        .map(Gains::from_slice)
+        .collect()
 }
 
 fn config(a: ConfigArgs) -> Result<()> {

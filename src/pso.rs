@@ -139,6 +139,23 @@ fn uniform(rng: &mut ChaCha8Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// `n` points uniform in the box [lower, upper] (particle-major) from a ChaCha8 stream seeded
+/// with `seed`: the draws a swarm's initial positions use.
+pub fn uniform_in_box(lower: &[f64], upper: &[f64], n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    draw_in_box(&mut rng, lower, upper, n)
+}
+
+fn draw_in_box(rng: &mut ChaCha8Rng, lower: &[f64], upper: &[f64], n: usize) -> Vec<f64> {
+    let mut x = Vec::with_capacity(n * lower.len());
+    for _ in 0..n {
+        for (lo, hi) in lower.iter().zip(upper) {
+            x.push(lo + uniform(rng) * (hi - lo));
+        }
+    }
+    x
+}
+
 impl Swarm {
     /// Positions uniform in the box, velocities uniform in ±v_max, from a ChaCha8 stream seeded
     /// with `seed`.
@@ -147,13 +164,7 @@ impl Swarm {
         settings.validate(dim)?;
         let n = settings.particles;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut x = Vec::with_capacity(n * dim);
-        for _ in 0..n {
-            for d in 0..dim {
-                let (lo, hi) = (settings.lower[d], settings.upper[d]);
-                x.push(lo + uniform(&mut rng) * (hi - lo));
-            }
-        }
+        let x = draw_in_box(&mut rng, &settings.lower, &settings.upper, n);
         let vmax = settings.vmax;
         let v = (0..n * dim)
             .map(|_| -vmax + 2.0 * vmax * uniform(&mut rng))

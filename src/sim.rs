@@ -13,12 +13,10 @@
 //!   default) in magnitude or stops being finite: its integration stops and its fitness is +∞.
 
 use crate::error::Result;
+use crate::model::real::{each, Lanes, Real, LANES};
 use crate::model::rise::{errors, ControllerParams, Gains, RiseLaw};
 use crate::model::robot::{forward_dynamics, Plant, RobotParams};
-use crate::model::scenario::{Reference, Scenario};
-
-/// x = [q1, q2, q3, q̇1, q̇2, q̇3, ν1, ν2, ν3].
-pub type State = [f64; 9];
+use crate::model::scenario::Scenario;
 
 /// Everything a closed-loop run needs except the gains: validated once.
 #[derive(Clone, Debug)]
@@ -49,29 +47,46 @@ impl ClosedLoop {
     pub fn steps(&self) -> u64 {
         self.scenario.steps()
     }
-
-    /// x(0) and the control law of one gain set.
-    pub fn initial(&self, gains: &Gains) -> (State, RiseLaw) {
-        let (q0, qdot0) = self.scenario.initial_state();
-        let r0 = self.scenario.reference(0.0);
-        let law = RiseLaw::new(gains, self.controller.alpha1, &r0, &q0, &qdot0);
-        let mut x = [0.0; 9];
-        x[0..3].copy_from_slice(&q0);
-        x[3..6].copy_from_slice(&qdot0);
-        (x, law)
-    }
 }
 
+/// x = [q1, q2, q3, q̇1, q̇2, q̇3, ν1, ν2, ν3].
+pub type State<T> = [T; 9];
+
 #[inline(always)]
-fn split(x: &State) -> ([f64; 3], [f64; 3], [f64; 3]) {
+fn split<T: Copy>(x: &State<T>) -> ([T; 3], [T; 3], [T; 3]) {
     ([x[0], x[1], x[2]], [x[3], x[4], x[5]], [x[6], x[7], x[8]])
+}
+
+/// q_d, q̇_d and τ_d at one instant in the model's number type (the same in every lane).
+#[derive(Clone, Copy, Debug)]
+pub struct Ref<T> {
+    pub qd: [T; 3],
+    pub qd_dot: [T; 3],
+    pub tau_d: [T; 3],
+}
+
+impl<T: Real> Ref<T> {
+    #[inline(always)]
+    pub fn at(scenario: &Scenario, t: f64) -> Ref<T> {
+        let r = scenario.reference(t);
+        Ref {
+            qd: r.qd.map(T::splat),
+            qd_dot: r.qd_dot.map(T::splat),
+            tau_d: r.tau_d.map(T::splat),
+        }
+    }
 }
 
 /// ẋ = [q̇, q̈, ν̇] of the closed loop at reference r.
 #[inline(always)]
-pub fn closed_loop_rhs(plant: &Plant, law: &RiseLaw, r: &Reference, x: &State) -> State {
+pub fn closed_loop_rhs<T: Real>(
+    plant: &Plant,
+    law: &RiseLaw<T>,
+    r: &Ref<T>,
+    x: &State<T>,
+) -> State<T> {
     let (q, qdot, nu) = split(x);
-    let err = errors(law.alpha1, r, &q, &qdot);
+    let err = errors(law.alpha1, &r.qd, &r.qd_dot, &q, &qdot);
     let tau = law.torque(&err.e2, &nu);
     let qddot = forward_dynamics(plant, &q, &qdot, &tau, &r.tau_d);
     let nu_dot = law.nu_dot(&err.e2);
@@ -82,43 +97,42 @@ pub fn closed_loop_rhs(plant: &Plant, law: &RiseLaw, r: &Reference, x: &State) -
 
 /// One classic RK4 step of size h from t (r0 = reference at t, rh at t + h/2, r1 at t + h).
 #[inline(always)]
-pub fn rk4_step(
+pub fn rk4_step<T: Real>(
     plant: &Plant,
-    law: &RiseLaw,
-    r0: &Reference,
-    rh: &Reference,
-    r1: &Reference,
-    x: &State,
-    h: f64,
-) -> State {
+    law: &RiseLaw<T>,
+    r0: &Ref<T>,
+    rh: &Ref<T>,
+    r1: &Ref<T>,
+    x: &State<T>,
+    h: T,
+) -> State<T> {
+    let half = T::splat(0.5) * h;
+    let two = T::splat(2.0);
     let k1 = closed_loop_rhs(plant, law, r0, x);
-    let x2: State = std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]);
+    let x2: State<T> = each(|i| x[i] + half * k1[i]);
     let k2 = closed_loop_rhs(plant, law, rh, &x2);
-    let x3: State = std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]);
+    let x3: State<T> = each(|i| x[i] + half * k2[i]);
     let k3 = closed_loop_rhs(plant, law, rh, &x3);
-    let x4: State = std::array::from_fn(|i| x[i] + h * k3[i]);
+    let x4: State<T> = each(|i| x[i] + h * k3[i]);
     let k4 = closed_loop_rhs(plant, law, r1, &x4);
-    std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    let sixth = h / T::splat(6.0);
+    each(|i| x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]))
 }
 
 /// ‖e1‖ at a sample: the summand of eq. (10).
 #[inline(always)]
-pub fn tracking_error_norm(r: &Reference, x: &State) -> f64 {
+pub fn tracking_error_norm<T: Real>(r: &Ref<T>, x: &State<T>) -> T {
     let e0 = r.qd[0] - x[0];
     let e1 = r.qd[1] - x[1];
     let e2 = r.qd[2] - x[2];
     (e0 * e0 + e1 * e1 + e2 * e2).sqrt()
 }
 
-/// False once any component exceeds the bound in magnitude or is NaN.
-#[inline(always)]
-pub fn within_bound(x: &State, bound: f64) -> bool {
-    x.iter().all(|v| v.abs() <= bound)
-}
-
-/// Particles integrated in lockstep by [`simulate_group`]: the reference (q_d, q̇_d, τ_d), the
-/// same for all of them, is computed once per stage time for the whole group.
-pub const GROUP: usize = 16;
+/// Lane vectors integrated in lockstep by [`simulate_group`]; the reference, the same for all
+/// of them, is computed once per stage time for the whole group.
+pub const BLOCKS: usize = 8;
+/// Gain sets per group.
+pub const GROUP: usize = BLOCKS * LANES;
 
 /// One sample of a recorded trajectory.
 #[derive(Clone, Copy, Debug)]
@@ -130,58 +144,170 @@ pub struct Sample {
     pub tau: [f64; 3],
 }
 
+/// What an observer of [`simulate_group`] sees after each step: t_i, then block 0's state,
+/// law and reference (lane 0 is the first gain set).
+pub type Observer<'a> = dyn FnMut(f64, &State<Lanes>, &RiseLaw<Lanes>, &Ref<Lanes>) + 'a;
+
 /// Integrates up to [`GROUP`] gain sets side by side and writes their MRSE into `mrse`
-/// (+∞ for a diverged run). `on_sample(lane, t_i, x, r)` sees every sample of every live lane.
+/// (+∞ for a diverged run).
 pub fn simulate_group(
     cl: &ClosedLoop,
     gains: &[Gains],
     mrse: &mut [f64],
-    mut on_sample: impl FnMut(usize, f64, &State, &RiseLaw, &Reference),
+    observe: Option<&mut Observer>,
 ) {
-    let lanes = gains.len();
-    assert!(lanes <= GROUP && mrse.len() == lanes);
-    let mut x = [[0.0; 9]; GROUP];
-    let mut law = [RiseLaw::default(); GROUP];
-    for l in 0..lanes {
-        (x[l], law[l]) = cl.initial(&gains[l]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe { simulate_group_avx512(cl, gains, mrse, observe) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe { simulate_group_avx2(cl, gains, mrse, observe) };
+        }
     }
-    let mut alive = [false; GROUP];
-    alive[..lanes].fill(true);
-    let mut live = lanes;
-    let mut sum = [0.0f64; GROUP];
+    simulate_group_body(cl, gains, mrse, observe)
+}
+
+// The same code compiled for wider registers. Rust never contracts a·b + c into an FMA, so
+// every path gives the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn simulate_group_avx512(
+    cl: &ClosedLoop,
+    gains: &[Gains],
+    mrse: &mut [f64],
+    observe: Option<&mut Observer>,
+) {
+    simulate_group_body(cl, gains, mrse, observe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn simulate_group_avx2(
+    cl: &ClosedLoop,
+    gains: &[Gains],
+    mrse: &mut [f64],
+    observe: Option<&mut Observer>,
+) {
+    simulate_group_body(cl, gains, mrse, observe)
+}
+
+#[inline(always)]
+fn simulate_group_body(
+    cl: &ClosedLoop,
+    gains: &[Gains],
+    mrse: &mut [f64],
+    mut observe: Option<&mut Observer>,
+) {
+    let n_gains = gains.len();
+    assert!(n_gains <= GROUP && mrse.len() == n_gains && n_gains > 0);
+    let blocks = n_gains.div_ceil(LANES);
+    // Lanes past the last gain set repeat it; their results are dropped.
+    let gain = |b: usize, l: usize| gains[(b * LANES + l).min(n_gains - 1)];
+    let lane = |f: &dyn Fn(&Gains) -> f64, b: usize| Lanes(std::array::from_fn(|l| f(&gain(b, l))));
+
+    let (q0, qdot0) = cl.scenario.initial_state();
+    let r0 = cl.scenario.reference(0.0);
+    let alpha1 = Lanes::splat(cl.controller.alpha1);
+    let e2_0 = errors(cl.controller.alpha1, &r0.qd, &r0.qd_dot, &q0, &qdot0)
+        .e2
+        .map(Lanes::splat);
+    let x0: State<Lanes> = std::array::from_fn(|i| {
+        Lanes::splat(if i < 3 {
+            q0[i]
+        } else if i < 6 {
+            qdot0[i - 3]
+        } else {
+            0.0
+        })
+    });
+
+    let mut x = [x0; BLOCKS];
+    let mut law = [RiseLaw::<Lanes>::default(); BLOCKS];
+    for b in 0..blocks {
+        law[b] = RiseLaw::new(
+            lane(&|g| g.ks, b),
+            lane(&|g| g.beta1, b),
+            lane(&|g| g.alpha2, b),
+            alpha1,
+            e2_0,
+        );
+    }
+    // 1.0 while a lane is alive, 0.0 once it diverged.
+    let mut alive = [Lanes::splat(1.0); BLOCKS];
+    let mut live_blocks = blocks;
+    let mut sum = [Lanes::splat(0.0); BLOCKS];
 
     let n = cl.steps();
     let h = cl.scenario.dt;
     let bound = cl.scenario.divergence_bound;
-    let mut r0 = cl.scenario.reference(0.0);
+    let mut ref0 = Ref::<Lanes>::at(&cl.scenario, 0.0);
     for i in 0..n {
         let t0 = i as f64 * h;
         let t1 = (i + 1) as f64 * h;
-        let rh = cl.scenario.reference(t0 + 0.5 * h);
-        let r1 = cl.scenario.reference(t1);
-        for l in 0..lanes {
-            if !alive[l] {
+        let refh = Ref::at(&cl.scenario, t0 + 0.5 * h);
+        let ref1 = Ref::at(&cl.scenario, t1);
+        for b in 0..blocks {
+            if alive[b] == Lanes::splat(0.0) {
                 continue;
             }
-            let xn = rk4_step(&cl.plant, &law[l], &r0, &rh, &r1, &x[l], h);
-            if within_bound(&xn, bound) {
-                x[l] = xn;
-                sum[l] += tracking_error_norm(&r1, &xn);
-                on_sample(l, t1, &xn, &law[l], &r1);
-            } else {
-                alive[l] = false;
-                live -= 1;
+            let xn = rk4_step(
+                &cl.plant,
+                &law[b],
+                &ref0,
+                &refh,
+                &ref1,
+                &x[b],
+                Lanes::splat(h),
+            );
+            let norm = tracking_error_norm(&ref1, &xn);
+            let mut died = false;
+            for l in 0..LANES {
+                let ok = xn.iter().all(|v| v.0[l].abs() <= bound);
+                if alive[b].0[l] == 1.0 && !ok {
+                    alive[b].0[l] = 0.0;
+                    died = true;
+                }
+                if alive[b].0[l] == 1.0 {
+                    sum[b].0[l] += norm.0[l];
+                }
+            }
+            x[b] = xn;
+            if died {
+                // Park dead lanes at x(0): finite, and never counted again.
+                for l in 0..LANES {
+                    if alive[b].0[l] == 0.0 {
+                        for v in 0..9 {
+                            x[b][v].0[l] = x0[v].0[l];
+                        }
+                    }
+                }
+                if alive[b] == Lanes::splat(0.0) {
+                    live_blocks -= 1;
+                }
             }
         }
-        if live == 0 {
+        if let Some(obs) = observe.as_deref_mut() {
+            if alive[0].0[0] == 1.0 {
+                obs(t1, &x[0], &law[0], &ref1);
+            }
+        }
+        if live_blocks == 0 {
             break;
         }
-        r0 = r1;
+        ref0 = ref1;
     }
-    for l in 0..lanes {
-        let m = sum[l] / n as f64;
-        mrse[l] = if alive[l] && m.is_finite() {
-            m
+    for (k, m) in mrse.iter_mut().enumerate() {
+        let (b, l) = (k / LANES, k % LANES);
+        let v = sum[b].0[l] / n as f64;
+        *m = if alive[b].0[l] == 1.0 && v.is_finite() {
+            v
         } else {
             f64::INFINITY
         };
@@ -191,12 +317,7 @@ pub fn simulate_group(
 /// The MRSE (eq. 10) of one gain set; +∞ if the run diverged.
 pub fn mrse(cl: &ClosedLoop, gains: &Gains) -> f64 {
     let mut out = [0.0];
-    simulate_group(
-        cl,
-        std::slice::from_ref(gains),
-        &mut out,
-        |_, _, _, _, _| {},
-    );
+    simulate_group(cl, std::slice::from_ref(gains), &mut out, None);
     out[0]
 }
 
@@ -204,26 +325,31 @@ pub fn mrse(cl: &ClosedLoop, gains: &Gains) -> f64 {
 /// MRSE. A diverged run's trajectory ends at its last finite sample.
 pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, f64) {
     let mut samples = Vec::with_capacity(cl.steps() as usize + 1);
-    let record = |t: f64, x: &State, law: &RiseLaw, r: &Reference| {
+    let (q0, qdot0) = cl.scenario.initial_state();
+    let r0 = cl.scenario.reference(0.0);
+    let err0 = errors(cl.controller.alpha1, &r0.qd, &r0.qd_dot, &q0, &qdot0);
+    // τ(0) = (ks+1)(e2(0) − e2(0)) + ν(0) = 0.
+    samples.push(Sample {
+        t: 0.0,
+        q: q0,
+        qd: r0.qd,
+        e1: err0.e1,
+        tau: [0.0; 3],
+    });
+    let lane0 = |a: &[Lanes; 3]| [a[0].0[0], a[1].0[0], a[2].0[0]];
+    let mut record = |t: f64, x: &State<Lanes>, law: &RiseLaw<Lanes>, r: &Ref<Lanes>| {
         let (q, qdot, nu) = split(x);
-        let err = errors(law.alpha1, r, &q, &qdot);
-        Sample {
+        let err = errors(law.alpha1, &r.qd, &r.qd_dot, &q, &qdot);
+        samples.push(Sample {
             t,
-            q,
-            qd: r.qd,
-            e1: err.e1,
-            tau: law.torque(&err.e2, &nu),
-        }
+            q: lane0(&q),
+            qd: lane0(&r.qd),
+            e1: lane0(&err.e1),
+            tau: lane0(&law.torque(&err.e2, &nu)),
+        });
     };
-    let (x0, law0) = cl.initial(gains);
-    samples.push(record(0.0, &x0, &law0, &cl.scenario.reference(0.0)));
     let mut out = [0.0];
-    simulate_group(
-        cl,
-        std::slice::from_ref(gains),
-        &mut out,
-        |_, t, x, law, r| samples.push(record(t, x, law, r)),
-    );
+    simulate_group(cl, std::slice::from_ref(gains), &mut out, Some(&mut record));
     (samples, out[0])
 }
 
@@ -252,7 +378,7 @@ mod tests {
             .map(|i| Gains::new(3.0 * i as f64, 30.0 - 5.0 * i as f64, 1.0 + i as f64))
             .collect();
         let mut together = vec![0.0; gains.len()];
-        simulate_group(&c, &gains, &mut together, |_, _, _, _, _| {});
+        simulate_group(&c, &gains, &mut together, None);
         for (g, m) in gains.iter().zip(&together) {
             assert_eq!(mrse(&c, g).to_bits(), m.to_bits());
         }

@@ -754,6 +754,18 @@ impl Evaluator for GpuEvaluator {
     fn backend(&self) -> &'static str {
         "gpu"
     }
+    fn device(&self) -> String {
+        format!(
+            "{} ({}, {})",
+            self.ctx.adapter.name, self.ctx.adapter.backend, self.ctx.adapter.device_type
+        )
+    }
+    fn precision(&self) -> &'static str {
+        self.opts.precision.name()
+    }
+    fn prepare(&mut self, n: usize) -> Result<()> {
+        self.ensure_capacity(n.min(self.chunk_cap))
+    }
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let mut out = Vec::with_capacity(gains.len());
         let cap = self.chunk_cap;

@@ -15,5 +15,14 @@ pub trait Evaluator {
     fn describe(&self) -> String;
     /// The backend's name as the CLI spells it (`cpu`, `gpu`).
     fn backend(&self) -> &'static str;
+    /// The device that evaluates: the GPU adapter's name, or the CPU.
+    fn device(&self) -> String;
+    /// `f64` or `f32`.
+    fn precision(&self) -> &'static str;
+    /// Allocates what a batch of `n` gain sets needs, so that a timed call measures the
+    /// evaluation alone.
+    fn prepare(&mut self, _n: usize) -> Result<()> {
+        Ok(())
+    }
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>>;
 }

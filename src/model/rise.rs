@@ -9,7 +9,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::scenario::Reference;
+use crate::model::real::{each, Real};
 
 /// The three gains the PSO tunes (Table 3's columns).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
@@ -97,73 +97,66 @@ impl ControllerParams {
 /// sgn with sgn(0) = 0.
 #[inline(always)]
 pub fn sgn(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
+    Real::sgn(x)
 }
 
-/// The control law of one particle, its constants fixed at t = 0.
+/// The control law of one particle (or of a lane group), its constants fixed at t = 0.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct RiseLaw {
+pub struct RiseLaw<T> {
     /// ks + 1.
-    pub ks1: f64,
-    pub alpha1: f64,
-    pub alpha2: f64,
-    pub beta1: f64,
+    pub ks1: T,
+    pub alpha1: T,
+    pub alpha2: T,
+    pub beta1: T,
     /// e2(0), subtracted so that τ(0) = 0.
-    pub e2_0: [f64; 3],
+    pub e2_0: [T; 3],
 }
 
 /// Position and filtered tracking errors, eqs. (5)–(6).
 #[derive(Clone, Copy, Debug)]
-pub struct Errors {
-    pub e1: [f64; 3],
-    pub e2: [f64; 3],
+pub struct Errors<T> {
+    pub e1: [T; 3],
+    pub e2: [T; 3],
 }
 
 #[inline(always)]
-pub fn errors(alpha1: f64, r: &Reference, q: &[f64; 3], qdot: &[f64; 3]) -> Errors {
-    let mut e1 = [0.0; 3];
-    let mut e2 = [0.0; 3];
-    for j in 0..3 {
-        e1[j] = r.qd[j] - q[j];
-        let e1_dot = r.qd_dot[j] - qdot[j];
-        e2[j] = e1_dot + alpha1 * e1[j];
-    }
+pub fn errors<T: Real>(
+    alpha1: T,
+    qd: &[T; 3],
+    qd_dot: &[T; 3],
+    q: &[T; 3],
+    qdot: &[T; 3],
+) -> Errors<T> {
+    let e1: [T; 3] = each(|j| qd[j] - q[j]);
+    let e2 = each(|j| {
+        let e1_dot = qd_dot[j] - qdot[j];
+        e1_dot + alpha1 * e1[j]
+    });
     Errors { e1, e2 }
 }
 
-impl RiseLaw {
-    pub fn new(
-        gains: &Gains,
-        alpha1: f64,
-        r0: &Reference,
-        q0: &[f64; 3],
-        qdot0: &[f64; 3],
-    ) -> Self {
+impl<T: Real> RiseLaw<T> {
+    /// The law of `gains` (ks, beta1, alpha2 per lane) started from e2(0).
+    pub fn new(ks: T, beta1: T, alpha2: T, alpha1: T, e2_0: [T; 3]) -> Self {
         RiseLaw {
-            ks1: gains.ks + 1.0,
+            ks1: ks + T::splat(1.0),
             alpha1,
-            alpha2: gains.alpha2,
-            beta1: gains.beta1,
-            e2_0: errors(alpha1, r0, q0, qdot0).e2,
+            alpha2,
+            beta1,
+            e2_0,
         }
     }
 
     /// τ = (ks+1)(e2 − e2(0)) + ν  (eq. 8).
     #[inline(always)]
-    pub fn torque(&self, e2: &[f64; 3], nu: &[f64; 3]) -> [f64; 3] {
-        std::array::from_fn(|j| self.ks1 * (e2[j] - self.e2_0[j]) + nu[j])
+    pub fn torque(&self, e2: &[T; 3], nu: &[T; 3]) -> [T; 3] {
+        each(|j| self.ks1 * (e2[j] - self.e2_0[j]) + nu[j])
     }
 
     /// ν̇ = (ks+1) α2 e2 + β1 sgn(e2)  (the integrand of eq. 8).
     #[inline(always)]
-    pub fn nu_dot(&self, e2: &[f64; 3]) -> [f64; 3] {
-        std::array::from_fn(|j| self.ks1 * self.alpha2 * e2[j] + self.beta1 * sgn(e2[j]))
+    pub fn nu_dot(&self, e2: &[T; 3]) -> [T; 3] {
+        each(|j| self.ks1 * self.alpha2 * e2[j] + self.beta1 * e2[j].sgn())
     }
 }
 

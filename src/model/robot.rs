@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::real::Real;
 
 /// Table 1 of the paper plus gravity. Index 0 is joint 1.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,21 +94,21 @@ impl Plant {
 /// The sines and cosines the dynamics need, from three `sin_cos` calls and angle-sum
 /// identities (s_i = sin q_i, c_ij = cos(q_i + q_j), c123 = cos(q1 + q2 + q3)).
 #[derive(Clone, Copy, Debug)]
-pub struct Trig {
-    pub c1: f64,
-    pub s2: f64,
-    pub c2: f64,
-    pub s3: f64,
-    pub c3: f64,
-    pub s23: f64,
-    pub c23: f64,
-    pub c12: f64,
-    pub c123: f64,
+pub struct Trig<T> {
+    pub c1: T,
+    pub s2: T,
+    pub c2: T,
+    pub s3: T,
+    pub c3: T,
+    pub s23: T,
+    pub c23: T,
+    pub c12: T,
+    pub c123: T,
 }
 
-impl Trig {
+impl<T: Real> Trig<T> {
     #[inline(always)]
-    pub fn new(q: &[f64; 3]) -> Trig {
+    pub fn new(q: &[T; 3]) -> Trig<T> {
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (s3, c3) = q[2].sin_cos();
@@ -115,7 +116,7 @@ impl Trig {
     }
 
     #[inline(always)]
-    pub fn from_sin_cos(s: [f64; 3], c: [f64; 3]) -> Trig {
+    pub fn from_sin_cos(s: [T; 3], c: [T; 3]) -> Trig<T> {
         let [s1, s2, s3] = s;
         let [c1, c2, c3] = c;
         let s12 = s1 * c2 + c1 * s2;
@@ -139,32 +140,33 @@ impl Trig {
 
 /// The six distinct entries of the symmetric inertia matrix M(q), as printed in Section II.
 #[derive(Clone, Copy, Debug)]
-pub struct Inertia {
-    pub m11: f64,
-    pub m12: f64,
-    pub m13: f64,
-    pub m22: f64,
-    pub m23: f64,
-    pub m33: f64,
+pub struct Inertia<T> {
+    pub m11: T,
+    pub m12: T,
+    pub m13: T,
+    pub m22: T,
+    pub m23: T,
+    pub m33: T,
 }
 
 #[inline(always)]
-pub fn inertia(p: &Plant, t: &Trig) -> Inertia {
-    let [d1, d2, d3, d4, d5, d6] = p.d;
+pub fn inertia<T: Real>(p: &Plant, t: &Trig<T>) -> Inertia<T> {
+    let [d1, d2, d3, d4, d5, d6] = p.d.map(T::splat);
+    let two = T::splat(2.0);
     Inertia {
-        m11: 2.0 * (d1 + d2 + d3) + 2.0 * d4 * t.c2 + 2.0 * d5 * t.c23 + 2.0 * d6 * t.c3,
-        m12: 2.0 * (d2 + d3) + d4 * t.c2 + d5 * t.c23 + 2.0 * d6 * t.c3,
-        m13: 2.0 * d3 + d5 * t.c23 + d6 * t.c3,
-        m22: 2.0 * (d2 + d3) + 2.0 * d6 * t.c3,
-        m23: 2.0 * d3 + d6 * t.c3,
-        m33: 2.0 * d3,
+        m11: two * (d1 + d2 + d3) + two * d4 * t.c2 + two * d5 * t.c23 + two * d6 * t.c3,
+        m12: two * (d2 + d3) + d4 * t.c2 + d5 * t.c23 + two * d6 * t.c3,
+        m13: two * d3 + d5 * t.c23 + d6 * t.c3,
+        m22: two * (d2 + d3) + two * d6 * t.c3,
+        m23: two * d3 + d6 * t.c3,
+        m33: two * d3,
     }
 }
 
 /// C(q,q̇)q̇ with C_ij as printed in Section II.
 #[inline(always)]
-pub fn coriolis_times_qdot(p: &Plant, t: &Trig, qdot: &[f64; 3]) -> [f64; 3] {
-    let [_, _, _, d4, d5, d6] = p.d;
+pub fn coriolis_times_qdot<T: Real>(p: &Plant, t: &Trig<T>, qdot: &[T; 3]) -> [T; 3] {
+    let [_, _, _, d4, d5, d6] = p.d.map(T::splat);
     let [w1, w2, w3] = *qdot;
     let w12 = w1 + w2;
     let w123 = w12 + w3;
@@ -185,8 +187,8 @@ pub fn coriolis_times_qdot(p: &Plant, t: &Trig, qdot: &[f64; 3]) -> [f64; 3] {
 
 /// G(q) as printed in Section II.
 #[inline(always)]
-pub fn gravity(p: &Plant, t: &Trig) -> [f64; 3] {
-    let [gc1, gc2, gc3] = p.gc;
+pub fn gravity<T: Real>(p: &Plant, t: &Trig<T>) -> [T; 3] {
+    let [gc1, gc2, gc3] = p.gc.map(T::splat);
     [
         gc1 * t.c1 + gc2 * t.c12 + gc3 * t.c123,
         gc2 * t.c12 + gc3 * t.c123,
@@ -196,14 +198,14 @@ pub fn gravity(p: &Plant, t: &Trig) -> [f64; 3] {
 
 /// Solves M x = b in closed form (adjugate of the symmetric 3×3 M over its determinant).
 #[inline(always)]
-pub fn solve_inertia(m: &Inertia, b: &[f64; 3]) -> [f64; 3] {
+pub fn solve_inertia<T: Real>(m: &Inertia<T>, b: &[T; 3]) -> [T; 3] {
     let a11 = m.m22 * m.m33 - m.m23 * m.m23;
     let a12 = m.m13 * m.m23 - m.m12 * m.m33;
     let a13 = m.m12 * m.m23 - m.m13 * m.m22;
     let a22 = m.m11 * m.m33 - m.m13 * m.m13;
     let a23 = m.m12 * m.m13 - m.m11 * m.m23;
     let a33 = m.m11 * m.m22 - m.m12 * m.m12;
-    let inv_det = 1.0 / (m.m11 * a11 + m.m12 * a12 + m.m13 * a13);
+    let inv_det = T::splat(1.0) / (m.m11 * a11 + m.m12 * a12 + m.m13 * a13);
     [
         (a11 * b[0] + a12 * b[1] + a13 * b[2]) * inv_det,
         (a12 * b[0] + a22 * b[1] + a23 * b[2]) * inv_det,
@@ -213,13 +215,13 @@ pub fn solve_inertia(m: &Inertia, b: &[f64; 3]) -> [f64; 3] {
 
 /// q̈ = M(q)⁻¹ (τ − C(q,q̇)q̇ − G(q) − τ_d): eq. (1) solved for the acceleration.
 #[inline(always)]
-pub fn forward_dynamics(
+pub fn forward_dynamics<T: Real>(
     p: &Plant,
-    q: &[f64; 3],
-    qdot: &[f64; 3],
-    tau: &[f64; 3],
-    tau_d: &[f64; 3],
-) -> [f64; 3] {
+    q: &[T; 3],
+    qdot: &[T; 3],
+    tau: &[T; 3],
+    tau_d: &[T; 3],
+) -> [T; 3] {
     let t = Trig::new(q);
     let m = inertia(p, &t);
     let cq = coriolis_times_qdot(p, &t, qdot);

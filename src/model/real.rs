@@ -1,0 +1,238 @@
+//! The number type the model is written in: `f64` for one run, [`Lanes`] for [`LANES`] runs
+//! side by side (structure of arrays; the loops below compile to SIMD instructions).
+//!
+//! Both use the same `sin_cos`: Cody–Waite reduction to [−π/4, π/4] and Taylor polynomials of
+//! degree 17/18, the algorithm of `shaders/prelude_f64.wgsl`. Unlike libm's it vectorizes, and
+//! it is within about one ulp of it (a test checks 2 ulp).
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Arithmetic the model needs.
+pub trait Real:
+    Copy
+    + Default
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    fn splat(x: f64) -> Self;
+    fn sin_cos(self) -> (Self, Self);
+    fn sqrt(self) -> Self;
+    /// sgn with sgn(0) = 0.
+    fn sgn(self) -> Self;
+}
+
+const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+// π/2 in three parts of 33, 33 and 53 bits: k·P1 and k·P2 are exact for |k| < 2^20.
+const PIO2_1: f64 = 1.570_796_326_734_125_6;
+const PIO2_2: f64 = 6.077_100_506_303_966e-11;
+const PIO2_3: f64 = 2.022_266_248_795_950_6e-21;
+const SIN: [f64; 8] = [
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+    1.0 / 355_687_428_096_000.0,
+];
+const COS: [f64; 9] = [
+    -1.0 / 2.0,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40_320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+    -1.0 / 87_178_291_200.0,
+    1.0 / 20_922_789_888_000.0,
+    -1.0 / 6_402_373_705_728_000.0,
+];
+
+/// sin and cos of x, branch-free.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let k = (x * TWO_OVER_PI + 0.5).floor();
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let r2 = r * r;
+    let mut ps = SIN[7];
+    for c in SIN[..7].iter().rev() {
+        ps = *c + r2 * ps;
+    }
+    let s = r + r * r2 * ps;
+    let mut pc = COS[8];
+    for c in COS[..8].iter().rev() {
+        pc = *c + r2 * pc;
+    }
+    let c = 1.0 + r2 * pc;
+    // Quadrant k mod 4: 0 → (s, c), 1 → (c, −s), 2 → (−s, −c), 3 → (−c, s).
+    let quadrant = k - 4.0 * (k * 0.25).floor();
+    let odd = quadrant == 1.0 || quadrant == 3.0;
+    let (a, b) = if odd { (c, s) } else { (s, c) };
+    let sin_sign = if quadrant >= 2.0 { -1.0 } else { 1.0 };
+    let cos_sign = if quadrant == 1.0 || quadrant == 2.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    (sin_sign * a, cos_sign * b)
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        sin_cos(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn sgn(self) -> Self {
+        if self > 0.0 {
+            1.0
+        } else if self < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    }
+}
+
+/// `[f(0), f(1), …]` by a plain loop (which, unlike `std::array::from_fn`, is always inlined
+/// into the vectorized kernel).
+#[inline(always)]
+pub fn each<T: Copy + Default, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
+    let mut out = [T::default(); N];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = f(i);
+    }
+    out
+}
+
+/// Runs integrated side by side: 8 × f64 fills an AVX-512 register.
+pub const LANES: usize = 8;
+
+/// One f64 per run.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(align(64))]
+pub struct Lanes(pub [f64; LANES]);
+
+impl Lanes {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Lanes {
+        let mut r = [0.0; LANES];
+        for l in 0..LANES {
+            r[l] = f(self.0[l]);
+        }
+        Lanes(r)
+    }
+    #[inline(always)]
+    fn zip(self, o: Lanes, f: impl Fn(f64, f64) -> f64) -> Lanes {
+        let mut r = [0.0; LANES];
+        for l in 0..LANES {
+            r[l] = f(self.0[l], o.0[l]);
+        }
+        Lanes(r)
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for Lanes {
+            type Output = Lanes;
+            #[inline(always)]
+            fn $f(self, o: Lanes) -> Lanes {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+impl Neg for Lanes {
+    type Output = Lanes;
+    #[inline(always)]
+    fn neg(self) -> Lanes {
+        self.map(|a| -a)
+    }
+}
+
+impl Real for Lanes {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Lanes([x; LANES])
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; LANES];
+        let mut c = [0.0; LANES];
+        for l in 0..LANES {
+            (s[l], c[l]) = sin_cos(self.0[l]);
+        }
+        (Lanes(s), Lanes(c))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn sgn(self) -> Self {
+        self.map(<f64 as Real>::sgn)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_within_two_ulp_of_libm() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_001 {
+            let x = -100.0 + 0.001 * i as f64 + 1e-7;
+            let (s, c) = sin_cos(x);
+            let (es, ec) = x.sin_cos();
+            let err = (s - es).abs().max((c - ec).abs());
+            worst = worst.max(err);
+            assert!(
+                err <= 2.0 * f64::EPSILON,
+                "sin_cos({x}) = ({s}, {c}) vs ({es}, {ec})"
+            );
+        }
+        for x in [
+            0.0,
+            -0.0,
+            1e-300,
+            1e5 + 0.25,
+            -1e6 + 0.5,
+            std::f64::consts::FRAC_PI_4,
+        ] {
+            let (s, c) = sin_cos(x);
+            let (es, ec) = x.sin_cos();
+            assert!((s - es).abs() <= 1e-15 * (1.0 + x.abs() * 1e-6), "{x}");
+            assert!((c - ec).abs() <= 1e-15 * (1.0 + x.abs() * 1e-6), "{x}");
+        }
+        assert!(worst > 0.0);
+    }
+
+    #[test]
+    fn lanes_equal_scalar() {
+        let x = Lanes(std::array::from_fn(|l| l as f64 * 0.7 - 2.0));
+        let (s, c) = x.sin_cos();
+        for l in 0..LANES {
+            assert_eq!((s.0[l], c.0[l]), sin_cos(x.0[l]));
+        }
+        assert_eq!(Lanes::splat(-3.0).sgn(), Lanes::splat(-1.0));
+        assert_eq!(Lanes::splat(0.0).sgn(), Lanes::splat(0.0));
+    }
+}
