@@ -334,7 +334,10 @@ fn within_bound(q: vec3<real>, qdot: vec3<real>, nu: vec3<real>, bound: real) ->
     return all(abs(q) <= b) && all(abs(qdot) <= b) && all(abs(nu) <= b);
 }
 
-@compute @workgroup_size(64)
+// Set by the host (GpuOptions::workgroup_size).
+override WORKGROUP_SIZE: u32 = 64u;
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn closed_loop(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= segment.count) {

@@ -95,6 +95,9 @@ pub struct BackendArgs {
     /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
+    /// Invocations per workgroup of the GPU kernel.
+    #[arg(long, default_value_t = GpuOptions::default().workgroup_size, allow_negative_numbers = true)]
+    pub workgroup_size: u32,
 }
 
 #[derive(Args, Debug)]
@@ -313,6 +316,7 @@ pub fn make_evaluator(b: &BackendArgs, cl: ClosedLoop) -> Result<Box<dyn Evaluat
             GpuOptions {
                 precision: b.precision,
                 adapter: b.adapter.clone(),
+                workgroup_size: b.workgroup_size,
                 ..GpuOptions::default()
             },
         )

@@ -2,8 +2,13 @@
 //! the 9-state x = [q, q̇, ν], and its MRSE (eq. 10).
 //!
 //! Stage by stage this is the twin of `shaders/closed_loop.wgsl`: `closed_loop_rhs`,
-//! `rk4_step` and the sample loop of `simulate_group` have the same names and the same order of
-//! terms there.
+//! `rk4_step` and the sample loop of `simulate_group` have the same names and take the same RK4
+//! stages there; the shader carries the state as deviations from the reference (see its
+//! header), which in exact arithmetic is the same computation.
+//!
+//! The model is written once, generic over [`Real`]: `f64` for single runs and analysis,
+//! [`Lanes`] (8 runs in one AVX-512 register) for the batch, which [`simulate_group`] compiles
+//! for AVX-512, AVX2 or baseline x86-64 and picks at run time.
 //!
 //! Choices the paper leaves open, made here:
 //! - the sign term is evaluated at every RK4 stage (no zero-order hold);
@@ -127,6 +132,10 @@ pub fn tracking_error_norm<T: Real>(r: &Ref<T>, x: &State<T>) -> T {
     let e2 = r.qd[2] - x[2];
     (e0 * e0 + e1 * e1 + e2 * e2).sqrt()
 }
+
+/// Floating-point operations of one particle-step of this kernel, as `flops_per_particle_step`
+/// counts them (sin_cos at its 49; see `model::real`).
+pub const FLOPS_PER_PARTICLE_STEP: u64 = 1504;
 
 /// Lane vectors integrated in lockstep by [`simulate_group`]; the reference, the same for all
 /// of them, is computed once per stage time for the whole group.
@@ -369,6 +378,34 @@ mod tests {
             &ControllerParams { alpha1 },
         )
         .unwrap()
+    }
+
+    /// The floating-point work of one particle-step (one RK4 step of the reference kernel plus
+    /// its MRSE term), counted by running it on a counting number type. The README's ceiling
+    /// arithmetic uses this figure; the reference (q_d, q̇_d, τ_d), shared by all particles, is
+    /// not included.
+    #[test]
+    fn flops_per_particle_step() {
+        use crate::model::real::counting::{take, Counted};
+        let c = cl(Start::Trajectory, 5.0);
+        let law = RiseLaw::new(
+            Counted(10.0),
+            Counted(5.0),
+            Counted(20.0),
+            Counted(5.0),
+            [Counted(0.1); 3],
+        );
+        let r0 = Ref::<Counted>::at(&c.scenario, 0.0);
+        let rh = Ref::<Counted>::at(&c.scenario, 0.0005);
+        let r1 = Ref::<Counted>::at(&c.scenario, 0.001);
+        let x = [Counted(0.2); 9];
+        take();
+        let xn = rk4_step(&c.plant, &law, &r0, &rh, &r1, &x, Counted(1e-3));
+        let step = take();
+        tracking_error_norm(&r1, &xn);
+        let sample = take();
+        eprintln!("flops: rk4 step {step}, mrse term {sample}");
+        assert_eq!(step + sample, FLOPS_PER_PARTICLE_STEP);
     }
 
     #[test]

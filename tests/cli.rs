@@ -108,6 +108,34 @@ fn bad_input_is_one_line_and_nonzero() {
         ],
         vec!["paper".into(), "--alpha1".into(), "0".into()],
         vec!["frobnicate".into()],
+        vec![
+            "bench".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--particles".into(),
+            "0".into(),
+        ],
+        vec![
+            "bench".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--steps".into(),
+            "0".into(),
+        ],
+        vec![
+            "bench".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--repeat".into(),
+            "0".into(),
+        ],
+        vec![
+            "bench".into(),
+            "--backend".into(),
+            "cpu".into(),
+            "--particles".into(),
+            "1000000000".into(),
+        ],
     ];
     for c in &cases {
         let args: Vec<&str> = c.iter().map(String::as_str).collect();
@@ -278,4 +306,42 @@ fn default_config_loads_back_unchanged() {
     let without = run(&["evaluate", "--backend", "cpu", "--gains", "25.32,16.7,29.3"]);
     assert!(with.status.success(), "{}", stderr(&with));
     assert_eq!(with.stdout, without.stdout);
+}
+
+#[test]
+fn bench_reports_throughput_and_checks() {
+    let o = run(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--particles",
+        "100",
+        "--steps",
+        "50",
+        "--check",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "backend",
+        "adapter",
+        "precision",
+        "particles",
+        "steps",
+        "seconds",
+        "particle_steps_per_second",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}");
+    }
+    assert_eq!(v["particles"], 100);
+    assert_eq!(v["steps"], 50);
+    assert_eq!(v["precision"], "f64");
+    let rate = v["particle_steps_per_second"].as_f64().unwrap();
+    let secs = v["seconds"].as_f64().unwrap();
+    assert!(((rate * secs) - 5000.0).abs() < 1e-6 * 5000.0);
+    // The CPU checked against itself is exact.
+    assert_eq!(v["check"]["max_rel_diff"], 0.0);
+    assert_eq!(v["check"]["verdict_mismatches"], 0);
 }

@@ -203,9 +203,9 @@ def bench(args):
     rng = np.random.default_rng(1)
     gains = rng.uniform(0, 30, size=(args.particles, 3))
     T = args.steps * 1e-3
-    mrse(gains[: min(16, args.particles)], "trajectory", 5.0, T=0.01, dtype=dtype)  # warm-up
+    mrse(gains[: min(16, args.particles)], "trajectory", 1.0, T=0.01, dtype=dtype)  # warm-up
     t0 = time.perf_counter()
-    mrse(gains, "trajectory", 5.0, T=T, dtype=dtype)
+    out = mrse(gains, "trajectory", 1.0, T=T, dtype=dtype)
     s = time.perf_counter() - t0
     print(
         json.dumps(

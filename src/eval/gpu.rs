@@ -81,6 +81,8 @@ pub struct GpuOptions {
     pub work_per_dispatch: u64,
     /// Longest wait for one dispatch before the backend gives up.
     pub timeout: Duration,
+    /// Invocations per workgroup of the closed-loop kernel.
+    pub workgroup_size: u32,
 }
 
 impl Default for GpuOptions {
@@ -91,6 +93,7 @@ impl Default for GpuOptions {
             max_chunk: None,
             work_per_dispatch: 1 << 26,
             timeout: Duration::from_secs(120),
+            workgroup_size: 64,
         }
     }
 }
@@ -276,6 +279,7 @@ impl GpuContext {
         precision: Precision,
         body: &str,
         entry: &str,
+        constants: &[(&str, f64)],
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
         let source = format!("{}\n{}", precision.prelude(), body);
         self.scoped("compiling the shader", || {
@@ -292,7 +296,10 @@ impl GpuContext {
                     layout: None,
                     module: &module,
                     entry_point: Some(entry),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants,
+                        ..Default::default()
+                    },
                     cache: None,
                 });
             let bgl = pipeline.get_bind_group_layout(0);
@@ -330,6 +337,7 @@ impl GpuContext {
 
 /// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
 const TABLE_STEPS: u64 = 16_384;
+/// Workgroup size of the sin_cos check kernel.
 const WORKGROUP: u32 = 64;
 /// vec4 per step in the reference table (`RECORD` in the shader).
 const RECORD: usize = 20;
@@ -367,10 +375,21 @@ impl GpuEvaluator {
     pub fn new(cl: ClosedLoop, opts: GpuOptions) -> Result<GpuEvaluator> {
         let p = opts.precision;
         let ctx = GpuContext::new(opts.adapter.as_deref(), p == Precision::F64)?;
+        let wg = opts.workgroup_size;
+        let wg_max = ctx
+            .limits
+            .max_compute_invocations_per_workgroup
+            .min(ctx.limits.max_compute_workgroup_size_x);
+        if wg == 0 || wg > wg_max {
+            return Err(Error::config(format!(
+                "workgroup size {wg} is outside 1..={wg_max} on this adapter"
+            )));
+        }
         let (pipeline, bgl) = ctx.pipeline(
             p,
             include_str!("../../shaders/closed_loop.wgsl"),
             "closed_loop",
+            &[("WORKGROUP_SIZE", f64::from(wg))],
         )?;
 
         // Params: see `struct Params` in the shader.
@@ -428,8 +447,7 @@ impl GpuEvaluator {
         let stride = STATE_REALS * p.bytes();
         let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
         let by_buffer = ctx.limits.max_buffer_size / stride;
-        let by_groups =
-            u64::from(ctx.limits.max_compute_workgroups_per_dimension) * u64::from(WORKGROUP);
+        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) * u64::from(wg);
         let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
         if let Some(m) = opts.max_chunk {
             chunk_cap = chunk_cap.min(m.max(1));
@@ -612,7 +630,7 @@ impl GpuEvaluator {
 
         let n = self.cl.steps();
         let per_dispatch = (self.opts.work_per_dispatch / count as u64).clamp(1, self.table_steps);
-        let groups = (count as u32).div_ceil(WORKGROUP);
+        let groups = (count as u32).div_ceil(self.opts.workgroup_size);
         let mut step0 = 0;
         while step0 < n {
             let steps = per_dispatch.min(n - step0);
@@ -680,6 +698,7 @@ impl GpuEvaluator {
             p,
             include_str!("../../shaders/sin_cos_check.wgsl"),
             "sin_cos_check",
+            &[],
         )?;
         let n = xs.len().max(1) as u64;
         let (input, output, staging, bg) = ctx.scoped("allocating GPU buffers", || {

@@ -51,6 +51,11 @@ const COS: [f64; 9] = [
     -1.0 / 6_402_373_705_728_000.0,
 ];
 
+/// Floating-point operations of one [`sin_cos`]: 2 to form k, 6 for the reduction, 1 for r²,
+/// 17 for the sine polynomial, 18 for the cosine one, 3 for the quadrant, 2 for the signs
+/// (floor, comparisons and selects not counted).
+pub const SIN_COS_FLOPS: u64 = 49;
+
 /// sin and cos of x, branch-free.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
@@ -188,6 +193,70 @@ impl Real for Lanes {
     #[inline(always)]
     fn sgn(self) -> Self {
         self.map(<f64 as Real>::sgn)
+    }
+}
+
+/// A number that counts the floating-point operations done on it (`sin_cos` as
+/// [`SIN_COS_FLOPS`], `sgn` as none): counts the work of the model's kernel.
+pub mod counting {
+    use super::*;
+    use std::cell::Cell;
+
+    thread_local! {
+        static FLOPS: Cell<u64> = const { Cell::new(0) };
+    }
+
+    fn add(n: u64) {
+        FLOPS.with(|c| c.set(c.get() + n));
+    }
+
+    /// Operations counted on this thread since the last call.
+    pub fn take() -> u64 {
+        FLOPS.with(|c| c.replace(0))
+    }
+
+    #[derive(Clone, Copy, Debug, Default, PartialEq)]
+    pub struct Counted(pub f64);
+
+    macro_rules! counted_op {
+        ($tr:ident, $f:ident, $op:tt) => {
+            impl $tr for Counted {
+                type Output = Counted;
+                fn $f(self, o: Counted) -> Counted {
+                    add(1);
+                    Counted(self.0 $op o.0)
+                }
+            }
+        };
+    }
+    counted_op!(Add, add, +);
+    counted_op!(Sub, sub, -);
+    counted_op!(Mul, mul, *);
+    counted_op!(Div, div, /);
+
+    impl Neg for Counted {
+        type Output = Counted;
+        fn neg(self) -> Counted {
+            Counted(-self.0)
+        }
+    }
+
+    impl Real for Counted {
+        fn splat(x: f64) -> Self {
+            Counted(x)
+        }
+        fn sin_cos(self) -> (Self, Self) {
+            add(SIN_COS_FLOPS);
+            let (s, c) = sin_cos(self.0);
+            (Counted(s), Counted(c))
+        }
+        fn sqrt(self) -> Self {
+            add(1);
+            Counted(self.0.sqrt())
+        }
+        fn sgn(self) -> Self {
+            Counted(self.0.sgn())
+        }
     }
 }
 

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# One prepared script for a machine with a real GPU (e.g. an NVIDIA H100): the bench at 1e5,
+# 1e6 and 1e7 particles with --check in f32 and f64, and the JAX peer on that GPU when a CUDA
+# jaxlib is installed. Run from the repository root after `cargo build --release`:
+#   bash benches/peers/gpu_check.sh | tee gpu_check.jsonl
+set -u
+B=target/release/rise-pso
+$B devices
+for p in 100000 1000000 10000000; do
+  for prec in f32 f64; do
+    timeout 300 $B bench --backend gpu --precision "$prec" --particles "$p" --steps 1000 --check --format json \
+      || echo "{\"error\":\"bench gpu $prec $p failed or timed out\"}"
+  done
+done
+if python3 -c "import jax; assert jax.devices()[0].platform == 'gpu'" 2>/dev/null; then
+  for prec in f32 f64; do
+    timeout 300 python3 benches/peers/jax_rise.py --particles 1000000 --steps 1000 --precision "$prec" \
+      || echo "{\"error\":\"jax $prec failed or timed out\"}"
+  done
+else
+  echo '{"note":"no GPU jaxlib here: JAX peer skipped"}'
+fi
