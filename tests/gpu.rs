@@ -344,3 +344,92 @@ fn cli_gpu_backend_agrees_on_the_shared_reference() {
         }
     }
 }
+
+/// The paper's table on the GPU in f64 equals the CPU's: same PSO path, costs to 1e-7.
+#[test]
+fn paper_table_on_gpu_f64_equals_cpu() {
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let json = |extra: &[&str]| {
+        let mut args = vec!["paper", "--seed", "7", "--format", "json"];
+        args.extend_from_slice(extra);
+        let o = common::run(&args);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let cpu = json(&["--backend", "cpu"]);
+    let gpu = json(&["--backend", "gpu", "--precision", "f64"]);
+    assert_eq!(gpu["backend"], "gpu");
+    let close = |a: &serde_json::Value, b: &serde_json::Value, what: &str| {
+        let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+        assert!(
+            (a - b).abs() <= 1e-7 * a.abs().max(1e-300),
+            "{what}: cpu {a} gpu {b}"
+        );
+    };
+    for (c, g) in cpu["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(gpu["rows"].as_array().unwrap())
+    {
+        for k in ["ks", "beta1", "alpha2", "best_cost", "paper_gains_cost"] {
+            close(&c[k], &g[k], k);
+        }
+        for (hc, hg) in c["history"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(g["history"].as_array().unwrap())
+        {
+            close(hc, hg, "history");
+        }
+    }
+}
+
+#[test]
+fn gpu_cli_errors_are_one_line() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    for args in [
+        &[
+            "evaluate",
+            "--backend",
+            "gpu",
+            "--adapter",
+            "no-such-adapter-xyz",
+            "--gains",
+            "1,1,1",
+        ][..],
+        &[
+            "evaluate",
+            "--backend",
+            "gpu",
+            "--workgroup-size",
+            "0",
+            "--gains",
+            "1,1,1",
+        ][..],
+        &[
+            "evaluate",
+            "--backend",
+            "gpu",
+            "--workgroup-size",
+            "100000",
+            "--gains",
+            "1,1,1",
+        ][..],
+    ] {
+        let o = common::run(args);
+        let err = common::stderr(&o);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(!err.contains("panicked"), "{err}");
+        let ours: Vec<&str> = err
+            .lines()
+            .filter(|l| l.starts_with("rise-pso: "))
+            .collect();
+        assert_eq!(ours.len(), 1, "{args:?}: {err}");
+    }
+}
