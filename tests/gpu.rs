@@ -316,30 +316,20 @@ fn cli_gpu_backend_agrees_on_the_shared_reference() {
     if !gpu_available(Precision::F64) {
         return;
     }
-    let r = common::load_reference("mrse_reference.json");
-    let dir = tempfile::tempdir().unwrap();
-    let file = common::gains_file(dir.path(), &r.gains);
-    for (start, alpha1, want) in &r.cases {
-        let a = alpha1.to_string();
-        let o = common::run(&[
-            "evaluate",
-            "--backend",
-            "gpu",
-            "--precision",
-            "f64",
-            "--start",
-            start,
-            "--alpha1",
-            &a,
-            "--gains-file",
-            file.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", common::stderr(&o));
-        let got = common::mrse_column(&common::stdout(&o));
-        for (g, w) in got.iter().zip(want) {
+    let (_, cases) = common::evaluate_reference(
+        "mrse_reference.json",
+        &["--backend", "gpu", "--precision", "f64"],
+    );
+    for c in &cases {
+        for (g, w) in c.got.iter().zip(&c.want) {
             match w {
                 None => assert_eq!(*g, f64::INFINITY),
-                Some(w) => assert!(((g - w) / w).abs() <= 1e-7, "{start} {a}: {g} vs {w}"),
+                Some(w) => assert!(
+                    ((g - w) / w).abs() <= 1e-7,
+                    "{} {}: {g} vs {w}",
+                    c.start,
+                    c.alpha1
+                ),
             }
         }
     }

@@ -12,29 +12,13 @@ use common::*;
 const FAILED: f64 = 10.0;
 
 fn check_file(name: &str) -> (usize, usize) {
-    let r = load_reference(name);
-    let dir = tempfile::tempdir().unwrap();
-    let file = gains_file(dir.path(), &r.gains);
+    let (r, cases) = evaluate_reference(name, &["--backend", "cpu"]);
     let mut checked = 0;
     let mut whirls = 0;
-    assert_eq!(r.cases.len(), 4, "start x alpha1 combinations");
-    for (start, alpha1, want) in &r.cases {
-        let a = alpha1.to_string();
-        let o = run(&[
-            "evaluate",
-            "--backend",
-            "cpu",
-            "--start",
-            start,
-            "--alpha1",
-            &a,
-            "--gains-file",
-            file.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let got = mrse_column(&stdout(&o));
-        assert_eq!(got.len(), want.len());
-        for (i, (g, w)) in got.iter().zip(want).enumerate() {
+    assert_eq!(cases.len(), 4, "start x alpha1 combinations");
+    for c in &cases {
+        let (start, a) = (&c.start, c.alpha1);
+        for (i, (g, w)) in c.got.iter().zip(&c.want).enumerate() {
             let gains = r.gains[i];
             assert!(!g.is_nan());
             match w {

@@ -87,3 +87,44 @@ pub fn mrse_column(csv: &str) -> Vec<f64> {
         .map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap())
         .collect()
 }
+
+/// One start × alpha1 case of a reference file, evaluated by the release binary.
+pub struct Evaluated {
+    pub start: String,
+    pub alpha1: f64,
+    pub got: Vec<f64>,
+    pub want: Vec<Option<f64>>,
+}
+
+/// Runs `evaluate <backend args> --start S --alpha1 A --gains-file F` for every case of a
+/// reference file.
+pub fn evaluate_reference(name: &str, backend: &[&str]) -> (Reference, Vec<Evaluated>) {
+    let r = load_reference(name);
+    let dir = tempfile::tempdir().unwrap();
+    let file = gains_file(dir.path(), &r.gains);
+    let mut out = Vec::new();
+    for (start, alpha1, want) in &r.cases {
+        let a = alpha1.to_string();
+        let mut args = vec!["evaluate"];
+        args.extend_from_slice(backend);
+        args.extend_from_slice(&[
+            "--start",
+            start,
+            "--alpha1",
+            &a,
+            "--gains-file",
+            file.to_str().unwrap(),
+        ]);
+        let o = run(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let got = mrse_column(&stdout(&o));
+        assert_eq!(got.len(), want.len());
+        out.push(Evaluated {
+            start: start.clone(),
+            alpha1: *alpha1,
+            got,
+            want: want.clone(),
+        });
+    }
+    (r, out)
+}
