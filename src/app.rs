@@ -16,6 +16,7 @@ use crate::model::scenario::Start;
 use crate::output::{num, prepare_dir, read_gains_file, write_atomic};
 use crate::pso::{self, PsoResult, PsoSettings};
 use crate::sim::{simulate_recorded, ClosedLoop};
+use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Shard, Summary};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -44,6 +45,10 @@ enum Command {
     Devices(DevicesArgs),
     /// Measure a backend's throughput in particle-steps per second.
     Bench(BenchArgs),
+    /// Run many independent PSOs (seeds S, S+1, ...), their swarms evaluated in one batch.
+    Study(StudyArgs),
+    /// Combine the runs.jsonl of study shards into one summary.
+    Merge(MergeArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -203,6 +208,45 @@ struct BenchArgs {
 }
 
 #[derive(Args, Debug)]
+struct StudyArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    pso: PsoArgs,
+    /// Independent runs; run i uses seed S + i.
+    #[arg(long, allow_negative_numbers = true)]
+    runs: usize,
+    /// Swarms evaluated together in one batch per iteration.
+    #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
+    runs_per_batch: usize,
+    /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Continue the study in --out DIR, skipping the runs already there.
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// Study output directories (each with a runs.jsonl).
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<PathBuf>,
+    /// Also write the merged summary.json into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+#[derive(Args, Debug)]
 struct DevicesArgs {
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -262,6 +306,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Config(a) => config(a),
         Command::Devices(a) => devices(a),
         Command::Bench(a) => bench(a),
+        Command::Study(a) => study_cmd(a),
+        Command::Merge(a) => merge(a),
     }
 }
 
@@ -787,6 +833,184 @@ pub fn bench_gains(n: usize, seed: u64) -> Vec<Gains> {
         .chunks_exact(3)
         .map(Gains::from_slice)
         .collect()
+}
+
+/// Largest study accepted.
+const MAX_RUNS: usize = 10_000_000;
+
+fn shard_from(arg: Option<&str>) -> Result<Shard> {
+    if let Some(s) = arg {
+        return Shard::parse(s).map_err(Error::config);
+    }
+    match (
+        std::env::var("SLURM_ARRAY_TASK_ID"),
+        std::env::var("SLURM_ARRAY_TASK_COUNT"),
+    ) {
+        (Ok(i), Ok(n)) => Shard::parse(&format!("{i}/{n}"))
+            .map_err(|m| Error::config(format!("from SLURM_ARRAY_TASK_ID/COUNT: {m}"))),
+        _ => Ok(Shard::ALL),
+    }
+}
+
+fn study_cmd(a: StudyArgs) -> Result<()> {
+    let mut cfg = load_config(&a.scenario)?;
+    a.pso.apply(&mut cfg.pso);
+    cfg.pso.validate(3)?;
+    if a.runs == 0 || a.runs > MAX_RUNS {
+        return Err(Error::config(format!(
+            "--runs must be in 1..={MAX_RUNS}, got {}",
+            a.runs
+        )));
+    }
+    if a.runs_per_batch == 0 {
+        return Err(Error::config("--runs-per-batch must be at least 1"));
+    }
+    if a.runs_per_batch.saturating_mul(cfg.pso.particles) > crate::pso::MAX_PARTICLES {
+        return Err(Error::config(format!(
+            "--runs-per-batch x particles must be at most {}",
+            crate::pso::MAX_PARTICLES
+        )));
+    }
+    if a.pso.seed.checked_add(a.runs as u64 - 1).is_none() {
+        return Err(Error::config("seed + runs - 1 overflows a u64"));
+    }
+    let shard = shard_from(a.shard.as_deref())?;
+    let cl = cfg.closed_loop()?;
+    if let Some(dir) = &a.out {
+        prepare_dir(dir)?;
+    }
+    let mut ev = make_evaluator(&a.backend, cl)?;
+    // Every setting that shapes a run's result, the backend and precision included.
+    let fp = fingerprint(&to_json(&(
+        &cfg,
+        a.runs,
+        a.pso.seed,
+        ev.backend(),
+        ev.precision(),
+    ))?);
+
+    let mut done = Vec::new();
+    if let Some(dir) = &a.out {
+        done = read_runs(dir)?;
+        if !done.is_empty() && !a.resume {
+            return Err(Error::input(format!(
+                "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
+                dir.display(),
+                done.len()
+            )));
+        }
+        if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
+            return Err(Error::input(format!(
+                "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
+                dir.display(),
+                r.run,
+                r.fingerprint
+            )));
+        }
+    }
+    let have: std::collections::HashSet<usize> = done.iter().map(|r| r.run).collect();
+    let todo: Vec<(usize, u64)> = (0..a.runs)
+        .filter(|i| shard.contains(*i) && !have.contains(i))
+        .map(|i| (i, a.pso.seed + i as u64))
+        .collect();
+    let mut results = done;
+    if !todo.is_empty() {
+        run_waves(&cfg.pso, &todo, a.runs_per_batch, &fp, ev.as_mut(), |r| {
+            if let Some(dir) = &a.out {
+                append_run(dir, r)?;
+            }
+            results.push(r.clone());
+            Ok(())
+        })?;
+    }
+    let summary = summarize(results)?;
+    if let Some(dir) = &a.out {
+        write_atomic(
+            &dir.join("summary.json"),
+            (to_json(&summary)? + "\n").as_bytes(),
+        )?;
+    }
+    print_summary(&summary, a.format)
+}
+
+fn merge(a: MergeArgs) -> Result<()> {
+    let mut all = Vec::new();
+    for d in &a.dirs {
+        let runs = read_runs(d)?;
+        if runs.is_empty() {
+            return Err(Error::input(format!(
+                "{} holds no runs.jsonl with finished runs",
+                d.display()
+            )));
+        }
+        all.extend(runs);
+    }
+    all.sort_by_key(|r| r.run);
+    for w in all.windows(2) {
+        if w[0].run == w[1].run && w[0] != w[1] {
+            return Err(Error::input(format!(
+                "run {} appears twice with different results",
+                w[0].run
+            )));
+        }
+    }
+    let summary = summarize(all)?;
+    if let Some(dir) = &a.out {
+        prepare_dir(dir)?;
+        write_atomic(
+            &dir.join("summary.json"),
+            (to_json(&summary)? + "\n").as_bytes(),
+        )?;
+    }
+    print_summary(&summary, a.format)
+}
+
+fn print_summary(s: &Summary, format: Format) -> Result<()> {
+    if format == Format::Json {
+        return print_stdout(&(to_json(s)? + "\n"));
+    }
+    let opt = |x: Option<f64>| x.map_or("inf".to_string(), |v| format!("{v:.6e}"));
+    let mut t = format!(
+        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>14} {:>8}\n",
+        "run", "seed", "ks", "beta1", "alpha2", "best cost", "1% iter"
+    );
+    for (r, k) in s.results.iter().zip(&s.iterations_to_1pct) {
+        t.push_str(&format!(
+            "{:>6} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>14} {:>8}\n",
+            r.run,
+            r.seed,
+            r.best[0],
+            r.best[1],
+            r.best[2],
+            opt(finite_opt(r.best_cost)),
+            k
+        ));
+    }
+    t.push_str(&format!(
+        "\n{} runs ({} diverged): best {}, median {}, mean {}, worst {}, std {}\n",
+        s.runs,
+        s.diverged,
+        opt(s.best),
+        opt(s.median),
+        opt(s.mean),
+        opt(s.worst),
+        opt(s.std)
+    ));
+    t.push_str("iteration  median      q10         q90\n");
+    for k in 0..s.median_history.len() {
+        t.push_str(&format!(
+            "{:>9}  {}  {}  {}\n",
+            k + 1,
+            opt(s.median_history[k]),
+            opt(s.q10_history[k]),
+            opt(s.q90_history[k])
+        ));
+    }
+    print_stdout(&t)
+}
+
+fn finite_opt(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
 }
 
 fn config(a: ConfigArgs) -> Result<()> {

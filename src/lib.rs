@@ -15,6 +15,7 @@ pub mod model;
 pub mod output;
 pub mod pso;
 pub mod sim;
+pub mod study;
 
 pub use error::{Error, Result};
 pub use eval::Evaluator;

@@ -1,0 +1,360 @@
+//! Many independent PSO runs, their swarms evaluated together: one batch per iteration holds
+//! every swarm of a wave (R × P gain sets), which is what fills a GPU.
+//!
+//! Each run is the same as a lone `tune` with its seed: the swarms never share anything but
+//! the batch. Finished runs are appended to `runs.jsonl` one line each, so a killed study
+//! resumes from the runs it finished.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::eval::Evaluator;
+use crate::pso::{positions_to_gains, PsoSettings, Swarm};
+
+/// One finished run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Index of the run in the study, 0..runs.
+    pub run: usize,
+    pub seed: u64,
+    /// A fingerprint of every setting that shapes the result; a resume checks it.
+    pub fingerprint: String,
+    pub best: Vec<f64>,
+    /// Best cost; `None` in JSON when it is +∞ (every evaluation diverged).
+    #[serde(with = "inf_as_null")]
+    pub best_cost: f64,
+    #[serde(with = "inf_as_null_vec")]
+    pub history: Vec<f64>,
+}
+
+mod inf_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
+mod inf_as_null_vec {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        let o: Vec<Option<f64>> = v.iter().map(|x| x.is_finite().then_some(*x)).collect();
+        o.serialize(s)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let o = Vec::<Option<f64>>::deserialize(d)?;
+        Ok(o.into_iter().map(|x| x.unwrap_or(f64::INFINITY)).collect())
+    }
+}
+
+/// Which runs this process does: index ≡ shard (mod of).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub of: usize,
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, of: 1 };
+
+    /// Parses `I/N`.
+    pub fn parse(s: &str) -> std::result::Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard '{s}' is not I/N"))?;
+        let index: usize = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard index '{i}' is not a number"))?;
+        let of: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard count '{n}' is not a number"))?;
+        Shard::new(index, of)
+    }
+
+    pub fn new(index: usize, of: usize) -> std::result::Result<Shard, String> {
+        if of == 0 || index >= of {
+            return Err(format!("shard {index}/{of}: need 0 <= I < N"));
+        }
+        Ok(Shard { index, of })
+    }
+
+    pub fn contains(&self, run: usize) -> bool {
+        run % self.of == self.index
+    }
+}
+
+/// Runs `runs` (index, seed) PSOs, `per_batch` swarms at a time sharing one evaluation per
+/// iteration; `done(result)` is called as each wave finishes, in run order.
+pub fn run_waves(
+    settings: &PsoSettings,
+    runs: &[(usize, u64)],
+    per_batch: usize,
+    fingerprint: &str,
+    evaluator: &mut dyn Evaluator,
+    mut done: impl FnMut(&RunResult) -> Result<()>,
+) -> Result<()> {
+    if settings.dim() != 3 {
+        return Err(Error::config(
+            "a study tunes (ks, beta1, alpha2): bounds need 3 values",
+        ));
+    }
+    for wave in runs.chunks(per_batch.max(1)) {
+        let mut swarms = wave
+            .iter()
+            .map(|&(_, seed)| Swarm::new(settings, seed))
+            .collect::<Result<Vec<_>>>()?;
+        while !swarms[0].is_done() {
+            let positions: Vec<f64> = swarms
+                .iter()
+                .flat_map(|s| s.positions().iter().copied())
+                .collect();
+            let costs = evaluator.evaluate(&positions_to_gains(&positions))?;
+            for (s, c) in swarms
+                .iter_mut()
+                .zip(costs.chunks_exact(settings.particles))
+            {
+                s.tell(c);
+            }
+        }
+        for (&(run, seed), s) in wave.iter().zip(swarms) {
+            let r = s.into_result();
+            done(&RunResult {
+                run,
+                seed,
+                fingerprint: fingerprint.to_string(),
+                best: r.best,
+                best_cost: r.best_cost,
+                history: r.history,
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// What a study reports over its runs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub runs: usize,
+    pub fingerprint: String,
+    pub best: Option<f64>,
+    pub median: Option<f64>,
+    pub mean: Option<f64>,
+    pub worst: Option<f64>,
+    pub std: Option<f64>,
+    /// Runs whose every evaluation diverged (final cost +∞).
+    pub diverged: usize,
+    /// Per run: the first iteration (1-based) whose best cost is within 1 % of the run's final.
+    pub iterations_to_1pct: Vec<usize>,
+    /// Per iteration over the runs: the median and the 10 % / 90 % quantiles of the best cost.
+    pub median_history: Vec<Option<f64>>,
+    pub q10_history: Vec<Option<f64>>,
+    pub q90_history: Vec<Option<f64>>,
+    /// Every run, by index.
+    pub results: Vec<RunResult>,
+}
+
+/// The q-quantile (linear interpolation) of ascending values; +∞ where it touches a +∞.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let w = pos - lo as f64;
+    if w == 0.0 {
+        return sorted[lo];
+    }
+    let hi = lo + 1;
+    if sorted[hi].is_infinite() {
+        return f64::INFINITY;
+    }
+    sorted[lo] + w * (sorted[hi] - sorted[lo])
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+pub fn summarize(mut results: Vec<RunResult>) -> Result<Summary> {
+    results.sort_by_key(|r| r.run);
+    results.dedup_by_key(|r| r.run);
+    let Some(first) = results.first() else {
+        return Err(Error::input("no finished runs to summarize"));
+    };
+    let fingerprint = first.fingerprint.clone();
+    if let Some(r) = results.iter().find(|r| r.fingerprint != fingerprint) {
+        return Err(Error::input(format!(
+            "run {} comes from a different configuration (fingerprint {} vs {fingerprint})",
+            r.run, r.fingerprint
+        )));
+    }
+    let mut finals: Vec<f64> = results.iter().map(|r| r.best_cost).collect();
+    finals.sort_by(f64::total_cmp);
+    let ok: Vec<f64> = finals.iter().copied().filter(|x| x.is_finite()).collect();
+    let mean = (!ok.is_empty()).then(|| ok.iter().sum::<f64>() / ok.len() as f64);
+    let std =
+        mean.map(|m| (ok.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / ok.len() as f64).sqrt());
+    let iterations_to_1pct = results
+        .iter()
+        .map(|r| {
+            let target = r.best_cost * 1.01;
+            r.history
+                .iter()
+                .position(|h| *h <= target)
+                .map_or(r.history.len(), |k| k + 1)
+        })
+        .collect();
+    let iters = results.iter().map(|r| r.history.len()).max().unwrap_or(0);
+    let mut median_history = Vec::with_capacity(iters);
+    let mut q10_history = Vec::with_capacity(iters);
+    let mut q90_history = Vec::with_capacity(iters);
+    for k in 0..iters {
+        let mut col: Vec<f64> = results
+            .iter()
+            .filter_map(|r| r.history.get(k).copied())
+            .collect();
+        col.sort_by(f64::total_cmp);
+        median_history.push(finite(quantile(&col, 0.5)));
+        q10_history.push(finite(quantile(&col, 0.1)));
+        q90_history.push(finite(quantile(&col, 0.9)));
+    }
+    Ok(Summary {
+        runs: results.len(),
+        fingerprint,
+        best: finals.first().copied().and_then(finite),
+        median: finite(quantile(&finals, 0.5)),
+        mean,
+        worst: finals.last().copied().and_then(finite),
+        std,
+        diverged: finals.len() - ok.len(),
+        iterations_to_1pct,
+        median_history,
+        q10_history,
+        q90_history,
+        results,
+    })
+}
+
+/// The runs already in `dir/runs.jsonl`. A last line cut short by a kill is ignored; any other
+/// unreadable line is an error.
+pub fn read_runs(dir: &Path) -> Result<Vec<RunResult>> {
+    let path = dir.join(RUNS_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io("cannot read", &path, e)),
+    };
+    let complete = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<RunResult>(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !complete => {}
+            Err(e) => {
+                return Err(Error::input(format!(
+                    "{} line {}: {e}",
+                    path.display(),
+                    i + 1
+                )));
+            }
+        }
+    }
+    Ok(out)
+}
+
+pub const RUNS_FILE: &str = "runs.jsonl";
+
+/// Appends one finished run as one line, flushed to disk before the next run starts.
+pub fn append_run(dir: &Path, r: &RunResult) -> Result<()> {
+    let path = dir.join(RUNS_FILE);
+    let line = serde_json::to_string(r)
+        .map_err(|e| Error::input(format!("cannot serialize run: {e}")))?
+        + "\n";
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(|e| Error::io("cannot open", &path, e))?;
+    f.write_all(line.as_bytes())
+        .and_then(|_| f.sync_data())
+        .map_err(|e| Error::io("cannot append to", &path, e))
+}
+
+/// A stable fingerprint (FNV-1a, hex) of a settings text.
+pub fn fingerprint(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_runs() {
+        let shards: Vec<Shard> = (0..3).map(|i| Shard::new(i, 3).unwrap()).collect();
+        for run in 0..20 {
+            assert_eq!(shards.iter().filter(|s| s.contains(run)).count(), 1);
+        }
+        assert!(Shard::parse("3/3").is_err());
+        assert!(Shard::parse("0/0").is_err());
+        assert!(Shard::parse("1-3").is_err());
+        assert_eq!(Shard::parse("2/5").unwrap(), Shard { index: 2, of: 5 });
+    }
+
+    #[test]
+    fn quantiles() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert!((quantile(&v, 0.1) - 1.4).abs() < 1e-12);
+        assert_eq!(quantile(&[1.0, f64::INFINITY], 0.5), f64::INFINITY);
+    }
+
+    #[test]
+    fn summary_statistics() {
+        let run = |i: usize, h: Vec<f64>| RunResult {
+            run: i,
+            seed: i as u64,
+            fingerprint: "x".into(),
+            best: vec![0.0; 3],
+            best_cost: *h.last().unwrap(),
+            history: h,
+        };
+        let s = summarize(vec![
+            run(1, vec![4.0, 2.0, 2.0]),
+            run(0, vec![3.0, 1.0, 1.0]),
+            run(2, vec![9.0, 9.0, 3.0]),
+        ])
+        .unwrap();
+        assert_eq!(s.runs, 3);
+        assert_eq!(
+            (s.best, s.median, s.worst),
+            (Some(1.0), Some(2.0), Some(3.0))
+        );
+        assert_eq!(s.mean, Some(2.0));
+        assert!((s.std.unwrap() - (2.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(s.iterations_to_1pct, vec![2, 2, 3]);
+        assert_eq!(s.median_history, vec![Some(4.0), Some(2.0), Some(2.0)]);
+        assert_eq!(s.results[0].run, 0);
+        let mut other = run(3, vec![1.0]);
+        other.fingerprint = "y".into();
+        assert!(summarize(vec![run(0, vec![1.0]), other]).is_err());
+    }
+}

@@ -1,0 +1,269 @@
+//! `study` and `merge` from outside: equal to separate tunes, resumable after SIGKILL, shardable.
+
+mod common;
+use common::*;
+
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+const SMALL: &[&str] = &[
+    "--backend",
+    "cpu",
+    "--particles",
+    "8",
+    "--iterations",
+    "6",
+    "--horizon",
+    "0.5",
+    "--start",
+    "trajectory",
+];
+
+fn json(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn study_equals_separate_tunes() {
+    let mut args = vec![
+        "study",
+        "--runs",
+        "30",
+        "--seed",
+        "100",
+        "--runs-per-batch",
+        "7",
+        "--format",
+        "json",
+    ];
+    args.extend_from_slice(SMALL);
+    let s = json(&run(&args));
+    let results = s["results"].as_array().unwrap();
+    assert_eq!(results.len(), 30);
+    for (i, r) in results.iter().enumerate() {
+        let seed = (100 + i).to_string();
+        let mut t = vec!["tune", "--seed", &seed, "--format", "json"];
+        t.extend_from_slice(SMALL);
+        let tune = json(&run(&t));
+        assert_eq!(r["run"], i);
+        assert_eq!(r["best_cost"], tune["best_cost"], "run {i}");
+        assert_eq!(r["history"], tune["history"], "run {i}");
+        assert_eq!(r["best"][0], tune["ks"]);
+        assert_eq!(r["best"][1], tune["beta1"]);
+        assert_eq!(r["best"][2], tune["alpha2"]);
+    }
+    // The summary is over those runs.
+    let mut finals: Vec<f64> = results
+        .iter()
+        .map(|r| r["best_cost"].as_f64().unwrap())
+        .collect();
+    finals.sort_by(f64::total_cmp);
+    assert_eq!(s["best"].as_f64().unwrap(), finals[0]);
+    assert_eq!(s["worst"].as_f64().unwrap(), finals[29]);
+    assert_eq!(s["median_history"].as_array().unwrap().len(), 6);
+}
+
+fn study_in(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let d = dir.to_str().unwrap();
+    let mut args = vec![
+        "study",
+        "--runs",
+        "12",
+        "--runs-per-batch",
+        "2",
+        "--out",
+        d,
+        "--format",
+        "json",
+    ];
+    args.extend_from_slice(&[
+        "--backend",
+        "cpu",
+        "--particles",
+        "20",
+        "--iterations",
+        "20",
+        "--horizon",
+        "2",
+        "--start",
+        "trajectory",
+    ]);
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+#[test]
+fn killed_study_resumes_to_the_same_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    let cut = tmp.path().join("cut");
+    assert!(study_in(&whole, &[]).status.success());
+
+    // Start the same study, SIGKILL it once some runs are on disk.
+    let d = cut.to_str().unwrap();
+    let mut child = bin()
+        .args([
+            "study",
+            "--runs",
+            "12",
+            "--runs-per-batch",
+            "2",
+            "--out",
+            d,
+            "--format",
+            "json",
+        ])
+        .args([
+            "--backend",
+            "cpu",
+            "--particles",
+            "20",
+            "--iterations",
+            "20",
+            "--horizon",
+            "2",
+            "--start",
+            "trajectory",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let lines = |p: &Path| {
+        std::fs::read_to_string(p.join("runs.jsonl"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+    };
+    while lines(&cut) < 2 && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = lines(&cut);
+    assert!(
+        (2..12).contains(&kept),
+        "killed after {kept} runs: not partway"
+    );
+    assert!(!cut.join("summary.json").exists());
+
+    // Without --resume the directory is refused and left alone.
+    let before = std::fs::read(cut.join("runs.jsonl")).unwrap();
+    let o = study_in(&cut, &[]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(cut.join("runs.jsonl")).unwrap(), before);
+
+    assert!(study_in(&cut, &["--resume"]).status.success());
+    assert_eq!(
+        std::fs::read_to_string(whole.join("summary.json")).unwrap(),
+        std::fs::read_to_string(cut.join("summary.json")).unwrap()
+    );
+    assert_eq!(lines(&cut), 12);
+}
+
+#[test]
+fn shards_merge_to_the_unsharded_study() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut base = vec!["study", "--runs", "9", "--format", "json"];
+    base.extend_from_slice(SMALL);
+    let whole = run(&base);
+    assert!(whole.status.success());
+    let mut dirs = Vec::new();
+    for i in 0..3 {
+        let d = tmp.path().join(format!("s{i}"));
+        let shard = format!("{i}/3");
+        let mut a = base.clone();
+        let ds = d.to_str().unwrap().to_string();
+        a.extend_from_slice(&["--shard", &shard, "--out", &ds]);
+        let o = run(&a);
+        assert!(o.status.success(), "{}", stderr(&o));
+        dirs.push(ds);
+    }
+    let mut m = vec!["merge", "--format", "json"];
+    m.extend(dirs.iter().map(String::as_str));
+    let merged = run(&m);
+    assert!(merged.status.success(), "{}", stderr(&merged));
+    assert_eq!(stdout(&merged), stdout(&whole));
+
+    // The shard can come from Slurm's variables.
+    let slurm = bin()
+        .args(&base)
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&slurm.stdout).unwrap();
+    let runs: Vec<u64> = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["run"].as_u64().unwrap())
+        .collect();
+    assert_eq!(runs, vec![1, 4, 7]);
+}
+
+#[test]
+fn bad_study_input_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("a");
+    let ds = d.to_str().unwrap();
+    let mut first = vec!["study", "--runs", "2", "--out", ds];
+    first.extend_from_slice(SMALL);
+    assert!(run(&first).status.success());
+    let before = std::fs::read(d.join("runs.jsonl")).unwrap();
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["study", "--runs", "0", "--backend", "cpu"],
+        vec!["study", "--runs", "3", "--shard", "3/3", "--backend", "cpu"],
+        vec!["study", "--runs", "3", "--shard", "x", "--backend", "cpu"],
+        vec![
+            "study",
+            "--runs",
+            "3",
+            "--runs-per-batch",
+            "0",
+            "--backend",
+            "cpu",
+        ],
+        // A resume directory from a different configuration (other seed).
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--seed",
+            "99",
+            "--resume",
+            "--out",
+            ds,
+            "--backend",
+            "cpu",
+            "--particles",
+            "8",
+            "--iterations",
+            "6",
+            "--horizon",
+            "0.5",
+            "--start",
+            "trajectory",
+        ],
+        vec!["merge", "/no/such/dir"],
+    ];
+    for c in &cases {
+        let o = run(c);
+        assert!(!o.status.success(), "{c:?} accepted");
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{err}");
+        assert_eq!(
+            err.lines().filter(|l| l.starts_with("rise-pso: ")).count(),
+            1,
+            "{c:?}: {err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read(d.join("runs.jsonl")).unwrap(),
+        before,
+        "DIR was changed"
+    );
+}
