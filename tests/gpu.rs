@@ -423,3 +423,39 @@ fn gpu_cli_errors_are_one_line() {
         assert_eq!(ours.len(), 1, "{args:?}: {err}");
     }
 }
+
+/// On the GPU too a study's runs are those of separate tunes: a gain set's fitness does not
+/// depend on what else is in the batch.
+#[test]
+fn gpu_study_equals_separate_tunes() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let small = [
+        "--backend",
+        "gpu",
+        "--particles",
+        "8",
+        "--iterations",
+        "5",
+        "--horizon",
+        "0.5",
+        "--start",
+        "trajectory",
+    ];
+    let mut args = vec!["study", "--runs", "4", "--seed", "3", "--format", "json"];
+    args.extend_from_slice(&small);
+    let o = common::run(&args);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (i, r) in s["results"].as_array().unwrap().iter().enumerate() {
+        let seed = (3 + i).to_string();
+        let mut t = vec!["tune", "--seed", &seed, "--format", "json"];
+        t.extend_from_slice(&small);
+        let o = common::run(&t);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        let tune: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["history"], tune["history"], "run {i}");
+        assert_eq!(r["best"][1], tune["beta1"], "run {i}");
+    }
+}
