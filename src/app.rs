@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::Evaluator;
+use crate::figures::{self, HistorySeries};
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
 use crate::output::{num, prepare_dir, read_gains_file, write_atomic};
@@ -460,8 +461,18 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     let cl = cfg.closed_loop()?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let (samples, mrse) = simulate_recorded(&cl, &a.gains);
+    let csv = trajectory_csv(&samples);
+    eprintln!("rise-pso: mrse = {}", num(mrse));
+    match out_dir {
+        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
+        None => print_stdout(&csv),
+    }
+}
+
+/// A recorded run as CSV: t, q, q_d, e1, τ per sample.
+fn trajectory_csv(samples: &[crate::sim::Sample]) -> String {
     let mut csv = String::from("t,q1,q2,q3,qd1,qd2,qd3,e1_1,e1_2,e1_3,tau1,tau2,tau3\n");
-    for s in &samples {
+    for s in samples {
         let cols: Vec<String> = std::iter::once(s.t)
             .chain(s.q)
             .chain(s.qd)
@@ -472,11 +483,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         csv.push_str(&cols.join(","));
         csv.push('\n');
     }
-    eprintln!("rise-pso: mrse = {}", num(mrse));
-    match out_dir {
-        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
-        None => print_stdout(&csv),
-    }
+    csv
 }
 
 #[derive(Serialize)]
@@ -598,11 +605,56 @@ fn paper(a: PaperArgs) -> Result<()> {
         write_atomic(&dir.join("table3.csv"), table3_csv(&rows).as_bytes())?;
         write_atomic(&dir.join("history.csv"), history_csv(&rows).as_bytes())?;
         write_atomic(&dir.join("table.txt"), text.as_bytes())?;
+        paper_figures(&dir, &base, &rows)?;
     }
     match a.format {
         Format::Json => print_stdout(&json),
         Format::Text => print_stdout(&text),
     }
+}
+
+/// Figs. 3–5 of the paper for the regenerated rows, each with the CSV behind it.
+fn paper_figures(dir: &std::path::Path, base: &Config, rows: &[PaperRow]) -> Result<()> {
+    let series: Vec<HistorySeries> = rows
+        .iter()
+        .map(|r| HistorySeries {
+            label: r.start.name(),
+            values: &r.history,
+            band: None,
+        })
+        .collect();
+    figures::fig3_history(
+        &dir.join("fig3-history"),
+        "Fig. 3: best cost per iteration (PSO, both initial states)",
+        &series,
+    )?;
+    for r in rows {
+        let mut cfg = base.clone();
+        cfg.scenario.start = r.start;
+        let cl = cfg.closed_loop()?;
+        let g = Gains::new(r.ks, r.beta1, r.alpha2);
+        let (samples, _) = simulate_recorded(&cl, &g);
+        let name = r.start.name();
+        write_atomic(
+            &dir.join(format!("trajectory-{name}.csv")),
+            trajectory_csv(&samples).as_bytes(),
+        )?;
+        let gains = format!(
+            "ks = {:.3}, β1 = {:.3}, α2 = {:.3}",
+            g.ks, g.beta1, g.alpha2
+        );
+        figures::fig4_tracking(
+            &dir.join(format!("fig4-tracking-{name}")),
+            &format!("Fig. 4: tracking and torques, start {name} ({gains})"),
+            &samples,
+        )?;
+        figures::fig5_errors(
+            &dir.join(format!("fig5-errors-{name}")),
+            &format!("Fig. 5: tracking errors, start {name} ({gains})"),
+            &samples,
+        )?;
+    }
+    Ok(())
 }
 
 fn paper_text(cfg: &Config, seed: u64, backend: &str, rows: &[PaperRow]) -> String {
@@ -925,10 +977,7 @@ fn study_cmd(a: StudyArgs) -> Result<()> {
     }
     let summary = summarize(results)?;
     if let Some(dir) = &a.out {
-        write_atomic(
-            &dir.join("summary.json"),
-            (to_json(&summary)? + "\n").as_bytes(),
-        )?;
+        write_study_outputs(dir, &summary)?;
     }
     print_summary(&summary, a.format)
 }
@@ -957,12 +1006,44 @@ fn merge(a: MergeArgs) -> Result<()> {
     let summary = summarize(all)?;
     if let Some(dir) = &a.out {
         prepare_dir(dir)?;
-        write_atomic(
-            &dir.join("summary.json"),
-            (to_json(&summary)? + "\n").as_bytes(),
-        )?;
+        write_study_outputs(dir, &summary)?;
     }
     print_summary(&summary, a.format)
+}
+
+/// summary.json, the per-iteration CSV and Fig. 3 with the 10–90 % band.
+fn write_study_outputs(dir: &std::path::Path, s: &Summary) -> Result<()> {
+    write_atomic(&dir.join("summary.json"), (to_json(s)? + "\n").as_bytes())?;
+    let fill =
+        |v: &[Option<f64>]| -> Vec<f64> { v.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect() };
+    let (median, q10, q90) = (
+        fill(&s.median_history),
+        fill(&s.q10_history),
+        fill(&s.q90_history),
+    );
+    let mut csv = String::from("iteration,median,q10,q90\n");
+    for k in 0..median.len() {
+        csv.push_str(&format!(
+            "{},{},{},{}\n",
+            k + 1,
+            num(median[k]),
+            num(q10[k]),
+            num(q90[k])
+        ));
+    }
+    write_atomic(&dir.join("study-history.csv"), csv.as_bytes())?;
+    figures::fig3_history(
+        &dir.join("fig3-study"),
+        &format!(
+            "Fig. 3 over {} runs: median best cost and 10–90 % band",
+            s.runs
+        ),
+        &[HistorySeries {
+            label: "median",
+            values: &median,
+            band: Some((&q10, &q90)),
+        }],
+    )
 }
 
 fn print_summary(s: &Summary, format: Format) -> Result<()> {

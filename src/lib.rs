@@ -11,6 +11,7 @@ pub mod app;
 pub mod config;
 pub mod error;
 pub mod eval;
+pub mod figures;
 pub mod model;
 pub mod output;
 pub mod pso;

@@ -226,7 +226,19 @@ fn paper_is_deterministic_and_no_worse_than_the_papers_gains() {
     // The files written with --out: complete, and no temporary left behind.
     let json = std::fs::read(out.join("paper.json")).unwrap();
     assert_eq!(json, a.stdout);
-    for f in ["table3.csv", "history.csv", "table.txt"] {
+    for f in [
+        "table3.csv",
+        "history.csv",
+        "table.txt",
+        "trajectory-zero.csv",
+        "trajectory-trajectory.csv",
+        "fig3-history.png",
+        "fig3-history.svg",
+        "fig4-tracking-zero.png",
+        "fig4-tracking-trajectory.svg",
+        "fig5-errors-zero.png",
+        "fig5-errors-trajectory.png",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let names: Vec<String> = std::fs::read_dir(&out)

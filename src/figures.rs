@@ -1,0 +1,297 @@
+//! The paper's figures (plotters), each as SVG and PNG, written whole through a temporary
+//! file: Fig. 3 (best cost per iteration, or a study's median with its 10–90 % band), Fig. 4
+//! (q and q_d per joint, and τ per joint) and Fig. 5 (e1 per joint).
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::sim::Sample;
+
+const SIZE: (u32, u32) = (1000, 640);
+const TALL: (u32, u32) = (1000, 900);
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+/// One line of Fig. 3, with an optional band (lower, upper) around it.
+pub struct HistorySeries<'a> {
+    pub label: &'a str,
+    pub values: &'a [f64],
+    pub band: Option<(&'a [f64], &'a [f64])>,
+}
+
+fn fail(what: &str, e: impl std::fmt::Debug) -> Error {
+    Error::input(format!(
+        "drawing {what}: {}",
+        format!("{e:?}").replace('\n', " ")
+    ))
+}
+
+fn tmp_and_final(stem: &Path, ext: &str) -> (PathBuf, PathBuf) {
+    let name = stem
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("figure");
+    let dir = stem.parent().unwrap_or(Path::new("."));
+    (
+        dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id())),
+        dir.join(format!("{name}.{ext}")),
+    )
+}
+
+fn finish(tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(tmp);
+        Error::io("cannot write", path, e)
+    })
+}
+
+/// Runs the drawing body twice, into `stem.svg` and `stem.png`, each through a temporary name.
+macro_rules! render {
+    ($stem:expr, $size:expr, $what:expr, |$root:ident| $body:block) => {{
+        let (tmp, path) = tmp_and_final($stem, "svg");
+        {
+            let $root = SVGBackend::new(&tmp, $size).into_drawing_area();
+            $root.fill(&WHITE).map_err(|e| fail($what, e))?;
+            $body;
+            $root.present().map_err(|e| fail($what, e))?;
+        }
+        finish(&tmp, &path)?;
+        let (tmp, path) = tmp_and_final($stem, "png");
+        {
+            let $root = BitMapBackend::new(&tmp, $size).into_drawing_area();
+            $root.fill(&WHITE).map_err(|e| fail($what, e))?;
+            $body;
+            $root.present().map_err(|e| fail($what, e))?;
+        }
+        finish(&tmp, &path)?;
+        Ok::<(), Error>(())
+    }};
+}
+
+/// log10 of the positive finite values' range, padded; the y axis of Fig. 3 is log10(cost) on
+/// a linear axis, so that every span gets ticks, labelled with 10^y.
+fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite() && *v > 0.0) {
+        lo = lo.min(v.log10());
+        hi = hi.max(v.log10());
+    }
+    if !lo.is_finite() {
+        return (-3.0, 0.0);
+    }
+    let pad = ((hi - lo) * 0.06).max(0.02);
+    (lo - pad, hi + pad)
+}
+
+/// (iteration, log10 value) of the finite positive entries.
+fn log_points(values: &[f64]) -> impl DoubleEndedIterator<Item = (f64, f64)> + '_ {
+    values
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite() && **v > 0.0)
+        .map(|(k, v)| ((k + 1) as f64, v.log10()))
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Fig. 3: best cost (MRSE) against iteration, log scale.
+pub fn fig3_history(stem: &Path, title: &str, series: &[HistorySeries]) -> Result<()> {
+    let iters = series
+        .iter()
+        .map(|s| s.values.len())
+        .max()
+        .unwrap_or(1)
+        .max(2);
+    let all = series.iter().flat_map(|s| {
+        s.values
+            .iter()
+            .chain(s.band.map(|b| b.0).unwrap_or(&[]))
+            .chain(s.band.map(|b| b.1).unwrap_or(&[]))
+            .copied()
+    });
+    let (lo, hi) = log_range(all);
+    render!(stem, SIZE, "Fig. 3", |root| {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 26))
+            .margin(16)
+            .margin_right(30)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(1f64..iters as f64, lo..hi)
+            .map_err(|e| fail("Fig. 3", e))?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration k")
+            .y_desc("best cost E(k), MRSE [rad] (log scale)")
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 20))
+            .y_labels(10)
+            .y_label_formatter(&|y| format!("{:.2e}", 10f64.powf(*y)))
+            .draw()
+            .map_err(|e| fail("Fig. 3", e))?;
+        for (i, s) in series.iter().enumerate() {
+            let c = COLORS[i % COLORS.len()];
+            if let Some((lower, upper)) = s.band {
+                let mut poly: Vec<(f64, f64)> = log_points(upper).collect();
+                poly.extend(log_points(lower).rev());
+                chart
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
+                    .map_err(|e| fail("Fig. 3", e))?
+                    .label(format!("{} 10–90 %", s.label))
+                    .legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 6), (x + 24, y + 6)], c.mix(0.2).filled())
+                    });
+            }
+            chart
+                .draw_series(LineSeries::new(log_points(s.values), c.stroke_width(3)))
+                .map_err(|e| fail("Fig. 3", e))?
+                .label(s.label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 18))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| fail("Fig. 3", e))?;
+    })
+}
+
+/// Fig. 4: q_j and q_d,j against time (left column), τ_j (right column), one row per joint.
+pub fn fig4_tracking(stem: &Path, title: &str, samples: &[Sample]) -> Result<()> {
+    let t_end = samples.last().map_or(1.0, |s| s.t).max(1e-9);
+    render!(stem, TALL, "Fig. 4", |root| {
+        let (top, body) = root.split_vertically(40);
+        top.titled(title, ("sans-serif", 26))
+            .map_err(|e| fail("Fig. 4", e))?;
+        let cells = body.split_evenly((3, 2));
+        for j in 0..3 {
+            for col in 0..2 {
+                let area = &cells[2 * j + col];
+                let (lo, hi) = if col == 0 {
+                    range(samples.iter().flat_map(|s| [s.q[j], s.qd[j]]))
+                } else {
+                    range(samples.iter().map(|s| s.tau[j]))
+                };
+                let mut chart = ChartBuilder::on(area)
+                    .margin(10)
+                    .margin_right(24)
+                    .x_label_area_size(40)
+                    .y_label_area_size(70)
+                    .build_cartesian_2d(0f64..t_end, lo..hi)
+                    .map_err(|e| fail("Fig. 4", e))?;
+                let ydesc = if col == 0 {
+                    format!("q{} [rad]", j + 1)
+                } else {
+                    format!("τ{} [N·m]", j + 1)
+                };
+                chart
+                    .configure_mesh()
+                    .x_desc("t [s]")
+                    .y_desc(ydesc)
+                    .label_style(("sans-serif", 15))
+                    .axis_desc_style(("sans-serif", 17))
+                    .draw()
+                    .map_err(|e| fail("Fig. 4", e))?;
+                if col == 0 {
+                    chart
+                        .draw_series(LineSeries::new(
+                            samples.iter().map(|s| (s.t, s.qd[j])),
+                            BLACK.stroke_width(2),
+                        ))
+                        .map_err(|e| fail("Fig. 4", e))?
+                        .label("q_d (desired)")
+                        .legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2))
+                        });
+                    chart
+                        .draw_series(LineSeries::new(
+                            samples.iter().map(|s| (s.t, s.q[j])),
+                            COLORS[1].stroke_width(2),
+                        ))
+                        .map_err(|e| fail("Fig. 4", e))?
+                        .label("q (arm)")
+                        .legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], COLORS[1].stroke_width(2))
+                        });
+                    chart
+                        .configure_series_labels()
+                        .label_font(("sans-serif", 15))
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(BLACK)
+                        .draw()
+                        .map_err(|e| fail("Fig. 4", e))?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(
+                            samples.iter().map(|s| (s.t, s.tau[j])),
+                            COLORS[0].stroke_width(2),
+                        ))
+                        .map_err(|e| fail("Fig. 4", e))?;
+                }
+            }
+        }
+    })
+}
+
+/// Fig. 5: the tracking error e1,j against time, one row per joint.
+pub fn fig5_errors(stem: &Path, title: &str, samples: &[Sample]) -> Result<()> {
+    let t_end = samples.last().map_or(1.0, |s| s.t).max(1e-9);
+    render!(stem, TALL, "Fig. 5", |root| {
+        let (top, body) = root.split_vertically(40);
+        top.titled(title, ("sans-serif", 26))
+            .map_err(|e| fail("Fig. 5", e))?;
+        let cells = body.split_evenly((3, 1));
+        for j in 0..3 {
+            let (lo, hi) = range(samples.iter().map(|s| s.e1[j]));
+            let mut chart = ChartBuilder::on(&cells[j])
+                .margin(10)
+                .margin_right(24)
+                .x_label_area_size(40)
+                .y_label_area_size(90)
+                .build_cartesian_2d(0f64..t_end, lo..hi)
+                .map_err(|e| fail("Fig. 5", e))?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(format!("e1,{} [rad]", j + 1))
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 17))
+                .y_label_formatter(&|v| {
+                    if v.abs() < 1e-12 {
+                        "0".into()
+                    } else {
+                        format!("{v:.2e}")
+                    }
+                })
+                .draw()
+                .map_err(|e| fail("Fig. 5", e))?;
+            chart
+                .draw_series(LineSeries::new(
+                    samples.iter().map(|s| (s.t, s.e1[j])),
+                    COLORS[j].stroke_width(2),
+                ))
+                .map_err(|e| fail("Fig. 5", e))?;
+        }
+    })
+}
