@@ -26,8 +26,27 @@ use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Sha
     about = "Tune a RISE controller for a 3-DOF planar arm by particle swarm optimization"
 )]
 pub struct Cli {
+    /// No progress bars on stderr (they are also hidden when stderr is not a terminal).
+    #[arg(long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
+}
+
+/// A progress bar on stderr, or a hidden one with --quiet or when stderr is not a terminal.
+fn progress(quiet: bool, len: u64, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg} [{bar:40}] {pos}/{len} {elapsed_precise} (eta {eta})",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_string());
+    bar
 }
 
 #[derive(Subcommand, Debug)]
@@ -299,15 +318,16 @@ pub fn main() -> i32 {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    let q = cli.quiet;
     match cli.command {
         Command::Evaluate(a) => evaluate(a),
         Command::Simulate(a) => simulate(a),
-        Command::Tune(a) => tune(a),
-        Command::Paper(a) => paper(a),
+        Command::Tune(a) => tune(a, q),
+        Command::Paper(a) => paper(a, q),
         Command::Config(a) => config(a),
         Command::Devices(a) => devices(a),
         Command::Bench(a) => bench(a),
-        Command::Study(a) => study_cmd(a),
+        Command::Study(a) => study_cmd(a, q),
         Command::Merge(a) => merge(a),
     }
 }
@@ -501,13 +521,17 @@ struct TuneReport<'a> {
     settings: &'a PsoSettings,
 }
 
-fn tune(a: TuneArgs) -> Result<()> {
+fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     let mut cfg = load_config(&a.scenario)?;
     a.pso.apply(&mut cfg.pso);
     cfg.pso.validate(3)?;
     let cl = cfg.closed_loop()?;
     let mut ev = make_evaluator(&a.backend, cl)?;
-    let r = pso::tune(&cfg.pso, a.pso.seed, ev.as_mut(), |_, _| {})?;
+    let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
+    let r = pso::tune(&cfg.pso, a.pso.seed, ev.as_mut(), |k, _| {
+        bar.set_position(k as u64)
+    })?;
+    bar.finish_and_clear();
     let g = Gains::from_slice(&r.best);
     match a.format {
         Format::Json => {
@@ -563,7 +587,7 @@ struct PaperReport<'a> {
 /// The paper's best cost in Table 3.
 pub const PAPER_BEST_COST: f64 = 0.001139;
 
-fn paper(a: PaperArgs) -> Result<()> {
+fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
     let mut base = Config::default();
     if let Some(v) = a.alpha1 {
         base.controller.alpha1 = v;
@@ -580,7 +604,15 @@ fn paper(a: PaperArgs) -> Result<()> {
         let mut ev = make_evaluator(&a.backend, cl)?;
         backend_name = ev.backend();
         described = ev.describe();
-        let r: PsoResult = pso::tune(&cfg.pso, a.seed, ev.as_mut(), |_, _| {})?;
+        let bar = progress(
+            quiet,
+            cfg.pso.iterations as u64,
+            &format!("paper, start {start}"),
+        );
+        let r: PsoResult = pso::tune(&cfg.pso, a.seed, ev.as_mut(), |k, _| {
+            bar.set_position(k as u64)
+        })?;
+        bar.finish_and_clear();
         let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
         let g = Gains::from_slice(&r.best);
         rows.push(PaperRow {
@@ -904,7 +936,7 @@ fn shard_from(arg: Option<&str>) -> Result<Shard> {
     }
 }
 
-fn study_cmd(a: StudyArgs) -> Result<()> {
+fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
     let mut cfg = load_config(&a.scenario)?;
     a.pso.apply(&mut cfg.pso);
     cfg.pso.validate(3)?;
@@ -967,13 +999,16 @@ fn study_cmd(a: StudyArgs) -> Result<()> {
         .collect();
     let mut results = done;
     if !todo.is_empty() {
+        let bar = progress(quiet, todo.len() as u64, "study runs");
         run_waves(&cfg.pso, &todo, a.runs_per_batch, &fp, ev.as_mut(), |r| {
             if let Some(dir) = &a.out {
                 append_run(dir, r)?;
             }
             results.push(r.clone());
+            bar.inc(1);
             Ok(())
         })?;
+        bar.finish_and_clear();
     }
     let summary = summarize(results)?;
     if let Some(dir) = &a.out {
@@ -1100,7 +1135,8 @@ fn config(a: ConfigArgs) -> Result<()> {
             "nothing to do: use `rise-pso config --print-default`",
         ));
     }
-    let text = toml::to_string_pretty(&Config::default())
+    let text = Config::default()
+        .to_commented_toml()
         .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
     print_stdout(&text)
 }

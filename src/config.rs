@@ -43,8 +43,101 @@ impl Config {
         })
     }
 
+    /// The configuration as TOML with a comment on every section and key: what
+    /// `rise-pso config --print-default` prints. It loads back to the same configuration.
+    pub fn to_commented_toml(&self) -> std::result::Result<String, String> {
+        let plain = toml::to_string(self).map_err(|e| e.to_string())?;
+        let mut out = String::from(
+            "# rise-pso configuration: the paper's settings. Every key is optional (a missing key\n\
+             # takes the value shown); command-line flags override this file.\n",
+        );
+        let mut section = String::new();
+        for line in plain.lines() {
+            let t = line.trim();
+            if t.starts_with('[') {
+                section = t.trim_matches(|c| c == '[' || c == ']').to_string();
+                if !out.ends_with("\n\n") {
+                    out.push('\n');
+                }
+                if let Some(c) = comment(&section) {
+                    out.push_str(&format!("# {c}\n"));
+                }
+            } else if let Some((key, _)) = t.split_once(" = ") {
+                if let Some(c) = comment(&format!("{section}.{key}")) {
+                    out.push_str(&format!("# {c}\n"));
+                }
+            }
+            out.push_str(line);
+            out.push('\n');
+        }
+        Ok(out)
+    }
+
     /// The validated closed loop this configuration describes.
     pub fn closed_loop(&self) -> Result<ClosedLoop> {
         ClosedLoop::new(&self.robot, &self.scenario, &self.controller)
+    }
+}
+
+/// The comment `to_commented_toml` puts above a section or key.
+fn comment(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "robot" => "The 3-DOF planar arm of Table 1 (index 0 is joint 1).",
+        "robot.masses" => "Link masses m_i [kg].",
+        "robot.lengths" => "Link lengths a_i [m].",
+        "robot.inertias" => "Moments of inertia I_oi [kg m^2].",
+        "robot.gravity" => "Gravitational acceleration g [m/s^2].",
+        "scenario" => "The simulated task (Section V).",
+        "scenario.horizon" => "Horizon T [s].",
+        "scenario.dt" => "RK4 step and MRSE sampling period [s]; T/dt must be a whole number.",
+        "scenario.start" => "Initial state: \"zero\" (q = qdot = 0, the paper's) or \"trajectory\" (on q_d).",
+        "scenario.divergence_bound" => "A run diverges (fitness +inf) once |q|, |qdot| or |nu| exceeds this.",
+        "scenario.desired" => "Desired trajectory q_d,j = amplitude_j sin(frequency_j t + phase_j).",
+        "scenario.disturbance" => "Disturbance tau_d,j = amplitude_j sin(frequency_j t + phase_j), in M qdd + C qd + G + tau_d = tau.",
+        "scenario.desired.amplitude" | "scenario.disturbance.amplitude" => "Amplitudes ([rad] for q_d, [N m] for tau_d).",
+        "scenario.desired.frequency" | "scenario.disturbance.frequency" => "Angular frequencies [rad/s].",
+        "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
+        "controller" => "The RISE controller (eqs. 5-8).",
+        "controller.alpha1" => "a in alpha1 = a I (eq. 6); the paper does not give it.",
+        "pso" => "Particle swarm optimization (Table 2).",
+        "pso.particles" => "Population size.",
+        "pso.iterations" => "Iterations; the first evaluates the initial swarm.",
+        "pso.inertia" => "Inertia weight w = chi (eq. 12).",
+        "pso.c1" => "Cognitive factor c1 = chi phi1.",
+        "pso.c2" => "Social factor c2 = chi phi2.",
+        "pso.vmax" => "Velocity bound, every dimension.",
+        "pso.lower" => "Lower bounds of (ks, beta1, alpha2).",
+        "pso.upper" => "Upper bounds of (ks, beta1, alpha2).",
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commented_default_loads_back_unchanged() {
+        let text = Config::default().to_commented_toml().unwrap();
+        assert_eq!(Config::parse(&text).unwrap(), Config::default());
+        // Every key carries a comment.
+        let keys = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && l.contains(" = "))
+            .count();
+        let lines: Vec<&str> = text.lines().collect();
+        let commented = lines
+            .windows(2)
+            .filter(|w| w[1].contains(" = ") && w[0].starts_with('#'))
+            .count();
+        assert_eq!(keys, commented, "{text}");
+    }
+
+    #[test]
+    fn bad_config_is_refused_with_its_line() {
+        let e = Config::parse("[robot]\nmasses = [1.0, 2.0]\n").unwrap_err();
+        assert!(e.starts_with("line 2"), "{e}");
+        assert!(Config::parse("[robot]\nmass = 3\n").is_err());
+        assert!(Config::parse("[nonsense]\n").is_err());
     }
 }
