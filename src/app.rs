@@ -250,6 +250,10 @@ struct StudyArgs {
     /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
+    /// A grid axis, KEY=V1,V2,… (repeatable; keys: alpha1, start, horizon, dt, particles,
+    /// iterations, vmax): one study per grid point, in DIR/KEY=V_… with --out.
+    #[arg(long, value_name = "KEY=V1,V2")]
+    sweep: Vec<String>,
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
 }
@@ -936,10 +940,98 @@ fn shard_from(arg: Option<&str>) -> Result<Shard> {
     }
 }
 
+/// Parses `--sweep KEY=V1,V2,…` axes.
+fn parse_sweeps(specs: &[String]) -> Result<Vec<(String, Vec<String>)>> {
+    const KEYS: [&str; 7] = [
+        "alpha1",
+        "start",
+        "horizon",
+        "dt",
+        "particles",
+        "iterations",
+        "vmax",
+    ];
+    let mut axes: Vec<(String, Vec<String>)> = Vec::new();
+    for spec in specs {
+        let (k, v) = spec
+            .split_once('=')
+            .ok_or_else(|| Error::config(format!("--sweep '{spec}' is not KEY=V1,V2,...")))?;
+        let k = k.trim();
+        if !KEYS.contains(&k) {
+            return Err(Error::config(format!(
+                "--sweep key '{k}' is not one of {}",
+                KEYS.join(", ")
+            )));
+        }
+        if axes.iter().any(|(a, _)| a == k) {
+            return Err(Error::config(format!("--sweep key '{k}' given twice")));
+        }
+        let values: Vec<String> = v.split(',').map(|x| x.trim().to_string()).collect();
+        if values.iter().any(String::is_empty) {
+            return Err(Error::config(format!(
+                "--sweep '{spec}' has an empty value"
+            )));
+        }
+        axes.push((k.to_string(), values));
+    }
+    Ok(axes)
+}
+
+/// Sets one swept setting.
+fn apply_sweep(cfg: &mut Config, key: &str, value: &str) -> Result<()> {
+    let bad = |what: &str| Error::config(format!("--sweep {key}={value}: not {what}"));
+    let float = || value.parse::<f64>().map_err(|_| bad("a number"));
+    let count = || value.parse::<usize>().map_err(|_| bad("a whole number"));
+    match key {
+        "alpha1" => cfg.controller.alpha1 = float()?,
+        "horizon" => cfg.scenario.horizon = float()?,
+        "dt" => cfg.scenario.dt = float()?,
+        "vmax" => cfg.pso.vmax = float()?,
+        "particles" => cfg.pso.particles = count()?,
+        "iterations" => cfg.pso.iterations = count()?,
+        "start" => cfg.scenario.start = value.parse().map_err(|m: String| Error::config(m))?,
+        _ => return Err(bad("a sweepable key")),
+    }
+    Ok(())
+}
+
+/// Every point of the grid: its (key, value) pairs and its configuration, all validated.
+fn sweep_points(
+    base: &Config,
+    axes: &[(String, Vec<String>)],
+) -> Result<Vec<(Vec<(String, String)>, Config)>> {
+    let mut points = vec![(Vec::new(), base.clone())];
+    for (k, values) in axes {
+        let mut next = Vec::new();
+        for (labels, cfg) in &points {
+            for v in values {
+                let mut c: Config = cfg.clone();
+                apply_sweep(&mut c, k, v)?;
+                let mut l: Vec<(String, String)> = labels.clone();
+                l.push((k.clone(), v.clone()));
+                next.push((l, c));
+            }
+        }
+        points = next;
+    }
+    for (_, c) in &points {
+        c.pso.validate(3)?;
+        c.closed_loop()?;
+    }
+    Ok(points)
+}
+
+#[derive(Serialize)]
+struct SweepPoint<'a> {
+    point: std::collections::BTreeMap<&'a str, &'a str>,
+    summary: &'a Summary,
+}
+
 fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
-    let mut cfg = load_config(&a.scenario)?;
-    a.pso.apply(&mut cfg.pso);
-    cfg.pso.validate(3)?;
+    let mut base = load_config(&a.scenario)?;
+    a.pso.apply(&mut base.pso);
+    let axes = parse_sweeps(&a.sweep)?;
+    let points = sweep_points(&base, &axes)?;
     if a.runs == 0 || a.runs > MAX_RUNS {
         return Err(Error::config(format!(
             "--runs must be in 1..={MAX_RUNS}, got {}",
@@ -949,18 +1041,81 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
     if a.runs_per_batch == 0 {
         return Err(Error::config("--runs-per-batch must be at least 1"));
     }
+    if a.pso.seed.checked_add(a.runs as u64 - 1).is_none() {
+        return Err(Error::config("seed + runs - 1 overflows a u64"));
+    }
+    let shard = shard_from(a.shard.as_deref())?;
+    if axes.is_empty() {
+        let s = study_point(&a, &base, a.out.clone(), shard, quiet)?;
+        return print_summary(&s, a.format);
+    }
+    let mut summaries = Vec::new();
+    for (labels, cfg) in &points {
+        let name = labels
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join("_");
+        let dir = a.out.as_ref().map(|d| d.join(&name));
+        summaries.push((labels, study_point(&a, cfg, dir, shard, quiet)?));
+    }
+    match a.format {
+        Format::Json => {
+            let pts: Vec<SweepPoint> = summaries
+                .iter()
+                .map(|(l, s)| SweepPoint {
+                    point: l.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+                    summary: s,
+                })
+                .collect();
+            print_stdout(&(to_json(&pts)? + "\n"))
+        }
+        Format::Text => {
+            let opt = |x: Option<f64>| x.map_or("inf".to_string(), |v| format!("{v:.6e}"));
+            let mut t = format!(
+                "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
+                "point", "runs", "best", "median", "worst", "std", "diverged"
+            );
+            for (l, s) in &summaries {
+                let name = l
+                    .iter()
+                    .map(|(k, v)| format!("{k}={v}"))
+                    .collect::<Vec<_>>()
+                    .join(" ");
+                t.push_str(&format!(
+                    "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
+                    name,
+                    s.runs,
+                    opt(s.best),
+                    opt(s.median),
+                    opt(s.worst),
+                    opt(s.std),
+                    s.diverged
+                ));
+            }
+            print_stdout(&t)
+        }
+    }
+}
+
+/// One study: the runs of `shard` not yet in `out`, then the summary of all runs there.
+fn study_point(
+    a: &StudyArgs,
+    cfg: &Config,
+    out: Option<PathBuf>,
+    shard: Shard,
+    quiet: bool,
+) -> Result<Summary> {
+    let cfg = cfg.clone();
     if a.runs_per_batch.saturating_mul(cfg.pso.particles) > crate::pso::MAX_PARTICLES {
         return Err(Error::config(format!(
             "--runs-per-batch x particles must be at most {}",
             crate::pso::MAX_PARTICLES
         )));
     }
-    if a.pso.seed.checked_add(a.runs as u64 - 1).is_none() {
-        return Err(Error::config("seed + runs - 1 overflows a u64"));
-    }
-    let shard = shard_from(a.shard.as_deref())?;
+
     let cl = cfg.closed_loop()?;
-    if let Some(dir) = &a.out {
+    if let Some(dir) = &out {
         prepare_dir(dir)?;
     }
     let mut ev = make_evaluator(&a.backend, cl)?;
@@ -974,7 +1129,7 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
     ))?);
 
     let mut done = Vec::new();
-    if let Some(dir) = &a.out {
+    if let Some(dir) = &out {
         done = read_runs(dir)?;
         if !done.is_empty() && !a.resume {
             return Err(Error::input(format!(
@@ -1001,7 +1156,7 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
     if !todo.is_empty() {
         let bar = progress(quiet, todo.len() as u64, "study runs");
         run_waves(&cfg.pso, &todo, a.runs_per_batch, &fp, ev.as_mut(), |r| {
-            if let Some(dir) = &a.out {
+            if let Some(dir) = &out {
                 append_run(dir, r)?;
             }
             results.push(r.clone());
@@ -1011,10 +1166,10 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
         bar.finish_and_clear();
     }
     let summary = summarize(results)?;
-    if let Some(dir) = &a.out {
+    if let Some(dir) = &out {
         write_study_outputs(dir, &summary)?;
     }
-    print_summary(&summary, a.format)
+    Ok(summary)
 }
 
 fn merge(a: MergeArgs) -> Result<()> {

@@ -249,6 +249,53 @@ fn bad_study_input_is_refused() {
             "trajectory",
         ],
         vec!["merge", "/no/such/dir"],
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "alpha=1,2",
+        ],
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "alpha1=1,,2",
+        ],
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "start=up",
+        ],
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "alpha1=-1",
+        ],
+        vec![
+            "study",
+            "--runs",
+            "2",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "dt=1,1",
+            "--sweep",
+            "dt=2",
+        ],
     ];
     for c in &cases {
         let o = run(c);
@@ -266,4 +313,55 @@ fn bad_study_input_is_refused() {
         before,
         "DIR was changed"
     );
+}
+
+#[test]
+fn sweep_points_are_plain_studies() {
+    let mut args = vec![
+        "study",
+        "--runs",
+        "3",
+        "--format",
+        "json",
+        "--sweep",
+        "alpha1=1,5",
+        "--sweep",
+        "start=zero,trajectory",
+    ];
+    args.extend_from_slice(&[
+        "--backend",
+        "cpu",
+        "--particles",
+        "8",
+        "--iterations",
+        "4",
+        "--horizon",
+        "0.5",
+    ]);
+    let v = json(&run(&args));
+    let points = v.as_array().unwrap();
+    assert_eq!(points.len(), 4);
+    let p = &points[3];
+    assert_eq!(p["point"]["alpha1"], "5");
+    assert_eq!(p["point"]["start"], "trajectory");
+    let plain = json(&run(&[
+        "study",
+        "--runs",
+        "3",
+        "--format",
+        "json",
+        "--alpha1",
+        "5",
+        "--start",
+        "trajectory",
+        "--backend",
+        "cpu",
+        "--particles",
+        "8",
+        "--iterations",
+        "4",
+        "--horizon",
+        "0.5",
+    ]));
+    assert_eq!(p["summary"]["results"], plain["results"]);
 }
