@@ -586,10 +586,50 @@ struct PaperReport<'a> {
     seed: u64,
     backend: &'a str,
     rows: &'a [PaperRow],
+    sensitivity: &'a [SensitivityRow],
+    version: &'a str,
 }
 
 /// The paper's best cost in Table 3.
 pub const PAPER_BEST_COST: f64 = 0.001139;
+
+/// The α1 values of the sensitivity table (the paper's other open choice, the start, is the
+/// table's other axis).
+pub const SENSITIVITY_ALPHA1: [f64; 4] = [1.0, 2.0, 5.0, 10.0];
+
+/// One PSO with the paper's settings in `cfg`, and the cost of the paper's gains there.
+fn paper_row(
+    cfg: &Config,
+    seed: u64,
+    b: &BackendArgs,
+    quiet: bool,
+) -> Result<(PaperRow, String, &'static str)> {
+    let cl = cfg.closed_loop()?;
+    let mut ev = make_evaluator(b, cl)?;
+    let start = cfg.scenario.start;
+    let label = format!(
+        "paper, start {start}, alpha1 {}",
+        num(cfg.controller.alpha1)
+    );
+    let bar = progress(quiet, cfg.pso.iterations as u64, &label);
+    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), |k, _| {
+        bar.set_position(k as u64)
+    })?;
+    bar.finish_and_clear();
+    let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
+    let g = Gains::from_slice(&r.best);
+    let row = PaperRow {
+        start,
+        alpha1: cfg.controller.alpha1,
+        ks: g.ks,
+        beta1: g.beta1,
+        alpha2: g.alpha2,
+        best_cost: r.best_cost,
+        paper_gains_cost,
+        history: r.history,
+    };
+    Ok((row, ev.describe(), ev.backend()))
+}
 
 fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
     let mut base = Config::default();
@@ -598,44 +638,45 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
     }
     base.closed_loop()?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let with = |alpha1: f64, start: Start| {
+        let mut c = base.clone();
+        c.controller.alpha1 = alpha1;
+        c.scenario.start = start;
+        c
+    };
     let mut rows = Vec::new();
     let mut backend_name = "";
     let mut described = String::new();
     for start in Start::ALL {
-        let mut cfg = base.clone();
-        cfg.scenario.start = start;
-        let cl = cfg.closed_loop()?;
-        let mut ev = make_evaluator(&a.backend, cl)?;
-        backend_name = ev.backend();
-        described = ev.describe();
-        let bar = progress(
+        let (row, d, b) = paper_row(
+            &with(base.controller.alpha1, start),
+            a.seed,
+            &a.backend,
             quiet,
-            cfg.pso.iterations as u64,
-            &format!("paper, start {start}"),
-        );
-        let r: PsoResult = pso::tune(&cfg.pso, a.seed, ev.as_mut(), |k, _| {
-            bar.set_position(k as u64)
-        })?;
-        bar.finish_and_clear();
-        let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
-        let g = Gains::from_slice(&r.best);
-        rows.push(PaperRow {
-            start,
-            alpha1: cfg.controller.alpha1,
-            ks: g.ks,
-            beta1: g.beta1,
-            alpha2: g.alpha2,
-            best_cost: r.best_cost,
-            paper_gains_cost,
-            history: r.history,
-        });
+        )?;
+        (described, backend_name) = (d, b);
+        rows.push(row);
+    }
+    // How Table 3 depends on the choices the paper leaves open: alpha1 and the start.
+    let mut sensitivity = Vec::new();
+    for alpha1 in SENSITIVITY_ALPHA1 {
+        for start in Start::ALL {
+            let row = match rows.iter().find(|r| r.alpha1 == alpha1 && r.start == start) {
+                Some(r) => r.clone(),
+                None => paper_row(&with(alpha1, start), a.seed, &a.backend, quiet)?.0,
+            };
+            sensitivity.push(SensitivityRow::from(&row));
+        }
     }
     let json = to_json(&PaperReport {
         seed: a.seed,
         backend: backend_name,
         rows: &rows,
+        sensitivity: &sensitivity,
+        version: env!("CARGO_PKG_VERSION"),
     })? + "\n";
-    let text = paper_text(&base, a.seed, &described, &rows);
+    let mut text = paper_text(&base, a.seed, &described, &rows);
+    text.push_str(&sensitivity_text(&sensitivity));
     if let Some(dir) = out_dir {
         write_atomic(&dir.join("paper.json"), json.as_bytes())?;
         write_atomic(&dir.join("table3.csv"), table3_csv(&rows).as_bytes())?;
@@ -647,6 +688,55 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         Format::Json => print_stdout(&json),
         Format::Text => print_stdout(&text),
     }
+}
+
+/// A row of the sensitivity table.
+#[derive(Serialize, Clone, Debug)]
+pub struct SensitivityRow {
+    pub alpha1: f64,
+    pub start: Start,
+    pub ks: f64,
+    pub beta1: f64,
+    pub alpha2: f64,
+    pub best_cost: f64,
+    pub paper_gains_cost: f64,
+}
+
+impl From<&PaperRow> for SensitivityRow {
+    fn from(r: &PaperRow) -> Self {
+        SensitivityRow {
+            alpha1: r.alpha1,
+            start: r.start,
+            ks: r.ks,
+            beta1: r.beta1,
+            alpha2: r.alpha2,
+            best_cost: r.best_cost,
+            paper_gains_cost: r.paper_gains_cost,
+        }
+    }
+}
+
+fn sensitivity_text(rows: &[SensitivityRow]) -> String {
+    let mut out = String::from(
+        "\nSensitivity of Table 3 to the choices the paper leaves open (same seed and PSO settings)\n",
+    );
+    out.push_str(&format!(
+        "  {:>6} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
+        "alpha1", "start", "ks", "beta1", "alpha2", "best cost", "paper gains' cost"
+    ));
+    for r in rows {
+        out.push_str(&format!(
+            "  {:>6} {:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}\n",
+            num(r.alpha1),
+            r.start.name(),
+            r.ks,
+            r.beta1,
+            r.alpha2,
+            r.best_cost,
+            r.paper_gains_cost
+        ));
+    }
+    out
 }
 
 /// Figs. 3–5 of the paper for the regenerated rows, each with the CSV behind it.
@@ -995,11 +1085,11 @@ fn apply_sweep(cfg: &mut Config, key: &str, value: &str) -> Result<()> {
     Ok(())
 }
 
-/// Every point of the grid: its (key, value) pairs and its configuration, all validated.
-fn sweep_points(
-    base: &Config,
-    axes: &[(String, Vec<String>)],
-) -> Result<Vec<(Vec<(String, String)>, Config)>> {
+/// A grid point: its (key, value) pairs and its configuration.
+type SweepPointConfig = (Vec<(String, String)>, Config);
+
+/// Every point of the grid, all validated.
+fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<SweepPointConfig>> {
     let mut points = vec![(Vec::new(), base.clone())];
     for (k, values) in axes {
         let mut next = Vec::new();
