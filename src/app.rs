@@ -1111,6 +1111,19 @@ fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<Swe
     Ok(points)
 }
 
+/// `DIR/study.json`: what produced a study's runs.
+#[derive(Serialize)]
+struct StudyRecord<'a> {
+    version: &'a str,
+    fingerprint: &'a str,
+    runs: usize,
+    seed: u64,
+    backend: &'a str,
+    precision: &'a str,
+    adapter: String,
+    settings: &'a Config,
+}
+
 #[derive(Serialize)]
 struct SweepPoint<'a> {
     point: std::collections::BTreeMap<&'a str, &'a str>,
@@ -1235,6 +1248,23 @@ fn study_point(
                 r.run,
                 r.fingerprint
             )));
+        }
+    }
+    if let Some(dir) = &out {
+        // Provenance: every setting, the seeds, the backend and adapter, the tool's version.
+        let record = StudyRecord {
+            version: env!("CARGO_PKG_VERSION"),
+            fingerprint: &fp,
+            runs: a.runs,
+            seed: a.pso.seed,
+            backend: ev.backend(),
+            precision: ev.precision(),
+            adapter: ev.device(),
+            settings: &cfg,
+        };
+        let path = dir.join("study.json");
+        if !path.exists() {
+            write_atomic(&path, (to_json(&record)? + "\n").as_bytes())?;
         }
     }
     let have: std::collections::HashSet<usize> = done.iter().map(|r| r.run).collect();
