@@ -587,7 +587,9 @@ struct PaperReport<'a> {
     backend: &'a str,
     rows: &'a [PaperRow],
     sensitivity: &'a [SensitivityRow],
+    adapter: &'a str,
     version: &'a str,
+    settings: &'a Config,
 }
 
 /// The paper's best cost in Table 3.
@@ -673,7 +675,9 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         backend: backend_name,
         rows: &rows,
         sensitivity: &sensitivity,
+        adapter: &described,
         version: env!("CARGO_PKG_VERSION"),
+        settings: &base,
     })? + "\n";
     let mut text = paper_text(&base, a.seed, &described, &rows);
     text.push_str(&sensitivity_text(&sensitivity));
