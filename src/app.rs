@@ -522,7 +522,10 @@ struct TuneReport<'a> {
     best_cost: f64,
     evaluations: usize,
     history: &'a [f64],
-    settings: &'a PsoSettings,
+    precision: &'a str,
+    adapter: String,
+    version: &'a str,
+    settings: &'a Config,
 }
 
 fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
@@ -550,7 +553,10 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 best_cost: r.best_cost,
                 evaluations: r.evaluations,
                 history: &r.history,
-                settings: &cfg.pso,
+                precision: ev.precision(),
+                adapter: ev.device(),
+                version: env!("CARGO_PKG_VERSION"),
+                settings: &cfg,
             };
             print_stdout(&(to_json(&rep)? + "\n"))
         }
