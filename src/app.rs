@@ -145,6 +145,24 @@ struct PsoArgs {
     /// Seed of the PSO's random stream.
     #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
     seed: u64,
+    /// gbest (the paper's) or ring (lbest).
+    #[arg(long, value_enum)]
+    topology: Option<pso::Topology>,
+    /// Neighbours on each side in the ring topology.
+    #[arg(long, allow_negative_numbers = true)]
+    neighbors: Option<usize>,
+    /// Let the inertia weight fall linearly to this by the last iteration.
+    #[arg(long, allow_negative_numbers = true)]
+    inertia_end: Option<f64>,
+    /// What a coordinate leaving the box does.
+    #[arg(long, value_enum)]
+    boundary: Option<pso::Boundary>,
+    /// Stop once the best cost has not improved for this many iterations.
+    #[arg(long, allow_negative_numbers = true)]
+    stall_iterations: Option<usize>,
+    /// Relative improvement below which an iteration counts as stalled.
+    #[arg(long, allow_negative_numbers = true)]
+    stall_tolerance: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -373,6 +391,24 @@ impl PsoArgs {
         if let Some(v) = self.vmax {
             p.vmax = v;
         }
+        if let Some(v) = self.topology {
+            p.topology = v;
+        }
+        if let Some(v) = self.neighbors {
+            p.neighbors = v;
+        }
+        if let Some(v) = self.inertia_end {
+            p.inertia_end = Some(v);
+        }
+        if let Some(v) = self.boundary {
+            p.boundary = v;
+        }
+        if let Some(v) = self.stall_iterations {
+            p.stall_iterations = Some(v);
+        }
+        if let Some(v) = self.stall_tolerance {
+            p.stall_tolerance = v;
+        }
     }
 }
 
@@ -521,6 +557,7 @@ struct TuneReport<'a> {
     alpha2: f64,
     best_cost: f64,
     evaluations: usize,
+    stop: pso::StopReason,
     history: &'a [f64],
     precision: &'a str,
     adapter: String,
@@ -552,6 +589,7 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 alpha2: g.alpha2,
                 best_cost: r.best_cost,
                 evaluations: r.evaluations,
+                stop: r.stop,
                 history: &r.history,
                 precision: ev.precision(),
                 adapter: ev.device(),

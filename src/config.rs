@@ -99,7 +99,7 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
         "controller" => "The RISE controller (eqs. 5-8).",
         "controller.alpha1" => "a in alpha1 = a I (eq. 6); the paper does not give it.",
-        "pso" => "Particle swarm optimization (Table 2).",
+        "pso" => "Particle swarm optimization (Table 2). Optional keys: inertia_end = W (inertia falls\n# linearly to W by the last iteration), stall_iterations = N (stop after N iterations without\n# improvement beyond stall_tolerance).",
         "pso.particles" => "Population size.",
         "pso.iterations" => "Iterations; the first evaluates the initial swarm.",
         "pso.inertia" => "Inertia weight w = chi (eq. 12).",
@@ -108,6 +108,10 @@ fn comment(key: &str) -> Option<&'static str> {
         "pso.vmax" => "Velocity bound, every dimension.",
         "pso.lower" => "Lower bounds of (ks, beta1, alpha2).",
         "pso.upper" => "Upper bounds of (ks, beta1, alpha2).",
+        "pso.topology" => "\"gbest\" (the paper's: every particle follows the swarm's best) or \"ring\" (lbest).",
+        "pso.neighbors" => "Neighbours on each side in the ring topology.",
+        "pso.boundary" => "A coordinate leaving the box: \"clamp\" (the paper's), \"reflect\" or \"random\".",
+        "pso.stall_tolerance" => "Relative improvement below which an iteration counts as stalled.",
         _ => return None,
     })
 }
@@ -128,7 +132,7 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         let commented = lines
             .windows(2)
-            .filter(|w| w[1].contains(" = ") && w[0].starts_with('#'))
+            .filter(|w| !w[1].starts_with('#') && w[1].contains(" = ") && w[0].starts_with('#'))
             .count();
         assert_eq!(keys, commented, "{text}");
     }

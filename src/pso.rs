@@ -42,6 +42,38 @@ pub struct PsoSettings {
     pub lower: Vec<f64>,
     /// Upper bound of the search box.
     pub upper: Vec<f64>,
+    /// Whose best a particle follows: the swarm's (`gbest`, the paper's) or its ring
+    /// neighbourhood's (`ring`, lbest with `neighbors` on each side).
+    pub topology: Topology,
+    /// Neighbours on each side in the `ring` topology.
+    pub neighbors: usize,
+    /// With a value, the inertia weight falls linearly from `inertia` (iteration 2) to this
+    /// (the last iteration) instead of staying at the constriction value.
+    pub inertia_end: Option<f64>,
+    /// What a coordinate that leaves the box does.
+    pub boundary: Boundary,
+    /// Stop early once the best cost has not improved by more than `stall_tolerance`
+    /// (relative) for this many iterations.
+    pub stall_iterations: Option<usize>,
+    pub stall_tolerance: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Topology {
+    Gbest,
+    Ring,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Boundary {
+    /// Clamp to the bound (the paper's).
+    Clamp,
+    /// Mirror back into the box and reverse the velocity.
+    Reflect,
+    /// Redraw the coordinate uniformly in the box.
+    Random,
 }
 
 /// χ of eq. (11) for φ1 = φ2 = 2.05, as the paper rounds it.
@@ -58,6 +90,12 @@ impl Default for PsoSettings {
             vmax: 3.0,
             lower: vec![0.0; 3],
             upper: vec![30.0; 3],
+            topology: Topology::Gbest,
+            neighbors: 1,
+            inertia_end: None,
+            boundary: Boundary::Clamp,
+            stall_iterations: None,
+            stall_tolerance: 0.0,
         }
     }
 }
@@ -86,6 +124,30 @@ impl PsoSettings {
                     "{name} must be a finite number >= 0, got {v}"
                 )));
             }
+        }
+        if let Some(w) = self.inertia_end {
+            if !w.is_finite() || w < 0.0 {
+                return Err(Error::config(format!(
+                    "inertia_end must be a finite number >= 0, got {w}"
+                )));
+            }
+        }
+        if self.topology == Topology::Ring
+            && (self.neighbors == 0 || 2 * self.neighbors >= self.particles.max(2))
+        {
+            return Err(Error::config(format!(
+                "ring topology needs 1 <= neighbors < particles/2, got {} with {} particles",
+                self.neighbors, self.particles
+            )));
+        }
+        if self.stall_iterations == Some(0) {
+            return Err(Error::config("stall_iterations must be at least 1"));
+        }
+        if !self.stall_tolerance.is_finite() || self.stall_tolerance < 0.0 {
+            return Err(Error::config(format!(
+                "stall_tolerance must be a finite number >= 0, got {}",
+                self.stall_tolerance
+            )));
         }
         if !self.vmax.is_finite() || self.vmax <= 0.0 {
             return Err(Error::config(format!(
@@ -116,7 +178,10 @@ impl PsoSettings {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
+    /// The iteration cap.
     Iterations,
+    /// No improvement beyond the tolerance for `stall_iterations` iterations.
+    Stall,
 }
 
 /// One swarm's state.
@@ -131,6 +196,7 @@ pub struct Swarm {
     gbest_x: Vec<f64>,
     gbest_f: f64,
     history: Vec<f64>,
+    stop: Option<StopReason>,
 }
 
 /// A uniform number in [0, 1) from 53 random bits: portable across machines and crate versions.
@@ -180,6 +246,7 @@ impl Swarm {
             gbest_x: vec![0.0; dim],
             gbest_f: f64::INFINITY,
             history: Vec::with_capacity(settings.iterations),
+            stop: None,
         })
     }
 
@@ -191,7 +258,7 @@ impl Swarm {
         &self.x
     }
     pub fn is_done(&self) -> bool {
-        self.history.len() >= self.settings.iterations
+        self.stop.is_some()
     }
     pub fn history(&self) -> &[f64] {
         &self.history
@@ -225,27 +292,108 @@ impl Swarm {
             }
         }
         self.history.push(self.gbest_f);
-        if !self.is_done() {
+        if self.history.len() >= self.settings.iterations {
+            self.stop = Some(StopReason::Iterations);
+        } else if self.stalled() {
+            self.stop = Some(StopReason::Stall);
+        } else {
             self.advance();
         }
     }
 
-    /// Eq. (9): velocity update, velocity clamp, position update, position clamp.
-    fn advance(&mut self) {
-        let s = &self.settings;
+    /// The best cost has not improved by more than the tolerance over the last
+    /// `stall_iterations` iterations.
+    fn stalled(&self) -> bool {
+        let Some(n) = self.settings.stall_iterations else {
+            return false;
+        };
+        let h = &self.history;
+        if h.len() <= n {
+            return false;
+        }
+        let (then, now) = (h[h.len() - 1 - n], h[h.len() - 1]);
+        if !then.is_finite() {
+            return false;
+        }
+        then - now <= self.settings.stall_tolerance * then.abs()
+    }
+
+    /// The attractor of particle i's social term: the swarm's best, or its ring's.
+    fn social_best(&self, i: usize) -> &[f64] {
         let dim = self.dim;
+        match self.settings.topology {
+            Topology::Gbest => &self.gbest_x,
+            Topology::Ring => {
+                let n = self.settings.particles;
+                let k = self.settings.neighbors;
+                let mut best = i;
+                for off in 1..=k {
+                    for j in [(i + off) % n, (i + n - off) % n] {
+                        if self.pbest_f[j] < self.pbest_f[best] {
+                            best = j;
+                        }
+                    }
+                }
+                &self.pbest_x[best * dim..(best + 1) * dim]
+            }
+        }
+    }
+
+    /// Eq. (9): velocity update, velocity clamp, position update, boundary handling.
+    fn advance(&mut self) {
+        let s = self.settings.clone();
+        let dim = self.dim;
+        // The inertia weight of the step into iteration k+1 (k = iterations done so far).
+        let w = match s.inertia_end {
+            None => s.inertia,
+            Some(end) => {
+                let span = (s.iterations.max(2) - 2) as f64;
+                let frac = if span > 0.0 {
+                    (self.history.len() - 1) as f64 / span
+                } else {
+                    1.0
+                };
+                s.inertia + (end - s.inertia) * frac.min(1.0)
+            }
+        };
+        // Social attractors from the pBests as they stand (a synchronous update).
+        let social: Vec<f64> = match s.topology {
+            Topology::Gbest => Vec::new(),
+            Topology::Ring => (0..s.particles)
+                .flat_map(|i| self.social_best(i).to_vec())
+                .collect(),
+        };
         for i in 0..s.particles {
             for d in 0..dim {
                 let k = i * dim + d;
                 let r1 = uniform(&mut self.rng);
                 let r2 = uniform(&mut self.rng);
                 let x = self.x[k];
-                let v = s.inertia * self.v[k]
-                    + s.c1 * r1 * (self.pbest_x[k] - x)
-                    + s.c2 * r2 * (self.gbest_x[d] - x);
-                let v = v.clamp(-s.vmax, s.vmax);
+                let g = match s.topology {
+                    Topology::Gbest => self.gbest_x[d],
+                    Topology::Ring => social[k],
+                };
+                let v = w * self.v[k] + s.c1 * r1 * (self.pbest_x[k] - x) + s.c2 * r2 * (g - x);
+                let mut v = v.clamp(-s.vmax, s.vmax);
+                let (lo, hi) = (s.lower[d], s.upper[d]);
+                let mut xn = x + v;
+                if xn < lo || xn > hi {
+                    match s.boundary {
+                        Boundary::Clamp => xn = xn.clamp(lo, hi),
+                        Boundary::Reflect => {
+                            xn = if xn < lo {
+                                lo + (lo - xn)
+                            } else {
+                                hi - (xn - hi)
+                            };
+                            xn = xn.clamp(lo, hi);
+                            v = -v;
+                        }
+                        Boundary::Random => xn = lo + uniform(&mut self.rng) * (hi - lo),
+                    }
+                }
                 self.v[k] = v;
-                self.x[k] = (x + v).clamp(s.lower[d], s.upper[d]);
+                self.x[k] = xn;
             }
         }
     }
@@ -256,7 +404,7 @@ impl Swarm {
             best_cost: self.gbest_f,
             evaluations: self.history.len() * self.settings.particles,
             history: self.history,
-            stop: StopReason::Iterations,
+            stop: self.stop.unwrap_or(StopReason::Iterations),
         }
     }
 }
@@ -406,6 +554,112 @@ mod tests {
         let r = swarm.into_result();
         assert_eq!(r.best_cost, f64::INFINITY);
         assert_eq!(r.best.len(), 3);
+    }
+
+    #[test]
+    fn ring_topology_finds_rosenbrock_minimum() {
+        let s = PsoSettings {
+            topology: Topology::Ring,
+            neighbors: 2,
+            ..boxed(3, -2.0, 2.0, 40, 4000)
+        };
+        let rosen = |p: &[f64]| {
+            (0..p.len() - 1)
+                .map(|i| 100.0 * (p[i + 1] - p[i] * p[i]).powi(2) + (1.0 - p[i]).powi(2))
+                .sum::<f64>()
+        };
+        let r = minimize(&s, 3, |x| rows(x, 3, rosen), |_, _| {}).unwrap();
+        for b in &r.best {
+            assert!((b - 1.0).abs() < 1e-2, "{:?} cost {}", r.best, r.best_cost);
+        }
+        // It is a different algorithm from gbest, not the same one relabelled.
+        let g = minimize(
+            &boxed(3, -2.0, 2.0, 40, 1500),
+            3,
+            |x| rows(x, 3, rosen),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_ne!(r.history, g.history);
+    }
+
+    #[test]
+    fn reflect_and_random_keep_every_particle_in_the_box() {
+        for boundary in [Boundary::Reflect, Boundary::Random] {
+            // A large v_max throws particles out of the box often.
+            let s = PsoSettings {
+                boundary,
+                vmax: 50.0,
+                ..boxed(3, 0.0, 30.0, 30, 40)
+            };
+            let mut swarm = Swarm::new(&s, 11).unwrap();
+            let mut seen_edge = 0;
+            while !swarm.is_done() {
+                let x = swarm.positions();
+                assert!(x.iter().all(|v| (0.0..=30.0).contains(v)), "{boundary:?}");
+                seen_edge += x.iter().filter(|v| **v == 0.0 || **v == 30.0).count();
+                let costs: Vec<f64> = x
+                    .chunks_exact(3)
+                    .map(|p| (p[0] - 29.0).powi(2) + p[1] + p[2])
+                    .collect();
+                swarm.tell(&costs);
+            }
+            // Unlike clamp, neither piles particles up on the bounds.
+            assert!(
+                seen_edge < 30,
+                "{boundary:?}: {seen_edge} coordinates on a bound"
+            );
+        }
+    }
+
+    #[test]
+    fn stall_stops_early_and_says_so() {
+        let s = PsoSettings {
+            stall_iterations: Some(5),
+            stall_tolerance: 1e-9,
+            ..boxed(3, -10.0, 10.0, 20, 500)
+        };
+        let r = minimize(
+            &s,
+            4,
+            |x| rows(x, 3, |p| p.iter().map(|v| v.abs().floor()).sum()),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(r.stop, StopReason::Stall);
+        assert!(r.history.len() < 500);
+        let n = r.history.len();
+        assert_eq!(r.history[n - 1], r.history[n - 6]);
+        let full = minimize(
+            &boxed(3, -10.0, 10.0, 20, 30),
+            4,
+            |x| rows(x, 3, |p| p[0] * p[0]),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(full.stop, StopReason::Iterations);
+    }
+
+    #[test]
+    fn decreasing_inertia_changes_the_path_and_still_converges() {
+        let sphere = |p: &[f64]| p.iter().map(|v| (v - 2.0) * (v - 2.0)).sum::<f64>();
+        let s = PsoSettings {
+            inertia: 0.9,
+            inertia_end: Some(0.4),
+            c1: 2.0,
+            c2: 2.0,
+            ..boxed(3, -10.0, 10.0, 20, 200)
+        };
+        let r = minimize(&s, 5, |x| rows(x, 3, sphere), |_, _| {}).unwrap();
+        assert!(r.best_cost < 1e-4, "{}", r.best_cost);
+        let c = minimize(
+            &boxed(3, -10.0, 10.0, 20, 200),
+            5,
+            |x| rows(x, 3, sphere),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_ne!(r.history, c.history);
     }
 
     #[test]

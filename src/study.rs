@@ -114,17 +114,18 @@ pub fn run_waves(
             .iter()
             .map(|&(_, seed)| Swarm::new(settings, seed))
             .collect::<Result<Vec<_>>>()?;
-        while !swarms[0].is_done() {
-            let positions: Vec<f64> = swarms
+        // Swarms that stall stop early; the others go on sharing the batch.
+        while swarms.iter().any(|s| !s.is_done()) {
+            let active: Vec<usize> = (0..swarms.len())
+                .filter(|&i| !swarms[i].is_done())
+                .collect();
+            let positions: Vec<f64> = active
                 .iter()
-                .flat_map(|s| s.positions().iter().copied())
+                .flat_map(|&i| swarms[i].positions().iter().copied())
                 .collect();
             let costs = evaluator.evaluate(&positions_to_gains(&positions))?;
-            for (s, c) in swarms
-                .iter_mut()
-                .zip(costs.chunks_exact(settings.particles))
-            {
-                s.tell(c);
+            for (&i, c) in active.iter().zip(costs.chunks_exact(settings.particles)) {
+                swarms[i].tell(c);
             }
         }
         for (&(run, seed), s) in wave.iter().zip(swarms) {

@@ -357,3 +357,52 @@ fn bench_reports_throughput_and_checks() {
     assert_eq!(v["check"]["max_rel_diff"], 0.0);
     assert_eq!(v["check"]["verdict_mismatches"], 0);
 }
+
+#[test]
+fn tune_reports_why_it_stopped() {
+    let base = [
+        "tune",
+        "--backend",
+        "cpu",
+        "--particles",
+        "6",
+        "--iterations",
+        "200",
+        "--horizon",
+        "0.2",
+        "--format",
+        "json",
+    ];
+    let mut stall = base.to_vec();
+    stall.extend_from_slice(&["--stall-iterations", "3", "--stall-tolerance", "0.5"]);
+    let o = run(&stall);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stop"], "stall");
+    assert!(v["history"].as_array().unwrap().len() < 200);
+    let mut ring = base.to_vec();
+    ring.extend_from_slice(&[
+        "--topology",
+        "ring",
+        "--boundary",
+        "reflect",
+        "--inertia-end",
+        "0.4",
+    ]);
+    let o = run(&ring);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["stop"], "iterations");
+    assert_eq!(v["settings"]["pso"]["topology"], "ring");
+    for bad in [
+        &["--topology", "ring", "--neighbors", "0"][..],
+        &["--topology", "star"][..],
+        &["--boundary", "wrap"][..],
+        &["--stall-iterations", "0"][..],
+        &["--inertia-end", "nan"][..],
+    ] {
+        let mut a = base.to_vec();
+        a.extend_from_slice(bad);
+        assert_refused(&a);
+    }
+}
