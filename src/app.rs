@@ -774,17 +774,30 @@ fn sensitivity_text(rows: &[SensitivityRow]) -> String {
     ));
     for r in rows {
         out.push_str(&format!(
-            "  {:>6} {:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}\n",
+            "  {:>6} {}\n",
             num(r.alpha1),
-            r.start.name(),
-            r.ks,
-            r.beta1,
-            r.alpha2,
-            r.best_cost,
-            r.paper_gains_cost
+            gains_and_costs(
+                r.start,
+                [r.ks, r.beta1, r.alpha2],
+                r.best_cost,
+                r.paper_gains_cost
+            )
         ));
     }
     out
+}
+
+/// The columns start, ks, beta1, alpha2, best cost, paper gains' cost of a table row.
+fn gains_and_costs(start: Start, g: [f64; 3], best: f64, paper: f64) -> String {
+    format!(
+        "{:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}",
+        start.name(),
+        g[0],
+        g[1],
+        g[2],
+        best,
+        paper
+    )
 }
 
 /// Figs. 3–5 of the paper for the regenerated rows, each with the CSV behind it.
@@ -877,14 +890,14 @@ fn paper_text(cfg: &Config, seed: u64, backend: &str, rows: &[PaperRow]) -> Stri
     ));
     for r in rows {
         out.push_str(&format!(
-            "  {:<9} {:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}\n",
+            "  {:<9} {}\n",
             "rise-pso",
-            r.start.name(),
-            r.ks,
-            r.beta1,
-            r.alpha2,
-            r.best_cost,
-            r.paper_gains_cost
+            gains_and_costs(
+                r.start,
+                [r.ks, r.beta1, r.alpha2],
+                r.best_cost,
+                r.paper_gains_cost
+            )
         ));
     }
     out

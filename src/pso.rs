@@ -471,6 +471,12 @@ mod tests {
         Ok(x.chunks_exact(dim).map(f).collect())
     }
 
+    fn rosenbrock(p: &[f64]) -> f64 {
+        (0..p.len() - 1)
+            .map(|i| 100.0 * (p[i + 1] - p[i] * p[i]).powi(2) + (1.0 - p[i]).powi(2))
+            .sum()
+    }
+
     fn boxed(dim: usize, lo: f64, hi: f64, particles: usize, iterations: usize) -> PsoSettings {
         PsoSettings {
             particles,
@@ -505,12 +511,7 @@ mod tests {
     #[test]
     fn finds_rosenbrock_minimum_inside_box() {
         let s = boxed(3, -2.0, 2.0, 40, 1000);
-        let rosen = |p: &[f64]| {
-            (0..p.len() - 1)
-                .map(|i| 100.0 * (p[i + 1] - p[i] * p[i]).powi(2) + (1.0 - p[i]).powi(2))
-                .sum::<f64>()
-        };
-        let r = minimize(&s, 3, |x| rows(x, 3, rosen), |_, _| {}).unwrap();
+        let r = minimize(&s, 3, |x| rows(x, 3, rosenbrock), |_, _| {}).unwrap();
         for b in &r.best {
             assert!((b - 1.0).abs() < 1e-2, "{:?} cost {}", r.best, r.best_cost);
         }
@@ -563,12 +564,7 @@ mod tests {
             neighbors: 2,
             ..boxed(3, -2.0, 2.0, 40, 4000)
         };
-        let rosen = |p: &[f64]| {
-            (0..p.len() - 1)
-                .map(|i| 100.0 * (p[i + 1] - p[i] * p[i]).powi(2) + (1.0 - p[i]).powi(2))
-                .sum::<f64>()
-        };
-        let r = minimize(&s, 3, |x| rows(x, 3, rosen), |_, _| {}).unwrap();
+        let r = minimize(&s, 3, |x| rows(x, 3, rosenbrock), |_, _| {}).unwrap();
         for b in &r.best {
             assert!((b - 1.0).abs() < 1e-2, "{:?} cost {}", r.best, r.best_cost);
         }
@@ -576,7 +572,7 @@ mod tests {
         let g = minimize(
             &boxed(3, -2.0, 2.0, 40, 1500),
             3,
-            |x| rows(x, 3, rosen),
+            |x| rows(x, 3, rosenbrock),
             |_, _| {},
         )
         .unwrap();
