@@ -27,7 +27,7 @@
 struct Params {
     d1234: vec4<real>,          // d1..d4 (eq. 3)
     d56_gc12: vec4<real>,       // d5, d6, gc1, gc2 (G(q) coefficients)
-    gc3_alpha1_dt_bound: vec4<real>,
+    gc3_pad_dt_bound: vec4<real>, // gc3, unused, dt, divergence bound
     e1_0_inv_n: vec4<real>,     // e1(0), 1/N
     e1_dot_0: vec4<real>,       // ė1(0)
 }
@@ -45,7 +45,7 @@ struct Segment {
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<uniform> segment: Segment;
-// (ks, beta1, alpha2, unused) per gain set.
+// (ks, beta1, alpha2, alpha1) per gain set: alpha1 is the controller's unless it is tuned.
 @group(0) @binding(2) var<storage, read> gains: array<vec4<real>>;
 // Per step n (from segment.table_step0), RECORD vec4, the same for every particle; see
 // `step_reference`. Written by `fill_table` in src/eval/gpu.rs.
@@ -220,7 +220,7 @@ fn kinematics(r: RefTrig, e1: vec3<real>) -> Kinematics {
     let dc1 = cos_drop(a.s1, a.c1, e_1);
     let dc12 = cos_drop(a.s12, a.c12, e_12);
     let dc123 = cos_drop(a.s123, a.c123, e_123);
-    let gc1 = params.d56_gc12.z; let gc2 = params.d56_gc12.w; let gc3 = params.gc3_alpha1_dt_bound.x;
+    let gc1 = params.d56_gc12.z; let gc2 = params.d56_gc12.w; let gc3 = params.gc3_pad_dt_bound.x;
     let dg = vec3<real>(
         gc1 * dc1 + gc2 * dc12 + gc3 * dc123,
         gc2 * dc12 + gc3 * dc123,
@@ -343,10 +343,10 @@ fn closed_loop(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= segment.count) {
         return;
     }
-    let alpha1 = params.gc3_alpha1_dt_bound.y;
-    let h = params.gc3_alpha1_dt_bound.z;
-    let bound = params.gc3_alpha1_dt_bound.w;
     let g = gains[i];
+    let alpha1 = g.w;
+    let h = params.gc3_pad_dt_bound.z;
+    let bound = params.gc3_pad_dt_bound.w;
 
     // Stored between dispatches: e1, ė1, μ with their Kahan compensations, the MRSE sum and
     // its compensation, and whether the run is alive.

@@ -163,6 +163,12 @@ struct PsoArgs {
     /// Relative improvement below which an iteration counts as stalled.
     #[arg(long, allow_negative_numbers = true)]
     stall_tolerance: Option<f64>,
+    /// Tune alpha1 as a fourth gain, within --alpha1-bounds.
+    #[arg(long)]
+    tune_alpha1: bool,
+    /// Bounds of alpha1 when it is tuned.
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "LO,HI", default_values_t = [0.1, 30.0])]
+    alpha1_bounds: Vec<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -409,6 +415,22 @@ impl PsoArgs {
         if let Some(v) = self.stall_tolerance {
             p.stall_tolerance = v;
         }
+        // alpha1 as a fourth dimension, unless the bounds already have four values.
+        if self.tune_alpha1 && p.lower.len() == 3 && p.upper.len() == 3 {
+            p.lower
+                .push(self.alpha1_bounds.first().copied().unwrap_or(f64::NAN));
+            p.upper
+                .push(self.alpha1_bounds.get(1).copied().unwrap_or(f64::NAN));
+        }
+    }
+
+    /// 4 with --tune-alpha1, else 3: the dimension the bounds must have.
+    fn dim(&self) -> usize {
+        if self.tune_alpha1 {
+            4
+        } else {
+            3
+        }
     }
 }
 
@@ -503,10 +525,20 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
     };
     let mut ev = make_evaluator(&a.backend, cl)?;
     let mrse = ev.evaluate(&gains)?;
-    let mut out = String::from("ks,beta1,alpha2,mrse\n");
+    let alpha1 = gains.iter().any(|g| g.alpha1.is_some());
+    let mut out = String::from(if alpha1 {
+        "ks,beta1,alpha2,alpha1,mrse\n"
+    } else {
+        "ks,beta1,alpha2,mrse\n"
+    });
     for (g, m) in gains.iter().zip(&mrse) {
+        let a1 = if alpha1 {
+            format!("{},", num(g.alpha1_or(cfg.controller.alpha1)))
+        } else {
+            String::new()
+        };
         out.push_str(&format!(
-            "{},{},{},{}\n",
+            "{},{},{},{a1}{}\n",
             num(g.ks),
             num(g.beta1),
             num(g.alpha2),
@@ -568,7 +600,10 @@ struct TuneReport<'a> {
 fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     let mut cfg = load_config(&a.scenario)?;
     a.pso.apply(&mut cfg.pso);
-    cfg.pso.validate(3)?;
+    if a.pso.alpha1_bounds.len() != 2 {
+        return Err(Error::config("--alpha1-bounds takes two values LO,HI"));
+    }
+    cfg.pso.validate(a.pso.dim())?;
     let cl = cfg.closed_loop()?;
     let mut ev = make_evaluator(&a.backend, cl)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
@@ -583,7 +618,7 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 seed: a.pso.seed,
                 backend: ev.backend(),
                 start: cfg.scenario.start,
-                alpha1: cfg.controller.alpha1,
+                alpha1: g.alpha1_or(cfg.controller.alpha1),
                 ks: g.ks,
                 beta1: g.beta1,
                 alpha2: g.alpha2,
@@ -600,9 +635,12 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
         }
         Format::Text => {
             let mut s = format!(
-                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}\nbest cost (MRSE): {}\nhistory (best cost after each iteration):\n",
+                "backend {}, seed {}, start {}, alpha1 {}{}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost (MRSE): {}\nhistory (best cost after each iteration):\n",
                 ev.describe(), a.pso.seed, cfg.scenario.start, num(cfg.controller.alpha1),
-                num(g.ks), num(g.beta1), num(g.alpha2), num(r.best_cost)
+                if g.alpha1.is_some() { " (tuned)" } else { "" },
+                num(g.ks), num(g.beta1), num(g.alpha2),
+                g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
+                num(r.best_cost)
             );
             for (k, h) in r.history.iter().enumerate() {
                 s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
@@ -1166,7 +1204,8 @@ fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<Swe
         points = next;
     }
     for (_, c) in &points {
-        c.pso.validate(3)?;
+        pso::check_gain_dim(&c.pso)?;
+        c.pso.validate(c.pso.dim())?;
         c.closed_loop()?;
     }
     Ok(points)
@@ -1194,6 +1233,9 @@ struct SweepPoint<'a> {
 fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
     let mut base = load_config(&a.scenario)?;
     a.pso.apply(&mut base.pso);
+    if a.pso.alpha1_bounds.len() != 2 {
+        return Err(Error::config("--alpha1-bounds takes two values LO,HI"));
+    }
     let axes = parse_sweeps(&a.sweep)?;
     let points = sweep_points(&base, &axes)?;
     if a.runs == 0 || a.runs > MAX_RUNS {

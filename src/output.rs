@@ -61,16 +61,27 @@ pub fn parse_gains_csv(text: &str) -> std::result::Result<Vec<Gains>, String> {
         Some((_, h)) => h.split(',').map(|c| c.trim().to_string()).collect(),
         None => return Err("empty file (expected header ks,beta1,alpha2)".into()),
     };
-    if header != ["ks", "beta1", "alpha2"] {
+    let with_alpha1 = header == ["ks", "beta1", "alpha2", "alpha1"];
+    if header != ["ks", "beta1", "alpha2"] && !with_alpha1 {
         return Err(format!(
-            "line 1: expected header ks,beta1,alpha2, got '{}'",
+            "line 1: expected header ks,beta1,alpha2 (or ks,beta1,alpha2,alpha1), got '{}'",
             header.join(",")
         ));
     }
     let gains = lines
         .map(|(i, l)| {
-            l.parse::<Gains>()
-                .map_err(|m| format!("line {}: {m}", i + 1))
+            let g = l
+                .parse::<Gains>()
+                .map_err(|m| format!("line {}: {m}", i + 1))?;
+            if g.alpha1.is_some() != with_alpha1 {
+                return Err(format!(
+                    "line {}: {} values, but the header has {}",
+                    i + 1,
+                    l.split(',').count(),
+                    header.len()
+                ));
+            }
+            Ok(g)
         })
         .collect::<std::result::Result<Vec<_>, _>>()?;
     if gains.is_empty() {
@@ -96,6 +107,10 @@ mod tests {
         let e = parse_gains_csv("ks,beta1,alpha2\n1,2,3\n1,2\n").unwrap_err();
         assert!(e.starts_with("line 3"), "{e}");
         assert!(parse_gains_csv("ks,beta1,alpha2\n1,nan,3\n").is_err());
+        let g = parse_gains_csv("ks,beta1,alpha2,alpha1\n1,2,3,4\n").unwrap();
+        assert_eq!(g[0].alpha1, Some(4.0));
+        assert!(parse_gains_csv("ks,beta1,alpha2,alpha1\n1,2,3\n").is_err());
+        assert!(parse_gains_csv("ks,beta1,alpha2\n1,2,3,4\n").is_err());
     }
 
     #[test]

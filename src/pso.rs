@@ -438,27 +438,33 @@ pub fn minimize(
 }
 
 /// Positions (`n × 3`) as gain sets.
-pub fn positions_to_gains(x: &[f64]) -> Vec<Gains> {
-    x.chunks_exact(3).map(Gains::from_slice).collect()
+/// Positions (`n × dim`, dim 3 = (ks, beta1, alpha2), 4 = with alpha1) as gain sets.
+pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
+    x.chunks_exact(dim).map(Gains::from_slice).collect()
 }
 
-/// Tunes the three gains with an evaluator: one batched call per iteration.
+/// The search is over (ks, beta1, alpha2), or over (ks, beta1, alpha2, alpha1).
+pub fn check_gain_dim(settings: &PsoSettings) -> Result<usize> {
+    match settings.dim() {
+        d @ (3 | 4) => Ok(d),
+        d => Err(Error::config(format!(
+            "the bounds need 3 values (ks, beta1, alpha2), or 4 with --tune-alpha1, got {d}"
+        ))),
+    }
+}
+
+/// Tunes the gains (three, or four with alpha1) with an evaluator: one batched call per iteration.
 pub fn tune(
     settings: &PsoSettings,
     seed: u64,
     evaluator: &mut dyn Evaluator,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
-    if settings.dim() != 3 {
-        return Err(Error::config(format!(
-            "tuning (ks, beta1, alpha2) needs 3-dimensional bounds, got {}",
-            settings.dim()
-        )));
-    }
+    let dim = check_gain_dim(settings)?;
     minimize(
         settings,
         seed,
-        |x| evaluator.evaluate(&positions_to_gains(x)),
+        |x| evaluator.evaluate(&positions_to_gains(x, dim)),
         on_iteration,
     )
 }

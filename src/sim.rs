@@ -223,10 +223,7 @@ fn simulate_group_body(
 
     let (q0, qdot0) = cl.scenario.initial_state();
     let r0 = cl.scenario.reference(0.0);
-    let alpha1 = Lanes::splat(cl.controller.alpha1);
-    let e2_0 = errors(cl.controller.alpha1, &r0.qd, &r0.qd_dot, &q0, &qdot0)
-        .e2
-        .map(Lanes::splat);
+    let default_alpha1 = cl.controller.alpha1;
     let x0: State<Lanes> = std::array::from_fn(|i| {
         Lanes::splat(if i < 3 {
             q0[i]
@@ -240,6 +237,16 @@ fn simulate_group_body(
     let mut x = [x0; BLOCKS];
     let mut law = [RiseLaw::<Lanes>::default(); BLOCKS];
     for b in 0..blocks {
+        // α1 per lane: the controller's, or the gain set's own when it is tuned.
+        let alpha1 = lane(&|g| g.alpha1_or(default_alpha1), b);
+        let e2_0 = errors(
+            alpha1,
+            &r0.qd.map(Lanes::splat),
+            &r0.qd_dot.map(Lanes::splat),
+            &q0.map(Lanes::splat),
+            &qdot0.map(Lanes::splat),
+        )
+        .e2;
         law[b] = RiseLaw::new(
             lane(&|g| g.ks, b),
             lane(&|g| g.beta1, b),
@@ -336,7 +343,13 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, f64) {
     let mut samples = Vec::with_capacity(cl.steps() as usize + 1);
     let (q0, qdot0) = cl.scenario.initial_state();
     let r0 = cl.scenario.reference(0.0);
-    let err0 = errors(cl.controller.alpha1, &r0.qd, &r0.qd_dot, &q0, &qdot0);
+    let err0 = errors(
+        gains.alpha1_or(cl.controller.alpha1),
+        &r0.qd,
+        &r0.qd_dot,
+        &q0,
+        &qdot0,
+    );
     // τ(0) = (ks+1)(e2(0) − e2(0)) + ν(0) = 0.
     samples.push(Sample {
         t: 0.0,
@@ -406,6 +419,18 @@ mod tests {
         let sample = take();
         eprintln!("flops: rk4 step {step}, mrse term {sample}");
         assert_eq!(step + sample, FLOPS_PER_PARTICLE_STEP);
+    }
+
+    /// A gain set's own alpha1 is the same as the controller's set to it, bit for bit.
+    #[test]
+    fn per_gain_alpha1_equals_controller_alpha1() {
+        let g = Gains::new(12.0, 7.0, 20.0);
+        for start in Start::ALL {
+            let own = mrse(&cl(start, 5.0), &g.with_alpha1(1.0));
+            let controller = mrse(&cl(start, 1.0), &g);
+            assert_eq!(own.to_bits(), controller.to_bits());
+            assert_ne!(own, mrse(&cl(start, 5.0), &g));
+        }
     }
 
     #[test]

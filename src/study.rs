@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
-use crate::pso::{positions_to_gains, PsoSettings, Swarm};
+use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 /// One finished run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,11 +104,7 @@ pub fn run_waves(
     evaluator: &mut dyn Evaluator,
     mut done: impl FnMut(&RunResult) -> Result<()>,
 ) -> Result<()> {
-    if settings.dim() != 3 {
-        return Err(Error::config(
-            "a study tunes (ks, beta1, alpha2): bounds need 3 values",
-        ));
-    }
+    let dim = check_gain_dim(settings)?;
     for wave in runs.chunks(per_batch.max(1)) {
         let mut swarms = wave
             .iter()
@@ -123,7 +119,7 @@ pub fn run_waves(
                 .iter()
                 .flat_map(|&i| swarms[i].positions().iter().copied())
                 .collect();
-            let costs = evaluator.evaluate(&positions_to_gains(&positions))?;
+            let costs = evaluator.evaluate(&positions_to_gains(&positions, dim))?;
             for (&i, c) in active.iter().zip(costs.chunks_exact(settings.particles)) {
                 swarms[i].tell(c);
             }

@@ -48,7 +48,7 @@ fn bad_input_is_one_line_and_nonzero() {
     };
     let cases: Vec<Vec<String>> = vec![
         e(&["--gains", "1,2"]),
-        e(&["--gains", "1,2,3,4"]),
+        e(&["--gains", "1,2,3,4,5"]),
         e(&["--gains", "1,x,3"]),
         e(&["--gains", "nan,1,1"]),
         e(&["--gains", "1,inf,1"]),
@@ -402,6 +402,64 @@ fn tune_reports_why_it_stopped() {
         &["--inertia-end", "nan"][..],
     ] {
         let mut a = base.to_vec();
+        a.extend_from_slice(bad);
+        assert_refused(&a);
+    }
+}
+
+#[test]
+fn tune_alpha1_as_a_fourth_gain() {
+    let o = run(&[
+        "tune",
+        "--backend",
+        "cpu",
+        "--tune-alpha1",
+        "--alpha1-bounds",
+        "1,4",
+        "--particles",
+        "8",
+        "--iterations",
+        "4",
+        "--horizon",
+        "0.5",
+        "--start",
+        "trajectory",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let a1 = v["alpha1"].as_f64().unwrap();
+    assert!((1.0..=4.0).contains(&a1), "{a1}");
+    assert_eq!(v["settings"]["pso"]["lower"].as_array().unwrap().len(), 4);
+    // The reported cost is that of the reported four gains.
+    let g = format!("{},{},{},{}", v["ks"], v["beta1"], v["alpha2"], a1);
+    let e = run(&[
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--horizon",
+        "0.5",
+        "--start",
+        "trajectory",
+        "--gains",
+        &g,
+    ]);
+    let m = mrse_column(&stdout(&e).replace("ks,beta1,alpha2,alpha1,mrse", "ks,beta1,alpha2,mrse"));
+    assert_eq!(m[0], v["best_cost"].as_f64().unwrap());
+    for bad in [
+        &["--alpha1-bounds", "4,1"][..],
+        &["--alpha1-bounds", "1"][..],
+        &["--alpha1-bounds", "nan,2"][..],
+    ] {
+        let mut a = vec![
+            "tune",
+            "--backend",
+            "cpu",
+            "--tune-alpha1",
+            "--iterations",
+            "2",
+        ];
         a.extend_from_slice(bad);
         assert_refused(&a);
     }

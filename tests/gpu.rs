@@ -459,3 +459,38 @@ fn gpu_study_equals_separate_tunes() {
         assert_eq!(r["best"][1], tune["beta1"], "run {i}");
     }
 }
+
+/// alpha1 tuned per gain set (the gains vec4's fourth lane) agrees with the CPU.
+#[test]
+fn per_gain_alpha1_matches_cpu() {
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let gains: Vec<Gains> = random_gains(78, 200)
+        .into_iter()
+        .map(|g| g.with_alpha1(rng.random_range(0.5..10.0)))
+        .collect();
+    let cl = closed_loop(Start::Trajectory, 5.0, 10.0);
+    let cpu = CpuEvaluator::new(cl.clone(), None)
+        .unwrap()
+        .evaluate(&gains)
+        .unwrap();
+    for (precision, worst, median) in [(Precision::F64, 1e-7, 1e-9), (Precision::F32, 3e-2, 2e-4)] {
+        let got = gpu(&cl, precision).evaluate(&gains).unwrap();
+        let c = compare(
+            &cpu,
+            &got,
+            &gains,
+            &format!("per-gain alpha1 {}", precision.name()),
+        );
+        eprintln!(
+            "per-gain alpha1 {}: worst {:.3e}, median {:.3e} over {}",
+            precision.name(),
+            c.worst,
+            c.median,
+            c.compared
+        );
+        assert!(c.compared >= 50 && c.worst <= worst && c.median <= median);
+    }
+}

@@ -621,7 +621,14 @@ impl GpuEvaluator {
         let p = self.opts.precision;
         let flat: Vec<f64> = gains
             .iter()
-            .flat_map(|g| [g.ks, g.beta1, g.alpha2, 0.0])
+            .flat_map(|g| {
+                [
+                    g.ks,
+                    g.beta1,
+                    g.alpha2,
+                    g.alpha1_or(self.cl.controller.alpha1),
+                ]
+            })
             .collect();
         let Some(b) = self.buffers.as_ref() else {
             return Err(Error::device("buffers missing"));

@@ -17,11 +17,29 @@ pub struct Gains {
     pub ks: f64,
     pub beta1: f64,
     pub alpha2: f64,
+    /// The a of α1 = a·I when it is tuned as a fourth gain; `None` takes the controller's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha1: Option<f64>,
 }
 
 impl Gains {
     pub const fn new(ks: f64, beta1: f64, alpha2: f64) -> Gains {
-        Gains { ks, beta1, alpha2 }
+        Gains {
+            ks,
+            beta1,
+            alpha2,
+            alpha1: None,
+        }
+    }
+    pub const fn with_alpha1(self, alpha1: f64) -> Gains {
+        Gains {
+            alpha1: Some(alpha1),
+            ..self
+        }
+    }
+    /// α1 of this gain set, or `default` (the controller's).
+    pub fn alpha1_or(&self, default: f64) -> f64 {
+        self.alpha1.unwrap_or(default)
     }
     /// The paper's published gains (Table 3).
     pub const PAPER: Gains = Gains::new(25.32, 16.7, 29.3);
@@ -29,32 +47,39 @@ impl Gains {
     pub fn to_array(self) -> [f64; 3] {
         [self.ks, self.beta1, self.alpha2]
     }
+    /// (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
     pub fn from_slice(x: &[f64]) -> Gains {
-        Gains::new(x[0], x[1], x[2])
-    }
-    pub fn is_finite(&self) -> bool {
-        self.ks.is_finite() && self.beta1.is_finite() && self.alpha2.is_finite()
+        let g = Gains::new(x[0], x[1], x[2]);
+        match x.get(3) {
+            Some(a) => g.with_alpha1(*a),
+            None => g,
+        }
     }
 }
 
 impl fmt::Display for Gains {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{},{},{}", self.ks, self.beta1, self.alpha2)
+        write!(f, "{},{},{}", self.ks, self.beta1, self.alpha2)?;
+        match self.alpha1 {
+            Some(a) => write!(f, ",{a}"),
+            None => Ok(()),
+        }
     }
 }
 
 impl FromStr for Gains {
     type Err = String;
-    /// Parses `KS,BETA1,ALPHA2`; every value must be a finite number.
+    /// Parses `KS,BETA1,ALPHA2` or `KS,BETA1,ALPHA2,ALPHA1`; every value must be a finite
+    /// number.
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-        if parts.len() != 3 {
+        if parts.len() != 3 && parts.len() != 4 {
             return Err(format!(
-                "expected three gains KS,BETA1,ALPHA2, got {} value(s) in '{s}'",
+                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1), got {} value(s) in '{s}'",
                 parts.len()
             ));
         }
-        let mut v = [0.0; 3];
+        let mut v = vec![0.0; parts.len()];
         for (slot, p) in v.iter_mut().zip(&parts) {
             let x: f64 = p
                 .parse()
@@ -64,7 +89,7 @@ impl FromStr for Gains {
             }
             *slot = x;
         }
-        Ok(Gains::new(v[0], v[1], v[2]))
+        Ok(Gains::from_slice(&v))
     }
 }
 
@@ -172,7 +197,11 @@ mod tests {
             Gains::new(1.5, 20.0, 3.0)
         );
         assert!("1,2".parse::<Gains>().is_err());
-        assert!("1,2,3,4".parse::<Gains>().is_err());
+        assert_eq!(
+            "1,2,3,4".parse::<Gains>().unwrap(),
+            Gains::new(1.0, 2.0, 3.0).with_alpha1(4.0)
+        );
+        assert!("1,2,3,4,5".parse::<Gains>().is_err());
         assert!("1,x,3".parse::<Gains>().is_err());
         assert!("1,NaN,3".parse::<Gains>().is_err());
         assert!("1,inf,3".parse::<Gains>().is_err());
