@@ -635,9 +635,12 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
         }
         Format::Text => {
             let mut s = format!(
-                "backend {}, seed {}, start {}, alpha1 {}{}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost (MRSE): {}\nhistory (best cost after each iteration):\n",
-                ev.describe(), a.pso.seed, cfg.scenario.start, num(cfg.controller.alpha1),
-                if g.alpha1.is_some() { " (tuned)" } else { "" },
+                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost (MRSE): {}\nhistory (best cost after each iteration):\n",
+                ev.describe(), a.pso.seed, cfg.scenario.start, if g.alpha1.is_some() {
+                    format!("tuned in [{}, {}]", num(cfg.pso.lower[3]), num(cfg.pso.upper[3]))
+                } else {
+                    num(cfg.controller.alpha1)
+                },
                 num(g.ks), num(g.beta1), num(g.alpha2),
                 g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
                 num(r.best_cost)
