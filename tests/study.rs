@@ -65,9 +65,10 @@ fn study_equals_separate_tunes() {
     assert_eq!(s["median_history"].as_array().unwrap().len(), 6);
 }
 
-fn study_in(dir: &Path, extra: &[&str]) -> std::process::Output {
+/// The resumable study of the kill test: 12 runs in waves of 2, writing into `dir`.
+fn study_args(dir: &Path) -> Vec<String> {
     let d = dir.to_str().unwrap();
-    let mut args = vec![
+    [
         "study",
         "--runs",
         "12",
@@ -77,8 +78,6 @@ fn study_in(dir: &Path, extra: &[&str]) -> std::process::Output {
         d,
         "--format",
         "json",
-    ];
-    args.extend_from_slice(&[
         "--backend",
         "cpu",
         "--particles",
@@ -89,9 +88,14 @@ fn study_in(dir: &Path, extra: &[&str]) -> std::process::Output {
         "2",
         "--start",
         "trajectory",
-    ]);
-    args.extend_from_slice(extra);
-    run(&args)
+    ]
+    .iter()
+    .map(|a| a.to_string())
+    .collect()
+}
+
+fn study_in(dir: &Path, extra: &[&str]) -> std::process::Output {
+    bin().args(study_args(dir)).args(extra).output().unwrap()
 }
 
 #[test]
@@ -102,31 +106,8 @@ fn killed_study_resumes_to_the_same_summary() {
     assert!(study_in(&whole, &[]).status.success());
 
     // Start the same study, SIGKILL it once some runs are on disk.
-    let d = cut.to_str().unwrap();
     let mut child = bin()
-        .args([
-            "study",
-            "--runs",
-            "12",
-            "--runs-per-batch",
-            "2",
-            "--out",
-            d,
-            "--format",
-            "json",
-        ])
-        .args([
-            "--backend",
-            "cpu",
-            "--particles",
-            "20",
-            "--iterations",
-            "20",
-            "--horizon",
-            "2",
-            "--start",
-            "trajectory",
-        ])
+        .args(study_args(&cut))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -228,26 +209,13 @@ fn bad_study_input_is_refused() {
             "cpu",
         ],
         // A resume directory from a different configuration (other seed).
-        vec![
-            "study",
-            "--runs",
-            "2",
-            "--seed",
-            "99",
-            "--resume",
-            "--out",
-            ds,
-            "--backend",
-            "cpu",
-            "--particles",
-            "8",
-            "--iterations",
-            "6",
-            "--horizon",
-            "0.5",
-            "--start",
-            "trajectory",
-        ],
+        [
+            &[
+                "study", "--runs", "2", "--seed", "99", "--resume", "--out", ds,
+            ][..],
+            SMALL,
+        ]
+        .concat(),
         vec!["merge", "/no/such/dir"],
         vec![
             "study",

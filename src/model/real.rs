@@ -295,6 +295,14 @@ mod tests {
     }
 
     #[test]
+    fn sign_of_zero_is_zero() {
+        assert_eq!(0.0f64.sgn(), 0.0);
+        assert_eq!((-0.0f64).sgn(), 0.0);
+        assert_eq!(1e-300f64.sgn(), 1.0);
+        assert_eq!((-2.0f64).sgn(), -1.0);
+    }
+
+    #[test]
     fn lanes_equal_scalar() {
         let x = Lanes(std::array::from_fn(|l| l as f64 * 0.7 - 2.0));
         let (s, c) = x.sin_cos();

@@ -44,9 +44,6 @@ impl Gains {
     /// The paper's published gains (Table 3).
     pub const PAPER: Gains = Gains::new(25.32, 16.7, 29.3);
 
-    pub fn to_array(self) -> [f64; 3] {
-        [self.ks, self.beta1, self.alpha2]
-    }
     /// (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
     pub fn from_slice(x: &[f64]) -> Gains {
         let g = Gains::new(x[0], x[1], x[2]);
@@ -117,12 +114,6 @@ impl ControllerParams {
         }
         Ok(())
     }
-}
-
-/// sgn with sgn(0) = 0.
-#[inline(always)]
-pub fn sgn(x: f64) -> f64 {
-    Real::sgn(x)
 }
 
 /// The control law of one particle (or of a lane group), its constants fixed at t = 0.
@@ -205,13 +196,5 @@ mod tests {
         assert!("1,x,3".parse::<Gains>().is_err());
         assert!("1,NaN,3".parse::<Gains>().is_err());
         assert!("1,inf,3".parse::<Gains>().is_err());
-    }
-
-    #[test]
-    fn sign_of_zero_is_zero() {
-        assert_eq!(sgn(0.0), 0.0);
-        assert_eq!(sgn(-0.0), 0.0);
-        assert_eq!(sgn(1e-300), 1.0);
-        assert_eq!(sgn(-2.0), -1.0);
     }
 }
