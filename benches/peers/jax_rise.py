@@ -28,7 +28,7 @@ G = 9.81
 BOUND = 1e6
 
 
-def build(jnp, lax, steps, dt, alpha1, start, solve):
+def build(jnp, lax, steps, dt, alpha1, start, solve, coords="q"):
     d1 = 0.5 * ((0.25 * M1 + M2 + M3) * A1**2 + IO[0])
     d2 = 0.5 * ((0.25 * M2 + M3) * A2**2 + IO[1])
     d3 = 0.5 * ((0.25 * M3) * A3**2 + IO[2])
@@ -40,6 +40,9 @@ def build(jnp, lax, steps, dt, alpha1, start, solve):
         qd = jnp.stack([jnp.sin(t), jnp.cos(t), jnp.sin(t + jnp.pi / 3)])
         dqd = jnp.stack([jnp.cos(t), -jnp.sin(t), jnp.cos(t + jnp.pi / 3)])
         return qd, dqd
+
+    def desired_accel(t):
+        return jnp.stack([-jnp.sin(t), -jnp.cos(t), -jnp.sin(t + jnp.pi / 3)])
 
     def disturbance(t):
         return jnp.stack([0.2 * jnp.sin(2 * t), 0.1 * jnp.cos(2 * t), 0.1 * jnp.sin(t)])
@@ -101,21 +104,42 @@ def build(jnp, lax, steps, dt, alpha1, start, solve):
             tau = ks1 * (e2 - e2_0) + nu
             return jnp.concatenate([w, accel(q, w, tau, disturbance(t)), ks1 * alpha2 * e2 + beta1 * jnp.sign(e2)])
 
+        def f_error(t, x):
+            # x = [e1, ė1, ν] with q = q_d − e1, q̇ = q̇_d − ė1: the same ODE in error coordinates.
+            e1, de1, nu = x[0:3], x[3:6], x[6:9]
+            qd, dqd = desired(t)
+            e2 = de1 + alpha1 * e1
+            tau = ks1 * (e2 - e2_0) + nu
+            qddot = accel(qd - e1, dqd - de1, tau, disturbance(t))
+            return jnp.concatenate([de1, desired_accel(t) - qddot, ks1 * alpha2 * e2 + beta1 * jnp.sign(e2)])
+
+        def physical(t, x):
+            # [q, q̇, ν] and e1 of a state in either coordinates.
+            if coords == "q":
+                return x, desired(t)[0] - x[0:3]
+            qd, dqd = desired(t)
+            return jnp.concatenate([qd - x[0:3], dqd - x[3:6], x[6:9]]), x[0:3]
+
+        rhs = f if coords == "q" else f_error
+
         def body(i, carry):
             x, total, alive = carry
             t = i * dt
-            k1 = f(t, x)
-            k2 = f(t + dt / 2, x + dt / 2 * k1)
-            k3 = f(t + dt / 2, x + dt / 2 * k2)
-            k4 = f(t + dt, x + dt * k3)
+            k1 = rhs(t, x)
+            k2 = rhs(t + dt / 2, x + dt / 2 * k1)
+            k3 = rhs(t + dt / 2, x + dt / 2 * k2)
+            k4 = rhs(t + dt, x + dt * k3)
             xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            ok = alive & jnp.all(jnp.abs(xn) <= BOUND)
+            xp, e1 = physical((i + 1) * dt, xn)
+            ok = alive & jnp.all(jnp.abs(xp) <= BOUND)
             xn = jnp.where(ok, xn, x)
-            qd, _ = desired((i + 1) * dt)
-            total = total + jnp.where(ok, jnp.sqrt(jnp.sum((qd - xn[0:3]) ** 2)), 0.0)
+            total = total + jnp.where(ok, jnp.sqrt(jnp.sum(e1**2)), 0.0)
             return xn, total, ok
 
-        x0 = jnp.concatenate([q0, w0, jnp.zeros(3, gains.dtype)])
+        if coords == "q":
+            x0 = jnp.concatenate([q0, w0, jnp.zeros(3, gains.dtype)])
+        else:
+            x0 = jnp.concatenate([qd0 - q0, dqd0 - w0, jnp.zeros(3, gains.dtype)])
         _, total, alive = lax.fori_loop(0, steps, body, (x0, jnp.asarray(0.0, gains.dtype), jnp.asarray(True)))
         return jnp.where(alive, total / steps, jnp.inf)
 
@@ -131,6 +155,7 @@ def main():
     ap.add_argument("--start", choices=["zero", "trajectory"], default="trajectory")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--solve", choices=["closed", "linalg"], default="closed", help="3x3 solve: closed form (default) or jnp.linalg.solve")
+    ap.add_argument("--coords", choices=["q", "error"], default="q", help="integrate x = [q, q̇, ν] (default) or [e1, ė1, ν] with q = q_d − e1")
     ap.add_argument("--gains-file", help="CSV ks,beta1,alpha2: print their MRSE (CSV, inf = diverged) instead of timing")
     args = ap.parse_args()
 
@@ -142,7 +167,7 @@ def main():
     from jax import lax
 
     dtype = jnp.float64 if args.precision == "f64" else jnp.float32
-    one = build(jnp, lax, args.steps, 1e-3, args.alpha1, args.start, args.solve)
+    one = build(jnp, lax, args.steps, 1e-3, args.alpha1, args.start, args.solve, args.coords)
     run = jax.jit(jax.vmap(one))
     if args.gains_file:
         g = np.loadtxt(args.gains_file, delimiter=",", skiprows=1, ndmin=2)[:, :3]
@@ -161,7 +186,7 @@ def main():
     print(
         json.dumps(
             {
-                "backend": f"jax ({args.solve} solve)",
+                "backend": f"jax ({args.solve} solve" + (", error coordinates)" if args.coords == "error" else ")"),
                 "adapter": str(jax.devices()[0]),
                 "precision": args.precision,
                 "particles": args.particles,
