@@ -12,7 +12,6 @@ use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
 use rise_pso::model::rise::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
-use rise_pso::model::uncertainty::Aggregate;
 use rise_pso::sim::ClosedLoop;
 use rise_pso::{Ensemble, Evaluator, Gains};
 
@@ -81,86 +80,45 @@ fn random_gains(seed: u64, n: usize) -> Vec<Gains> {
         .collect()
 }
 
-/// Perturbations at f32's resolution for [`f64_envelope`]: each kind this many times.
-const GAIN_PROBES: usize = 8;
-const STATE_PROBES: usize = 8;
+/// The closed loop the f32 shader is given, in f64: the plant's constants d1..d6 and gc1..gc3
+/// and the initial errors e1(0), ė1(0) rounded to f32, as they are uploaded. Zero components of
+/// e1(0), ė1(0) stay zero, as they do in every precision: from the trajectory start they are
+/// all zero and sgn(e2(0)) = 0, a sign any nonzero offset, however small, would change.
+fn as_uploaded(cl: &ClosedLoop) -> ClosedLoop {
+    let mut s = cl.scenario.clone();
+    let (q0, qdot0) = s.initial_state();
+    let r0 = s.reference(0.0);
+    for j in 0..3 {
+        let e1 = r0.qd[j] - q0[j];
+        let e1_dot = r0.qd_dot[j] - qdot0[j];
+        s.initial_offset.q[j] += e1 - f64::from(e1 as f32);
+        s.initial_offset.qdot[j] += e1_dot - f64::from(e1_dot as f32);
+    }
+    let mut out = ClosedLoop::new(&cl.robot, &s, &cl.controller).unwrap();
+    for x in out.plant.d.iter_mut().chain(&mut out.plant.gc) {
+        *x = f64::from(*x as f32);
+    }
+    out
+}
 
-/// The range [lo, hi] of the f64 reference's MRSE under perturbations an f32 computation cannot
-/// resolve, all seeded and within f32's rounding: (a) gain sets whose gains round to the same
-/// f32 numbers (the f32-rounded gains and GAIN_PROBES − 1 points within half an f32 ulp of
-/// them), which an f32 backend cannot even tell apart; (b) arms whose masses, lengths and
-/// inertias are moved by relative amounts within ±2^-24; (c) q(0) moved by up to ±6e-8 rad.
-/// A run whose range is wide is ill-conditioned at f32's resolution: the f64 reference itself
-/// does not pin its MRSE closer than that. Both bounds include the unperturbed cost; +∞ where a
-/// probe diverged.
-fn f64_envelope(cl: &ClosedLoop, gains: &[Gains], cpu: &[f64]) -> Vec<(f64, f64)> {
-    let mut rng = ChaCha8Rng::seed_from_u64(4242);
-    let mut cell = |x: f64| {
-        let r = x as f32;
-        let ulp = f64::from(f32::from_bits(r.to_bits() + 1)) - f64::from(r);
-        f64::from(r) + rng.random_range(-0.5..0.5) * ulp
-    };
-    let probes: Vec<Gains> = gains
+/// The f64 reference's MRSE on exactly the numbers the f32 shader is given (gains, plant
+/// constants and initial errors rounded to f32; see [`as_uploaded`]): what an f32 backend's
+/// input rounding alone moves, before any f32 arithmetic.
+fn f64_on_f32_inputs(cl: &ClosedLoop, gains: &[Gains]) -> Vec<f64> {
+    let r = |x: f64| f64::from(x as f32);
+    let rounded: Vec<Gains> = gains
         .iter()
-        .flat_map(|g| {
-            let r = |x: f64| f64::from(x as f32);
-            let mut v = vec![Gains {
-                ks: r(g.ks),
-                beta1: r(g.beta1),
-                alpha2: r(g.alpha2),
-                ..*g
-            }];
-            for _ in 1..GAIN_PROBES {
-                v.push(Gains {
-                    ks: cell(g.ks),
-                    beta1: cell(g.beta1),
-                    alpha2: cell(g.alpha2),
-                    ..*g
-                });
-            }
-            v
+        .map(|g| Gains {
+            ks: r(g.ks),
+            beta1: r(g.beta1),
+            alpha2: r(g.alpha2),
+            ..*g
         })
         .collect();
-    let by_gains = CpuEvaluator::new(cl.clone(), None)
+    CpuEvaluator::new(as_uploaded(cl), None)
         .unwrap()
-        .evaluate(&probes)
-        .unwrap();
-    // (b) the arm's constants, (c) q(0), each in its f32 rounding cell.
-    let half_ulp = 0.5 * f64::from(f32::EPSILON);
-    let mut loops: Vec<ClosedLoop> = Vec::new();
-    for k in 0..2 * STATE_PROBES {
-        let mut r = cl.robot.clone();
-        let mut s = cl.scenario.clone();
-        if k < STATE_PROBES {
-            for x in r
-                .masses
-                .iter_mut()
-                .chain(&mut r.lengths)
-                .chain(&mut r.inertias)
-            {
-                *x *= 1.0 + rng.random_range(-half_ulp..half_ulp);
-            }
-        } else {
-            s.initial_offset.q = std::array::from_fn(|_| rng.random_range(-half_ulp..half_ulp));
-        }
-        loops.push(ClosedLoop::new(&r, &s, &cl.controller).unwrap());
-    }
-    let by_state =
-        CpuEvaluator::with_ensemble(Ensemble::new(loops, Aggregate::Mean).unwrap(), None)
-            .unwrap()
-            .evaluate_each(gains)
-            .unwrap();
-    (0..gains.len())
-        .map(|i| {
-            let all = by_gains[i * GAIN_PROBES..(i + 1) * GAIN_PROBES]
-                .iter()
-                .chain(&by_state[i * 2 * STATE_PROBES..(i + 1) * 2 * STATE_PROBES])
-                .chain(std::iter::once(&cpu[i]));
-            all.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-                (lo.min(x), hi.max(x))
-            })
-        })
-        .collect()
+        .evaluate(&rounded)
+        .unwrap()
 }
 
 struct Comparison {
@@ -213,8 +171,10 @@ struct Tolerance {
     worst: f64,
     p95: f64,
     median: f64,
-    /// Largest relative distance beyond the f64 range at f32 resolution, if checked.
-    beyond_f64_range: Option<f64>,
+    /// If set: where the f64 reference run on the f32-rounded inputs ([`f64_on_f32_inputs`])
+    /// is itself off by more than `worst / factor` somewhere, the worst allowed is `factor`
+    /// times its worst instead: no f32 arithmetic can be closer than its inputs allow.
+    input_rounding_factor: Option<f64>,
 }
 
 fn check_precision(precision: Precision, tol: Tolerance) {
@@ -234,28 +194,20 @@ fn check_precision(precision: Precision, tol: Tolerance) {
             let got = g.evaluate(&gains).unwrap();
             let what = format!("{} {start} alpha1={alpha1}", precision.name());
             let c = compare(&cpu, &got, &gains, &what);
-            if let Some(limit) = tol.beyond_f64_range {
-                // How far the f32 result lies outside the range the f64 reference itself spans
-                // under perturbations at f32's resolution (see f64_envelope).
-                let env = f64_envelope(&cl, &gains, &cpu);
-                let mut beyond = Vec::new();
-                let mut widths = Vec::new();
-                for i in (0..gains.len()).filter(|&i| cpu[i] < 1.0) {
-                    let (lo, hi) = env[i];
-                    beyond.push((lo - got[i]).max(got[i] - hi).max(0.0) / cpu[i]);
-                    widths.push((hi - lo) / cpu[i]);
-                }
-                widths.sort_by(f64::total_cmp);
-                let worst_beyond = beyond.iter().copied().fold(0.0, f64::max);
-                let q = |f: f64| widths[((widths.len() - 1) as f64 * f) as usize];
+            let mut worst_allowed = tol.worst;
+            if let Some(factor) = tol.input_rounding_factor {
+                let on_inputs = f64_on_f32_inputs(&cl, &gains);
+                let ci = compare(
+                    &cpu,
+                    &on_inputs,
+                    &gains,
+                    &format!("{what}: f64 on f32 inputs"),
+                );
                 eprintln!(
-                    "{what}: f64 range at f32 resolution: width median {:.1e}, p90 {:.1e}, max {:.1e}; f32 beyond it: worst {worst_beyond:.3e} ({} of {} runs outside)",
-                    q(0.5), q(0.9), q(1.0), beyond.iter().filter(|b| **b > 0.0).count(), beyond.len()
+                    "{what}: f64 on the f32 shader's inputs: worst {:.3e}, p95 {:.3e}, median {:.3e}",
+                    ci.worst, ci.p95, ci.median
                 );
-                assert!(
-                    worst_beyond <= limit,
-                    "{what}: {worst_beyond} beyond the f64 range"
-                );
+                worst_allowed = worst_allowed.max(factor * ci.worst);
             }
             eprintln!(
                 "{what} on {}: worst {:.3e}, p95 {:.3e}, median {:.3e} over {} runs with MRSE < 1; {} diverged, {} verdict flips among failed runs",
@@ -267,7 +219,11 @@ fn check_precision(precision: Precision, tol: Tolerance) {
                 "{what}: {} verdict flips",
                 c.verdict_flips
             );
-            assert!(c.worst <= tol.worst, "{what}: worst {}", c.worst);
+            assert!(
+                c.worst <= worst_allowed,
+                "{what}: worst {} > {worst_allowed}",
+                c.worst
+            );
             assert!(c.p95 <= tol.p95, "{what}: p95 {}", c.p95);
             assert!(c.median <= tol.median, "{what}: median {}", c.median);
             total_diverged += c.diverged;
@@ -281,17 +237,17 @@ fn check_precision(precision: Precision, tol: Tolerance) {
 
 #[test]
 fn f32_shader_matches_cpu_reference() {
-    // Measured on lavapipe: median <= 8e-6 in all four scenarios; worst 1.6e-2 (trajectory,
-    // alpha1 = 1), in runs whose f64 cost itself moves by up to 4.6e-2 under perturbations at
-    // f32's resolution; beyond that range f32 is off by at most 2.6e-3 (see README, "How close
-    // f32 gets").
+    // Measured on lavapipe: median <= 8e-6 in all four scenarios; worst 1.3e-3 from the zero
+    // start, 1.6e-2 / 8.3e-3 from the trajectory start (alpha1 = 1 / 5), where the f64
+    // reference run on the shader's f32-rounded inputs is itself off by 1.2e-2 / 8.2e-3 (see
+    // README, "How close f32 gets").
     check_precision(
         Precision::F32,
         Tolerance {
-            worst: 3e-2,
+            worst: 5e-3,
             p95: 5e-3,
             median: 2e-4,
-            beyond_f64_range: Some(5e-3),
+            input_rounding_factor: Some(2.0),
         },
     );
 }
@@ -304,7 +260,7 @@ fn f64_shader_matches_cpu_reference() {
             worst: 1e-7,
             p95: 1e-9,
             median: 1e-12,
-            beyond_f64_range: None,
+            input_rounding_factor: None,
         },
     );
 }
