@@ -101,12 +101,10 @@ fn as_uploaded(cl: &ClosedLoop) -> ClosedLoop {
     out
 }
 
-/// The f64 reference's MRSE on exactly the numbers the f32 shader is given (gains, plant
-/// constants and initial errors rounded to f32; see [`as_uploaded`]): what an f32 backend's
-/// input rounding alone moves, before any f32 arithmetic.
-fn f64_on_f32_inputs(cl: &ClosedLoop, gains: &[Gains]) -> Vec<f64> {
+/// The gain sets as uploaded to the f32 shader: each gain rounded to f32.
+fn gains_as_uploaded(gains: &[Gains]) -> Vec<Gains> {
     let r = |x: f64| f64::from(x as f32);
-    let rounded: Vec<Gains> = gains
+    gains
         .iter()
         .map(|g| Gains {
             ks: r(g.ks),
@@ -114,11 +112,7 @@ fn f64_on_f32_inputs(cl: &ClosedLoop, gains: &[Gains]) -> Vec<f64> {
             alpha2: r(g.alpha2),
             ..*g
         })
-        .collect();
-    CpuEvaluator::new(as_uploaded(cl), None)
-        .unwrap()
-        .evaluate(&rounded)
-        .unwrap()
+        .collect()
 }
 
 struct Comparison {
@@ -196,16 +190,30 @@ fn check_precision(precision: Precision, tol: Tolerance) {
             let c = compare(&cpu, &got, &gains, &what);
             let mut worst_allowed = tol.worst;
             if let Some(factor) = tol.input_rounding_factor {
-                let on_inputs = f64_on_f32_inputs(&cl, &gains);
+                // The f32 shader's error in two parts. Input rounding alone: the f64 reference
+                // on exactly the numbers the shader is given. f32 arithmetic alone: the shader
+                // against the f64 reference on a closed loop whose inputs are f32 numbers.
+                let (uploaded, uploaded_gains) = (as_uploaded(&cl), gains_as_uploaded(&gains));
+                let on_inputs = CpuEvaluator::new(uploaded.clone(), None)
+                    .unwrap()
+                    .evaluate(&uploaded_gains)
+                    .unwrap();
                 let ci = compare(
                     &cpu,
                     &on_inputs,
                     &gains,
                     &format!("{what}: f64 on f32 inputs"),
                 );
+                let arithmetic = gpu(&uploaded, precision).evaluate(&uploaded_gains).unwrap();
+                let ca = compare(
+                    &on_inputs,
+                    &arithmetic,
+                    &gains,
+                    &format!("{what}: arithmetic"),
+                );
                 eprintln!(
-                    "{what}: f64 on the f32 shader's inputs: worst {:.3e}, p95 {:.3e}, median {:.3e}",
-                    ci.worst, ci.p95, ci.median
+                    "{what}: input rounding alone (f64 on the f32 shader's inputs): worst {:.3e}, p95 {:.3e}, median {:.3e}; f32 arithmetic alone (f32 inputs): worst {:.3e}, p95 {:.3e}, median {:.3e}",
+                    ci.worst, ci.p95, ci.median, ca.worst, ca.p95, ca.median
                 );
                 worst_allowed = worst_allowed.max(factor * ci.worst);
             }
