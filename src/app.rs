@@ -693,6 +693,9 @@ struct TuneReport<'a> {
     beta1: f64,
     alpha2: f64,
     best_cost: f64,
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    best_cost_f64: Option<f64>,
     evaluations: usize,
     stop: pso::StopReason,
     history: &'a [f64],
@@ -713,6 +716,7 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     })?;
     bar.finish_and_clear();
     let g = Gains::from_slice(&r.best);
+    let best_cost_f64 = f64_check(ev.as_ref(), &g, a.backend.threads)?;
     match a.format {
         Format::Json => {
             let rep = TuneReport {
@@ -724,6 +728,7 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 beta1: g.beta1,
                 alpha2: g.alpha2,
                 best_cost: r.best_cost,
+                best_cost_f64,
                 evaluations: r.evaluations,
                 stop: r.stop,
                 history: &r.history,
@@ -742,18 +747,41 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 "MRSE".to_string()
             };
             let mut s = format!(
-                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\nhistory (best cost after each iteration):\n",
+                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
                 ev.describe(), a.pso.seed, cfg.scenario.start, alpha1_label(&cfg),
                 num(g.ks), num(g.beta1), num(g.alpha2),
                 g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
                 num(r.best_cost)
             );
+            if let Some(c) = best_cost_f64 {
+                s.push_str(&f64_check_line(r.best_cost, c));
+            }
+            s.push_str("history (best cost after each iteration):\n");
             for (k, h) in r.history.iter().enumerate() {
                 s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
             }
             print_stdout(&s)
         }
     }
+}
+
+/// With an f32 evaluator, the cost of `g` on the f64 CPU reference (same plants, same
+/// aggregate): f32 costs differ from f64 by up to about 1 % near the optimum (README, "How
+/// close f32 gets"), so the tuned gains' cost is also given as the reference computes it.
+fn f64_check(ev: &dyn Evaluator, g: &Gains, threads: Option<usize>) -> Result<Option<f64>> {
+    if ev.precision() != "f32" {
+        return Ok(None);
+    }
+    let mut cpu = CpuEvaluator::with_ensemble(ev.ensemble().clone(), threads)?;
+    Ok(Some(cpu.evaluate(std::slice::from_ref(g))?[0]))
+}
+
+fn f64_check_line(cost: f64, f64_cost: f64) -> String {
+    format!(
+        "the same gains on the f64 CPU reference: {} (relative difference {:.1e})\n",
+        num(f64_cost),
+        ((cost - f64_cost) / f64_cost).abs()
+    )
 }
 
 /// One row of the regenerated Table 3.
@@ -766,6 +794,9 @@ pub struct PaperRow {
     pub alpha2: f64,
     pub best_cost: f64,
     pub paper_gains_cost: f64,
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_cost_f64: Option<f64>,
     pub history: Vec<f64>,
 }
 
@@ -807,6 +838,7 @@ fn paper_row(
     bar.finish_and_clear();
     let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
     let g = Gains::from_slice(&r.best);
+    let best_cost_f64 = f64_check(ev.as_ref(), &g, b.threads)?;
     let row = PaperRow {
         start,
         alpha1: cfg.controller.alpha1,
@@ -815,6 +847,7 @@ fn paper_row(
         alpha2: g.alpha2,
         best_cost: r.best_cost,
         paper_gains_cost,
+        best_cost_f64,
         history: r.history,
     };
     Ok((row, ev.describe(), ev.backend()))
@@ -1042,6 +1075,15 @@ fn paper_text(cfg: &Config, seed: u64, backend: &str, rows: &[PaperRow]) -> Stri
                 r.paper_gains_cost
             )
         ));
+    }
+    for r in rows {
+        if let Some(c) = r.best_cost_f64 {
+            out.push_str(&format!(
+                "  {}: {}",
+                r.start.name(),
+                f64_check_line(r.best_cost, c)
+            ));
+        }
     }
     out
 }

@@ -455,6 +455,43 @@ fn cli_gpu_backend_agrees_on_the_shared_reference() {
     }
 }
 
+/// `tune` on an f32 backend also gives the tuned gains' cost on the f64 CPU reference: the
+/// same number `evaluate --backend cpu` prints for those gains, within 1e-2 of the f32 cost;
+/// on f64 backends there is no such field.
+#[test]
+fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let tune = |extra: &[&str]| {
+        let mut args = vec!["tune", "--iterations", "5", "--format", "json"];
+        args.extend_from_slice(extra);
+        let o = common::run(&args);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let r = tune(&["--backend", "gpu"]);
+    assert_eq!(r["precision"], "f32");
+    let f32_cost = r["best_cost"].as_f64().unwrap();
+    let f64_cost = r["best_cost_f64"].as_f64().unwrap();
+    let gains = format!("{},{},{}", r["ks"], r["beta1"], r["alpha2"]);
+    let o = common::run(&["evaluate", "--backend", "cpu", "--gains", &gains]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let evaluated: f64 = common::stdout(&o)
+        .lines()
+        .nth(1)
+        .and_then(|l| l.rsplit(',').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(f64_cost, evaluated);
+    assert!(
+        ((f32_cost - f64_cost) / f64_cost).abs() <= 1e-2,
+        "{f32_cost} {f64_cost}"
+    );
+    assert!(tune(&["--backend", "cpu"]).get("best_cost_f64").is_none());
+}
+
 /// The paper's table on the GPU in f64 equals the CPU's: same PSO path, costs to 1e-7.
 #[test]
 fn paper_table_on_gpu_f64_equals_cpu() {
