@@ -10,7 +10,7 @@ and the trajectory start, runs `rise-pso study --runs R` once with `--backend cp
 `--backend gpu` (f32, the default adapter), then `evaluate --backend cpu` on every f32 run's
 best gains. Prints, per case, the median final cost of each, and over the seeds the relative
 difference between the f64 cost of the f32-tuned gains and the CPU-tuned cost (negative: the
-f32 swarm ended better), and how far the f32 run's own cost is from the f64 cost of its gains.
+f32 swarm ended better), and (f32 run's own cost - f64 cost of its gains) / f64 cost.
 """
 
 import argparse
@@ -61,20 +61,20 @@ def main():
         ("alpha1 tuned, trajectory", ["--start", "trajectory", "--tune-alpha1"]),
     ]
     print(f"{args.runs} seeds from {args.seed}; relative differences are (f64 cost of f32-tuned gains - CPU-tuned cost) / CPU-tuned cost")
-    print("| case | CPU-tuned: median cost | f32-tuned, f64 cost: median | difference: median | best | worst | f32 better / same / worse | f32's own cost vs f64: worst |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| case | CPU-tuned: median cost | f32-tuned, f64 cost: median | difference: median | best | worst | f32 better / same / worse | f32's own cost vs f64: median | lowest | highest |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     with tempfile.TemporaryDirectory() as tmp:
         for k, (label, case) in enumerate(cases):
             _, cpu = study(tmp, f"cpu{k}", "cpu", case, args.runs, args.seed)
             best, f32 = study(tmp, f"gpu{k}", "gpu", case, args.runs, args.seed)
             f64 = f64_costs(tmp, best, case)
             rel = (f64 - cpu) / cpu
-            own = np.abs(f32 - f64) / f64
+            own = (f32 - f64) / f64
             tie = 1e-9
             counts = f"{(rel < -tie).sum()} / {(np.abs(rel) <= tie).sum()} / {(rel > tie).sum()}"
             print(
                 f"| {label} | {np.median(cpu):.6e} | {np.median(f64):.6e} | {np.median(rel):+.1e} | {rel.min():+.1e} | "
-                f"{rel.max():+.1e} | {counts} | {own.max():.1e} |",
+                f"{rel.max():+.1e} | {counts} | {np.median(own):+.1e} | {own.min():+.1e} | {own.max():+.1e} |",
                 flush=True,
             )
 
