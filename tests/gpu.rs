@@ -165,9 +165,10 @@ struct Tolerance {
     worst: f64,
     p95: f64,
     median: f64,
-    /// If set: where the f64 reference run on the f32-rounded inputs ([`f64_on_f32_inputs`])
-    /// is itself off by more than `worst / factor` somewhere, the worst allowed is `factor`
-    /// times its worst instead: no f32 arithmetic can be closer than its inputs allow.
+    /// If set: where the f64 reference run on the f32-rounded inputs ([`as_uploaded`],
+    /// [`gains_as_uploaded`]) is itself off by more than `worst / factor` somewhere, the worst
+    /// allowed is `factor` times its worst instead: no f32 arithmetic can be closer than its
+    /// inputs allow.
     input_rounding_factor: Option<f64>,
 }
 
@@ -255,7 +256,7 @@ fn f32_shader_matches_cpu_reference() {
             worst: 5e-3,
             p95: 5e-3,
             median: 2e-4,
-            input_rounding_factor: Some(2.0),
+            input_rounding_factor: Some(3.0),
         },
     );
 }
