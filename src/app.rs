@@ -10,7 +10,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
-use crate::eval::{Ensemble, Evaluator};
+use crate::eval::{f64_reference_costs, Ensemble, Evaluator};
 use crate::figures::{self, HistorySeries};
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
@@ -765,15 +765,9 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     }
 }
 
-/// With an f32 evaluator, the cost of `g` on the f64 CPU reference (same plants, same
-/// aggregate): f32 costs differ from f64 by up to about 1 % near the optimum (README, "How
-/// close f32 gets"), so the tuned gains' cost is also given as the reference computes it.
+/// [`f64_reference_costs`] of one gain set.
 fn f64_check(ev: &dyn Evaluator, g: &Gains, threads: Option<usize>) -> Result<Option<f64>> {
-    if ev.precision() != "f32" {
-        return Ok(None);
-    }
-    let mut cpu = CpuEvaluator::with_ensemble(ev.ensemble().clone(), threads)?;
-    Ok(Some(cpu.evaluate(std::slice::from_ref(g))?[0]))
+    Ok(f64_reference_costs(ev, std::slice::from_ref(g), threads)?.map(|c| c[0]))
 }
 
 fn f64_check_line(cost: f64, f64_cost: f64) -> String {
@@ -1805,13 +1799,25 @@ fn print_summary(s: &Summary, format: Format) -> Result<()> {
         return print_stdout(&(to_json(s)? + "\n"));
     }
     let opt = |x: Option<f64>| x.map_or("inf".to_string(), |v| format!("{v:.6e}"));
+    // With an f32 backend, each run's best gains on the f64 reference too.
+    let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
     let mut t = format!(
-        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>14} {:>8}\n",
-        "run", "seed", "ks", "beta1", "alpha2", "best cost", "1% iter"
+        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>14} {:>8}{}\n",
+        "run",
+        "seed",
+        "ks",
+        "beta1",
+        "alpha2",
+        "best cost",
+        "1% iter",
+        if checked { "  f64 reference" } else { "" }
     );
     for (r, k) in s.results.iter().zip(&s.iterations_to_1pct) {
+        let f64_cost = r
+            .best_cost_f64
+            .map_or(String::new(), |c| format!(" {:>14}", opt(finite_opt(c))));
         t.push_str(&format!(
-            "{:>6} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>14} {:>8}\n",
+            "{:>6} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>14} {:>8}{f64_cost}\n",
             r.run,
             r.seed,
             r.best[0],

@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::eval::Evaluator;
+use crate::eval::{f64_reference_costs, Evaluator};
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 /// One finished run.
@@ -28,6 +28,14 @@ pub struct RunResult {
     pub best_cost: f64,
     #[serde(with = "inf_as_null_vec")]
     pub history: Vec<f64>,
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference (null when +∞;
+    /// absent with an f64 backend, and in runs written before it existed).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "opt_inf_as_null"
+    )]
+    pub best_cost_f64: Option<f64>,
 }
 
 pub mod inf_as_null {
@@ -41,6 +49,20 @@ pub mod inf_as_null {
     }
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
+/// For an optional field: absent = None (with `default`), null = Some(+∞).
+pub mod opt_inf_as_null {
+    use serde::{Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(x) => super::inf_as_null::serialize(x, s),
+            None => s.serialize_none(),
+        }
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        super::inf_as_null::deserialize(d).map(Some)
     }
 }
 
@@ -124,8 +146,10 @@ pub fn run_waves(
                 swarms[i].tell(c);
             }
         }
-        for (&(run, seed), s) in wave.iter().zip(swarms) {
-            let r = s.into_result();
+        let results: Vec<_> = swarms.into_iter().map(|s| s.into_result()).collect();
+        let bests: Vec<f64> = results.iter().flat_map(|r| r.best.clone()).collect();
+        let f64_costs = f64_reference_costs(evaluator, &positions_to_gains(&bests, dim), None)?;
+        for (k, (&(run, seed), r)) in wave.iter().zip(results).enumerate() {
             done(&RunResult {
                 run,
                 seed,
@@ -133,6 +157,7 @@ pub fn run_waves(
                 best: r.best,
                 best_cost: r.best_cost,
                 history: r.history,
+                best_cost_f64: f64_costs.as_ref().map(|c| c[k]),
             })?;
         }
     }
@@ -333,6 +358,7 @@ mod tests {
             best: vec![0.0; 3],
             best_cost: *h.last().unwrap(),
             history: h,
+            best_cost_f64: None,
         };
         let s = summarize(vec![
             run(1, vec![4.0, 2.0, 2.0]),
@@ -353,5 +379,28 @@ mod tests {
         let mut other = run(3, vec![1.0]);
         other.fingerprint = "y".into();
         assert!(summarize(vec![run(0, vec![1.0]), other]).is_err());
+    }
+
+    /// runs.jsonl keeps an absent f64 check absent and a diverged one +∞, and reads lines
+    /// written before the field existed.
+    #[test]
+    fn f64_check_round_trips() {
+        let r = |c: Option<f64>| RunResult {
+            run: 0,
+            seed: 1,
+            fingerprint: "x".into(),
+            best: vec![1.0, 2.0, 3.0],
+            best_cost: 0.5,
+            history: vec![0.5],
+            best_cost_f64: c,
+        };
+        for c in [None, Some(0.25), Some(f64::INFINITY)] {
+            let line = serde_json::to_string(&r(c)).unwrap();
+            assert_eq!(line.contains("best_cost_f64"), c.is_some(), "{line}");
+            let back: RunResult = serde_json::from_str(&line).unwrap();
+            assert_eq!(back, r(c));
+        }
+        let old = r#"{"run":0,"seed":1,"fingerprint":"x","best":[1.0,2.0,3.0],"best_cost":0.5,"history":[0.5]}"#;
+        assert_eq!(serde_json::from_str::<RunResult>(old).unwrap(), r(None));
     }
 }

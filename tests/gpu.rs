@@ -615,6 +615,9 @@ fn gpu_study_equals_separate_tunes() {
         let tune: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(r["history"], tune["history"], "run {i}");
         assert_eq!(r["best"][1], tune["beta1"], "run {i}");
+        // Both give the best gains' cost on the f64 reference, the same number.
+        assert!(r["best_cost_f64"].is_f64(), "run {i}");
+        assert_eq!(r["best_cost_f64"], tune["best_cost_f64"], "run {i}");
     }
 }
 

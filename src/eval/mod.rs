@@ -111,3 +111,19 @@ pub trait Evaluator {
         Ok(self.ensemble().aggregate_each(&each))
     }
 }
+
+/// With an f32 evaluator, the fitness of `gains` on the f64 CPU reference (same plants, same
+/// aggregate); `None` when `ev` computes in f64 already. f32 costs differ from f64 by up to
+/// about 1 % near the optimum, and a swarm keeps its luckiest evaluation (README, "How close
+/// f32 gets"), so tuned gains' costs are also given as the reference computes them.
+pub fn f64_reference_costs(
+    ev: &dyn Evaluator,
+    gains: &[Gains],
+    threads: Option<usize>,
+) -> Result<Option<Vec<f64>>> {
+    if ev.precision() != "f32" {
+        return Ok(None);
+    }
+    let mut cpu = cpu::CpuEvaluator::with_ensemble(ev.ensemble().clone(), threads)?;
+    Ok(Some(cpu.evaluate(gains)?))
+}
