@@ -1,16 +1,19 @@
 #!/usr/bin/env python3
 """What f32 on the GPU means for the PSO: the same seeds tuned on the CPU (f64) and on the GPU
-in f32, and the f32-tuned gains evaluated afterwards on the f64 CPU reference.
+in f32 (plain, and with --verify-best), and the f32-tuned gains evaluated afterwards on the f64
+CPU reference.
 
     cargo build --release
     python3 docs/f32_pso.py [--runs 32] [--seed 7]
 
 For the paper's three gains (alpha1 = 5) and for four gains (--tune-alpha1), each from the zero
 and the trajectory start, runs `rise-pso study --runs R` once with `--backend cpu` and once with
-`--backend gpu` (f32, the default adapter), then `evaluate --backend cpu` on every f32 run's
-best gains. Prints, per case, the median final cost of each, and over the seeds the relative
-difference between the f64 cost of the f32-tuned gains and the CPU-tuned cost (negative: the
-f32 swarm ended better), and (f32 run's own cost - f64 cost of its gains) / f64 cost.
+`--backend gpu` (f32, the default adapter) and once with `--backend gpu --verify-best`, then
+`evaluate --backend cpu` on every f32 run's best gains. Prints, per case, the CPU-tuned median
+cost; over the seeds the relative difference between the f64 cost of the f32-tuned gains and
+the CPU-tuned cost (negative: the f32 swarm ended better) as median / best / worst and how
+many seeds end better / the same / worse; and for plain f32, (the run's own cost - the f64
+cost of its gains) / the f64 cost, lowest / highest.
 """
 
 import argparse
@@ -61,22 +64,23 @@ def main():
         ("alpha1 tuned, trajectory", ["--start", "trajectory", "--tune-alpha1"]),
     ]
     print(f"{args.runs} seeds from {args.seed}; relative differences are (f64 cost of f32-tuned gains - CPU-tuned cost) / CPU-tuned cost")
-    print("| case | CPU-tuned: median cost | f32-tuned, f64 cost: median | difference: median | best | worst | f32 better / same / worse | f32's own cost vs f64: median | lowest | highest |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| case | CPU-tuned: median cost | f32: difference | better / same / worse | own cost vs f64 | f32 --verify-best: difference | better / same / worse |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    tie = 1e-9
     with tempfile.TemporaryDirectory() as tmp:
         for k, (label, case) in enumerate(cases):
             _, cpu = study(tmp, f"cpu{k}", "cpu", case, args.runs, args.seed)
-            best, f32 = study(tmp, f"gpu{k}", "gpu", case, args.runs, args.seed)
-            f64 = f64_costs(tmp, best, case)
-            rel = (f64 - cpu) / cpu
-            own = (f32 - f64) / f64
-            tie = 1e-9
-            counts = f"{(rel < -tie).sum()} / {(np.abs(rel) <= tie).sum()} / {(rel > tie).sum()}"
-            print(
-                f"| {label} | {np.median(cpu):.6e} | {np.median(f64):.6e} | {np.median(rel):+.1e} | {rel.min():+.1e} | "
-                f"{rel.max():+.1e} | {counts} | {np.median(own):+.1e} | {own.min():+.1e} | {own.max():+.1e} |",
-                flush=True,
-            )
+            cells = []
+            for name, extra in [("gpu", []), ("verified", ["--verify-best"])]:
+                best, f32 = study(tmp, f"{name}{k}", "gpu", case + extra, args.runs, args.seed)
+                f64 = f64_costs(tmp, best, case)
+                rel = (f64 - cpu) / cpu
+                cells.append(f"{np.median(rel):+.1e} / {rel.min():+.1e} / {rel.max():+.1e}")
+                cells.append(f"{(rel < -tie).sum()} / {(np.abs(rel) <= tie).sum()} / {(rel > tie).sum()}")
+                if not extra:
+                    own = (f32 - f64) / f64
+                    cells.append(f"{own.min():+.1e} / {own.max():+.1e}")
+            print(f"| {label} | {np.median(cpu):.6e} | " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -174,6 +174,10 @@ struct PsoArgs {
     /// Relative improvement below which an iteration counts as stalled.
     #[arg(long, allow_negative_numbers = true)]
     stall_tolerance: Option<f64>,
+    /// With an f32 backend: re-evaluate every gain set that would become a swarm's best on the
+    /// f64 CPU reference first, so the best cost and the history are the reference's
+    #[arg(long)]
+    verify_best: bool,
     /// Tune alpha1 as a fourth gain, within --alpha1-bounds.
     #[arg(long)]
     tune_alpha1: bool,
@@ -487,6 +491,9 @@ impl PsoArgs {
         if let Some(v) = self.stall_tolerance {
             p.stall_tolerance = v;
         }
+        if self.verify_best {
+            p.verify_best = true;
+        }
         // alpha1 as a fourth dimension, unless the bounds already have four values.
         if self.tune_alpha1 && p.lower.len() == 3 && p.upper.len() == 3 {
             p.lower.push(self.alpha1_bounds[0]);
@@ -710,10 +717,15 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     a.pso.apply(&mut cfg.pso)?;
     cfg.pso.validate(a.pso.dim())?;
     let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
+    let mut verifier = verifier_for(&cfg.pso, ev.as_ref(), a.backend.threads)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = pso::tune(&cfg.pso, a.pso.seed, ev.as_mut(), |k, _| {
-        bar.set_position(k as u64)
-    })?;
+    let r = pso::tune(
+        &cfg.pso,
+        a.pso.seed,
+        ev.as_mut(),
+        verifier.as_mut().map(|v| v as &mut dyn Evaluator),
+        |k, _| bar.set_position(k as u64),
+    )?;
     bar.finish_and_clear();
     let g = Gains::from_slice(&r.best);
     let best_cost_f64 = f64_check(ev.as_ref(), &g, a.backend.threads)?;
@@ -763,6 +775,23 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
             print_stdout(&s)
         }
     }
+}
+
+/// With `verify_best` and an f32 evaluator: the f64 CPU reference on the same plants, which
+/// re-evaluates every gain set that would become a swarm's best. None otherwise (in f64 the
+/// evaluator is the reference already).
+fn verifier_for(
+    pso: &PsoSettings,
+    ev: &dyn Evaluator,
+    threads: Option<usize>,
+) -> Result<Option<CpuEvaluator>> {
+    if !pso.verify_best || ev.precision() != "f32" {
+        return Ok(None);
+    }
+    Ok(Some(CpuEvaluator::with_ensemble(
+        ev.ensemble().clone(),
+        threads,
+    )?))
 }
 
 /// [`f64_reference_costs`] of one gain set.
@@ -826,7 +855,7 @@ fn paper_row(
         num(cfg.controller.alpha1)
     );
     let bar = progress(quiet, cfg.pso.iterations as u64, &label);
-    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), |k, _| {
+    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), None, |k, _| {
         bar.set_position(k as u64)
     })?;
     bar.finish_and_clear();
@@ -1713,14 +1742,24 @@ fn study_point(
     let mut results = done;
     if !todo.is_empty() {
         let bar = progress(quiet, todo.len() as u64, "study runs");
-        run_waves(&cfg.pso, &todo, a.runs_per_batch, &fp, ev.as_mut(), |r| {
-            if let Some(dir) = &out {
-                append_run(dir, r)?;
-            }
-            results.push(r.clone());
-            bar.inc(1);
-            Ok(())
-        })?;
+        let mut verifier = verifier_for(&cfg.pso, ev.as_ref(), a.backend.threads)?;
+        let v = verifier.as_mut().map(|v| v as &mut dyn Evaluator);
+        run_waves(
+            &cfg.pso,
+            &todo,
+            a.runs_per_batch,
+            &fp,
+            ev.as_mut(),
+            v,
+            |r| {
+                if let Some(dir) = &out {
+                    append_run(dir, r)?;
+                }
+                results.push(r.clone());
+                bar.inc(1);
+                Ok(())
+            },
+        )?;
         bar.finish_and_clear();
     }
     let summary = summarize(results)?;

@@ -159,6 +159,7 @@ fn comment(key: &str) -> Option<&'static str> {
         "pso.neighbors" => "Neighbours on each side in the ring topology.",
         "pso.boundary" => "A coordinate leaving the box: \"clamp\" (the paper's), \"reflect\" or \"random\".",
         "pso.stall_tolerance" => "Relative improvement below which an iteration counts as stalled.",
+        "pso.verify_best" => "With an f32 GPU backend: re-evaluate every gain set that would become a swarm's best on\n# the f64 CPU reference first, so the best cost and the history are the reference's.",
         _ => return None,
     })
 }

@@ -56,6 +56,10 @@ pub struct PsoSettings {
     /// (relative) for this many iterations.
     pub stall_iterations: Option<usize>,
     pub stall_tolerance: f64,
+    /// Re-evaluate every position that would become the swarm's best with a second, exact
+    /// evaluator before it counts (the f64 reference behind an f32 backend), so the best cost
+    /// and the history are the verifier's. Callers without a verifier ignore it.
+    pub verify_best: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -96,6 +100,7 @@ impl Default for PsoSettings {
             boundary: Boundary::Clamp,
             stall_iterations: None,
             stall_tolerance: 0.0,
+            verify_best: false,
         }
     }
 }
@@ -267,6 +272,15 @@ impl Swarm {
         (&self.gbest_x, self.gbest_f)
     }
 
+    /// The particles whose cost in `costs` (for [`Swarm::positions`]) is below the best so far:
+    /// the only ones that can become the best in [`Swarm::tell`]. On the first iteration,
+    /// every particle with a finite cost.
+    pub fn candidates(&self, costs: &[f64]) -> Vec<usize> {
+        (0..costs.len())
+            .filter(|&i| costs[i] < self.gbest_f)
+            .collect()
+    }
+
     /// Takes the costs of [`Swarm::positions`], updates pBest/gBest, records the iteration, and
     /// moves the swarm if iterations remain. NaN costs count as +∞.
     pub fn tell(&mut self, costs: &[f64]) {
@@ -425,12 +439,41 @@ pub struct PsoResult {
 pub fn minimize(
     settings: &PsoSettings,
     seed: u64,
+    cost: impl FnMut(&[f64]) -> Result<Vec<f64>>,
+    on_iteration: impl FnMut(usize, f64),
+) -> Result<PsoResult> {
+    minimize_verified(settings, seed, cost, None, on_iteration)
+}
+
+/// A verifier: the exact costs of `k × dim` positions.
+pub type Verify<'a> = &'a mut dyn FnMut(&[f64]) -> Result<Vec<f64>>;
+
+/// [`minimize`] where, with `verify`, each iteration's [`Swarm::candidates`] are re-evaluated
+/// by it before the swarm is told: the best cost is always a verified one.
+pub fn minimize_verified(
+    settings: &PsoSettings,
+    seed: u64,
     mut cost: impl FnMut(&[f64]) -> Result<Vec<f64>>,
+    mut verify: Option<Verify>,
     mut on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
     let mut swarm = Swarm::new(settings, seed)?;
+    let dim = swarm.dim();
     while !swarm.is_done() {
-        let costs = cost(swarm.positions())?;
+        let mut costs = cost(swarm.positions())?;
+        if let Some(v) = verify.as_deref_mut() {
+            let idx = swarm.candidates(&costs);
+            if !idx.is_empty() {
+                let x = swarm.positions();
+                let picked: Vec<f64> = idx
+                    .iter()
+                    .flat_map(|&i| x[i * dim..(i + 1) * dim].iter().copied())
+                    .collect();
+                for (&i, c) in idx.iter().zip(v(&picked)?) {
+                    costs[i] = c;
+                }
+            }
+        }
         swarm.tell(&costs);
         on_iteration(swarm.history().len(), swarm.best().1);
     }
@@ -454,17 +497,24 @@ pub fn check_gain_dim(settings: &PsoSettings) -> Result<usize> {
 }
 
 /// Tunes the gains (three, or four with alpha1) with an evaluator: one batched call per iteration.
+/// With `verifier` (and `settings.verify_best`), positions that would become the best are
+/// re-evaluated by it first (see [`minimize_verified`]).
 pub fn tune(
     settings: &PsoSettings,
     seed: u64,
     evaluator: &mut dyn Evaluator,
+    verifier: Option<&mut dyn Evaluator>,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
     let dim = check_gain_dim(settings)?;
-    minimize(
+    let mut check = verifier
+        .filter(|_| settings.verify_best)
+        .map(|v| move |x: &[f64]| v.evaluate(&positions_to_gains(x, dim)));
+    minimize_verified(
         settings,
         seed,
         |x| evaluator.evaluate(&positions_to_gains(x, dim)),
+        check.as_mut().map(|c| c as Verify),
         on_iteration,
     )
 }
@@ -701,5 +751,32 @@ mod tests {
         for b in bad {
             assert!(b.validate(3).is_err(), "{b:?}");
         }
+    }
+
+    /// With a verifier the best cost is always a verified one: a noisy cost on a flat floor
+    /// fools the plain swarm (its best cost is well below its best position's true cost, the
+    /// luckiest of its evaluations), not the verified one, which still converges.
+    #[test]
+    fn verified_best_is_the_verifiers_cost() {
+        let s = boxed(3, -10.0, 10.0, 20, 60);
+        let exact = |p: &[f64]| 1.0 + p.iter().map(|v| v * v).sum::<f64>();
+        // Noise of ±20 % of the cost, a deterministic function of the position.
+        let noisy = |p: &[f64]| {
+            let h = (p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453;
+            exact(p) * (1.0 + 0.2 * (2.0 * (h - h.floor()) - 1.0))
+        };
+        let plain = minimize(&s, 9, |x| rows(x, 3, noisy), |_, _| {}).unwrap();
+        assert!(
+            plain.best_cost < 0.9 * exact(&plain.best),
+            "{} {}",
+            plain.best_cost,
+            exact(&plain.best)
+        );
+        let mut verify = |x: &[f64]| rows(x, 3, exact);
+        let v =
+            minimize_verified(&s, 9, |x| rows(x, 3, noisy), Some(&mut verify), |_, _| {}).unwrap();
+        assert_eq!(v.best_cost, exact(&v.best));
+        assert!(v.best_cost < 1.05, "{}", v.best_cost);
+        assert!(v.history.windows(2).all(|w| w[1] <= w[0]));
     }
 }

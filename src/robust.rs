@@ -118,7 +118,7 @@ pub fn compare(
     let mut methods = Vec::new();
     let tune = |evaluator: &mut dyn Evaluator| -> Result<Vec<(u64, Vec<f64>, f64)>> {
         let mut out = Vec::new();
-        run_waves(settings, &runs, runs.len(), "", evaluator, |r| {
+        run_waves(settings, &runs, runs.len(), "", evaluator, None, |r| {
             out.push((r.seed, r.best.clone(), r.best_cost));
             Ok(())
         })?;

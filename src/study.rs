@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::{f64_reference_costs, Evaluator};
+use crate::model::rise::Gains;
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 /// One finished run.
@@ -124,6 +125,7 @@ pub fn run_waves(
     per_batch: usize,
     fingerprint: &str,
     evaluator: &mut dyn Evaluator,
+    mut verifier: Option<&mut dyn Evaluator>,
     mut done: impl FnMut(&RunResult) -> Result<()>,
 ) -> Result<()> {
     let dim = check_gain_dim(settings)?;
@@ -141,7 +143,10 @@ pub fn run_waves(
                 .iter()
                 .flat_map(|&i| swarms[i].positions().iter().copied())
                 .collect();
-            let costs = evaluator.evaluate(&positions_to_gains(&positions, dim))?;
+            let mut costs = evaluator.evaluate(&positions_to_gains(&positions, dim))?;
+            if let Some(v) = verifier.as_deref_mut().filter(|_| settings.verify_best) {
+                verify_candidates(&swarms, &active, &mut costs, dim, v)?;
+            }
             for (&i, c) in active.iter().zip(costs.chunks_exact(settings.particles)) {
                 swarms[i].tell(c);
             }
@@ -159,6 +164,33 @@ pub fn run_waves(
                 history: r.history,
                 best_cost_f64: f64_costs.as_ref().map(|c| c[k]),
             })?;
+        }
+    }
+    Ok(())
+}
+
+/// Replaces the costs of every swarm's [`Swarm::candidates`] by the verifier's, in one batch
+/// over the swarms: as [`crate::pso::minimize_verified`] does for one swarm.
+fn verify_candidates(
+    swarms: &[Swarm],
+    active: &[usize],
+    costs: &mut [f64],
+    dim: usize,
+    verifier: &mut dyn Evaluator,
+) -> Result<()> {
+    let n = costs.len() / active.len().max(1);
+    let mut at = Vec::new();
+    let mut gains = Vec::new();
+    for (k, &i) in active.iter().enumerate() {
+        let x = swarms[i].positions();
+        for j in swarms[i].candidates(&costs[k * n..(k + 1) * n]) {
+            at.push(k * n + j);
+            gains.push(Gains::from_slice(&x[j * dim..(j + 1) * dim]));
+        }
+    }
+    if !gains.is_empty() {
+        for (&k, c) in at.iter().zip(verifier.evaluate(&gains)?) {
+            costs[k] = c;
         }
     }
     Ok(())

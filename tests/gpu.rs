@@ -491,6 +491,24 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
         "{f32_cost} {f64_cost}"
     );
     assert!(tune(&["--backend", "cpu"]).get("best_cost_f64").is_none());
+    // With --verify-best every new best was re-evaluated on the reference: the best cost is
+    // the reference's, and the history stays monotone.
+    let v = tune(&["--backend", "gpu", "--verify-best"]);
+    assert_eq!(v["best_cost"], v["best_cost_f64"]);
+    let h: Vec<f64> = v["history"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(h.windows(2).all(|w| w[1] <= w[0]), "{h:?}");
+    // On an f64 backend it changes nothing.
+    let (plain, checked) = (
+        tune(&["--backend", "cpu"]),
+        tune(&["--backend", "cpu", "--verify-best"]),
+    );
+    assert_eq!(plain["history"], checked["history"]);
+    assert_eq!(plain["ks"], checked["ks"]);
 }
 
 /// The paper's table on the GPU in f64 equals the CPU's: same PSO path, costs to 1e-7.
@@ -601,23 +619,34 @@ fn gpu_study_equals_separate_tunes() {
         "--start",
         "trajectory",
     ];
-    let mut args = vec!["study", "--runs", "4", "--seed", "3", "--format", "json"];
-    args.extend_from_slice(&small);
-    let o = common::run(&args);
-    assert!(o.status.success(), "{}", common::stderr(&o));
-    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for (i, r) in s["results"].as_array().unwrap().iter().enumerate() {
-        let seed = (3 + i).to_string();
-        let mut t = vec!["tune", "--seed", &seed, "--format", "json"];
-        t.extend_from_slice(&small);
-        let o = common::run(&t);
+    // Also with --verify-best, whose re-evaluations are batched over the study's swarms.
+    for verify in [None, Some("--verify-best")] {
+        let mut args = vec!["study", "--runs", "4", "--seed", "3", "--format", "json"];
+        args.extend_from_slice(&small);
+        args.extend(verify);
+        let o = common::run(&args);
         assert!(o.status.success(), "{}", common::stderr(&o));
-        let tune: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        assert_eq!(r["history"], tune["history"], "run {i}");
-        assert_eq!(r["best"][1], tune["beta1"], "run {i}");
-        // Both give the best gains' cost on the f64 reference, the same number.
-        assert!(r["best_cost_f64"].is_f64(), "run {i}");
-        assert_eq!(r["best_cost_f64"], tune["best_cost_f64"], "run {i}");
+        let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for (i, r) in s["results"].as_array().unwrap().iter().enumerate() {
+            let seed = (3 + i).to_string();
+            let mut t = vec!["tune", "--seed", &seed, "--format", "json"];
+            t.extend_from_slice(&small);
+            t.extend(verify);
+            let o = common::run(&t);
+            assert!(o.status.success(), "{}", common::stderr(&o));
+            let tune: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            assert_eq!(r["history"], tune["history"], "run {i} {verify:?}");
+            assert_eq!(r["best"][1], tune["beta1"], "run {i} {verify:?}");
+            // Both give the best gains' cost on the f64 reference, the same number.
+            assert!(r["best_cost_f64"].is_f64(), "run {i}");
+            assert_eq!(
+                r["best_cost_f64"], tune["best_cost_f64"],
+                "run {i} {verify:?}"
+            );
+            if verify.is_some() {
+                assert_eq!(r["best_cost_f64"], r["best_cost"], "run {i}");
+            }
+        }
     }
 }
 
