@@ -10,7 +10,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
-use crate::eval::{f64_reference_costs, Ensemble, Evaluator};
+use crate::eval::{f64_reference, f64_reference_costs, Ensemble, Evaluator};
 use crate::figures::{self, HistorySeries};
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
@@ -785,13 +785,10 @@ fn verifier_for(
     ev: &dyn Evaluator,
     threads: Option<usize>,
 ) -> Result<Option<CpuEvaluator>> {
-    if !pso.verify_best || ev.precision() != "f32" {
+    if !pso.verify_best {
         return Ok(None);
     }
-    Ok(Some(CpuEvaluator::with_ensemble(
-        ev.ensemble().clone(),
-        threads,
-    )?))
+    f64_reference(ev, threads)
 }
 
 /// [`f64_reference_costs`] of one gain set.

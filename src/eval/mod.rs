@@ -112,18 +112,30 @@ pub trait Evaluator {
     }
 }
 
-/// With an f32 evaluator, the fitness of `gains` on the f64 CPU reference (same plants, same
-/// aggregate); `None` when `ev` computes in f64 already. f32 costs differ from f64 by up to
-/// about 1 % near the optimum, and a swarm keeps its luckiest evaluation (README, "How close
-/// f32 gets"), so tuned gains' costs are also given as the reference computes them.
+/// With an f32 evaluator, the f64 CPU reference on the same plants (same aggregate); `None`
+/// when `ev` computes in f64 already. f32 costs differ from f64 by up to about 1 % near the
+/// optimum, and a swarm keeps its luckiest evaluation (README, "How close f32 gets"), so tuned
+/// gains are also given, or checked, as the reference computes them.
+pub fn f64_reference(
+    ev: &dyn Evaluator,
+    threads: Option<usize>,
+) -> Result<Option<cpu::CpuEvaluator>> {
+    if ev.precision() != "f32" {
+        return Ok(None);
+    }
+    Ok(Some(cpu::CpuEvaluator::with_ensemble(
+        ev.ensemble().clone(),
+        threads,
+    )?))
+}
+
+/// The fitness of `gains` on [`f64_reference`], if `ev` has one.
 pub fn f64_reference_costs(
     ev: &dyn Evaluator,
     gains: &[Gains],
     threads: Option<usize>,
 ) -> Result<Option<Vec<f64>>> {
-    if ev.precision() != "f32" {
-        return Ok(None);
-    }
-    let mut cpu = cpu::CpuEvaluator::with_ensemble(ev.ensemble().clone(), threads)?;
-    Ok(Some(cpu.evaluate(gains)?))
+    f64_reference(ev, threads)?
+        .map(|mut cpu| cpu.evaluate(gains))
+        .transpose()
 }
