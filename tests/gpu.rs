@@ -467,9 +467,7 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
     let tune = |extra: &[&str]| {
         let mut args = vec!["tune", "--iterations", "5", "--format", "json"];
         args.extend_from_slice(extra);
-        let o = common::run(&args);
-        assert!(o.status.success(), "{}", common::stderr(&o));
-        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+        common::run_json(&args)
     };
     let r = tune(&["--backend", "gpu"]);
     assert_eq!(r["precision"], "f32");
@@ -520,9 +518,7 @@ fn paper_table_on_gpu_f64_equals_cpu() {
     let json = |extra: &[&str]| {
         let mut args = vec!["paper", "--seed", "7", "--format", "json"];
         args.extend_from_slice(extra);
-        let o = common::run(&args);
-        assert!(o.status.success(), "{}", common::stderr(&o));
-        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+        common::run_json(&args)
     };
     let cpu = json(&["--backend", "cpu"]);
     let gpu = json(&["--backend", "gpu", "--precision", "f64"]);

@@ -18,6 +18,13 @@ pub fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("run rise-pso")
 }
 
+/// Runs rise-pso with `args`, which must succeed, and parses its stdout as JSON.
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 pub fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
