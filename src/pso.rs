@@ -272,13 +272,19 @@ impl Swarm {
         (&self.gbest_x, self.gbest_f)
     }
 
-    /// The particles whose cost in `costs` (for [`Swarm::positions`]) is below the best so far:
-    /// the only ones that can become the best in [`Swarm::tell`]. On the first iteration,
-    /// every particle with a finite cost.
-    pub fn candidates(&self, costs: &[f64]) -> Vec<usize> {
-        (0..costs.len())
+    /// The particles whose cost in `costs` (for [`Swarm::positions`]) is below the best so far,
+    /// the only ones that can become the best in [`Swarm::tell`] (on the first iteration every
+    /// particle with a finite cost), and their positions (`k × dim`).
+    pub fn candidates(&self, costs: &[f64]) -> (Vec<usize>, Vec<f64>) {
+        let idx: Vec<usize> = (0..costs.len())
             .filter(|&i| costs[i] < self.gbest_f)
-            .collect()
+            .collect();
+        let dim = self.dim;
+        let x = idx
+            .iter()
+            .flat_map(|&i| self.x[i * dim..(i + 1) * dim].iter().copied())
+            .collect();
+        (idx, x)
     }
 
     /// Takes the costs of [`Swarm::positions`], updates pBest/gBest, records the iteration, and
@@ -458,18 +464,12 @@ pub fn minimize_verified(
     mut on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
     let mut swarm = Swarm::new(settings, seed)?;
-    let dim = swarm.dim();
     while !swarm.is_done() {
         let mut costs = cost(swarm.positions())?;
         if let Some(v) = verify.as_deref_mut() {
-            let idx = swarm.candidates(&costs);
+            let (idx, x) = swarm.candidates(&costs);
             if !idx.is_empty() {
-                let x = swarm.positions();
-                let picked: Vec<f64> = idx
-                    .iter()
-                    .flat_map(|&i| x[i * dim..(i + 1) * dim].iter().copied())
-                    .collect();
-                for (&i, c) in idx.iter().zip(v(&picked)?) {
+                for (&i, c) in idx.iter().zip(v(&x)?) {
                     costs[i] = c;
                 }
             }

@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::{f64_reference_costs, Evaluator};
-use crate::model::rise::Gains;
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 /// One finished run.
@@ -179,17 +178,17 @@ fn verify_candidates(
     verifier: &mut dyn Evaluator,
 ) -> Result<()> {
     let n = costs.len() / active.len().max(1);
-    let mut at = Vec::new();
-    let mut gains = Vec::new();
+    let (mut at, mut x) = (Vec::new(), Vec::new());
     for (k, &i) in active.iter().enumerate() {
-        let x = swarms[i].positions();
-        for j in swarms[i].candidates(&costs[k * n..(k + 1) * n]) {
-            at.push(k * n + j);
-            gains.push(Gains::from_slice(&x[j * dim..(j + 1) * dim]));
-        }
+        let (idx, xi) = swarms[i].candidates(&costs[k * n..(k + 1) * n]);
+        at.extend(idx.iter().map(|j| k * n + j));
+        x.extend(xi);
     }
-    if !gains.is_empty() {
-        for (&k, c) in at.iter().zip(verifier.evaluate(&gains)?) {
+    if !at.is_empty() {
+        for (&k, c) in at
+            .iter()
+            .zip(verifier.evaluate(&positions_to_gains(&x, dim))?)
+        {
             costs[k] = c;
         }
     }
