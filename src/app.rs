@@ -717,18 +717,23 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
     a.pso.apply(&mut cfg.pso)?;
     cfg.pso.validate(a.pso.dim())?;
     let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
-    let mut verifier = verifier_for(&cfg.pso, ev.as_ref(), a.backend.threads)?;
+    // With an f32 backend: the f64 reference, which checks would-be bests (--verify-best)
+    // and gives the tuned gains' reference cost.
+    let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
     let r = pso::tune(
         &cfg.pso,
         a.pso.seed,
         ev.as_mut(),
-        verifier.as_mut().map(|v| v as &mut dyn Evaluator),
+        reference.as_mut().map(|r| r as &mut dyn Evaluator),
         |k, _| bar.set_position(k as u64),
     )?;
     bar.finish_and_clear();
     let g = Gains::from_slice(&r.best);
-    let best_cost_f64 = f64_check(ev.as_ref(), &g, a.backend.threads)?;
+    let best_cost_f64 = reference
+        .as_mut()
+        .map(|r| r.evaluate(std::slice::from_ref(&g)).map(|c| c[0]))
+        .transpose()?;
     match a.format {
         Format::Json => {
             let rep = TuneReport {
@@ -775,25 +780,6 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
             print_stdout(&s)
         }
     }
-}
-
-/// With `verify_best` and an f32 evaluator: the f64 CPU reference on the same plants, which
-/// re-evaluates every gain set that would become a swarm's best. None otherwise (in f64 the
-/// evaluator is the reference already).
-fn verifier_for(
-    pso: &PsoSettings,
-    ev: &dyn Evaluator,
-    threads: Option<usize>,
-) -> Result<Option<CpuEvaluator>> {
-    if !pso.verify_best {
-        return Ok(None);
-    }
-    f64_reference(ev, threads)
-}
-
-/// [`f64_reference_costs`] of one gain set.
-fn f64_check(ev: &dyn Evaluator, g: &Gains, threads: Option<usize>) -> Result<Option<f64>> {
-    Ok(f64_reference_costs(ev, std::slice::from_ref(g), threads)?.map(|c| c[0]))
 }
 
 fn f64_check_line(cost: f64, f64_cost: f64) -> String {
@@ -858,7 +844,8 @@ fn paper_row(
     bar.finish_and_clear();
     let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
     let g = Gains::from_slice(&r.best);
-    let best_cost_f64 = f64_check(ev.as_ref(), &g, b.threads)?;
+    let best_cost_f64 =
+        f64_reference_costs(ev.as_ref(), std::slice::from_ref(&g), b.threads)?.map(|c| c[0]);
     let row = PaperRow {
         start,
         alpha1: cfg.controller.alpha1,
@@ -1739,15 +1726,13 @@ fn study_point(
     let mut results = done;
     if !todo.is_empty() {
         let bar = progress(quiet, todo.len() as u64, "study runs");
-        let mut verifier = verifier_for(&cfg.pso, ev.as_ref(), a.backend.threads)?;
-        let v = verifier.as_mut().map(|v| v as &mut dyn Evaluator);
         run_waves(
             &cfg.pso,
             &todo,
             a.runs_per_batch,
             &fp,
             ev.as_mut(),
-            v,
+            a.backend.threads,
             |r| {
                 if let Some(dir) = &out {
                     append_run(dir, r)?;

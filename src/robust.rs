@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::eval::{f64_reference, Evaluator};
+use crate::eval::Evaluator;
 use crate::model::rise::Gains;
 use crate::pso::{positions_to_gains, PsoSettings};
 use crate::study::run_waves;
@@ -118,13 +118,7 @@ pub fn compare(
     let mut methods = Vec::new();
     let tune = |evaluator: &mut dyn Evaluator| -> Result<Vec<(u64, Vec<f64>, f64)>> {
         let mut out = Vec::new();
-        let mut verifier = if settings.verify_best {
-            f64_reference(evaluator, None)?
-        } else {
-            None
-        };
-        let v = verifier.as_mut().map(|v| v as &mut dyn Evaluator);
-        run_waves(settings, &runs, runs.len(), "", evaluator, v, |r| {
+        run_waves(settings, &runs, runs.len(), "", evaluator, None, |r| {
             out.push((r.seed, r.best.clone(), r.best_cost));
             Ok(())
         })?;

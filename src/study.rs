@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::eval::{f64_reference_costs, Evaluator};
+use crate::eval::{f64_reference, Evaluator};
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 /// One finished run.
@@ -124,10 +124,13 @@ pub fn run_waves(
     per_batch: usize,
     fingerprint: &str,
     evaluator: &mut dyn Evaluator,
-    mut verifier: Option<&mut dyn Evaluator>,
+    threads: Option<usize>,
     mut done: impl FnMut(&RunResult) -> Result<()>,
 ) -> Result<()> {
     let dim = check_gain_dim(settings)?;
+    // With an f32 evaluator: the f64 reference, made once, which checks would-be bests
+    // (`verify_best`) and gives each run's best its reference cost.
+    let mut reference = f64_reference(evaluator, threads)?;
     for wave in runs.chunks(per_batch.max(1)) {
         let mut swarms = wave
             .iter()
@@ -143,8 +146,8 @@ pub fn run_waves(
                 .flat_map(|&i| swarms[i].positions().iter().copied())
                 .collect();
             let mut costs = evaluator.evaluate(&positions_to_gains(&positions, dim))?;
-            if let Some(v) = verifier.as_deref_mut().filter(|_| settings.verify_best) {
-                verify_candidates(&swarms, &active, &mut costs, dim, v)?;
+            if let Some(r) = reference.as_mut().filter(|_| settings.verify_best) {
+                verify_candidates(&swarms, &active, &mut costs, dim, r)?;
             }
             for (&i, c) in active.iter().zip(costs.chunks_exact(settings.particles)) {
                 swarms[i].tell(c);
@@ -152,7 +155,10 @@ pub fn run_waves(
         }
         let results: Vec<_> = swarms.into_iter().map(|s| s.into_result()).collect();
         let bests: Vec<f64> = results.iter().flat_map(|r| r.best.clone()).collect();
-        let f64_costs = f64_reference_costs(evaluator, &positions_to_gains(&bests, dim), None)?;
+        let f64_costs = reference
+            .as_mut()
+            .map(|r| r.evaluate(&positions_to_gains(&bests, dim)))
+            .transpose()?;
         for (k, (&(run, seed), r)) in wave.iter().zip(results).enumerate() {
             done(&RunResult {
                 run,
