@@ -355,6 +355,91 @@ fn within_bound(q: vec3<real>, qdot: vec3<real>, nu: vec3<real>, bound: real) ->
     return all(abs(q) <= b) && all(abs(qdot) <= b) && all(abs(nu) <= b);
 }
 
+// One closed loop between steps: e1, ė1, μ with their Kahan compensations, the MRSE sum and
+// its compensation, whether the run is alive, and e2(0). Kept in `state` between dispatches.
+struct Loop { e1: Acc, e1_dot: Acc, mu: Acc, sum: real, comp: real, alive: real, e2_0: vec3<real> }
+
+// Closed loop i (gain set g) at the start of this dispatch.
+fn load_loop(i: u32, g: vec4<real>) -> Loop {
+    if (segment.first == 1u) {
+        let zero = vec3<real>(ZERO);
+        let e1 = Acc(plant.e1_0.xyz, zero);
+        let e1_dot = Acc(plant.e1_dot_0.xyz, zero);
+        let e2_0 = e1_dot.x + g.w * e1.x;
+        // ν(0) = 0.
+        let mu = Acc(-(g.x + ONE) * e2_0 - tau_nom_at(segment.step0 - segment.table_step0), zero);
+        return Loop(e1, e1_dot, mu, ZERO, ZERO, ONE, e2_0);
+    }
+    let base = 8u * i;
+    let s0 = state[base];
+    let s1 = state[base + 1u];
+    let s2 = state[base + 2u];
+    return Loop(
+        Acc(s0.xyz, state[base + 4u].xyz), Acc(s1.xyz, state[base + 5u].xyz),
+        Acc(s2.xyz, state[base + 6u].xyz), s0.w, s1.w, s2.w, state[base + 3u].xyz,
+    );
+}
+
+// The fitness of closed loop i after the last dispatch, its state after any other.
+fn store_loop(i: u32, s: Loop) {
+    if (segment.last == 1u) {
+        fitness[i] = select(-ONE, s.sum * params.dt_bound_inv_n.z, s.alive > HALF);
+        return;
+    }
+    let base = 8u * i;
+    state[base] = vec4<real>(s.e1.x, s.sum);
+    state[base + 1u] = vec4<real>(s.e1_dot.x, s.comp);
+    state[base + 2u] = vec4<real>(s.mu.x, s.alive);
+    state[base + 3u] = vec4<real>(s.e2_0, ZERO);
+    state[base + 4u] = vec4<real>(s.e1.c, ZERO);
+    state[base + 5u] = vec4<real>(s.e1_dot.c, ZERO);
+    state[base + 6u] = vec4<real>(s.mu.c, ZERO);
+}
+
+fn rise_law(g: vec4<real>, s: Loop) -> RiseLaw {
+    return RiseLaw(g.x + ONE, g.w, g.z, g.y, s.e2_0);
+}
+
+// One RK4 step of sim.rs, the divergence test, and the step's MRSE term. A run that leaves
+// the bound comes back with alive = 0 (its other fields are then of no use).
+fn advance(law: RiseLaw, s: Loop, r: StepReference) -> Loop {
+    let h = params.dt_bound_inv_n.x;
+    let x = Stage(r.qd_dot0 - s.e1_dot.x, s.e1.x, s.e1_dot.x, s.mu.x);
+    let d = rk4_step(law, r, x, h);
+    let e1 = accumulate(s.e1, d.e1);
+    let e1_dot = accumulate(s.e1_dot, d.e1_dot);
+    let mu = accumulate(s.mu, d.mu);
+    let ok = within_bound(r.qd1 - e1.x, r.qd_dot1 - e1_dot.x, mu.x + law.ks1 * law.e2_0 + r.tau_nom1,
+                          params.dt_bound_inv_n.y);
+    // ‖e1(t_i)‖, summed with Kahan compensation.
+    let y = sqrt(dot(e1.x, e1.x)) - s.comp;
+    let t = s.sum + y;
+    return Loop(e1, e1_dot, mu, t, (t - s.sum) - y, select(ZERO, s.alive, ok), s.e2_0);
+}
+
+// This invocation's plant m (every workgroup serves one).
+fn enter_plant(m: u32) {
+    plant = plants[m];
+    tau_nom_base = m * segment.table_len * TAU_NOM_RECORD;
+}
+
+// Gain set gi on plant m over this dispatch's steps, alone.
+fn run_one(m: u32, gi: u32) {
+    let i = m * segment.gain_count + gi;
+    let g = gains[gi];
+    var s = load_loop(i, g);
+    let law = rise_law(g, s);
+    if (s.alive > HALF) {
+        for (var k = 0u; k < segment.steps; k++) {
+            s = advance(law, s, step_reference(segment.step0 + k - segment.table_step0));
+            if (s.alive < HALF) {
+                break;
+            }
+        }
+    }
+    store_loop(i, s);
+}
+
 // Set by the host (GpuOptions::workgroup_size).
 override WORKGROUP_SIZE: u32 = 64u;
 
@@ -366,77 +451,64 @@ fn closed_loop(@builtin(workgroup_id) wid: vec3<u32>,
     if (gi >= segment.gain_count) {
         return;
     }
-    let i = m * segment.gain_count + gi;
-    plant = plants[m];
-    tau_nom_base = m * segment.table_len * TAU_NOM_RECORD;
-    let g = gains[gi];
-    let alpha1 = g.w;
-    let h = params.dt_bound_inv_n.x;
-    let bound = params.dt_bound_inv_n.y;
+    enter_plant(m);
+    run_one(m, gi);
+}
 
-    // Stored between dispatches: e1, ė1, μ with their Kahan compensations, the MRSE sum and
-    // its compensation, and whether the run is alive.
-    var e1: Acc;
-    var e1_dot: Acc;
-    var mu: Acc;
-    var sum: real;
-    var comp: real;
-    var alive: real;
-    var e2_0: vec3<real>;
-    let base = 8u * i;
-    if (segment.first == 1u) {
-        let zero = vec3<real>(ZERO);
-        e1 = Acc(plant.e1_0.xyz, zero);
-        e1_dot = Acc(plant.e1_dot_0.xyz, zero);
-        sum = ZERO;
-        comp = ZERO;
-        alive = ONE;
-        e2_0 = e1_dot.x + alpha1 * e1.x;
-        // ν(0) = 0.
-        mu = Acc(-(g.x + ONE) * e2_0 - tau_nom_at(segment.step0 - segment.table_step0), zero);
-    } else {
-        let s0 = state[base];
-        let s1 = state[base + 1u];
-        let s2 = state[base + 2u];
-        e1 = Acc(s0.xyz, state[base + 4u].xyz);
-        e1_dot = Acc(s1.xyz, state[base + 5u].xyz);
-        mu = Acc(s2.xyz, state[base + 6u].xyz);
-        sum = s0.w;
-        comp = s1.w;
-        alive = s2.w;
-        e2_0 = state[base + 3u].xyz;
+// Four gain sets per invocation, g0 + j·WORKGROUP_SIZE for j = 0..3, stepped side by side:
+// four independent chains of arithmetic in one loop body. For adapters that run invocations
+// as the SIMD lanes of a CPU (lavapipe), where one chain leaves the core waiting on
+// latencies; the host picks it (GpuOptions::loops_per_invocation). Each closed loop gets
+// exactly the arithmetic of `closed_loop`, so the fitness is the same to the bit. Past the
+// chunk's end a copy of its last gain set is stepped and not stored; a run that has left the
+// bound is carried on (its result discarded) until all four have ended.
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn closed_loop_x4(@builtin(workgroup_id) wid: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let m = wid.x / segment.groups_per_plant;
+    let w = WORKGROUP_SIZE;
+    let g0 = (wid.x % segment.groups_per_plant) * 4u * w + lid;
+    let end = segment.gain_count - 1u;
+    if (g0 > end) {
+        return;
     }
-    let law = RiseLaw(g.x + ONE, alpha1, g.z, g.y, e2_0);
-
-    if (alive > HALF) {
-        for (var k = 0u; k < segment.steps; k++) {
-            let r = step_reference(segment.step0 + k - segment.table_step0);
-            let x = Stage(r.qd_dot0 - e1_dot.x, e1.x, e1_dot.x, mu.x);
-            let d = rk4_step(law, r, x, h);
-            e1 = accumulate(e1, d.e1);
-            e1_dot = accumulate(e1_dot, d.e1_dot);
-            mu = accumulate(mu, d.mu);
-            if (!within_bound(r.qd1 - e1.x, r.qd_dot1 - e1_dot.x, mu.x + law.ks1 * e2_0 + r.tau_nom1, bound)) {
-                alive = ZERO;
-                break;
-            }
-            // ‖e1(t_i)‖, summed with Kahan compensation.
-            let y = sqrt(dot(e1.x, e1.x)) - comp;
-            let t = sum + y;
-            comp = (t - sum) - y;
-            sum = t;
+    enter_plant(m);
+    let base = m * segment.gain_count;
+    let ga = g0;
+    let gb = min(g0 + w, end);
+    let gc = min(g0 + 2u * w, end);
+    let gd = min(g0 + 3u * w, end);
+    let g_a = gains[ga];
+    let g_b = gains[gb];
+    let g_c = gains[gc];
+    let g_d = gains[gd];
+    var a = load_loop(base + ga, g_a);
+    var b = load_loop(base + gb, g_b);
+    var c = load_loop(base + gc, g_c);
+    var d = load_loop(base + gd, g_d);
+    let law_a = rise_law(g_a, a);
+    let law_b = rise_law(g_b, b);
+    let law_c = rise_law(g_c, c);
+    let law_d = rise_law(g_d, d);
+    for (var k = 0u; k < segment.steps; k++) {
+        if (max(max(a.alive, b.alive), max(c.alive, d.alive)) < HALF) {
+            break;
         }
+        let r = step_reference(segment.step0 + k - segment.table_step0);
+        // A dead run stays dead (advance keeps alive = 0); its other fields are not used again.
+        a = advance(law_a, a, r);
+        b = advance(law_b, b, r);
+        c = advance(law_c, c, r);
+        d = advance(law_d, d, r);
     }
-
-    if (segment.last == 1u) {
-        fitness[i] = select(-ONE, sum * params.dt_bound_inv_n.z, alive > HALF);
-    } else {
-        state[base] = vec4<real>(e1.x, sum);
-        state[base + 1u] = vec4<real>(e1_dot.x, comp);
-        state[base + 2u] = vec4<real>(mu.x, alive);
-        state[base + 3u] = vec4<real>(e2_0, ZERO);
-        state[base + 4u] = vec4<real>(e1.c, ZERO);
-        state[base + 5u] = vec4<real>(e1_dot.c, ZERO);
-        state[base + 6u] = vec4<real>(mu.c, ZERO);
+    store_loop(base + ga, a);
+    if (g0 + w <= end) {
+        store_loop(base + gb, b);
+    }
+    if (g0 + 2u * w <= end) {
+        store_loop(base + gc, c);
+    }
+    if (g0 + 3u * w <= end) {
+        store_loop(base + gd, d);
     }
 }

@@ -134,6 +134,10 @@ pub struct BackendArgs {
     /// Invocations per workgroup of the GPU kernel.
     #[arg(long, default_value_t = GpuOptions::default().workgroup_size, allow_negative_numbers = true)]
     pub workgroup_size: u32,
+    /// Closed loops each GPU invocation steps side by side, 1 or 4 (default: 4 on a software
+    /// adapter such as lavapipe, 1 on a GPU).
+    #[arg(long, allow_negative_numbers = true)]
+    pub loops_per_invocation: Option<u32>,
 }
 
 #[derive(Args, Debug)]
@@ -524,6 +528,7 @@ pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator
                 precision: b.precision,
                 adapter: b.adapter.clone(),
                 workgroup_size: b.workgroup_size,
+                loops_per_invocation: b.loops_per_invocation,
                 ..GpuOptions::default()
             },
         )
@@ -1148,6 +1153,9 @@ struct BenchReport {
     backend: &'static str,
     adapter: String,
     precision: &'static str,
+    /// Closed loops per GPU invocation (GPU only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    loops_per_invocation: Option<u32>,
     particles: usize,
     /// Plants each gain set runs on (1 without an uncertainty set).
     plants: usize,
@@ -1238,6 +1246,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         backend: ev.backend(),
         adapter: ev.device(),
         precision: ev.precision(),
+        loops_per_invocation: ev.loops_per_invocation(),
         particles: a.particles,
         steps: a.steps,
         start: cfg.scenario.start,

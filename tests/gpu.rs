@@ -684,6 +684,10 @@ fn per_gain_alpha1_matches_cpu() {
 /// Nominal, listed and sampled plants: masses, lengths, inertias, payload, disturbance and
 /// initial offsets all perturbed.
 fn uncertain_plants(start: Start, alpha1: f64, horizon: f64) -> Ensemble {
+    uncertain_plants_bounded(start, alpha1, horizon, Scenario::default().divergence_bound)
+}
+
+fn uncertain_plants_bounded(start: Start, alpha1: f64, horizon: f64, bound: f64) -> Ensemble {
     let text = "aggregate = \"worst\"\ninclude_nominal = true\n\
         [[plant]]\nmass = [0.2, -0.2, 0.3]\nlength = [0.1, 0.0, -0.1]\npayload = 1.0\n\
         [sample]\ncount = 7\nseed = 5\nmass = 0.3\nlength = 0.15\ninertia = 0.3\n\
@@ -691,6 +695,7 @@ fn uncertain_plants(start: Start, alpha1: f64, horizon: f64) -> Ensemble {
     let mut cfg = Config::default();
     cfg.scenario.start = start;
     cfg.scenario.horizon = horizon;
+    cfg.scenario.divergence_bound = bound;
     cfg.controller.alpha1 = alpha1;
     cfg.uncertainty = Some(toml::from_str(text).unwrap());
     cfg.ensemble().unwrap()
@@ -792,4 +797,90 @@ fn robust_chunks_and_table_refills_agree() {
     for (a, b) in whole.iter().zip(&parts) {
         assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
     }
+}
+
+/// The four-loops-per-invocation kernel gives the bits of the one-loop kernel: diverging gain
+/// sets, a chunk that ends inside a workgroup's last four-loop invocation, several plants,
+/// several dispatches per horizon with a table refill; f32 and (where there is f64) f64.
+#[test]
+fn four_loops_per_invocation_give_the_same_bits() {
+    for precision in [Precision::F32, Precision::F64] {
+        if !gpu_available(precision) {
+            continue;
+        }
+        // A low divergence bound, so that runs leave it within the short horizon (at different
+        // steps, some in the middle of a dispatch).
+        let e = uncertain_plants_bounded(Start::Zero, 5.0, 2.0, 300.0);
+        // 333 = 5·64 + 13: five full workgroups of one-loop invocations, one partial; with four
+        // loops per invocation (256 gain sets per workgroup) the second workgroup is partial.
+        let gains = random_gains(11, 333);
+        let run = |loops: u32, workgroup_size: u32| {
+            let mut ev = gpu_on(
+                &e,
+                GpuOptions {
+                    precision,
+                    loops_per_invocation: Some(loops),
+                    workgroup_size,
+                    max_chunk: Some(300),
+                    max_table_steps: Some(900),
+                    work_per_dispatch: 300 * 9 * 700,
+                    ..GpuOptions::default()
+                },
+            );
+            assert_eq!(ev.loops_per_invocation(), Some(loops));
+            ev.evaluate_each(&gains).unwrap()
+        };
+        let one = run(1, 64);
+        let diverged = one.iter().filter(|f| f.is_infinite()).count();
+        assert!(
+            diverged > 0 && diverged < one.len() * 3 / 4,
+            "{diverged} of {} diverged",
+            one.len()
+        );
+        eprintln!(
+            "{}: {diverged} of {} closed loops diverged",
+            precision.name(),
+            one.len()
+        );
+        for (loops, wg) in [(4, 64), (4, 8), (1, 8)] {
+            let other = run(loops, wg);
+            assert_eq!(other.len(), one.len());
+            for (i, (a, b)) in one.iter().zip(&other).enumerate() {
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "{} closed loop {i}: {a} (1 loop, 64) vs {b} ({loops} loops, {wg})",
+                    precision.name()
+                );
+            }
+        }
+    }
+}
+
+/// Loops per invocation: 1 or 4, else a config error; by default 4 on a software adapter.
+#[test]
+fn loops_per_invocation_is_checked_and_chosen_by_adapter() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let cl = closed_loop(Start::Zero, 1.0, 0.1);
+    let bad = GpuEvaluator::new(
+        cl.clone(),
+        GpuOptions {
+            loops_per_invocation: Some(3),
+            ..GpuOptions::default()
+        },
+    );
+    let msg = bad
+        .err()
+        .expect("3 loops per invocation accepted")
+        .to_string();
+    assert!(msg.contains("1 or 4"), "{msg}");
+    let ev = gpu(&cl, Precision::F32);
+    let want = if ev.adapter().device_type == "Cpu" {
+        4
+    } else {
+        1
+    };
+    assert_eq!(ev.loops_per_invocation(), Some(want));
 }

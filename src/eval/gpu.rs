@@ -87,6 +87,10 @@ pub struct GpuOptions {
     pub timeout: Duration,
     /// Invocations per workgroup of the closed-loop kernel.
     pub workgroup_size: u32,
+    /// Closed loops each invocation steps side by side: 1 or 4 (`closed_loop` or
+    /// `closed_loop_x4`). Default: 4 on a CPU adapter (lavapipe, llvmpipe), where four
+    /// independent chains keep the core busy, 1 on a GPU.
+    pub loops_per_invocation: Option<u32>,
 }
 
 impl Default for GpuOptions {
@@ -99,6 +103,7 @@ impl Default for GpuOptions {
             work_per_dispatch: 1 << 26,
             timeout: Duration::from_secs(120),
             workgroup_size: 64,
+            loops_per_invocation: None,
         }
     }
 }
@@ -383,6 +388,8 @@ pub struct GpuEvaluator {
     table_step0: Option<u64>,
     /// Gain sets per chunk (each on every plant).
     chunk_cap: usize,
+    /// 1 or 4: which entry point runs (see GpuOptions::loops_per_invocation).
+    loops_per_invocation: u32,
     buffers: Option<Buffers>,
 }
 
@@ -406,10 +413,25 @@ impl GpuEvaluator {
                 "workgroup size {wg} is outside 1..={wg_max} on this adapter"
             )));
         }
+        let loops_per_invocation = match opts.loops_per_invocation {
+            None if ctx.adapter.device_type == "Cpu" => 4,
+            None => 1,
+            Some(k @ (1 | 4)) => k,
+            Some(k) => {
+                return Err(Error::config(format!(
+                    "loops per invocation must be 1 or 4, got {k}"
+                )))
+            }
+        };
+        let entry = if loops_per_invocation == 4 {
+            "closed_loop_x4"
+        } else {
+            "closed_loop"
+        };
         let (pipeline, bgl) = ctx.pipeline(
             p,
             include_str!("../../shaders/closed_loop.wgsl"),
-            "closed_loop",
+            entry,
             &[("WORKGROUP_SIZE", f64::from(wg))],
         )?;
 
@@ -509,12 +531,13 @@ impl GpuEvaluator {
             })?;
 
         // Gain sets per chunk: P × M closed loops within the storage limits, and
-        // ceil(P / workgroup) × M workgroups within the dispatch limit.
+        // ceil(P / (workgroup · loops per invocation)) × M workgroups within the dispatch limit.
         let stride = STATE_REALS * p.bytes() * m as u64;
         let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
         let by_buffer = ctx.limits.max_buffer_size / stride;
-        let by_groups =
-            u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64 * u64::from(wg);
+        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64
+            * u64::from(wg)
+            * u64::from(loops_per_invocation);
         let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
         if let Some(c) = opts.max_chunk {
             chunk_cap = chunk_cap.min(c.max(1));
@@ -538,6 +561,7 @@ impl GpuEvaluator {
             table_steps,
             table_step0: None,
             chunk_cap,
+            loops_per_invocation,
             buffers: None,
         };
         ev.fill_table(0)?;
@@ -756,7 +780,8 @@ impl GpuEvaluator {
 
         let n = self.ensemble.steps();
         let per_dispatch = (self.opts.work_per_dispatch / loops as u64).clamp(1, self.table_steps);
-        let groups_per_plant = (count as u32).div_ceil(self.opts.workgroup_size);
+        let groups_per_plant =
+            (count as u32).div_ceil(self.loops_per_invocation * self.opts.workgroup_size);
         let mut step0 = 0;
         while step0 < n {
             let steps = per_dispatch.min(n - step0);
@@ -913,6 +938,9 @@ impl Evaluator for GpuEvaluator {
     }
     fn precision(&self) -> &'static str {
         self.opts.precision.name()
+    }
+    fn loops_per_invocation(&self) -> Option<u32> {
+        Some(self.loops_per_invocation)
     }
     fn ensemble(&self) -> &Ensemble {
         &self.ensemble

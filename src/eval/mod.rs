@@ -95,6 +95,10 @@ pub trait Evaluator {
     fn device(&self) -> String;
     /// `f64` or `f32`.
     fn precision(&self) -> &'static str;
+    /// Closed loops one GPU invocation steps side by side; None on the CPU.
+    fn loops_per_invocation(&self) -> Option<u32> {
+        None
+    }
     /// The plants each gain set is evaluated on.
     fn ensemble(&self) -> &Ensemble;
     /// Allocates what a batch of `n` gain sets needs, so that a timed call measures the
