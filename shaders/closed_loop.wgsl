@@ -455,29 +455,34 @@ fn closed_loop(@builtin(workgroup_id) wid: vec3<u32>,
     run_one(m, gi);
 }
 
-// Four gain sets per invocation, g0 + j·WORKGROUP_SIZE for j = 0..3, stepped side by side:
-// four independent chains of arithmetic in one loop body. For adapters that run invocations
-// as the SIMD lanes of a CPU (lavapipe), where one chain leaves the core waiting on
-// latencies; the host picks it (GpuOptions::loops_per_invocation). Each closed loop gets
-// exactly the arithmetic of `closed_loop`, so the fitness is the same to the bit. Past the
-// chunk's end a copy of its last gain set is stepped and not stored; a run that has left the
-// bound is carried on (its result discarded) until all four have ended.
+// Four gain sets per invocation, stepped side by side: four independent chains of arithmetic
+// in one loop body. For adapters that run invocations as the SIMD lanes of a CPU (lavapipe),
+// where one chain leaves the core waiting on latencies; the host picks it
+// (GpuOptions::loops_per_invocation). Each closed loop gets exactly the arithmetic of
+// `closed_loop`, so the fitness is the same to the bit. A workgroup takes the next
+// 4·WORKGROUP_SIZE gain sets, or what is left of the chunk, len of them: s = ⌈len / 4⌉
+// invocations step gain sets lid + j·s (j = 0..3) of those, so a short batch is spread over
+// all four loops of few invocations instead of one loop of many. Past the end (at most three
+// in the last invocation) a copy of the last gain set is stepped and not stored. A run that
+// has left the bound is carried on (its result discarded) until all four have ended.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn closed_loop_x4(@builtin(workgroup_id) wid: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let m = wid.x / segment.groups_per_plant;
-    let w = WORKGROUP_SIZE;
-    let g0 = (wid.x % segment.groups_per_plant) * 4u * w + lid;
-    let end = segment.gain_count - 1u;
-    if (g0 > end) {
+    let first = (wid.x % segment.groups_per_plant) * 4u * WORKGROUP_SIZE;
+    let len = min(4u * WORKGROUP_SIZE, segment.gain_count - first);
+    let s = (len + 3u) / 4u;
+    if (lid >= s) {
         return;
     }
     enter_plant(m);
+    let end = first + len - 1u;
+    let g0 = first + lid;
     let base = m * segment.gain_count;
     let ga = g0;
-    let gb = min(g0 + w, end);
-    let gc = min(g0 + 2u * w, end);
-    let gd = min(g0 + 3u * w, end);
+    let gb = min(g0 + s, end);
+    let gc = min(g0 + 2u * s, end);
+    let gd = min(g0 + 3u * s, end);
     let g_a = gains[ga];
     let g_b = gains[gb];
     let g_c = gains[gc];
@@ -502,13 +507,13 @@ fn closed_loop_x4(@builtin(workgroup_id) wid: vec3<u32>,
         d = advance(law_d, d, r);
     }
     store_loop(base + ga, a);
-    if (g0 + w <= end) {
+    if (g0 + s <= end) {
         store_loop(base + gb, b);
     }
-    if (g0 + 2u * w <= end) {
+    if (g0 + 2u * s <= end) {
         store_loop(base + gc, c);
     }
-    if (g0 + 3u * w <= end) {
+    if (g0 + 3u * s <= end) {
         store_loop(base + gd, d);
     }
 }

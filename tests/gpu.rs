@@ -800,7 +800,7 @@ fn robust_chunks_and_table_refills_agree() {
 }
 
 /// The four-loops-per-invocation kernel gives the bits of the one-loop kernel: diverging gain
-/// sets, a chunk that ends inside a workgroup's last four-loop invocation, several plants,
+/// sets, chunks that end inside a workgroup (spread over fewer invocations), several plants,
 /// several dispatches per horizon with a table refill; f32 and (where there is f64) f64.
 #[test]
 fn four_loops_per_invocation_give_the_same_bits() {
