@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One prepared script for a machine with a real GPU (e.g. an NVIDIA H100): the bench at 1e5,
-# 1e6 and 1e7 particles with --check in f32 and f64, the robust evaluation (62,500 gain sets x the
+# 1e6 and 1e7 particles with --check in f32 and f64, one against four closed loops per
+# invocation at 1e6, the robust evaluation (62,500 gain sets x the
 # 16 training plants = 1e6 closed loops), and the JAX peer on that GPU when a CUDA jaxlib is
 # installed. Run from the repository root after `cargo build --release`:
 #   bash benches/peers/gpu_check.sh | tee gpu_check.jsonl
@@ -11,6 +12,14 @@ for p in 100000 1000000 10000000; do
   for prec in f32 f64; do
     timeout 300 $B bench --backend gpu --precision "$prec" --particles "$p" --steps 1000 --check --format json \
       || echo "{\"error\":\"bench gpu $prec $p failed or timed out\"}"
+  done
+done
+# One against four closed loops per invocation (four is lavapipe's default; is it a GPU's?).
+for lpi in 1 4; do
+  for prec in f32 f64; do
+    timeout 300 $B bench --backend gpu --precision "$prec" --particles 1000000 --steps 1000 \
+      --loops-per-invocation "$lpi" --format json \
+      || echo "{\"error\":\"bench gpu $prec lpi $lpi failed or timed out\"}"
   done
 done
 for prec in f32 f64; do

@@ -6,12 +6,14 @@
     python3 benches/peers/run_all.py [--quick] [--out benches/results]
 
 Runs, on this machine, in this order:
+  (each rise-pso and JAX figure: the fastest of 3 timed runs after a warm-up)
   rise-pso bench --backend cpu            2000 x 10000, f64, --check
   rise-pso bench --backend gpu            20000 x 2000, f32 and f64, --check (if wgpu finds an adapter)
   numpy_rise.py bench                     2000 x 1000, f64 (NumPy is slow: fewer steps, same per-step work)
   jax_rise.py                             2000 x 10000 f64 and 20000 x 2000 f32, closed-form solve
   the paper's workload                    rise-pso tune --backend cpu (20 particles x 50 iterations x 10000 steps)
   a scaling sweep                         rise-pso bench at 1e2 .. 1e6 particles x 100 steps, cpu and gpu f32
+                                          (fastest of 3 each)
 and writes OUT/throughput.json, OUT/scaling.csv, OUT/scaling.png (with matplotlib) and a
 markdown summary on stdout. Every figure is particle-steps per second: one RK4 step of one
 closed loop, fitness included; the scenario is bench's default (start on the trajectory,
@@ -28,6 +30,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = os.path.join(ROOT, "target", "release", "rise-pso")
 PEERS = os.path.join(ROOT, "benches", "peers")
+REPEAT = 3  # timed runs per figure (fastest kept); numpy_rise.py runs once
 FLOPS_PER_PARTICLE_STEP = 1504  # src/sim.rs, counted by the test flops_per_particle_step
 
 
@@ -43,8 +46,10 @@ def has_gpu():
     return adapters, any(a["f64"] for a in adapters)
 
 
-def bench(backend, particles, steps, precision="f32", check=True):
+def bench(backend, particles, steps, precision="f32", check=True, repeat=1):
     cmd = [BIN, "bench", "--backend", backend, "--particles", str(particles), "--steps", str(steps), "--format", "json"]
+    if repeat > 1:
+        cmd += ["--repeat", str(repeat)]
     if backend == "gpu":
         cmd += ["--precision", precision]
     if check:
@@ -62,14 +67,16 @@ def main():
 
     adapters, f64 = has_gpu()
     rows = []
-    rows.append(bench("cpu", 2000, 10000 // q))
+    # Every side: the fastest of REPEAT timed runs after a warm-up, so one hiccup of this
+    # shared machine does not decide a ratio.
+    rows.append(bench("cpu", 2000, 10000 // q, repeat=REPEAT))
     if adapters:
-        rows.append(bench("gpu", 20000 // q, 2000, "f32"))
+        rows.append(bench("gpu", 20000 // q, 2000, "f32", repeat=REPEAT))
         if f64:
-            rows.append(bench("gpu", 20000 // q, 2000, "f64"))
+            rows.append(bench("gpu", 20000 // q, 2000, "f64", repeat=REPEAT))
     rows.append(run_json([sys.executable, os.path.join(PEERS, "numpy_rise.py"), "bench", "--particles", "2000", "--steps", str(1000 // q)]))
-    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", "2000", "--steps", str(10000 // q), "--precision", "f64"]))
-    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", str(20000 // q), "--steps", "2000", "--precision", "f32"]))
+    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", "2000", "--steps", str(10000 // q), "--precision", "f64", "--repeat", str(REPEAT)]))
+    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", str(20000 // q), "--steps", "2000", "--precision", "f32", "--repeat", str(REPEAT)]))
 
     # The paper's whole workload, process start included.
     t0 = time.perf_counter()
@@ -78,9 +85,10 @@ def main():
 
     sweep = []
     for p in [100, 1000, 10000, 100000, 1000000]:
-        sweep.append(bench("cpu", p // q if p > 100 else p, 100, check=False))
+        # Fastest of 3: the small batches take well under a millisecond.
+        sweep.append(bench("cpu", p // q if p > 100 else p, 100, check=False, repeat=3))
         if adapters:
-            sweep.append(bench("gpu", p // q if p > 100 else p, 100, "f32", check=False))
+            sweep.append(bench("gpu", p // q if p > 100 else p, 100, "f32", check=False, repeat=3))
 
     doc = {"rows": rows, "paper_workload_seconds": paper_seconds, "sweep": sweep, "adapters": adapters}
     with open(os.path.join(args.out, "throughput.json.tmp"), "w") as fh:
