@@ -32,6 +32,13 @@ BIN = os.path.join(ROOT, "target", "release", "rise-pso")
 PEERS = os.path.join(ROOT, "benches", "peers")
 REPEAT = 3  # timed runs per figure (fastest kept); numpy_rise.py runs once
 FLOPS_PER_PARTICLE_STEP = 1504  # src/sim.rs, counted by the test flops_per_particle_step
+# The shader's deviation form, counted in its IR by tests/shader_flops.rs (src/eval/gpu.rs).
+SHADER_FLOPS = {"f32": 2231, "f64": 2459}
+
+
+def flops_per_step(r):
+    """The kernel's own operations per particle-step: the shader's for gpu, the reference's else."""
+    return SHADER_FLOPS[r["precision"]] if r["backend"] == "gpu" else FLOPS_PER_PARTICLE_STEP
 
 
 def run_json(cmd):
@@ -101,7 +108,7 @@ def main():
     os.replace(os.path.join(args.out, "scaling.csv.tmp"), os.path.join(args.out, "scaling.csv"))
 
     jax = {r["precision"]: r["particle_steps_per_second"] for r in rows if r["backend"].startswith("jax")}
-    print("| backend | precision | device | particles x steps | particle-steps/s | vs JAX same precision | GFLOP/s (1504 flops/step) | check |")
+    print("| backend | precision | device | particles x steps | particle-steps/s | vs JAX same precision | GFLOP/s (the kernel's flops/step) | check |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
         ps = r["particle_steps_per_second"]
@@ -109,7 +116,7 @@ def main():
         chk = r.get("check")
         chk = f"max rel diff {chk['max_rel_diff']:.1e}, {chk['verdict_mismatches']} verdict mismatches" if chk else ""
         print(
-            f"| {r['backend']} | {r['precision']} | {r.get('adapter', '')} | {r['particles']} x {r['steps']} | {ps:.3e} | {ratio:.1f}x | {ps * FLOPS_PER_PARTICLE_STEP / 1e9:.1f} | {chk} |"
+            f"| {r['backend']} | {r['precision']} | {r.get('adapter', '')} | {r['particles']} x {r['steps']} | {ps:.3e} | {ratio:.1f}x | {ps * flops_per_step(r) / 1e9:.1f} ({flops_per_step(r)}) | {chk} |"
         )
     print(f"\npaper workload (20 x 50 x 10000, cpu, process start included): {paper_seconds:.2f} s\n")
     print("| particles | " + " | ".join(sorted({f"{r['backend']} {r['precision']}" for r in sweep})) + " |")

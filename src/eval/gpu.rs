@@ -70,6 +70,13 @@ impl Precision {
     }
 }
 
+/// Floating-point operations of one particle-step of the shader (one RK4 step of the
+/// deviation form, the divergence test and the MRSE term) with the f32 and the f64 prelude,
+/// counted in its IR by `tests/shader_flops.rs` with the rules of the CPU count; the CPU
+/// reference's is [`crate::sim::FLOPS_PER_PARTICLE_STEP`].
+pub const SHADER_F32_FLOPS_PER_PARTICLE_STEP: u64 = 2231;
+pub const SHADER_F64_FLOPS_PER_PARTICLE_STEP: u64 = 2459;
+
 /// How the GPU backend is set up.
 #[derive(Clone, Debug)]
 pub struct GpuOptions {
