@@ -1,7 +1,9 @@
 //! The command line: parse (clap), build the validated setup, call the library, print.
 
+use std::cell::RefCell;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
@@ -9,7 +11,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
-use crate::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
+use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::{f64_reference, f64_reference_costs, Ensemble, Evaluator};
 use crate::figures::{self, HistorySeries};
 use crate::model::rise::Gains;
@@ -520,9 +522,46 @@ impl PsoArgs {
 ///
 /// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
 /// adapter (lavapipe, llvmpipe) is slower than the CPU backend, so `auto` then uses `cpu`.
+/// One evaluator of the backend `b` asks for.
 pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
-    let gpu = |cl: Ensemble| {
-        GpuEvaluator::with_ensemble(
+    Backends::new(b).make(cl)
+}
+
+/// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's
+/// points): on the GPU all on one context, so the device is opened and the shader compiled
+/// once; `--backend auto` decides once and says so once.
+pub struct Backends<'a> {
+    args: &'a BackendArgs,
+    gpu: RefCell<Option<Arc<GpuContext>>>,
+    /// What `auto` chose, after the first evaluator.
+    chosen: RefCell<Option<Backend>>,
+}
+
+impl<'a> Backends<'a> {
+    pub fn new(args: &'a BackendArgs) -> Backends<'a> {
+        Backends {
+            args,
+            gpu: RefCell::new(None),
+            chosen: RefCell::new(None),
+        }
+    }
+
+    fn gpu(&self, cl: Ensemble) -> Result<GpuEvaluator> {
+        let b = self.args;
+        let shared = self.gpu.borrow().clone();
+        let ctx = match shared {
+            Some(ctx) => ctx,
+            None => {
+                let ctx = Arc::new(GpuContext::new(
+                    b.adapter.as_deref(),
+                    b.precision == Precision::F64,
+                )?);
+                *self.gpu.borrow_mut() = Some(ctx.clone());
+                ctx
+            }
+        };
+        GpuEvaluator::on(
+            ctx,
             cl,
             GpuOptions {
                 precision: b.precision,
@@ -532,37 +571,44 @@ pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator
                 ..GpuOptions::default()
             },
         )
-    };
-    match b.backend {
-        Backend::Cpu => Ok(Box::new(CpuEvaluator::with_ensemble(cl, b.threads)?)),
-        Backend::Gpu => Ok(Box::new(gpu(cl)?)),
-        Backend::Auto => {
-            let found = list_adapters();
-            let real = found.iter().any(|a| a.device_type != "Cpu")
-                && (b.precision == Precision::F32
-                    || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
-            if real || b.adapter.is_some() {
-                match gpu(cl.clone()) {
-                    Ok(e) => {
-                        eprintln!("rise-pso: backend auto -> {}", e.describe());
-                        return Ok(Box::new(e));
+    }
+
+    pub fn make(&self, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
+        let b = self.args;
+        let chosen = *self.chosen.borrow();
+        match chosen.unwrap_or(b.backend) {
+            Backend::Cpu => Ok(Box::new(CpuEvaluator::with_ensemble(cl, b.threads)?)),
+            Backend::Gpu => Ok(Box::new(self.gpu(cl)?)),
+            Backend::Auto => {
+                let found = list_adapters();
+                let real = found.iter().any(|a| a.device_type != "Cpu")
+                    && (b.precision == Precision::F32
+                        || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
+                if real || b.adapter.is_some() {
+                    match self.gpu(cl.clone()) {
+                        Ok(e) => {
+                            eprintln!("rise-pso: backend auto -> {}", e.describe());
+                            *self.chosen.borrow_mut() = Some(Backend::Gpu);
+                            return Ok(Box::new(e));
+                        }
+                        Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
                     }
-                    Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
                 }
+                let e = CpuEvaluator::with_ensemble(cl, b.threads)?;
+                let why = if found.is_empty() {
+                    "no GPU adapter found".to_string()
+                } else if real {
+                    "the GPU failed".to_string()
+                } else {
+                    format!(
+                        "only software adapters found ({}); --backend gpu uses them",
+                        found[0].name
+                    )
+                };
+                eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
+                *self.chosen.borrow_mut() = Some(Backend::Cpu);
+                Ok(Box::new(e))
             }
-            let e = CpuEvaluator::with_ensemble(cl, b.threads)?;
-            let why = if found.is_empty() {
-                "no GPU adapter found".to_string()
-            } else if real {
-                "the GPU failed".to_string()
-            } else {
-                format!(
-                    "only software adapters found ({}); --backend gpu uses them",
-                    found[0].name
-                )
-            };
-            eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
-            Ok(Box::new(e))
         }
     }
 }
@@ -833,10 +879,11 @@ pub const SENSITIVITY_ALPHA1: [f64; 4] = [1.0, 2.0, 5.0, 10.0];
 fn paper_row(
     cfg: &Config,
     seed: u64,
-    b: &BackendArgs,
+    backends: &Backends,
     quiet: bool,
 ) -> Result<(PaperRow, String, &'static str)> {
-    let mut ev = make_evaluator(b, Ensemble::nominal(cfg.closed_loop()?))?;
+    let b = backends.args;
+    let mut ev = backends.make(Ensemble::nominal(cfg.closed_loop()?))?;
     let start = cfg.scenario.start;
     let label = format!(
         "paper, start {start}, alpha1 {}",
@@ -878,6 +925,7 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         c.scenario.start = start;
         c
     };
+    let backends = Backends::new(&a.backend);
     let mut rows = Vec::new();
     let mut backend_name = "";
     let mut described = String::new();
@@ -885,7 +933,7 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         let (row, d, b) = paper_row(
             &with(base.controller.alpha1, start),
             a.seed,
-            &a.backend,
+            &backends,
             quiet,
         )?;
         (described, backend_name) = (d, b);
@@ -897,7 +945,7 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         for start in Start::ALL {
             let row = match rows.iter().find(|r| r.alpha1 == alpha1 && r.start == start) {
                 Some(r) => r.clone(),
-                None => paper_row(&with(alpha1, start), a.seed, &a.backend, quiet)?.0,
+                None => paper_row(&with(alpha1, start), a.seed, &backends, quiet)?.0,
             };
             sensitivity.push(SensitivityRow::from(&row));
         }
@@ -1325,9 +1373,10 @@ fn robust_cmd(a: RobustArgs, quiet: bool) -> Result<()> {
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let (train_plants, test_plants) = (train.plants(), test.plants());
     let aggregate = train.aggregate.to_string();
-    let mut ev_nominal = make_evaluator(&a.backend, nominal)?;
-    let mut ev_train = make_evaluator(&a.backend, train)?;
-    let mut ev_test = make_evaluator(&a.backend, test)?;
+    let backends = Backends::new(&a.backend);
+    let mut ev_nominal = backends.make(nominal)?;
+    let mut ev_train = backends.make(train)?;
+    let mut ev_test = backends.make(test)?;
     let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
     let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
     let bar = progress(quiet, 1, "robust comparison");
@@ -1608,8 +1657,9 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
         return Err(Error::config("--runs-per-batch must be at least 1"));
     }
     let shard = shard_from(a.shard.as_deref())?;
+    let backends = Backends::new(&a.backend);
     if axes.is_empty() {
-        let s = study_point(&a, &base, a.out.clone(), shard, quiet)?;
+        let s = study_point(&a, &backends, &base, a.out.clone(), shard, quiet)?;
         return print_summary(&s, a.format);
     }
     let mut summaries = Vec::new();
@@ -1620,7 +1670,7 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
             .collect::<Vec<_>>()
             .join("_");
         let dir = a.out.as_ref().map(|d| d.join(&name));
-        summaries.push((labels, study_point(&a, cfg, dir, shard, quiet)?));
+        summaries.push((labels, study_point(&a, &backends, cfg, dir, shard, quiet)?));
     }
     match a.format {
         Format::Json => {
@@ -1664,6 +1714,7 @@ fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
 /// One study: the runs of `shard` not yet in `out`, then the summary of all runs there.
 fn study_point(
     a: &StudyArgs,
+    backends: &Backends,
     cfg: &Config,
     out: Option<PathBuf>,
     shard: Shard,
@@ -1681,7 +1732,7 @@ fn study_point(
     if let Some(dir) = &out {
         prepare_dir(dir)?;
     }
-    let mut ev = make_evaluator(&a.backend, ensemble)?;
+    let mut ev = backends.make(ensemble)?;
     // Every setting that shapes a run's result, the backend and precision included.
     let fp = fingerprint(&to_json(&(
         &cfg,

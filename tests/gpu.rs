@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rise_pso::config::Config;
 use rise_pso::eval::cpu::CpuEvaluator;
-use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
+use rise_pso::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
 use rise_pso::model::rise::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
@@ -883,4 +883,47 @@ fn loops_per_invocation_is_checked_and_chosen_by_adapter() {
         1
     };
     assert_eq!(ev.loops_per_invocation(), Some(want));
+}
+
+/// Evaluators on one shared context (as a sweep, `paper` and `robust` make them) give the bits
+/// of evaluators on contexts of their own, whatever their scenarios and plant sets; an f64
+/// evaluator on a context opened without f64 is an error, not a panic.
+#[test]
+fn evaluators_on_one_context_agree_with_their_own() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let ctx = std::sync::Arc::new(GpuContext::new(None, false).unwrap());
+    let gains = random_gains(21, 90);
+    let sets = [
+        Ensemble::nominal(closed_loop(Start::Zero, 5.0, 1.0)),
+        uncertain_plants(Start::Trajectory, 1.0, 0.5),
+        Ensemble::nominal(closed_loop(Start::Trajectory, 2.0, 1.5)),
+    ];
+    let mut shared: Vec<GpuEvaluator> = sets
+        .iter()
+        .map(|e| GpuEvaluator::on(ctx.clone(), e.clone(), GpuOptions::default()).unwrap())
+        .collect();
+    // Interleaved use, so that no evaluator's buffers or tables leak into another's.
+    for round in 0..2 {
+        for (e, ev) in sets.iter().zip(shared.iter_mut()) {
+            let own = gpu_on(e, GpuOptions::default()).evaluate_each(&gains).unwrap();
+            let got = ev.evaluate_each(&gains[round * 10..]).unwrap();
+            let m = e.plants();
+            assert_eq!(got.len(), (gains.len() - round * 10) * m);
+            for (a, b) in own[round * 10 * m..].iter().zip(&got) {
+                assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+            }
+        }
+    }
+    let f64_on_f32 = GpuEvaluator::on(
+        ctx,
+        sets[0].clone(),
+        GpuOptions {
+            precision: Precision::F64,
+            ..GpuOptions::default()
+        },
+    );
+    let msg = f64_on_f32.err().expect("f64 on an f32 context").to_string();
+    assert!(msg.contains("without f64"), "{msg}");
 }

@@ -6,6 +6,7 @@
 //! with the state kept on the device between them. Only the fitness comes back.
 
 use std::borrow::Cow;
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -171,14 +172,20 @@ fn one_line(s: impl std::fmt::Display) -> String {
         .join(" ")
 }
 
-/// Instance, adapter, device and queue, made once.
+/// Instance, adapter, device and queue, made once, and the pipelines compiled on them. One
+/// context can serve several evaluators (`GpuEvaluator::on`): a command that evaluates on
+/// several plant sets or scenarios opens the device and compiles the shader once.
 pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub adapter: AdapterSummary,
     limits: wgpu::Limits,
+    /// Whether the device was opened with SHADER_F64.
+    f64: bool,
     /// The first uncaptured device error or loss, if any.
     fault: Arc<Mutex<Option<String>>>,
+    /// Compiled pipelines by precision, entry point and override constants.
+    pipelines: Mutex<HashMap<String, (wgpu::ComputePipeline, wgpu::BindGroupLayout)>>,
 }
 
 impl GpuContext {
@@ -253,7 +260,9 @@ impl GpuContext {
             queue,
             adapter: summary(adapter),
             limits,
+            f64: need_f64,
             fault,
+            pipelines: Mutex::new(HashMap::new()),
         })
     }
 
@@ -290,7 +299,8 @@ impl GpuContext {
         Ok(out)
     }
 
-    /// A compute pipeline from a precision prelude and a shader body.
+    /// A compute pipeline from a precision prelude and a shader body, compiled on first use
+    /// (each entry point belongs to one body).
     fn pipeline(
         &self,
         precision: Precision,
@@ -298,8 +308,13 @@ impl GpuContext {
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
+        let key = format!("{}/{entry}/{constants:?}", precision.name());
+        let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(hit) = cache.get(&key) {
+            return Ok(hit.clone());
+        }
         let source = format!("{}\n{}", precision.prelude(), body);
-        self.scoped("compiling the shader", || {
+        let made = self.scoped("compiling the shader", || {
             let module = self
                 .device
                 .create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -321,7 +336,9 @@ impl GpuContext {
                 });
             let bgl = pipeline.get_bind_group_layout(0);
             (pipeline, bgl)
-        })
+        })?;
+        cache.insert(key, made.clone());
+        Ok(made)
     }
 
     fn read_back(&self, buf: &wgpu::Buffer, size: u64, timeout: Duration) -> Result<Vec<u8>> {
@@ -380,7 +397,7 @@ struct Buffers {
 
 /// The closed loops of a batch, in WGSL.
 pub struct GpuEvaluator {
-    ctx: GpuContext,
+    ctx: Arc<GpuContext>,
     ensemble: Ensemble,
     opts: GpuOptions,
     pipeline: wgpu::ComputePipeline,
@@ -406,10 +423,22 @@ impl GpuEvaluator {
         GpuEvaluator::with_ensemble(Ensemble::nominal(cl), opts)
     }
 
-    /// Every gain set on every plant of `ensemble`, P × M closed loops per dispatch.
+    /// Every gain set on every plant of `ensemble`, P × M closed loops per dispatch, on a
+    /// context of its own (`opts.adapter`).
     pub fn with_ensemble(ensemble: Ensemble, opts: GpuOptions) -> Result<GpuEvaluator> {
+        let ctx = GpuContext::new(opts.adapter.as_deref(), opts.precision == Precision::F64)?;
+        GpuEvaluator::on(Arc::new(ctx), ensemble, opts)
+    }
+
+    /// The same on a shared context (`opts.adapter` is then the context's business).
+    pub fn on(ctx: Arc<GpuContext>, ensemble: Ensemble, opts: GpuOptions) -> Result<GpuEvaluator> {
         let p = opts.precision;
-        let ctx = GpuContext::new(opts.adapter.as_deref(), p == Precision::F64)?;
+        if p == Precision::F64 && !ctx.f64 {
+            return Err(Error::device(format!(
+                "{} was opened without f64 shaders",
+                ctx.adapter.name
+            )));
+        }
         let wg = opts.workgroup_size;
         let wg_max = ctx
             .limits
