@@ -907,7 +907,9 @@ fn evaluators_on_one_context_agree_with_their_own() {
     // Interleaved use, so that no evaluator's buffers or tables leak into another's.
     for round in 0..2 {
         for (e, ev) in sets.iter().zip(shared.iter_mut()) {
-            let own = gpu_on(e, GpuOptions::default()).evaluate_each(&gains).unwrap();
+            let own = gpu_on(e, GpuOptions::default())
+                .evaluate_each(&gains)
+                .unwrap();
             let got = ev.evaluate_each(&gains[round * 10..]).unwrap();
             let m = e.plants();
             assert_eq!(got.len(), (gains.len() - round * 10) * m);
