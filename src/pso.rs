@@ -272,13 +272,35 @@ impl Swarm {
         (&self.gbest_x, self.gbest_f)
     }
 
-    /// The particles whose cost in `costs` (for [`Swarm::positions`]) is below the best so far,
-    /// the only ones that can become the best in [`Swarm::tell`] (on the first iteration every
-    /// particle with a finite cost), and their positions (`k × dim`).
+    /// The particles whose cost in `costs` (for [`Swarm::positions`]) could make them a best
+    /// that steers the swarm in [`Swarm::tell`], and their positions (`k × dim`): in gbest,
+    /// those below the swarm's best so far; in a ring, those below their own pBest and below
+    /// the best pBest of some neighbourhood they belong to (the swarm's best is then among
+    /// them too). On the first iteration, every particle with a finite cost.
     pub fn candidates(&self, costs: &[f64]) -> (Vec<usize>, Vec<f64>) {
-        let idx: Vec<usize> = (0..costs.len())
-            .filter(|&i| costs[i] < self.gbest_f)
-            .collect();
+        let first = self.history.is_empty();
+        let idx: Vec<usize> = match self.settings.topology {
+            Topology::Gbest => (0..costs.len())
+                .filter(|&i| costs[i] < self.gbest_f)
+                .collect(),
+            Topology::Ring if first => (0..costs.len()).filter(|&i| costs[i].is_finite()).collect(),
+            Topology::Ring => {
+                let (n, k) = (self.settings.particles, self.settings.neighbors);
+                let ring = |i: usize| (0..=2 * k).map(move |o| (i + n + o - k) % n);
+                let hood_best: Vec<f64> = (0..n)
+                    .map(|j| {
+                        ring(j)
+                            .map(|l| self.pbest_f[l])
+                            .fold(f64::INFINITY, f64::min)
+                    })
+                    .collect();
+                (0..costs.len())
+                    .filter(|&i| {
+                        costs[i] < self.pbest_f[i] && ring(i).any(|j| costs[i] < hood_best[j])
+                    })
+                    .collect()
+            }
+        };
         let dim = self.dim;
         let x = idx
             .iter()
@@ -778,5 +800,55 @@ mod tests {
         assert_eq!(v.best_cost, exact(&v.best));
         assert!(v.best_cost < 1.05, "{}", v.best_cost);
         assert!(v.history.windows(2).all(|w| w[1] <= w[0]));
+    }
+
+    /// In a ring, what steers a particle is its neighbourhood's best pBest: with a verifier
+    /// every one of those is a verified cost after every iteration; without one, lucky noisy
+    /// evaluations are.
+    #[test]
+    fn verified_ring_steers_by_verified_costs() {
+        let s = PsoSettings {
+            topology: Topology::Ring,
+            neighbors: 2,
+            ..boxed(3, -10.0, 10.0, 20, 40)
+        };
+        let exact = |p: &[f64]| 1.0 + p.iter().map(|v| v * v).sum::<f64>();
+        let noisy = |p: &[f64]| {
+            let h = (p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453;
+            exact(p) * (1.0 + 0.2 * (2.0 * (h - h.floor()) - 1.0))
+        };
+        // Neighbourhood bests whose pBest cost is not their position's exact cost.
+        let unverified_hood_bests = |sw: &Swarm| {
+            let (n, k, dim) = (s.particles, s.neighbors, 3);
+            (0..n)
+                .filter(|&j| {
+                    let best = (0..=2 * k)
+                        .map(|o| (j + n + o - k) % n)
+                        .min_by(|&a, &b| sw.pbest_f[a].total_cmp(&sw.pbest_f[b]))
+                        .unwrap();
+                    sw.pbest_f[best] != exact(&sw.pbest_x[best * dim..(best + 1) * dim])
+                })
+                .count()
+        };
+        for verified in [false, true] {
+            let mut sw = Swarm::new(&s, 4).unwrap();
+            let mut seen = 0;
+            while !sw.is_done() {
+                let mut costs = rows(sw.positions(), 3, noisy).unwrap();
+                if verified {
+                    let (idx, x) = sw.candidates(&costs);
+                    for (&i, c) in idx.iter().zip(rows(&x, 3, exact).unwrap()) {
+                        costs[i] = c;
+                    }
+                }
+                sw.tell(&costs);
+                seen += unverified_hood_bests(&sw);
+            }
+            if verified {
+                assert_eq!(seen, 0);
+            } else {
+                assert!(seen > 0);
+            }
+        }
     }
 }
