@@ -29,6 +29,10 @@
 //
 // Long horizons are split over several dispatches: each runs `segment.steps` RK4 steps from
 // step `segment.step0` and keeps the state in `state` between dispatches.
+//
+// Two entry points: `closed_loop`, one closed loop per invocation (GPUs), and
+// `closed_loop_x4`, four side by side (CPU adapters such as lavapipe); both step each loop
+// with `advance`, so they give the same bits.
 
 struct Params {
     dt_bound_inv_n: vec4<real>, // dt, divergence bound, 1/N, unused

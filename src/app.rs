@@ -518,11 +518,7 @@ impl PsoArgs {
     }
 }
 
-/// Builds the evaluator a `--backend` asks for, saying on stderr which one `auto` chose.
-///
-/// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
-/// adapter (lavapipe, llvmpipe) is slower than the CPU backend, so `auto` then uses `cpu`.
-/// One evaluator of the backend `b` asks for.
+/// One evaluator of the backend `b` asks for (see [`Backends::make`]).
 pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
     Backends::new(b).make(cl)
 }
@@ -573,6 +569,11 @@ impl<'a> Backends<'a> {
         )
     }
 
+    /// Builds the evaluator the `--backend` asks for, saying on stderr which one `auto` chose.
+    ///
+    /// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
+    /// adapter (lavapipe, llvmpipe) is no faster than the CPU backend, so `auto` then uses
+    /// `cpu`.
     pub fn make(&self, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
         let b = self.args;
         let chosen = *self.chosen.borrow();
