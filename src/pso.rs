@@ -775,18 +775,22 @@ mod tests {
         }
     }
 
+    /// A sphere on a floor of 1, and the same with noise of ±20 % of the cost, a deterministic
+    /// function of the position: a cost whose luckiest evaluations mislead a swarm.
+    fn exact(p: &[f64]) -> f64 {
+        1.0 + p.iter().map(|v| v * v).sum::<f64>()
+    }
+    fn noisy(p: &[f64]) -> f64 {
+        let h = (p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453;
+        exact(p) * (1.0 + 0.2 * (2.0 * (h - h.floor()) - 1.0))
+    }
+
     /// With a verifier the best cost is always a verified one: a noisy cost on a flat floor
     /// fools the plain swarm (its best cost is well below its best position's true cost, the
     /// luckiest of its evaluations), not the verified one, which still converges.
     #[test]
     fn verified_best_is_the_verifiers_cost() {
         let s = boxed(3, -10.0, 10.0, 20, 60);
-        let exact = |p: &[f64]| 1.0 + p.iter().map(|v| v * v).sum::<f64>();
-        // Noise of ±20 % of the cost, a deterministic function of the position.
-        let noisy = |p: &[f64]| {
-            let h = (p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453;
-            exact(p) * (1.0 + 0.2 * (2.0 * (h - h.floor()) - 1.0))
-        };
         let plain = minimize(&s, 9, |x| rows(x, 3, noisy), |_, _| {}).unwrap();
         assert!(
             plain.best_cost < 0.9 * exact(&plain.best),
@@ -811,11 +815,6 @@ mod tests {
             topology: Topology::Ring,
             neighbors: 2,
             ..boxed(3, -10.0, 10.0, 20, 40)
-        };
-        let exact = |p: &[f64]| 1.0 + p.iter().map(|v| v * v).sum::<f64>();
-        let noisy = |p: &[f64]| {
-            let h = (p[0] * 12.9898 + p[1] * 78.233 + p[2] * 37.719).sin() * 43758.5453;
-            exact(p) * (1.0 + 0.2 * (2.0 * (h - h.floor()) - 1.0))
         };
         // Neighbourhood bests whose pBest cost is not their position's exact cost.
         let unverified_hood_bests = |sw: &Swarm| {
