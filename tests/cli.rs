@@ -209,12 +209,7 @@ fn paper_is_deterministic_and_no_worse_than_the_papers_gains() {
             best <= paper,
             "{start}: best {best} worse than the paper's gains {paper}"
         );
-        let h: Vec<f64> = row["history"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect();
+        let h = common::f64_array(&row["history"]);
         assert_eq!(h.len(), 50);
         assert!(h.windows(2).all(|w| w[1] <= w[0]));
         assert_eq!(*h.last().unwrap(), best);

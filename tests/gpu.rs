@@ -476,14 +476,8 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
     let gains = format!("{},{},{}", r["ks"], r["beta1"], r["alpha2"]);
     let o = common::run(&["evaluate", "--backend", "cpu", "--gains", &gains]);
     assert!(o.status.success(), "{}", common::stderr(&o));
-    let evaluated: f64 = common::stdout(&o)
-        .lines()
-        .nth(1)
-        .and_then(|l| l.rsplit(',').next())
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert_eq!(f64_cost, evaluated);
+    let evaluated = common::mrse_column(&common::stdout(&o));
+    assert_eq!(evaluated, [f64_cost]);
     assert!(
         ((f32_cost - f64_cost) / f64_cost).abs() <= 1e-2,
         "{f32_cost} {f64_cost}"
@@ -493,12 +487,7 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
     // the reference's, and the history stays monotone.
     let v = tune(&["--backend", "gpu", "--verify-best"]);
     assert_eq!(v["best_cost"], v["best_cost_f64"]);
-    let h: Vec<f64> = v["history"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let h = common::f64_array(&v["history"]);
     assert!(h.windows(2).all(|w| w[1] <= w[0]), "{h:?}");
     // On an f64 backend it changes nothing.
     let (plain, checked) = (
