@@ -1,5 +1,5 @@
-// One invocation = one gain set's whole closed loop: the RISE law (eqs. 5-8), the arm's
-// dynamics (eq. 1), classic RK4, and the MRSE (eq. 10) accumulated in registers.
+// One invocation = whole closed loops of one, or four, gain sets: the RISE law (eqs. 5-8), the
+// arm's dynamics (eq. 1), classic RK4, and the MRSE (eq. 10) accumulated in registers.
 //
 // The twin of src/sim.rs and src/model/*.rs: the same functions in the same order with the
 // same names, and the same RK4 on x = [q, q̇, ν] with the same stage points. One difference,
@@ -18,8 +18,9 @@
 // arithmetic this is RK4 on [q, q̇, ν]; in f32 it rounds small numbers instead of q ≈ 1 and
 // ν ≈ τ_nom ≈ 20. The stored deviations are accumulated with Kahan compensation.
 //
-// A precision prelude (prelude_f32.wgsl or prelude_f64.wgsl) is prepended: it defines `real`,
-// the constants ZERO, HALF, ONE, TWO, SIX and sin_cos(x).
+// A precision prelude (prelude_f32.wgsl or prelude_f64.wgsl) and a lane file (lanes1.wgsl or
+// lanes2.wgsl) are prepended: they define `real`, the constants ZERO, HALF, ONE, TWO, SIX,
+// sin_cos(x), and `lane`, `lane_bool`, LANES, GROUPS, gather() and lane_get().
 //
 // A chunk evaluates `segment.gain_count` gain sets on each of M plants (an uncertainty set;
 // M = 1 for the nominal arm). Every workgroup serves one plant, so what depends on the plant
@@ -30,9 +31,12 @@
 // Long horizons are split over several dispatches: each runs `segment.steps` RK4 steps from
 // step `segment.step0` and keeps the state in `state` between dispatches.
 //
-// Two entry points: `closed_loop`, one closed loop per invocation (GPUs), and
-// `closed_loop_x4`, four side by side (CPU adapters such as lavapipe); both step each loop
-// with `advance`, so they give the same bits.
+// Lanes: every per-loop quantity is a `lane`, a joint vector of them a J3; reference data, the
+// same for every loop, stay vec3<real>. lanes1.wgsl (GPUs): a lane is one real, one loop per
+// invocation. lanes2.wgsl (CPU adapters such as lavapipe, which run invocations as the SIMD
+// lanes of a CPU core): a lane is a vec2<real>, two loops whose arithmetic interleaves
+// operation by operation, and an invocation steps two such groups, four loops. Each loop gets
+// exactly the arithmetic of the one-loop kernel, so both give the same bits.
 
 struct Params {
     dt_bound_inv_n: vec4<real>, // dt, divergence bound, 1/N, unused
@@ -127,12 +131,40 @@ fn tau_nom_at(n: u32) -> vec3<real> {
     return tau_nom_table[tau_nom_base + TAU_NOM_RECORD * n].xyz;
 }
 
+// A joint-space vector, one `lane` per joint: joint j of each of the invocation's loops.
+struct J3 { x: lane, y: lane, z: lane }
+
+// The same vector in every lane.
+fn j3(v: vec3<real>) -> J3 {
+    return J3(lane(v.x), lane(v.y), lane(v.z));
+}
+fn add(a: J3, b: J3) -> J3 {
+    return J3(a.x + b.x, a.y + b.y, a.z + b.z);
+}
+fn sub(a: J3, b: J3) -> J3 {
+    return J3(a.x - b.x, a.y - b.y, a.z - b.z);
+}
+// A reference vector minus a lane vector, and plus one.
+fn ref_sub(a: vec3<real>, b: J3) -> J3 {
+    return J3(a.x - b.x, a.y - b.y, a.z - b.z);
+}
+fn ref_add(a: vec3<real>, b: J3) -> J3 {
+    return J3(a.x + b.x, a.y + b.y, a.z + b.z);
+}
+fn sub_ref(a: J3, b: vec3<real>) -> J3 {
+    return J3(a.x - b.x, a.y - b.y, a.z - b.z);
+}
+// c·a, with c the same for every joint.
+fn scale(c: lane, a: J3) -> J3 {
+    return J3(c * a.x, c * a.y, c * a.z);
+}
+
 // ---- model/robot.rs ---------------------------------------------------------------------
 
 // The sines and cosines M and C need (the rest of robot.rs's Trig serves G, here ΔG).
-struct Trig { s2: real, c2: real, s3: real, c3: real, s23: real, c23: real }
+struct Trig { s2: lane, c2: lane, s3: lane, c3: lane, s23: lane, c23: lane }
 
-struct Inertia { m11: real, m12: real, m13: real, m22: real, m23: real, m33: real }
+struct Inertia { m11: lane, m12: lane, m13: lane, m22: lane, m23: lane, m33: lane }
 
 fn inertia(t: Trig) -> Inertia {
     let d1 = plant.d1234.x; let d2 = plant.d1234.y; let d3 = plant.d1234.z;
@@ -143,13 +175,13 @@ fn inertia(t: Trig) -> Inertia {
         TWO * d3 + d5 * t.c23 + d6 * t.c3,
         TWO * (d2 + d3) + TWO * d6 * t.c3,
         TWO * d3 + d6 * t.c3,
-        TWO * d3,
+        lane(TWO * d3),
     );
 }
 
 // C(q, w) v with C_ij as printed (C is linear in its velocity argument w);
 // coriolis_times_qdot of robot.rs is coriolis(t, q̇, q̇).
-fn coriolis(t: Trig, w: vec3<real>, v: vec3<real>) -> vec3<real> {
+fn coriolis(t: Trig, w: J3, v: J3) -> J3 {
     let d4 = plant.d1234.w; let d5 = plant.d56_gc12.x; let d6 = plant.d56_gc12.y;
     let w1 = w.x; let w2 = w.y; let w3 = w.z;
     let w12 = w1 + w2;
@@ -162,14 +194,14 @@ fn coriolis(t: Trig, w: vec3<real>, v: vec3<real>) -> vec3<real> {
     let c23 = -d6 * t.s3 * w123;
     let c31 = d5 * t.s23 * w1 + d6 * t.s3 * w12;
     let c32 = d6 * t.s3 * w12;
-    return vec3<real>(
+    return J3(
         c11 * v.x + c12 * v.y + c13 * v.z,
         c21 * v.x + c22 * v.y + c23 * v.z,
         c31 * v.x + c32 * v.y,
     );
 }
 
-fn solve_inertia(m: Inertia, b: vec3<real>) -> vec3<real> {
+fn solve_inertia(m: Inertia, b: J3) -> J3 {
     let a11 = m.m22 * m.m33 - m.m23 * m.m23;
     let a12 = m.m13 * m.m23 - m.m12 * m.m33;
     let a13 = m.m12 * m.m23 - m.m13 * m.m22;
@@ -177,7 +209,7 @@ fn solve_inertia(m: Inertia, b: vec3<real>) -> vec3<real> {
     let a23 = m.m12 * m.m13 - m.m11 * m.m23;
     let a33 = m.m11 * m.m22 - m.m12 * m.m12;
     let inv_det = ONE / (m.m11 * a11 + m.m12 * a12 + m.m13 * a13);
-    return vec3<real>(
+    return J3(
         (a11 * b.x + a12 * b.y + a13 * b.z) * inv_det,
         (a12 * b.x + a22 * b.y + a23 * b.z) * inv_det,
         (a13 * b.x + a23 * b.y + a33 * b.z) * inv_det,
@@ -187,11 +219,11 @@ fn solve_inertia(m: Inertia, b: vec3<real>) -> vec3<real> {
 // ---- the dynamics as deviations from the reference ---------------------------------------
 
 // sin E and vers E = 1 − cos E, accurate relative to E however small.
-struct SinVers { s: real, v: real }
+struct SinVers { s: lane, v: lane }
 
-fn sin_vers(e: real) -> SinVers {
+fn sin_vers(e: lane) -> SinVers {
     let h = sin_cos(HALF * e);
-    return SinVers(TWO * h.x * h.y, TWO * h.x * h.x);
+    return SinVers(TWO * h.s * h.c, TWO * h.s * h.s);
 }
 
 // Of a sum of angles.
@@ -200,10 +232,10 @@ fn sin_vers_sum(a: SinVers, b: SinVers) -> SinVers {
 }
 
 // sin(A − E) − sin A and cos(A − E) − cos A: small when E is.
-fn sin_drop(sa: real, ca: real, e: SinVers) -> real {
+fn sin_drop(sa: real, ca: real, e: SinVers) -> lane {
     return -sa * e.v - ca * e.s;
 }
-fn cos_drop(sa: real, ca: real, e: SinVers) -> real {
+fn cos_drop(sa: real, ca: real, e: SinVers) -> lane {
     return sa * e.s - ca * e.v;
 }
 
@@ -224,9 +256,9 @@ fn ref_angles(r: RefTrig) -> RefAngles {
 }
 
 // At q = q_d − e1: the trig of q, its deviation from the reference's, and G(q) − G(q_d).
-struct Kinematics { t: Trig, td: Trig, dt: Trig, dg: vec3<real> }
+struct Kinematics { t: Trig, td: Trig, dt: Trig, dg: J3 }
 
-fn kinematics(r: RefTrig, e1: vec3<real>) -> Kinematics {
+fn kinematics(r: RefTrig, e1: J3) -> Kinematics {
     let a = ref_angles(r);
     let e_1 = sin_vers(e1.x);
     let e_2 = sin_vers(e1.y);
@@ -234,19 +266,19 @@ fn kinematics(r: RefTrig, e1: vec3<real>) -> Kinematics {
     let e_23 = sin_vers_sum(e_2, e_3);
     let e_12 = sin_vers_sum(e_1, e_2);
     let e_123 = sin_vers_sum(e_12, e_3);
-    let td = Trig(a.s2, a.c2, a.s3, a.c3, a.s23, a.c23);
+    let td = Trig(lane(a.s2), lane(a.c2), lane(a.s3), lane(a.c3), lane(a.s23), lane(a.c23));
     let dt = Trig(
         sin_drop(a.s2, a.c2, e_2), cos_drop(a.s2, a.c2, e_2),
         sin_drop(a.s3, a.c3, e_3), cos_drop(a.s3, a.c3, e_3),
         sin_drop(a.s23, a.c23, e_23), cos_drop(a.s23, a.c23, e_23),
     );
-    let t = Trig(td.s2 + dt.s2, td.c2 + dt.c2, td.s3 + dt.s3, td.c3 + dt.c3, td.s23 + dt.s23, td.c23 + dt.c23);
+    let t = Trig(a.s2 + dt.s2, a.c2 + dt.c2, a.s3 + dt.s3, a.c3 + dt.c3, a.s23 + dt.s23, a.c23 + dt.c23);
     // G is gc-weighted cosines of q1, q1 + q2, q1 + q2 + q3 (robot.rs's gravity).
     let dc1 = cos_drop(a.s1, a.c1, e_1);
     let dc12 = cos_drop(a.s12, a.c12, e_12);
     let dc123 = cos_drop(a.s123, a.c123, e_123);
     let gc1 = plant.d56_gc12.z; let gc2 = plant.d56_gc12.w; let gc3 = plant.gc3.x;
-    let dg = vec3<real>(
+    let dg = J3(
         gc1 * dc1 + gc2 * dc12 + gc3 * dc123,
         gc2 * dc12 + gc3 * dc123,
         gc3 * dc123,
@@ -255,14 +287,14 @@ fn kinematics(r: RefTrig, e1: vec3<real>) -> Kinematics {
 }
 
 // [M(q) − M(q_d)] v: M is affine in c2, c3, c23.
-fn inertia_change_times(dt: Trig, v: vec3<real>) -> vec3<real> {
+fn inertia_change_times(dt: Trig, v: vec3<real>) -> J3 {
     let d4 = plant.d1234.w; let d5 = plant.d56_gc12.x; let d6 = plant.d56_gc12.y;
     let m11 = TWO * d4 * dt.c2 + TWO * d5 * dt.c23 + TWO * d6 * dt.c3;
     let m12 = d4 * dt.c2 + d5 * dt.c23 + TWO * d6 * dt.c3;
     let m13 = d5 * dt.c23 + d6 * dt.c3;
     let m22 = TWO * d6 * dt.c3;
     let m23 = d6 * dt.c3;
-    return vec3<real>(
+    return J3(
         m11 * v.x + m12 * v.y + m13 * v.z,
         m12 * v.x + m22 * v.y + m23 * v.z,
         m13 * v.x + m23 * v.y,
@@ -275,56 +307,68 @@ fn inertia_change_times(dt: Trig, v: vec3<real>) -> vec3<real> {
 //   M(q) ë1 = [M(q) − M(q_d)] q̈_d + [C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d] + [G(q) − G(q_d)] − (τ − τ_nom),
 // where, with q̇ = q̇_d − ė1 and C linear in its velocity argument,
 //   C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d = C_{q−q_d}(q̇)q̇ − C_{q_d}(q̇)ė1 − C_{q_d}(ė1)q̇_d.
-fn error_dynamics(k: Kinematics, qdot: vec3<real>, qd_dot: vec3<real>, e1_dot: vec3<real>,
-                  qd_ddot: vec3<real>, tau_minus_nom: vec3<real>) -> vec3<real> {
-    let dcq = coriolis(k.dt, qdot, qdot) - coriolis(k.td, qdot, e1_dot) - coriolis(k.td, e1_dot, qd_dot);
-    let b = inertia_change_times(k.dt, qd_ddot) + dcq + k.dg - tau_minus_nom;
+fn error_dynamics(k: Kinematics, qdot: J3, qd_dot: vec3<real>, e1_dot: J3,
+                  qd_ddot: vec3<real>, tau_minus_nom: J3) -> J3 {
+    let dcq = sub(sub(coriolis(k.dt, qdot, qdot), coriolis(k.td, qdot, e1_dot)),
+                  coriolis(k.td, e1_dot, j3(qd_dot)));
+    let b = sub(add(add(inertia_change_times(k.dt, qd_ddot), dcq), k.dg), tau_minus_nom);
     return solve_inertia(inertia(k.t), b);
 }
 
 // ---- model/rise.rs ----------------------------------------------------------------------
 
-struct RiseLaw { ks1: real, alpha1: real, alpha2: real, beta1: real, e2_0: vec3<real> }
+struct RiseLaw { ks1: lane, alpha1: lane, alpha2: lane, beta1: lane, e2_0: J3 }
 
-fn sgn(x: vec3<real>) -> vec3<real> {
-    return select(vec3<real>(ZERO), vec3<real>(ONE), x > vec3<real>(ZERO))
-        - select(vec3<real>(ZERO), vec3<real>(ONE), x < vec3<real>(ZERO));
+fn sgn(x: lane) -> lane {
+    return select(lane(ZERO), lane(ONE), x > lane(ZERO)) - select(lane(ZERO), lane(ONE), x < lane(ZERO));
 }
 
 // τ − τ_nom = (ks+1) e2 + μ   (eq. 8 with ν = μ + (ks+1) e2(0) + τ_nom).
-fn torque(law: RiseLaw, e2: vec3<real>, mu: vec3<real>) -> vec3<real> {
-    return law.ks1 * e2 + mu;
+fn torque(law: RiseLaw, e2: J3, mu: J3) -> J3 {
+    return add(scale(law.ks1, e2), mu);
 }
 
-fn nu_dot(law: RiseLaw, e2: vec3<real>) -> vec3<real> {
-    return law.ks1 * law.alpha2 * e2 + law.beta1 * sgn(e2);
+fn nu_dot(law: RiseLaw, e2: J3) -> J3 {
+    let ka = law.ks1 * law.alpha2;
+    return J3(ka * e2.x + law.beta1 * sgn(e2.x), ka * e2.y + law.beta1 * sgn(e2.y),
+              ka * e2.z + law.beta1 * sgn(e2.z));
 }
 
 // ---- sim.rs -----------------------------------------------------------------------------
 
 // x = [q, q̇, ν] at an RK4 stage, as (e1, ė1, μ) plus q̇ itself.
-struct Stage { qdot: vec3<real>, e1: vec3<real>, e1_dot: vec3<real>, mu: vec3<real> }
+struct Stage { qdot: J3, e1: J3, e1_dot: J3, mu: J3 }
 // ẋ = [q̇, q̈, ν̇], carried as (ė1, ë1, ν̇): q̇ = q̇_d − ė1, q̈ = q̈_d − ë1.
-struct Rate { e1_dot: vec3<real>, e1_ddot: vec3<real>, nu: vec3<real> }
+struct Rate { e1_dot: J3, e1_ddot: J3, nu: J3 }
 
 fn closed_loop_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>, x: Stage) -> Rate {
-    let e2 = x.e1_dot + law.alpha1 * x.e1;
+    let e2 = add(x.e1_dot, scale(law.alpha1, x.e1));
     let tau = torque(law, e2, x.mu);
     let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, x.e1_dot, qd_ddot, tau);
     return Rate(x.e1_dot, e1_ddot, nu_dot(law, e2));
 }
 
 // Change of the stored deviations over c·h at rate k, with the reference's stage defects.
-struct Increment { e1: vec3<real>, e1_dot: vec3<real>, mu: vec3<real> }
+struct Increment { e1: J3, e1_dot: J3, mu: J3 }
 
 fn increment(ch: real, k: Rate, de: vec3<real>, dd: vec3<real>, dtau_nom: vec3<real>) -> Increment {
-    return Increment(de + ch * k.e1_dot, dd + ch * k.e1_ddot, ch * k.nu - dtau_nom);
+    return Increment(ref_add(de, scale(lane(ch), k.e1_dot)), ref_add(dd, scale(lane(ch), k.e1_ddot)),
+                     sub_ref(scale(lane(ch), k.nu), dtau_nom));
 }
 
 // The stage x + d, at a time where the reference velocity is qd_dot.
 fn stage(x: Stage, d: Increment, qd_dot: vec3<real>) -> Stage {
-    let e1_dot = x.e1_dot + d.e1_dot;
-    return Stage(qd_dot - e1_dot, x.e1 + d.e1, e1_dot, x.mu + d.mu);
+    let e1_dot = add(x.e1_dot, d.e1_dot);
+    return Stage(ref_sub(qd_dot, e1_dot), add(x.e1, d.e1), e1_dot, add(x.mu, d.mu));
+}
+
+// (k1 + 2·k2 + 2·k3 + k4) / 6 of one component.
+fn rk4_mean(k1: lane, k2: lane, k3: lane, k4: lane) -> lane {
+    return (k1 + TWO * k2 + TWO * k3 + k4) / SIX;
+}
+fn rk4_mean3(k1: J3, k2: J3, k3: J3, k4: J3) -> J3 {
+    return J3(rk4_mean(k1.x, k2.x, k3.x, k4.x), rk4_mean(k1.y, k2.y, k3.y, k4.y),
+              rk4_mean(k1.z, k2.z, k3.z, k4.z));
 }
 
 fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Increment {
@@ -337,88 +381,141 @@ fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Increment {
     let x4 = stage(x, increment(h, k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
     let k4 = closed_loop_rhs(law, r.trig1, r.qd_dot1, r.qd_ddot1, x4);
     let k = Rate(
-        (k1.e1_dot + TWO * k2.e1_dot + TWO * k3.e1_dot + k4.e1_dot) / SIX,
-        (k1.e1_ddot + TWO * k2.e1_ddot + TWO * k3.e1_ddot + k4.e1_ddot) / SIX,
-        (k1.nu + TWO * k2.nu + TWO * k3.nu + k4.nu) / SIX,
+        rk4_mean3(k1.e1_dot, k2.e1_dot, k3.e1_dot, k4.e1_dot),
+        rk4_mean3(k1.e1_ddot, k2.e1_ddot, k3.e1_ddot, k4.e1_ddot),
+        rk4_mean3(k1.nu, k2.nu, k3.nu, k4.nu),
     );
     return increment(h, k, r.de5, r.dd5, r.dtau_nom_1);
 }
 
 // Compensated (Kahan) accumulation: x += d, carrying the rounding error in c.
-struct Acc { x: vec3<real>, c: vec3<real> }
+struct Acc { x: J3, c: J3 }
 
-fn accumulate(s: Acc, d: vec3<real>) -> Acc {
-    let y = d - s.c;
-    let t = s.x + y;
-    return Acc(t, (t - s.x) - y);
+fn accumulate(s: Acc, d: J3) -> Acc {
+    let y = sub(d, s.c);
+    let t = add(s.x, y);
+    return Acc(t, sub(sub(t, s.x), y));
 }
 
-// The divergence test of sim.rs, on q, q̇ and ν (NaN fails every comparison).
-fn within_bound(q: vec3<real>, qdot: vec3<real>, nu: vec3<real>, bound: real) -> bool {
-    let b = vec3<real>(bound);
-    return all(abs(q) <= b) && all(abs(qdot) <= b) && all(abs(nu) <= b);
+// |x| ≤ b in every joint (NaN fails every comparison).
+fn within(x: J3, b: lane) -> lane_bool {
+    return (abs(x.x) <= b) & (abs(x.y) <= b) & (abs(x.z) <= b);
 }
 
-// One closed loop between steps: e1, ė1, μ with their Kahan compensations, the MRSE sum and
-// its compensation, whether the run is alive, and e2(0). Kept in `state` between dispatches.
-struct Loop { e1: Acc, e1_dot: Acc, mu: Acc, sum: real, comp: real, alive: real, e2_0: vec3<real> }
+// The divergence test of sim.rs, on q, q̇ and ν.
+fn within_bound(q: J3, qdot: J3, nu: J3, bound: real) -> lane_bool {
+    let b = lane(bound);
+    return within(q, b) & within(qdot, b) & within(nu, b);
+}
 
-// Closed loop i (gain set g) at the start of this dispatch.
-fn load_loop(i: u32, g: vec4<real>) -> Loop {
-    if (segment.first == 1u) {
-        let zero = vec3<real>(ZERO);
-        let e1 = Acc(plant.e1_0.xyz, zero);
-        let e1_dot = Acc(plant.e1_dot_0.xyz, zero);
-        let e2_0 = e1_dot.x + g.w * e1.x;
-        // ν(0) = 0.
-        let mu = Acc(-(g.x + ONE) * e2_0 - tau_nom_at(segment.step0 - segment.table_step0), zero);
-        return Loop(e1, e1_dot, mu, ZERO, ZERO, ONE, e2_0);
+// The invocation's closed loops between steps: e1, ė1, μ with their Kahan compensations, the
+// MRSE sum and its compensation, whether the run is alive (1) or has left the bound (0), and
+// e2(0). Kept in `state` between dispatches.
+struct Loop { e1: Acc, e1_dot: Acc, mu: Acc, sum: lane, comp: lane, alive: lane, e2_0: J3 }
+
+// The gain sets of the invocation's lanes: ks, β1, α2 and α1 (the controller's unless tuned).
+struct GainLanes { ks: lane, beta1: lane, alpha2: lane, alpha1: lane }
+
+// Which closed loops the invocation's lanes step: gain set g[j] of plant m is closed loop
+// m·gain_count + g[j]; the lanes past the chunk's end repeat its last gain set (valid = false).
+struct Lanes { g: array<u32, 4>, valid: array<bool, 4>, base: u32 }
+
+fn lane_gains(l: Lanes) -> GainLanes {
+    let a = gains[l.g[0]];
+    let b = gains[l.g[1]];
+    let c = gains[l.g[2]];
+    let d = gains[l.g[3]];
+    return GainLanes(gather(a.x, b.x, c.x, d.x), gather(a.y, b.y, c.y, d.y),
+                     gather(a.z, b.z, c.z, d.z), gather(a.w, b.w, c.w, d.w));
+}
+
+// Field f (0..7) of the lanes' stored state, as (x, y, z) and w.
+struct StateField { v: J3, w: lane }
+
+fn load_field(l: Lanes, f: u32) -> StateField {
+    let a = state[8u * (l.base + l.g[0]) + f];
+    let b = state[8u * (l.base + l.g[1]) + f];
+    let c = state[8u * (l.base + l.g[2]) + f];
+    let d = state[8u * (l.base + l.g[3]) + f];
+    return StateField(J3(gather(a.x, b.x, c.x, d.x), gather(a.y, b.y, c.y, d.y),
+                         gather(a.z, b.z, c.z, d.z)), gather(a.w, b.w, c.w, d.w));
+}
+
+fn store_field(l: Lanes, f: u32, v: J3, w: lane) {
+    for (var j = 0u; j < LANES; j++) {
+        if (l.valid[j]) {
+            state[8u * (l.base + l.g[j]) + f] =
+                vec4<real>(lane_get(v.x, j), lane_get(v.y, j), lane_get(v.z, j), lane_get(w, j));
+        }
     }
-    let base = 8u * i;
-    let s0 = state[base];
-    let s1 = state[base + 1u];
-    let s2 = state[base + 2u];
+}
+
+// The lanes' closed loops at the start of this dispatch.
+fn load_loop(l: Lanes, g: GainLanes) -> Loop {
+    if (segment.first == 1u) {
+        let zero = j3(vec3<real>(ZERO));
+        let e1 = Acc(j3(plant.e1_0.xyz), zero);
+        let e1_dot = Acc(j3(plant.e1_dot_0.xyz), zero);
+        let e2_0 = add(e1_dot.x, scale(g.alpha1, e1.x));
+        // ν(0) = 0.
+        let mu = Acc(sub_ref(scale(-(g.ks + ONE), e2_0), tau_nom_at(segment.step0 - segment.table_step0)), zero);
+        return Loop(e1, e1_dot, mu, lane(ZERO), lane(ZERO), lane(ONE), e2_0);
+    }
+    let s0 = load_field(l, 0u);
+    let s1 = load_field(l, 1u);
+    let s2 = load_field(l, 2u);
     return Loop(
-        Acc(s0.xyz, state[base + 4u].xyz), Acc(s1.xyz, state[base + 5u].xyz),
-        Acc(s2.xyz, state[base + 6u].xyz), s0.w, s1.w, s2.w, state[base + 3u].xyz,
+        Acc(s0.v, load_field(l, 4u).v), Acc(s1.v, load_field(l, 5u).v),
+        Acc(s2.v, load_field(l, 6u).v), s0.w, s1.w, s2.w, load_field(l, 3u).v,
     );
 }
 
-// The fitness of closed loop i after the last dispatch, its state after any other.
-fn store_loop(i: u32, s: Loop) {
+// The lanes' fitness after the last dispatch, their state after any other.
+fn store_loop(l: Lanes, s: Loop) {
     if (segment.last == 1u) {
-        fitness[i] = select(-ONE, s.sum * params.dt_bound_inv_n.z, s.alive > HALF);
+        let f = select(lane(-ONE), s.sum * params.dt_bound_inv_n.z, s.alive > lane(HALF));
+        for (var j = 0u; j < LANES; j++) {
+            if (l.valid[j]) {
+                fitness[l.base + l.g[j]] = lane_get(f, j);
+            }
+        }
         return;
     }
-    let base = 8u * i;
-    state[base] = vec4<real>(s.e1.x, s.sum);
-    state[base + 1u] = vec4<real>(s.e1_dot.x, s.comp);
-    state[base + 2u] = vec4<real>(s.mu.x, s.alive);
-    state[base + 3u] = vec4<real>(s.e2_0, ZERO);
-    state[base + 4u] = vec4<real>(s.e1.c, ZERO);
-    state[base + 5u] = vec4<real>(s.e1_dot.c, ZERO);
-    state[base + 6u] = vec4<real>(s.mu.c, ZERO);
+    let zero = lane(ZERO);
+    store_field(l, 0u, s.e1.x, s.sum);
+    store_field(l, 1u, s.e1_dot.x, s.comp);
+    store_field(l, 2u, s.mu.x, s.alive);
+    store_field(l, 3u, s.e2_0, zero);
+    store_field(l, 4u, s.e1.c, zero);
+    store_field(l, 5u, s.e1_dot.c, zero);
+    store_field(l, 6u, s.mu.c, zero);
 }
 
-fn rise_law(g: vec4<real>, s: Loop) -> RiseLaw {
-    return RiseLaw(g.x + ONE, g.w, g.z, g.y, s.e2_0);
+fn rise_law(g: GainLanes, s: Loop) -> RiseLaw {
+    return RiseLaw(g.ks + ONE, g.alpha1, g.alpha2, g.beta1, s.e2_0);
+}
+
+// ‖v‖.
+fn norm(v: J3) -> lane {
+    return sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
 }
 
 // One RK4 step of sim.rs, the divergence test, and the step's MRSE term. A run that leaves
 // the bound comes back with alive = 0 (its other fields are then of no use).
 fn advance(law: RiseLaw, s: Loop, r: StepReference) -> Loop {
     let h = params.dt_bound_inv_n.x;
-    let x = Stage(r.qd_dot0 - s.e1_dot.x, s.e1.x, s.e1_dot.x, s.mu.x);
+    let x = Stage(ref_sub(r.qd_dot0, s.e1_dot.x), s.e1.x, s.e1_dot.x, s.mu.x);
     let d = rk4_step(law, r, x, h);
     let e1 = accumulate(s.e1, d.e1);
     let e1_dot = accumulate(s.e1_dot, d.e1_dot);
     let mu = accumulate(s.mu, d.mu);
-    let ok = within_bound(r.qd1 - e1.x, r.qd_dot1 - e1_dot.x, mu.x + law.ks1 * law.e2_0 + r.tau_nom1,
+    let ok = within_bound(ref_sub(r.qd1, e1.x), ref_sub(r.qd_dot1, e1_dot.x),
+                          ref_add(r.tau_nom1, add(mu.x, scale(law.ks1, law.e2_0))),
                           params.dt_bound_inv_n.y);
     // ‖e1(t_i)‖, summed with Kahan compensation.
-    let y = sqrt(dot(e1.x, e1.x)) - s.comp;
+    let y = norm(e1.x) - s.comp;
     let t = s.sum + y;
-    return Loop(e1, e1_dot, mu, t, (t - s.sum) - y, select(ZERO, s.alive, ok), s.e2_0);
+    return Loop(e1, e1_dot, mu, t, (t - s.sum) - y, select(lane(ZERO), s.alive, ok), s.e2_0);
 }
 
 // This invocation's plant m (every workgroup serves one).
@@ -427,55 +524,39 @@ fn enter_plant(m: u32) {
     tau_nom_base = m * segment.table_len * TAU_NOM_RECORD;
 }
 
-// Gain set gi on plant m over this dispatch's steps, alone.
-fn run_one(m: u32, gi: u32) {
-    let i = m * segment.gain_count + gi;
-    let g = gains[gi];
-    var s = load_loop(i, g);
-    let law = rise_law(g, s);
-    if (s.alive > HALF) {
-        for (var k = 0u; k < segment.steps; k++) {
-            s = advance(law, s, step_reference(segment.step0 + k - segment.table_step0));
-            if (s.alive < HALF) {
-                break;
-            }
-        }
-    }
-    store_loop(i, s);
-}
-
 // Set by the host (GpuOptions::workgroup_size).
 override WORKGROUP_SIZE: u32 = 64u;
+
+// An invocation steps GROUPS sets of LANES closed loops (the lane file's), K = GROUPS·LANES
+// in all. A workgroup takes the next K·WORKGROUP_SIZE gain sets, or what is left of the chunk,
+// len of them: s = ⌈len / K⌉ invocations step gain sets lid + j·s (j < K) of those, so a short
+// batch is spread over all the loops of few invocations instead of one loop of many. Past the
+// end (at most K − 1 in the last invocation) a copy of the last gain set is stepped and not
+// stored. A run that has left the bound is carried on (its result discarded) until all the
+// invocation's runs have ended.
+fn lanes_of(g0: u32, s: u32, end: u32, base: u32, group: u32) -> Lanes {
+    let j0 = group * LANES;
+    var g = array<u32, 4>(0u, 0u, 0u, 0u);
+    var valid = array<bool, 4>(false, false, false, false);
+    for (var j = 0u; j < LANES; j++) {
+        let gj = g0 + (j0 + j) * s;
+        g[j] = min(gj, end);
+        valid[j] = gj <= end;
+    }
+    for (var j = LANES; j < 4u; j++) {
+        g[j] = g[0];
+    }
+    return Lanes(g, valid, base);
+}
 
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn closed_loop(@builtin(workgroup_id) wid: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
+    let per_invocation = GROUPS * LANES;
     let m = wid.x / segment.groups_per_plant;
-    let gi = (wid.x % segment.groups_per_plant) * WORKGROUP_SIZE + lid;
-    if (gi >= segment.gain_count) {
-        return;
-    }
-    enter_plant(m);
-    run_one(m, gi);
-}
-
-// Four gain sets per invocation, stepped side by side: four independent chains of arithmetic
-// in one loop body. For adapters that run invocations as the SIMD lanes of a CPU (lavapipe),
-// where one chain leaves the core waiting on latencies; the host picks it
-// (GpuOptions::loops_per_invocation). Each closed loop gets exactly the arithmetic of
-// `closed_loop`, so the fitness is the same to the bit. A workgroup takes the next
-// 4·WORKGROUP_SIZE gain sets, or what is left of the chunk, len of them: s = ⌈len / 4⌉
-// invocations step gain sets lid + j·s (j = 0..3) of those, so a short batch is spread over
-// all four loops of few invocations instead of one loop of many. Past the end (at most three
-// in the last invocation) a copy of the last gain set is stepped and not stored. A run that
-// has left the bound is carried on (its result discarded) until all four have ended.
-@compute @workgroup_size(WORKGROUP_SIZE)
-fn closed_loop_x4(@builtin(workgroup_id) wid: vec3<u32>,
-                  @builtin(local_invocation_index) lid: u32) {
-    let m = wid.x / segment.groups_per_plant;
-    let first = (wid.x % segment.groups_per_plant) * 4u * WORKGROUP_SIZE;
-    let len = min(4u * WORKGROUP_SIZE, segment.gain_count - first);
-    let s = (len + 3u) / 4u;
+    let first = (wid.x % segment.groups_per_plant) * per_invocation * WORKGROUP_SIZE;
+    let len = min(per_invocation * WORKGROUP_SIZE, segment.gain_count - first);
+    let s = (len + per_invocation - 1u) / per_invocation;
     if (lid >= s) {
         return;
     }
@@ -483,41 +564,33 @@ fn closed_loop_x4(@builtin(workgroup_id) wid: vec3<u32>,
     let end = first + len - 1u;
     let g0 = first + lid;
     let base = m * segment.gain_count;
-    let ga = g0;
-    let gb = min(g0 + s, end);
-    let gc = min(g0 + 2u * s, end);
-    let gd = min(g0 + 3u * s, end);
-    let g_a = gains[ga];
-    let g_b = gains[gb];
-    let g_c = gains[gc];
-    let g_d = gains[gd];
-    var a = load_loop(base + ga, g_a);
-    var b = load_loop(base + gb, g_b);
-    var c = load_loop(base + gc, g_c);
-    var d = load_loop(base + gd, g_d);
-    let law_a = rise_law(g_a, a);
-    let law_b = rise_law(g_b, b);
-    let law_c = rise_law(g_c, c);
-    let law_d = rise_law(g_d, d);
+    // Group 0, and group 1 where the lane file has two (GROUPS is a constant: a one-group
+    // shader compiles without it).
+    let la = lanes_of(g0, s, end, base, 0u);
+    let lb = lanes_of(g0, s, end, base, 1u);
+    let ga = lane_gains(la);
+    var a = load_loop(la, ga);
+    let law_a = rise_law(ga, a);
+    var gb = ga;
+    var b = a;
+    if (GROUPS > 1u) {
+        gb = lane_gains(lb);
+        b = load_loop(lb, gb);
+    }
+    let law_b = rise_law(gb, b);
     for (var k = 0u; k < segment.steps; k++) {
-        if (max(max(a.alive, b.alive), max(c.alive, d.alive)) < HALF) {
+        if (!any(a.alive > lane(HALF)) && (GROUPS == 1u || !any(b.alive > lane(HALF)))) {
             break;
         }
-        let r = step_reference(segment.step0 + k - segment.table_step0);
         // A dead run stays dead (advance keeps alive = 0); its other fields are not used again.
+        let r = step_reference(segment.step0 + k - segment.table_step0);
         a = advance(law_a, a, r);
-        b = advance(law_b, b, r);
-        c = advance(law_c, c, r);
-        d = advance(law_d, d, r);
+        if (GROUPS > 1u) {
+            b = advance(law_b, b, r);
+        }
     }
-    store_loop(base + ga, a);
-    if (g0 + s <= end) {
-        store_loop(base + gb, b);
-    }
-    if (g0 + 2u * s <= end) {
-        store_loop(base + gc, c);
-    }
-    if (g0 + 3u * s <= end) {
-        store_loop(base + gd, d);
+    store_loop(la, a);
+    if (GROUPS > 1u) {
+        store_loop(lb, b);
     }
 }

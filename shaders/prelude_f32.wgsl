@@ -1,4 +1,5 @@
-// Precision prelude for f32: every GPU has it. Prepended to closed_loop.wgsl.
+// Precision prelude for f32: every GPU has it. Prepended to closed_loop.wgsl (sin_cos works
+// on the `lane` of the lane file).
 alias real = f32;
 
 const ZERO: real = 0.0;
@@ -11,7 +12,9 @@ const SIX: real = 6.0;
 // the Cephes single-precision polynomials on |r| ≤ π/4; the quadrant is chosen without
 // branches. Not the built-ins: WGSL promises them only an absolute error of 2^-11 on [−π, π],
 // and the shader needs sin of small half-angle deviations to a relative accuracy.
-fn sin_cos(x: real) -> vec2<real> {
+struct SinCos { s: lane, c: lane }
+
+fn sin_cos(x: lane) -> SinCos {
     let k = floor(x * 0.63661977236758134 + HALF);
     let r = ((x - k * 1.5703125) - k * 4.837512969970703125e-4) - k * 7.54978995489188216e-8;
     let r2 = r * r;
@@ -19,8 +22,8 @@ fn sin_cos(x: real) -> vec2<real> {
     let c = ONE - HALF * r2
         + r2 * r2 * (4.166664568298827e-2 + r2 * (-1.388731625493765e-3 + r2 * 2.443315711809948e-5));
     let q = k - 4.0 * floor(k * 0.25);
-    let swap = q == 1.0 || q == 3.0;
+    let swap = (q == lane(1.0)) | (q == lane(3.0));
     let sv = select(s, c, swap);
     let cv = select(c, s, swap);
-    return vec2<real>(select(sv, -sv, q >= 2.0), select(cv, -cv, q == 1.0 || q == 2.0));
+    return SinCos(select(sv, -sv, q >= lane(2.0)), select(cv, -cv, (q == lane(1.0)) | (q == lane(2.0))));
 }

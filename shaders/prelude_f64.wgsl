@@ -1,4 +1,5 @@
-// Precision prelude for f64 (needs SHADER_F64). Prepended to closed_loop.wgsl.
+// Precision prelude for f64 (needs SHADER_F64). Prepended to closed_loop.wgsl (sin_cos works
+// on the `lane` of the lane file).
 //
 // Vulkan's built-in sin/cos are 32-bit only (on lavapipe they silently return NaN for f64), so
 // sin_cos is computed here: Cody–Waite reduction x = k·π/2 + r with π/2 split in three parts
@@ -17,7 +18,9 @@ const PIO2_1: real = 1.57079632673412561417lf;
 const PIO2_2: real = 6.07710050630396597660e-11lf;
 const PIO2_3: real = 2.02226624879595063154e-21lf;
 
-fn sin_cos(x: real) -> vec2<real> {
+struct SinCos { s: lane, c: lane }
+
+fn sin_cos(x: lane) -> SinCos {
     let k = floor(x * TWO_OVER_PI + HALF);
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
     let r2 = r * r;
@@ -29,14 +32,11 @@ fn sin_cos(x: real) -> vec2<real> {
         + r2 * (2.48015873015873e-05lf + r2 * (-2.755731922398589e-07lf
         + r2 * (2.08767569878681e-09lf + r2 * (-1.1470745597729725e-11lf
         + r2 * (4.779477332387385e-14lf + r2 * -1.5619206968586225e-16lf))))))));
-    // Quadrant k mod 4 (exact in f64 for |k| < 2^52).
-    let quadrant = k - 4.0lf * floor(k * 0.25lf);
-    if (quadrant < 0.5lf) {
-        return vec2<real>(s, c);
-    } else if (quadrant < 1.5lf) {
-        return vec2<real>(c, -s);
-    } else if (quadrant < 2.5lf) {
-        return vec2<real>(-s, -c);
-    }
-    return vec2<real>(-c, s);
+    // Quadrant k mod 4 (exact in f64 for |k| < 2^52), chosen without branches: (s, c),
+    // (c, −s), (−s, −c), (−c, s).
+    let q = k - 4.0lf * floor(k * 0.25lf);
+    let swap = (q == lane(1.0lf)) | (q == lane(3.0lf));
+    let sv = select(s, c, swap);
+    let cv = select(c, s, swap);
+    return SinCos(select(sv, -sv, q >= lane(2.0lf)), select(cv, -cv, (q == lane(1.0lf)) | (q == lane(2.0lf))));
 }

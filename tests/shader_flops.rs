@@ -11,9 +11,14 @@ use rise_pso::eval::gpu::{SHADER_F32_FLOPS_PER_PARTICLE_STEP, SHADER_F64_FLOPS_P
 
 const F32: &str = include_str!("../shaders/prelude_f32.wgsl");
 const F64: &str = include_str!("../shaders/prelude_f64.wgsl");
+/// One closed loop per invocation: every `lane` is one real, so every operation counts once.
+const LANES1: &str = include_str!("../shaders/lanes1.wgsl");
 
 fn module(prelude: &str) -> (Module, ModuleInfo) {
-    let src = format!("{prelude}\n{}", include_str!("../shaders/closed_loop.wgsl"));
+    let src = format!(
+        "{prelude}\n{LANES1}\n{}",
+        include_str!("../shaders/closed_loop.wgsl")
+    );
     let module = naga::front::wgsl::parse_str(&src).expect("the shader parses");
     let info = Validator::new(ValidationFlags::all(), Capabilities::all())
         .validate(&module)

@@ -95,9 +95,9 @@ pub struct GpuOptions {
     pub timeout: Duration,
     /// Invocations per workgroup of the closed-loop kernel.
     pub workgroup_size: u32,
-    /// Closed loops each invocation steps side by side: 1 or 4 (`closed_loop` or
-    /// `closed_loop_x4`). Default: 4 on a CPU adapter (lavapipe, llvmpipe), where four
-    /// independent chains keep the core busy, 1 on a GPU.
+    /// Closed loops each invocation steps: 1 or 4 (the shader's lane file lanes1.wgsl or
+    /// lanes2.wgsl). Default: 4 on a CPU adapter (lavapipe, llvmpipe), where independent chains
+    /// of arithmetic keep the core busy, 1 on a GPU.
     pub loops_per_invocation: Option<u32>,
 }
 
@@ -299,21 +299,24 @@ impl GpuContext {
         Ok(out)
     }
 
-    /// A compute pipeline from a precision prelude and a shader body, compiled on first use
-    /// (each entry point belongs to one body).
+    /// A compute pipeline from a precision prelude and the shader parts after it (a lane file
+    /// and a body), compiled on first use of that source, entry point and constants.
     fn pipeline(
         &self,
         precision: Precision,
-        body: &str,
+        parts: &[&str],
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
-        let key = format!("{}/{entry}/{constants:?}", precision.name());
+        let source = std::iter::once(precision.prelude())
+            .chain(parts.iter().copied())
+            .collect::<Vec<_>>()
+            .join("\n");
+        let key = format!("{entry}/{constants:?}\n{source}");
         let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(hit) = cache.get(&key) {
             return Ok(hit.clone());
         }
-        let source = format!("{}\n{}", precision.prelude(), body);
         let made = self.scoped("compiling the shader", || {
             let module = self
                 .device
@@ -381,6 +384,9 @@ const TAU_NOM_RECORD: usize = 3;
 const PLANT_VEC4: usize = 5;
 /// Largest τ_nom table: with many plants the table covers fewer steps.
 const TAU_NOM_BUDGET: u64 = 64 << 20;
+/// The shader's lane files: one closed loop per invocation, or four.
+const LANES1: &str = include_str!("../../shaders/lanes1.wgsl");
+const LANES2: &str = include_str!("../../shaders/lanes2.wgsl");
 /// Reals per gain set in the state buffer: eight vec4.
 const STATE_REALS: u64 = 32;
 
@@ -459,15 +465,15 @@ impl GpuEvaluator {
                 )))
             }
         };
-        let entry = if loops_per_invocation == 4 {
-            "closed_loop_x4"
+        let lanes = if loops_per_invocation == 4 {
+            LANES2
         } else {
-            "closed_loop"
+            LANES1
         };
         let (pipeline, bgl) = ctx.pipeline(
             p,
-            include_str!("../../shaders/closed_loop.wgsl"),
-            entry,
+            &[lanes, include_str!("../../shaders/closed_loop.wgsl")],
+            "closed_loop",
             &[("WORKGROUP_SIZE", f64::from(wg))],
         )?;
 
@@ -889,7 +895,7 @@ impl GpuEvaluator {
         let ctx = &self.ctx;
         let (pipeline, bgl) = ctx.pipeline(
             p,
-            include_str!("../../shaders/sin_cos_check.wgsl"),
+            &[LANES1, include_str!("../../shaders/sin_cos_check.wgsl")],
             "sin_cos_check",
             &[],
         )?;
