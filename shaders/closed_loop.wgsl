@@ -58,7 +58,7 @@ struct Segment {
     last: u32,        // 1: write the fitness
     gain_count: u32,  // gain sets in this chunk
     table_step0: u32, // the step at which `table` and `tau_nom_table` start
-    groups_per_plant: u32, // workgroups per plant: ceil(gain_count / WORKGROUP_SIZE)
+    groups_per_plant: u32, // workgroups per plant: ceil(gain_count / (GROUPS·LANES·WORKGROUP_SIZE))
     table_len: u32,   // steps + 1 that `tau_nom_table` holds per plant
 }
 
