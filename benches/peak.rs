@@ -7,12 +7,17 @@
 mod x86 {
     use std::arch::x86_64::*;
 
-    /// Twelve independent chains, `n` rounds: six multiplies and six adds, or twelve FMAs,
-    /// per round. Multiplying by one and adding zero (both from the caller, so the compiler
-    /// cannot fold them) keeps every value normal.
-    macro_rules! kernel {
-        ($name:ident, $feat:literal, $vt:ty, $et:ty, $set1:ident, $mul:ident, $add:ident,
-         $fma:ident, $fused:expr) => {
+    /// Twelve independent chains, `n` rounds: six multiplies and six adds (`$plain`), or
+    /// twelve FMAs (`$fused`), per round. Multiplying by one and adding zero (both from the
+    /// caller, so the compiler cannot fold them) keeps every value normal.
+    macro_rules! kernels {
+        ($plain:ident, $fused:ident, $feat:literal, $vt:ty, $et:ty, $set1:ident, $mul:ident,
+         $add:ident, $fma:ident) => {
+            kernels!(@one $plain, false, $feat, $vt, $et, $set1, $mul, $add, $fma);
+            kernels!(@one $fused, true, $feat, $vt, $et, $set1, $mul, $add, $fma);
+        };
+        (@one $name:ident, $use_fma:expr, $feat:literal, $vt:ty, $et:ty, $set1:ident,
+         $mul:ident, $add:ident, $fma:ident) => {
             #[target_feature(enable = $feat)]
             pub unsafe fn $name(n: u64, one: $et, zero: $et) -> $et {
                 let m = $set1(one);
@@ -20,7 +25,7 @@ mod x86 {
                 let mut a: [$vt; 12] = [$set1(1.5); 12];
                 for _ in 0..n {
                     for (i, v) in a.iter_mut().enumerate() {
-                        *v = if $fused {
+                        *v = if $use_fma {
                             $fma(*v, m, z)
                         } else if i % 2 == 0 {
                             $mul(*v, m)
@@ -36,94 +41,15 @@ mod x86 {
         };
     }
 
-    kernel!(
-        f32_256,
-        "avx2,fma",
-        __m256,
-        f32,
-        _mm256_set1_ps,
-        _mm256_mul_ps,
-        _mm256_add_ps,
-        _mm256_fmadd_ps,
-        false
-    );
-    kernel!(
-        f32_256_fma,
-        "avx2,fma",
-        __m256,
-        f32,
-        _mm256_set1_ps,
-        _mm256_mul_ps,
-        _mm256_add_ps,
-        _mm256_fmadd_ps,
-        true
-    );
-    kernel!(
-        f64_256,
-        "avx2,fma",
-        __m256d,
-        f64,
-        _mm256_set1_pd,
-        _mm256_mul_pd,
-        _mm256_add_pd,
-        _mm256_fmadd_pd,
-        false
-    );
-    kernel!(
-        f64_256_fma,
-        "avx2,fma",
-        __m256d,
-        f64,
-        _mm256_set1_pd,
-        _mm256_mul_pd,
-        _mm256_add_pd,
-        _mm256_fmadd_pd,
-        true
-    );
-    kernel!(
-        f32_512,
-        "avx512f",
-        __m512,
-        f32,
-        _mm512_set1_ps,
-        _mm512_mul_ps,
-        _mm512_add_ps,
-        _mm512_fmadd_ps,
-        false
-    );
-    kernel!(
-        f32_512_fma,
-        "avx512f",
-        __m512,
-        f32,
-        _mm512_set1_ps,
-        _mm512_mul_ps,
-        _mm512_add_ps,
-        _mm512_fmadd_ps,
-        true
-    );
-    kernel!(
-        f64_512,
-        "avx512f",
-        __m512d,
-        f64,
-        _mm512_set1_pd,
-        _mm512_mul_pd,
-        _mm512_add_pd,
-        _mm512_fmadd_pd,
-        false
-    );
-    kernel!(
-        f64_512_fma,
-        "avx512f",
-        __m512d,
-        f64,
-        _mm512_set1_pd,
-        _mm512_mul_pd,
-        _mm512_add_pd,
-        _mm512_fmadd_pd,
-        true
-    );
+    #[rustfmt::skip]
+    mod instances {
+        use super::*;
+        kernels!(f32_256, f32_256_fma, "avx2,fma", __m256, f32, _mm256_set1_ps, _mm256_mul_ps, _mm256_add_ps, _mm256_fmadd_ps);
+        kernels!(f64_256, f64_256_fma, "avx2,fma", __m256d, f64, _mm256_set1_pd, _mm256_mul_pd, _mm256_add_pd, _mm256_fmadd_pd);
+        kernels!(f32_512, f32_512_fma, "avx512f", __m512, f32, _mm512_set1_ps, _mm512_mul_ps, _mm512_add_ps, _mm512_fmadd_ps);
+        kernels!(f64_512, f64_512_fma, "avx512f", __m512d, f64, _mm512_set1_pd, _mm512_mul_pd, _mm512_add_pd, _mm512_fmadd_pd);
+    }
+    use instances::*;
 
     /// (name, needs AVX-512, lanes, flops per lane per chain per round, kernel).
     pub type Kernel = fn(u64) -> f64;
