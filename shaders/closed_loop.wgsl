@@ -46,7 +46,7 @@ struct Params {
 struct PlantParams {
     d1234: vec4<real>,    // d1..d4 (eq. 3)
     d56_gc12: vec4<real>, // d5, d6, gc1, gc2 (G(q) coefficients)
-    gc3: vec4<real>,      // gc3, unused
+    gc3_tau0: vec4<real>, // gc3, τ_nom(0)
     e1_0: vec4<real>,     // e1(0) = q_d(0) − q(0)
     e1_dot_0: vec4<real>, // ė1(0)
 }
@@ -66,8 +66,11 @@ struct Segment {
 @group(0) @binding(1) var<uniform> segment: Segment;
 // (ks, beta1, alpha2, alpha1) per gain set: alpha1 is the controller's unless it is tuned.
 @group(0) @binding(2) var<storage, read> gains: array<vec4<real>>;
-// Per step n (from segment.table_step0), RECORD vec4, the same for every particle and plant;
-// see `step_reference`. Written by `fill_table` in src/eval/gpu.rs.
+// Per step n (from segment.table_step0), RECORD vec4, the same for every particle and plant,
+// written by `fill_table` in src/eval/gpu.rs: the reference at t_n (q̇_d, q̈_d, sin q_d, cos q_d)
+// and at t_n + h/2, the stage defects of q_d and q̇_d, and q_d(t_n+1); see `step_reference`.
+// Four vec3 are packed into three vec4 (`vec3x4`): on lavapipe every load from a storage buffer
+// is a loop over the SIMD lanes, so what counts is the number of loads.
 @group(0) @binding(3) var<storage, read> table: array<vec4<real>>;
 // Per closed loop, eight vec4: (e1, sum), (ė1, sum compensation), (μ, alive), (e2(0), _),
 // and the Kahan compensations of e1, ė1 and μ.
@@ -75,11 +78,12 @@ struct Segment {
 // MRSE per closed loop; −1 marks a diverged run (+∞ on the host).
 @group(0) @binding(5) var<storage, read_write> fitness: array<real>;
 @group(0) @binding(6) var<storage, read> plants: array<PlantParams>;
-// Per plant and step n, TAU_NOM_RECORD vec4: τ_nom(t_n), τ_nom(t_n + h/2) − τ_nom(t_n),
-// τ_nom(t_n+1) − τ_nom(t_n), with τ_nom the plant's inverse dynamics on the reference.
+// Per plant and step n, TAU_NOM_RECORD vec4: τ_nom(t_n + h/2) − τ_nom(t_n) and
+// τ_nom(t_n+1) − τ_nom(t_n) with τ_nom(t_n+1) in their w and in the third's x, τ_nom being the
+// plant's inverse dynamics on the reference (τ_nom(0) is in PlantParams).
 @group(0) @binding(7) var<storage, read> tau_nom_table: array<vec4<real>>;
 
-const RECORD: u32 = 17u;
+const RECORD: u32 = 13u;
 const TAU_NOM_RECORD: u32 = 3u;
 
 // This invocation's plant, and where its records start in `tau_nom_table`.
@@ -88,6 +92,25 @@ var<private> tau_nom_base: u32;
 
 // sin and cos of q_d at one stage time.
 struct RefTrig { s: vec3<real>, c: vec3<real> }
+
+// The reference at one node t_n, where one RK4 step ends and the next begins.
+struct Node { qd_dot: vec3<real>, qd_ddot: vec3<real>, trig: RefTrig }
+
+// Four vec3 from three vec4 (a, b, c in xyz, d in the w's).
+struct Vec3x4 { a: vec3<real>, b: vec3<real>, c: vec3<real>, d: vec3<real> }
+
+fn vec3x4(i: u32) -> Vec3x4 {
+    let x = table[i];
+    let y = table[i + 1u];
+    let z = table[i + 2u];
+    return Vec3x4(x.xyz, y.xyz, z.xyz, vec3<real>(x.w, y.w, z.w));
+}
+
+// Record n's node t_n: (sin q_d, cos q_d, q̈_d | q̇_d).
+fn node_at(n: u32) -> Node {
+    let v = vec3x4(RECORD * n);
+    return Node(v.d, v.c, RefTrig(v.a, v.b));
+}
 
 // The reference over one RK4 step, t_n to t_n+1 = t_n + h (record n, and record n + 1 for t_n+1).
 struct StepReference {
@@ -107,28 +130,31 @@ struct StepReference {
     dd2: vec3<real>, dd3: vec3<real>, dd4: vec3<real>, dd5: vec3<real>,
     qd1: vec3<real>,       // q_d(t_n+1) and τ_nom(t_n+1), for the divergence test
     tau_nom1: vec3<real>,
+    node1: Node,           // t_n+1, the next step's node0
 }
 
-fn step_reference(n: u32) -> StepReference {
+// Step n, given its first node (the previous step's node1, or node_at(n) for the first step
+// of a dispatch): record n's half-step values, defects and q_d(t_n+1), and record n + 1's node.
+fn step_reference(n: u32, node0: Node) -> StepReference {
     let b = RECORD * n;
-    let nx = b + RECORD;
+    let half = vec3x4(b + 3u);
+    let de = vec3x4(b + 6u);
+    let dd = vec3x4(b + 9u);
+    let qd1 = table[b + 12u].xyz;
+    let node1 = node_at(n + 1u);
     let p = tau_nom_base + TAU_NOM_RECORD * n;
+    let t0 = tau_nom_table[p];
+    let t1 = tau_nom_table[p + 1u];
+    let t2 = tau_nom_table[p + 2u].x;
     return StepReference(
-        table[b + 1u].xyz, table[b + 2u].xyz, table[nx + 1u].xyz,
-        table[b + 3u].xyz, table[b + 4u].xyz, table[nx + 3u].xyz,
-        RefTrig(table[b + 5u].xyz, table[b + 6u].xyz),
-        RefTrig(table[b + 7u].xyz, table[b + 8u].xyz),
-        RefTrig(table[nx + 5u].xyz, table[nx + 6u].xyz),
-        tau_nom_table[p + 1u].xyz, tau_nom_table[p + 2u].xyz,
-        table[b + 9u].xyz, table[b + 10u].xyz, table[b + 11u].xyz, table[b + 12u].xyz,
-        table[b + 13u].xyz, table[b + 14u].xyz, table[b + 15u].xyz, table[b + 16u].xyz,
-        table[nx].xyz, tau_nom_table[p + TAU_NOM_RECORD].xyz,
+        node0.qd_dot, half.d, node1.qd_dot,
+        node0.qd_ddot, half.c, node1.qd_ddot,
+        node0.trig, RefTrig(half.a, half.b), node1.trig,
+        t0.xyz, t1.xyz,
+        de.a, de.b, de.c, de.d, dd.a, dd.b, dd.c, dd.d,
+        qd1, vec3<real>(t0.w, t1.w, t2),
+        node1,
     );
-}
-
-// τ_nom(t_n) of record n.
-fn tau_nom_at(n: u32) -> vec3<real> {
-    return tau_nom_table[tau_nom_base + TAU_NOM_RECORD * n].xyz;
 }
 
 // A joint-space vector, one `lane` per joint: joint j of each of the invocation's loops.
@@ -277,7 +303,7 @@ fn kinematics(r: RefTrig, e1: J3) -> Kinematics {
     let dc1 = cos_drop(a.s1, a.c1, e_1);
     let dc12 = cos_drop(a.s12, a.c12, e_12);
     let dc123 = cos_drop(a.s123, a.c123, e_123);
-    let gc1 = plant.d56_gc12.z; let gc2 = plant.d56_gc12.w; let gc3 = plant.gc3.x;
+    let gc1 = plant.d56_gc12.z; let gc2 = plant.d56_gc12.w; let gc3 = plant.gc3_tau0.x;
     let dg = J3(
         gc1 * dc1 + gc2 * dc12 + gc3 * dc123,
         gc2 * dc12 + gc3 * dc123,
@@ -458,7 +484,7 @@ fn load_loop(l: Lanes, g: GainLanes) -> Loop {
         let e1_dot = Acc(j3(plant.e1_dot_0.xyz), zero);
         let e2_0 = add(e1_dot.x, scale(g.alpha1, e1.x));
         // ν(0) = 0.
-        let mu = Acc(sub_ref(scale(-(g.ks + ONE), e2_0), tau_nom_at(segment.step0 - segment.table_step0)), zero);
+        let mu = Acc(sub_ref(scale(-(g.ks + ONE), e2_0), plant.gc3_tau0.yzw), zero);
         return Loop(e1, e1_dot, mu, lane(ZERO), lane(ZERO), lane(ONE), e2_0);
     }
     let s0 = load_field(l, 0u);
@@ -578,12 +604,16 @@ fn closed_loop(@builtin(workgroup_id) wid: vec3<u32>,
         b = load_loop(lb, gb);
     }
     let law_b = rise_law(gb, b);
+    let n0 = segment.step0 - segment.table_step0;
+    // The reference at the step's first node: loaded once, then handed on from step to step.
+    var node = node_at(n0);
     for (var k = 0u; k < segment.steps; k++) {
         if (!any(a.alive > lane(HALF)) && (GROUPS == 1u || !any(b.alive > lane(HALF)))) {
             break;
         }
         // A dead run stays dead (advance keeps alive = 0); its other fields are not used again.
-        let r = step_reference(segment.step0 + k - segment.table_step0);
+        let r = step_reference(n0 + k, node);
+        node = r.node1;
         a = advance(law_a, a, r);
         if (GROUPS > 1u) {
             b = advance(law_b, b, r);

@@ -377,7 +377,7 @@ const TABLE_STEPS: u64 = 16_384;
 /// Workgroup size of the sin_cos check kernel.
 const WORKGROUP: u32 = 64;
 /// vec4 per step in the reference table (`RECORD` in the shader).
-const RECORD: usize = 17;
+const RECORD: usize = 13;
 /// vec4 per plant and step in the τ_nom table (`TAU_NOM_RECORD` in the shader).
 const TAU_NOM_RECORD: usize = 3;
 /// vec4 per plant in the plants buffer (`PlantParams` in the shader).
@@ -399,6 +399,18 @@ struct Buffers {
     fitness: wgpu::Buffer,
     staging: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
+}
+
+/// τ_nom(t) = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + G(q_d) + τ_d: the plant's inverse dynamics on
+/// the reference (what ν learns), in f64.
+fn tau_nom(cl: &ClosedLoop, t: f64) -> [f64; 3] {
+    let r = cl.scenario.reference(t);
+    let qd_ddot = cl.scenario.desired.second_derivative(t);
+    let trig = Trig::new(&r.qd);
+    let m = inertia_matrix(&cl.plant, &r.qd) * Vector3::from(qd_ddot);
+    let cq = coriolis_times_qdot(&cl.plant, &trig, &r.qd_dot);
+    let g = gravity(&cl.plant, &trig);
+    std::array::from_fn(|j| m[j] + cq[j] + g[j] + r.tau_d[j])
 }
 
 /// The closed loops of a batch, in WGSL.
@@ -495,6 +507,7 @@ impl GpuEvaluator {
                 let r0 = cl.scenario.reference(0.0);
                 let e1_0: [f64; 3] = std::array::from_fn(|j| r0.qd[j] - q0[j]);
                 let e1_dot_0: [f64; 3] = std::array::from_fn(|j| r0.qd_dot[j] - qdot0[j]);
+                let tau0 = tau_nom(cl, 0.0);
                 [
                     pl.d[0],
                     pl.d[1],
@@ -505,9 +518,9 @@ impl GpuEvaluator {
                     pl.gc[0],
                     pl.gc[1], //
                     pl.gc[2],
-                    0.0,
-                    0.0,
-                    0.0, //
+                    tau0[0],
+                    tau0[1],
+                    tau0[2], //
                     e1_0[0],
                     e1_0[1],
                     e1_0[2],
@@ -670,56 +683,60 @@ impl GpuEvaluator {
         let simpson = |x0: [f64; 3], xh: [f64; 3], x1: [f64; 3]| {
             std::array::from_fn::<f64, 3, _>(|j| (x0[j] + 4.0 * xh[j] + x1[j]) / 6.0)
         };
+        // Four 3-vectors as three vec4: a, b, c in xyz, d in the w's (`vec3x4` in the shader).
+        let push4 = |v: &mut Vec<f64>, [a, b, c, d]: [[f64; 3]; 4]| {
+            for (x, w) in [(a, d[0]), (b, d[1]), (c, d[2])] {
+                v.extend_from_slice(&x);
+                v.push(w);
+            }
+        };
         let mut v = Vec::with_capacity(records * RECORD * 4);
         for k in 0..records {
             let (qd0, v0, a0, s0, c0) = node[k];
             let (qdh, vh, ah, sh, ch) = half[k];
             let (qd1, v1, a1, _, _) = node[k + 1];
-            let record: [[f64; 3]; RECORD] = [
-                qd0,
-                v0,
-                vh,
-                a0,
-                ah,
-                s0,
-                c0,
-                sh,
-                ch,
-                defect(qdh, qd0, 0.5 * h, v0),
-                defect(qdh, qd0, 0.5 * h, vh),
-                defect(qd1, qd0, h, vh),
-                defect(qd1, qd0, h, simpson(v0, vh, v1)),
-                defect(vh, v0, 0.5 * h, a0),
-                defect(vh, v0, 0.5 * h, ah),
-                defect(v1, v0, h, ah),
-                defect(v1, v0, h, simpson(a0, ah, a1)),
-            ];
-            for a in record {
-                push(&mut v, a);
-            }
+            push4(&mut v, [s0, c0, a0, v0]);
+            push4(&mut v, [sh, ch, ah, vh]);
+            push4(
+                &mut v,
+                [
+                    defect(qdh, qd0, 0.5 * h, v0),
+                    defect(qdh, qd0, 0.5 * h, vh),
+                    defect(qd1, qd0, h, vh),
+                    defect(qd1, qd0, h, simpson(v0, vh, v1)),
+                ],
+            );
+            push4(
+                &mut v,
+                [
+                    defect(vh, v0, 0.5 * h, a0),
+                    defect(vh, v0, 0.5 * h, ah),
+                    defect(v1, v0, h, ah),
+                    defect(v1, v0, h, simpson(a0, ah, a1)),
+                ],
+            );
+            push(&mut v, qd1);
         }
-        // Per plant: τ_nom = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + G(q_d) + τ_d, its own τ_d.
+        debug_assert_eq!(v.len(), records * RECORD * 4);
+        // Per plant: τ_nom(t_n + h/2) − τ_nom(t_n) and τ_nom(t_n+1) − τ_nom(t_n), with
+        // τ_nom(t_n+1) in their w and the third vec4's x.
         let per_plant: Vec<Vec<f64>> = self
             .ensemble
             .loops
             .par_iter()
             .map(|cl| {
-                let tau_nom = |t: &f64| -> [f64; 3] {
-                    let r = cl.scenario.reference(*t);
-                    let qd_ddot = cl.scenario.desired.second_derivative(*t);
-                    let trig = Trig::new(&r.qd);
-                    let m = inertia_matrix(&cl.plant, &r.qd) * Vector3::from(qd_ddot);
-                    let cq = coriolis_times_qdot(&cl.plant, &trig, &r.qd_dot);
-                    let g = gravity(&cl.plant, &trig);
-                    std::array::from_fn(|j| m[j] + cq[j] + g[j] + r.tau_d[j])
-                };
-                let node: Vec<[f64; 3]> = nodes.iter().map(tau_nom).collect();
-                let half: Vec<[f64; 3]> = halves.iter().map(tau_nom).collect();
+                let node: Vec<[f64; 3]> = nodes.iter().map(|&t| tau_nom(cl, t)).collect();
+                let half: Vec<[f64; 3]> = halves.iter().map(|&t| tau_nom(cl, t)).collect();
                 let mut w = Vec::with_capacity(records * TAU_NOM_RECORD * 4);
                 for k in 0..records {
-                    push(&mut w, node[k]);
-                    push(&mut w, diff(half[k], node[k]));
-                    push(&mut w, diff(node[k + 1], node[k]));
+                    let [dh, d1, next] = [
+                        diff(half[k], node[k]),
+                        diff(node[k + 1], node[k]),
+                        node[k + 1],
+                    ];
+                    w.extend_from_slice(&[dh[0], dh[1], dh[2], next[0]]);
+                    w.extend_from_slice(&[d1[0], d1[1], d1[2], next[1]]);
+                    w.extend_from_slice(&[next[2], 0.0, 0.0, 0.0]);
                 }
                 w
             })
