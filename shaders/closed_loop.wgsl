@@ -9,7 +9,8 @@
 //   e1 = q_d − q and ė1 = q̇_d − q̇ instead of q and q̇;
 //   μ = ν − (ks+1) e2(0) − τ_nom(t) instead of ν, with τ_nom the reference's inverse dynamics
 //   M(q_d)q̈_d + C(q_d,q̇_d)q̇_d + G(q_d) + τ_d (what ν learns: ≈ 20 N·m);
-//   M, C and G as changes from their values on the reference, by angle-difference identities;
+//   M and G as changes from their values on the reference, by angle-difference identities
+//   (C(q,q̇)q̇, small beside G and τ, as the difference of the two products);
 //   sin/cos of q from those of q_d and of e1/2.
 // An RK4 stage x + c·h·k of q-RK4 becomes, for e1,
 //   e1 + c·h·ė1(k) + D,   D = [q_d(t + c·h) − q_d(t)] − c·h·q̇_d(t_k),
@@ -40,6 +41,7 @@
 
 struct Params {
     dt_bound_inv_n: vec4<real>, // dt, divergence bound, 1/N, unused
+    sixth: vec4<real>,          // dt/6 rounded to `real` (hi), dt/6 − hi (lo), unused, unused
 }
 
 // One plant of the ensemble (robot.rs's Plant and the scenario's initial state).
@@ -83,7 +85,7 @@ struct Segment {
 // plant's inverse dynamics on the reference (τ_nom(0) is in PlantParams).
 @group(0) @binding(7) var<storage, read> tau_nom_table: array<vec4<real>>;
 
-const RECORD: u32 = 13u;
+const RECORD: u32 = 10u;
 const TAU_NOM_RECORD: u32 = 3u;
 
 // This invocation's plant, and where its records start in `tau_nom_table`.
@@ -135,13 +137,24 @@ struct StepReference {
 
 // Step n, given its first node (the previous step's node1, or node_at(n) for the first step
 // of a dispatch): record n's half-step values, defects and q_d(t_n+1), and record n + 1's node.
+// The defects of stages 3 and 4 follow from those of stage 2 and of the update:
+//   D3 = D2 + (h/2)(q̇_d(t_n) − q̇_d(t_n + h/2)),  D4 = D5 + h (S − q̇_d(t_n + h/2)),
+// S = (q̇_d(t_n) + 4 q̇_d(t_n + h/2) + q̇_d(t_n+1)) / 6, and the same for q̇_d with q̈_d. Their
+// rounding only moves the points where stages 3 and 4 are evaluated (by ~1e-11 in f32), not
+// what the update adds up.
 fn step_reference(n: u32, node0: Node) -> StepReference {
     let b = RECORD * n;
     let half = vec3x4(b + 3u);
-    let de = vec3x4(b + 6u);
-    let dd = vec3x4(b + 9u);
-    let qd1 = table[b + 12u].xyz;
+    let d = vec3x4(b + 6u);   // D2 and D5 of q_d (a, b), of q̇_d (c, d)
+    let q = table[b + 9u];
+    let qd1 = q.xyz;
     let node1 = node_at(n + 1u);
+    let h = params.dt_bound_inv_n.x;
+    let hh = HALF * h;
+    let de3 = d.a + hh * (node0.qd_dot - half.d);
+    let de4 = d.b + h * ((node0.qd_dot + 4.0 * half.d + node1.qd_dot) / SIX - half.d);
+    let dd3 = d.c + hh * (node0.qd_ddot - half.c);
+    let dd4 = d.d + h * ((node0.qd_ddot + 4.0 * half.c + node1.qd_ddot) / SIX - half.c);
     let p = tau_nom_base + TAU_NOM_RECORD * n;
     let t0 = tau_nom_table[p];
     let t1 = tau_nom_table[p + 1u];
@@ -151,7 +164,7 @@ fn step_reference(n: u32, node0: Node) -> StepReference {
         node0.qd_ddot, half.c, node1.qd_ddot,
         node0.trig, RefTrig(half.a, half.b), node1.trig,
         t0.xyz, t1.xyz,
-        de.a, de.b, de.c, de.d, dd.a, dd.b, dd.c, dd.d,
+        d.a, de3, de4, d.b, d.c, dd3, dd4, d.d,
         qd1, vec3<real>(t0.w, t1.w, t2),
         node1,
     );
@@ -205,25 +218,26 @@ fn inertia(t: Trig) -> Inertia {
     );
 }
 
-// C(q, w) v with C_ij as printed (C is linear in its velocity argument w);
-// coriolis_times_qdot of robot.rs is coriolis(t, q̇, q̇).
-fn coriolis(t: Trig, w: J3, v: J3) -> J3 {
+// C(q, q̇) q̇: coriolis_times_qdot of robot.rs, the same vector with its products grouped
+// (26 operations against the 54 of C's entries as printed times q̇). With A = d4 s2,
+// B = d5 s23, D = d6 s3, w12 = q̇1 + q̇2, w123 = w12 + q̇3:
+//   h1 = −A q̇2 (q̇1 + w12) − B (q̇2 + q̇3)(q̇1 + w123) − D q̇3 (w12 + w123),
+//   h2 = (A + B) q̇1² − D q̇3 (w12 + w123),
+//   h3 = B q̇1² + D w12².
+// (`shader_groupings_match_printed` in robot.rs checks the grouping.)
+fn coriolis_times_qdot(t: Trig, w: J3) -> J3 {
     let d4 = plant.d1234.w; let d5 = plant.d56_gc12.x; let d6 = plant.d56_gc12.y;
-    let w1 = w.x; let w2 = w.y; let w3 = w.z;
-    let w12 = w1 + w2;
-    let w123 = w12 + w3;
-    let c11 = -w2 * d4 * t.s2 - d5 * t.s23 * (w2 + w3) - d6 * t.s3 * w3;
-    let c12 = -d4 * t.s2 * w12 - d5 * t.s23 * w123 - d6 * t.s3 * w3;
-    let c13 = -(d5 * t.s23 + d6 * t.s3) * w123;
-    let c21 = (d4 * t.s2 + d5 * t.s23) * w1 - d6 * t.s3 * w3;
-    let c22 = -d6 * t.s3 * w3;
-    let c23 = -d6 * t.s3 * w123;
-    let c31 = d5 * t.s23 * w1 + d6 * t.s3 * w12;
-    let c32 = d6 * t.s3 * w12;
+    let a = d4 * t.s2;
+    let b = d5 * t.s23;
+    let d = d6 * t.s3;
+    let w12 = w.x + w.y;
+    let w123 = w12 + w.z;
+    let p = d * (w.z * (w12 + w123));
+    let w11 = w.x * w.x;
     return J3(
-        c11 * v.x + c12 * v.y + c13 * v.z,
-        c21 * v.x + c22 * v.y + c23 * v.z,
-        c31 * v.x + c32 * v.y,
+        -(a * (w.y * (w.x + w12)) + b * ((w.y + w.z) * (w.x + w123)) + p),
+        (a + b) * w11 - p,
+        b * w11 + d * (w12 * w12),
     );
 }
 
@@ -312,18 +326,21 @@ fn kinematics(r: RefTrig, e1: J3) -> Kinematics {
     return Kinematics(t, td, dt, dg);
 }
 
-// [M(q) − M(q_d)] v: M is affine in c2, c3, c23.
+// [M(q) − M(q_d)] v: M is affine in c2, c3, c23, so this is Δc2·u2 + Δc23·u23 + Δc3·u3 with
+// u2 = d4 (2v1 + v2, v1, 0), u23 = d5 (2v1 + v2 + v3, v1, v1), u3 = d6 (w, w, v1 + v2),
+// w = 2v1 + 2v2 + v3: vectors of the reference alone (v = q̈_d), the same for every loop
+// (`shader_groupings_match_printed` in robot.rs checks the grouping).
 fn inertia_change_times(dt: Trig, v: vec3<real>) -> J3 {
     let d4 = plant.d1234.w; let d5 = plant.d56_gc12.x; let d6 = plant.d56_gc12.y;
-    let m11 = TWO * d4 * dt.c2 + TWO * d5 * dt.c23 + TWO * d6 * dt.c3;
-    let m12 = d4 * dt.c2 + d5 * dt.c23 + TWO * d6 * dt.c3;
-    let m13 = d5 * dt.c23 + d6 * dt.c3;
-    let m22 = TWO * d6 * dt.c3;
-    let m23 = d6 * dt.c3;
+    let v1 = TWO * v.x + v.y;
+    let w = v1 + v.y + v.z;
+    let u2x = d4 * v1; let u2y = d4 * v.x;
+    let u23x = d5 * (v1 + v.z); let u23y = d5 * v.x;
+    let u3x = d6 * w; let u3z = d6 * (v.x + v.y);
     return J3(
-        m11 * v.x + m12 * v.y + m13 * v.z,
-        m12 * v.x + m22 * v.y + m23 * v.z,
-        m13 * v.x + m23 * v.y,
+        dt.c2 * u2x + dt.c23 * u23x + dt.c3 * u3x,
+        dt.c2 * u2y + dt.c23 * u23y + dt.c3 * u3x,
+        dt.c23 * u23y + dt.c3 * u3z,
     );
 }
 
@@ -331,12 +348,12 @@ fn inertia_change_times(dt: Trig, v: vec3<real>) -> J3 {
 // as a change from the reference's inverse dynamics τ_nom = M(q_d)q̈_d + C(q_d,q̇_d)q̇_d +
 // G(q_d) + τ_d:
 //   M(q) ë1 = [M(q) − M(q_d)] q̈_d + [C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d] + [G(q) − G(q_d)] − (τ − τ_nom),
-// where, with q̇ = q̇_d − ė1 and C linear in its velocity argument,
-//   C(q,q̇)q̇ − C(q_d,q̇_d)q̇_d = C_{q−q_d}(q̇)q̇ − C_{q_d}(q̇)ė1 − C_{q_d}(ė1)q̇_d.
-fn error_dynamics(k: Kinematics, qdot: J3, qd_dot: vec3<real>, e1_dot: J3,
-                  qd_ddot: vec3<real>, tau_minus_nom: J3) -> J3 {
-    let dcq = sub(sub(coriolis(k.dt, qdot, qdot), coriolis(k.td, qdot, e1_dot)),
-                  coriolis(k.td, e1_dot, j3(qd_dot)));
+// The Coriolis change is the difference of the two products themselves: they are small
+// (d4..d6 times squared velocities) against G and τ, whose changes have to be formed from
+// small numbers to keep f32's rounding at the size of the tracking error.
+fn error_dynamics(k: Kinematics, qdot: J3, qd_dot: vec3<real>, qd_ddot: vec3<real>,
+                  tau_minus_nom: J3) -> J3 {
+    let dcq = sub(coriolis_times_qdot(k.t, qdot), coriolis_times_qdot(k.td, j3(qd_dot)));
     let b = sub(add(add(inertia_change_times(k.dt, qd_ddot), dcq), k.dg), tau_minus_nom);
     return solve_inertia(inertia(k.t), b);
 }
@@ -345,8 +362,9 @@ fn error_dynamics(k: Kinematics, qdot: J3, qd_dot: vec3<real>, e1_dot: J3,
 
 struct RiseLaw { ks1: lane, alpha1: lane, alpha2: lane, beta1: lane, e2_0: J3 }
 
-fn sgn(x: lane) -> lane {
-    return select(lane(ZERO), lane(ONE), x > lane(ZERO)) - select(lane(ZERO), lane(ONE), x < lane(ZERO));
+// b·sgn(x) (sgn 0 = 0, NaN too), by selects.
+fn times_sgn(b: lane, x: lane) -> lane {
+    return select(select(lane(ZERO), b, x > lane(ZERO)), -b, x < lane(ZERO));
 }
 
 // τ − τ_nom = (ks+1) e2 + μ   (eq. 8 with ν = μ + (ks+1) e2(0) + τ_nom).
@@ -356,8 +374,8 @@ fn torque(law: RiseLaw, e2: J3, mu: J3) -> J3 {
 
 fn nu_dot(law: RiseLaw, e2: J3) -> J3 {
     let ka = law.ks1 * law.alpha2;
-    return J3(ka * e2.x + law.beta1 * sgn(e2.x), ka * e2.y + law.beta1 * sgn(e2.y),
-              ka * e2.z + law.beta1 * sgn(e2.z));
+    return J3(ka * e2.x + times_sgn(law.beta1, e2.x), ka * e2.y + times_sgn(law.beta1, e2.y),
+              ka * e2.z + times_sgn(law.beta1, e2.z));
 }
 
 // ---- sim.rs -----------------------------------------------------------------------------
@@ -370,7 +388,7 @@ struct Rate { e1_dot: J3, e1_ddot: J3, nu: J3 }
 fn closed_loop_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>, x: Stage) -> Rate {
     let e2 = add(x.e1_dot, scale(law.alpha1, x.e1));
     let tau = torque(law, e2, x.mu);
-    let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, x.e1_dot, qd_ddot, tau);
+    let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, qd_ddot, tau);
     return Rate(x.e1_dot, e1_ddot, nu_dot(law, e2));
 }
 
@@ -388,16 +406,16 @@ fn stage(x: Stage, d: Increment, qd_dot: vec3<real>) -> Stage {
     return Stage(ref_sub(qd_dot, e1_dot), add(x.e1, d.e1), e1_dot, add(x.mu, d.mu));
 }
 
-// (k1 + 2·k2 + 2·k3 + k4) / 6 of one component.
-fn rk4_mean(k1: lane, k2: lane, k3: lane, k4: lane) -> lane {
-    return (k1 + TWO * k2 + TWO * k3 + k4) / SIX;
+// k1 + 2·k2 + 2·k3 + k4 of one component.
+fn rk4_sum(k1: lane, k2: lane, k3: lane, k4: lane) -> lane {
+    return k1 + TWO * k2 + TWO * k3 + k4;
 }
-fn rk4_mean3(k1: J3, k2: J3, k3: J3, k4: J3) -> J3 {
-    return J3(rk4_mean(k1.x, k2.x, k3.x, k4.x), rk4_mean(k1.y, k2.y, k3.y, k4.y),
-              rk4_mean(k1.z, k2.z, k3.z, k4.z));
+fn rk4_sum3(k1: J3, k2: J3, k3: J3, k4: J3) -> J3 {
+    return J3(rk4_sum(k1.x, k2.x, k3.x, k4.x), rk4_sum(k1.y, k2.y, k3.y, k4.y),
+              rk4_sum(k1.z, k2.z, k3.z, k4.z));
 }
 
-fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Increment {
+fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real, sixth: vec2<real>) -> Increment {
     let hh = HALF * h;
     let k1 = closed_loop_rhs(law, r.trig0, r.qd_dot0, r.qd_ddot0, x);
     let x2 = stage(x, increment(hh, k1, r.de2, r.dd2, r.dtau_nom_h), r.qd_doth);
@@ -407,11 +425,15 @@ fn rk4_step(law: RiseLaw, r: StepReference, x: Stage, h: real) -> Increment {
     let x4 = stage(x, increment(h, k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
     let k4 = closed_loop_rhs(law, r.trig1, r.qd_dot1, r.qd_ddot1, x4);
     let k = Rate(
-        rk4_mean3(k1.e1_dot, k2.e1_dot, k3.e1_dot, k4.e1_dot),
-        rk4_mean3(k1.e1_ddot, k2.e1_ddot, k3.e1_ddot, k4.e1_ddot),
-        rk4_mean3(k1.nu, k2.nu, k3.nu, k4.nu),
+        rk4_sum3(k1.e1_dot, k2.e1_dot, k3.e1_dot, k4.e1_dot),
+        rk4_sum3(k1.e1_ddot, k2.e1_ddot, k3.e1_ddot, k4.e1_ddot),
+        rk4_sum3(k1.nu, k2.nu, k3.nu, k4.nu),
     );
-    return increment(h, k, r.de5, r.dd5, r.dtau_nom_1);
+    // x + (h/6)(k1 + 2·k2 + 2·k3 + k4) as in sim.rs, h/6 rounded once on the host (hi). For μ
+    // its rounding error (lo) is added back: ν̇ is of the size of τ's rate, and one rounding
+    // of h/6, the same at every step, would add up in μ over the run.
+    let d = increment(sixth.x, k, r.de5, r.dd5, r.dtau_nom_1);
+    return Increment(d.e1, d.e1_dot, add(d.mu, scale(lane(sixth.y), k.nu)));
 }
 
 // Compensated (Kahan) accumulation: x += d, carrying the rounding error in c.
@@ -531,7 +553,7 @@ fn norm(v: J3) -> lane {
 fn advance(law: RiseLaw, s: Loop, r: StepReference) -> Loop {
     let h = params.dt_bound_inv_n.x;
     let x = Stage(ref_sub(r.qd_dot0, s.e1_dot.x), s.e1.x, s.e1_dot.x, s.mu.x);
-    let d = rk4_step(law, r, x, h);
+    let d = rk4_step(law, r, x, h, params.sixth.xy);
     let e1 = accumulate(s.e1, d.e1);
     let e1_dot = accumulate(s.e1_dot, d.e1_dot);
     let mu = accumulate(s.mu, d.mu);

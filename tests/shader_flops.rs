@@ -157,17 +157,22 @@ fn shader_flops_per_particle_step() {
     ] {
         let (m, info) = module(prelude);
         let count = |f: &str| flops(&m, &info, function(&m, f));
-        let step = count("advance");
+        // advance (one RK4 step, the divergence test, the MRSE term) and step_reference (the
+        // reference's stage defects it derives): with one loop per invocation, both are per
+        // particle-step.
+        let step = count("advance") + count("step_reference");
         eprintln!(
-            "shader {name} flops: one particle-step (advance) {step}; rk4_step {}, \
-             closed_loop_rhs {}, kinematics {}, sin_cos {}, error_dynamics {}, coriolis {}, \
+            "shader {name} flops: one particle-step (advance + step_reference) {step}; \
+             step_reference {}, rk4_step {}, \
+             closed_loop_rhs {}, kinematics {}, sin_cos {}, error_dynamics {}, coriolis_times_qdot {}, \
              solve_inertia {}",
+            count("step_reference"),
             count("rk4_step"),
             count("closed_loop_rhs"),
             count("kinematics"),
             count("sin_cos"),
             count("error_dynamics"),
-            count("coriolis"),
+            count("coriolis_times_qdot"),
             count("solve_inertia"),
         );
         // Four right-hand sides per RK4 step, as in the CPU reference.

@@ -72,11 +72,12 @@ impl Precision {
 }
 
 /// Floating-point operations of one particle-step of the shader (one RK4 step of the
-/// deviation form, the divergence test and the MRSE term) with the f32 and the f64 prelude,
+/// deviation form, the divergence test, the MRSE term and the stage defects derived from the
+/// table) with the f32 and the f64 prelude,
 /// counted in its IR by `tests/shader_flops.rs` with the rules of the CPU count; the CPU
 /// reference's is [`crate::sim::FLOPS_PER_PARTICLE_STEP`].
-pub const SHADER_F32_FLOPS_PER_PARTICLE_STEP: u64 = 2231;
-pub const SHADER_F64_FLOPS_PER_PARTICLE_STEP: u64 = 2459;
+pub const SHADER_F32_FLOPS_PER_PARTICLE_STEP: u64 = 1773;
+pub const SHADER_F64_FLOPS_PER_PARTICLE_STEP: u64 = 2001;
 
 /// How the GPU backend is set up.
 #[derive(Clone, Debug)]
@@ -377,7 +378,7 @@ const TABLE_STEPS: u64 = 16_384;
 /// Workgroup size of the sin_cos check kernel.
 const WORKGROUP: u32 = 64;
 /// vec4 per step in the reference table (`RECORD` in the shader).
-const RECORD: usize = 13;
+const RECORD: usize = 10;
 /// vec4 per plant and step in the τ_nom table (`TAU_NOM_RECORD` in the shader).
 const TAU_NOM_RECORD: usize = 3;
 /// vec4 per plant in the plants buffer (`PlantParams` in the shader).
@@ -492,10 +493,20 @@ impl GpuEvaluator {
         // Params and PlantParams: see the shader.
         let m = ensemble.plants();
         let cl = ensemble.first();
+        // dt/6 in two parts: the nearest `real` and what that rounding leaves off.
+        let sixth = cl.scenario.dt / 6.0;
+        let sixth_hi = match p {
+            Precision::F32 => f64::from(sixth as f32),
+            Precision::F64 => sixth,
+        };
         let params = [
             cl.scenario.dt,
             cl.scenario.divergence_bound,
             1.0 / cl.steps() as f64,
+            0.0,
+            sixth_hi,
+            sixth - sixth_hi,
+            0.0,
             0.0,
         ];
         let plant_params: Vec<f64> = ensemble
@@ -697,21 +708,13 @@ impl GpuEvaluator {
             let (qd1, v1, a1, _, _) = node[k + 1];
             push4(&mut v, [s0, c0, a0, v0]);
             push4(&mut v, [sh, ch, ah, vh]);
+            // Stages 2 and the update; the shader derives 3 and 4 from them.
             push4(
                 &mut v,
                 [
                     defect(qdh, qd0, 0.5 * h, v0),
-                    defect(qdh, qd0, 0.5 * h, vh),
-                    defect(qd1, qd0, h, vh),
                     defect(qd1, qd0, h, simpson(v0, vh, v1)),
-                ],
-            );
-            push4(
-                &mut v,
-                [
                     defect(vh, v0, 0.5 * h, a0),
-                    defect(vh, v0, 0.5 * h, ah),
-                    defect(v1, v0, h, ah),
                     defect(v1, v0, h, simpson(a0, ah, a1)),
                 ],
             );

@@ -353,6 +353,46 @@ mod tests {
         }
     }
 
+    /// The shader (`shaders/closed_loop.wgsl`) groups two products differently from this
+    /// file; the same groupings here, against the printed forms.
+    #[test]
+    fn shader_groupings_match_printed() {
+        let p = plant();
+        let [_, _, _, d4, d5, d6] = p.d;
+        for (k, q) in grid().into_iter().step_by(5).enumerate() {
+            let w = [0.3 - q[2], 1.1 + q[0], -0.7 * q[1]];
+            let t = Trig::new(&q);
+            // coriolis_times_qdot: A = d4 s2, B = d5 s23, D = d6 s3.
+            let (a, b, d) = (d4 * t.s2, d5 * t.s23, d6 * t.s3);
+            let w12 = w[0] + w[1];
+            let w123 = w12 + w[2];
+            let pp = d * (w[2] * (w12 + w123));
+            let w11 = w[0] * w[0];
+            let grouped = [
+                -(a * (w[1] * (w[0] + w12)) + b * ((w[1] + w[2]) * (w[0] + w123)) + pp),
+                (a + b) * w11 - pp,
+                b * w11 + d * (w12 * w12),
+            ];
+            let printed = coriolis_times_qdot(&p, &t, &w);
+            // inertia_change_times: [M(q) − M(q0)] v as Δc2·u2 + Δc23·u23 + Δc3·u3.
+            let q0 = [0.2 * k as f64, -0.4, 0.9 - 0.1 * k as f64];
+            let t0 = Trig::new(&q0);
+            let (c2, c23, c3) = (t.c2 - t0.c2, t.c23 - t0.c23, t.c3 - t0.c3);
+            let v1 = 2.0 * w[0] + w[1];
+            let u3x = d6 * (v1 + w[1] + w[2]);
+            let change = [
+                c2 * d4 * v1 + c23 * d5 * (v1 + w[2]) + c3 * u3x,
+                c2 * d4 * w[0] + c23 * d5 * w[0] + c3 * u3x,
+                c23 * d5 * w[0] + c3 * d6 * (w[0] + w[1]),
+            ];
+            let full = (inertia_matrix(&p, &q) - inertia_matrix(&p, &q0)) * Vector3::from(w);
+            for i in 0..3 {
+                assert!((grouped[i] - printed[i]).abs() < 1e-12, "C q̇ at {q:?}");
+                assert!((change[i] - full[i]).abs() < 1e-12, "ΔM v at {q:?}");
+            }
+        }
+    }
+
     #[test]
     fn gravity_is_gradient_of_potential() {
         let p = plant();
