@@ -6,7 +6,11 @@ the process's anonymous executable memory (the JIT's code) with gdb, disassemble
 objdump, takes the largest backward branch (the step loop; its body is one RK4 step of every
 closed loop an invocation holds, on all SIMD lanes at once) and counts its instructions.
 A vector instruction covers one closed loop on every SIMD lane, so floating-point operations
-per particle-step = the body's vector FP instructions / loops per invocation.
+per particle-step = the body's vector FP instructions / loops per invocation. It also counts
+the loops inside the step loop: lavapipe (Mesa 22.3) turns every load from a storage buffer
+into a loop over the SIMD lanes with a bounds check per lane, so those are the shader's
+table loads per step, each run 8 times (its instruction counts are of the code, not of what
+runs).
 
     python3 benches/peers/lavapipe_jit.py [--precision f32|f64] [--loops-per-invocation 1|4]
 
@@ -85,10 +89,30 @@ def largest_loop(asm):
             lo = int(m.group(1), 16)
             if best is None or addr - lo > best[1] - best[0]:
                 best = (lo, addr)
-    return [(op, arg) for a, op, arg in ins if best and best[0] <= a <= best[1]] if best else None
+    return [(a, op, arg) for a, op, arg in ins if best and best[0] <= a <= best[1]] if best else None
+
+
+def inner_loops(body):
+    """Loops inside the step loop: the backward branches other than its own, those whose
+    ranges overlap merged into one loop. Lavapipe's loops over the SIMD lanes, one per load
+    from a storage buffer (each iterates 8 times)."""
+    lo = body[0][0]
+    spans = []
+    for addr, op, arg in body[:-1]:
+        m = re.match(r"0x([0-9a-f]+)", arg)
+        if op.startswith("j") and m and lo <= int(m.group(1), 16) < addr:
+            spans.append((int(m.group(1), 16), addr))
+    loops, end = 0, -1
+    for a, b in sorted(spans):
+        if a > end:
+            loops += 1
+        end = max(end, b)
+    return loops
 
 
 def report(body, lpi):
+    loops = inner_loops(body)
+    body = [(op, arg) for _, op, arg in body]
     ops = collections.Counter(op for op, _ in body)
     fp = {op: n for op, n in ops.items() if FP.match(op)}
     fma = sum(n for op, n in ops.items() if FMA.match(op))
@@ -100,6 +124,7 @@ def report(body, lpi):
     print(f"  vector FP arithmetic {nfp}: " + ", ".join(f"{k} {v}" for k, v in sorted(fp.items())))
     print(f"  FMA instructions {fma}; operands on zmm {regs('z')}, ymm {regs('y')}, xmm {regs('x')}")
     print(f"  stack (spill) loads {loads}, stores {stores}")
+    print(f"  loops inside the step loop (one per storage-buffer load, over the SIMD lanes): {loops}")
     print(f"  per particle-step: {nfp / lpi:.0f} FP operations, {len(body) / lpi:.0f} instructions")
 
 

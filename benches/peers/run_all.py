@@ -6,11 +6,12 @@
     python3 benches/peers/run_all.py [--quick] [--out benches/results]
 
 Runs, on this machine, in this order:
-  (each rise-pso and JAX figure: the fastest of 3 timed runs after a warm-up)
-  rise-pso bench --backend cpu            2000 x 10000, f64, --check
-  rise-pso bench --backend gpu            20000 x 2000, f32 and f64, --check (if wgpu finds an adapter)
+  three rounds of, each after its own warm-up (each figure: the fastest of its three rounds,
+  so that every side is timed in the same stretches of this shared machine's noise):
+    rise-pso bench --backend cpu          2000 x 10000, f64 (--check in the first round)
+    rise-pso bench --backend gpu          20000 x 2000, f32 and f64 (if wgpu finds an adapter)
+    jax_rise.py                           2000 x 10000 f64 and 20000 x 2000 f32, closed-form solve
   numpy_rise.py bench                     2000 x 1000, f64 (NumPy is slow: fewer steps, same per-step work)
-  jax_rise.py                             2000 x 10000 f64 and 20000 x 2000 f32, closed-form solve
   the paper's workload                    rise-pso tune --backend cpu (20 particles x 50 iterations x 10000 steps)
   a scaling sweep                         rise-pso bench at 1e2 .. 1e6 particles x 100 steps, cpu and gpu f32
                                           (fastest of 3 each)
@@ -30,10 +31,10 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = os.path.join(ROOT, "target", "release", "rise-pso")
 PEERS = os.path.join(ROOT, "benches", "peers")
-REPEAT = 3  # timed runs per figure (fastest kept); numpy_rise.py runs once
+ROUNDS = 3  # timed rounds per figure (fastest kept); numpy_rise.py runs once
 FLOPS_PER_PARTICLE_STEP = 1504  # src/sim.rs, counted by the test flops_per_particle_step
 # The shader's deviation form, counted in its IR by tests/shader_flops.rs (src/eval/gpu.rs).
-SHADER_FLOPS = {"f32": 2231, "f64": 2459}
+SHADER_FLOPS = {"f32": 1773, "f64": 2001}
 
 
 def flops_per_step(r):
@@ -73,17 +74,28 @@ def main():
     q = 10 if args.quick else 1
 
     adapters, f64 = has_gpu()
-    rows = []
-    # Every side: the fastest of REPEAT timed runs after a warm-up, so one hiccup of this
-    # shared machine does not decide a ratio.
-    rows.append(bench("cpu", 2000, 10000 // q, repeat=REPEAT))
+    # Every side: the fastest of ROUNDS rounds, one timed run each after a warm-up. The rounds
+    # interleave the sides, so that a slow stretch of this shared machine slows all of them
+    # and does not decide a ratio.
+    jobs = [lambda first: bench("cpu", 2000, 10000 // q, check=first)]
     if adapters:
-        rows.append(bench("gpu", 20000 // q, 2000, "f32", repeat=REPEAT))
+        jobs.append(lambda first: bench("gpu", 20000 // q, 2000, "f32", check=first))
         if f64:
-            rows.append(bench("gpu", 20000 // q, 2000, "f64", repeat=REPEAT))
-    rows.append(run_json([sys.executable, os.path.join(PEERS, "numpy_rise.py"), "bench", "--particles", "2000", "--steps", str(1000 // q)]))
-    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", "2000", "--steps", str(10000 // q), "--precision", "f64", "--repeat", str(REPEAT)]))
-    rows.append(run_json([sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", str(20000 // q), "--steps", "2000", "--precision", "f32", "--repeat", str(REPEAT)]))
+            jobs.append(lambda first: bench("gpu", 20000 // q, 2000, "f64", check=first))
+    for prec, particles, steps in [("f64", 2000, 10000 // q), ("f32", 20000 // q, 2000)]:
+        jobs.append(lambda first, prec=prec, particles=particles, steps=steps: run_json(
+            [sys.executable, os.path.join(PEERS, "jax_rise.py"), "--particles", str(particles),
+             "--steps", str(steps), "--precision", prec]))
+    rows = [None] * len(jobs)
+    for round in range(ROUNDS):
+        for i, job in enumerate(jobs):
+            r = job(round == 0)
+            if rows[i] is None:
+                rows[i] = r
+            elif r["particle_steps_per_second"] > rows[i]["particle_steps_per_second"]:
+                r["check"] = rows[i].get("check")
+                rows[i] = r
+    rows.insert(len(rows) - 2, run_json([sys.executable, os.path.join(PEERS, "numpy_rise.py"), "bench", "--particles", "2000", "--steps", str(1000 // q)]))
 
     # The paper's whole workload, process start included.
     t0 = time.perf_counter()
