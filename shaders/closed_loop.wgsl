@@ -219,7 +219,7 @@ fn inertia(t: Trig) -> Inertia {
 }
 
 // C(q, q̇) q̇: coriolis_times_qdot of robot.rs, the same vector with its products grouped
-// (26 operations against the 54 of C's entries as printed times q̇). With A = d4 s2,
+// (25 operations against the 54 of C's entries as printed times q̇). With A = d4 s2,
 // B = d5 s23, D = d6 s3, w12 = q̇1 + q̇2, w123 = w12 + q̇3:
 //   h1 = −A q̇2 (q̇1 + w12) − B (q̇2 + q̇3)(q̇1 + w123) − D q̇3 (w12 + w123),
 //   h2 = (A + B) q̇1² − D q̇3 (w12 + w123),
@@ -332,10 +332,10 @@ fn kinematics(r: RefTrig, e1: J3) -> Kinematics {
 // (`shader_groupings_match_printed` in robot.rs checks the grouping).
 fn inertia_change_times(dt: Trig, v: vec3<real>) -> J3 {
     let d4 = plant.d1234.w; let d5 = plant.d56_gc12.x; let d6 = plant.d56_gc12.y;
-    let v1 = TWO * v.x + v.y;
-    let w = v1 + v.y + v.z;
-    let u2x = d4 * v1; let u2y = d4 * v.x;
-    let u23x = d5 * (v1 + v.z); let u23y = d5 * v.x;
+    let s = TWO * v.x + v.y;   // 2v1 + v2
+    let w = s + v.y + v.z;
+    let u2x = d4 * s; let u2y = d4 * v.x;
+    let u23x = d5 * (s + v.z); let u23y = d5 * v.x;
     let u3x = d6 * w; let u3z = d6 * (v.x + v.y);
     return J3(
         dt.c2 * u2x + dt.c23 * u23x + dt.c3 * u3x,

@@ -708,7 +708,7 @@ impl GpuEvaluator {
             let (qd1, v1, a1, _, _) = node[k + 1];
             push4(&mut v, [s0, c0, a0, v0]);
             push4(&mut v, [sh, ch, ah, vh]);
-            // Stages 2 and the update; the shader derives 3 and 4 from them.
+            // Stage 2 and the update; the shader derives stages 3 and 4 from them.
             push4(
                 &mut v,
                 [

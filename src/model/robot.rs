@@ -378,10 +378,10 @@ mod tests {
             let q0 = [0.2 * k as f64, -0.4, 0.9 - 0.1 * k as f64];
             let t0 = Trig::new(&q0);
             let (c2, c23, c3) = (t.c2 - t0.c2, t.c23 - t0.c23, t.c3 - t0.c3);
-            let v1 = 2.0 * w[0] + w[1];
-            let u3x = d6 * (v1 + w[1] + w[2]);
+            let s = 2.0 * w[0] + w[1];
+            let u3x = d6 * (s + w[1] + w[2]);
             let change = [
-                c2 * d4 * v1 + c23 * d5 * (v1 + w[2]) + c3 * u3x,
+                c2 * d4 * s + c23 * d5 * (s + w[2]) + c3 * u3x,
                 c2 * d4 * w[0] + c23 * d5 * w[0] + c3 * u3x,
                 c23 * d5 * w[0] + c3 * d6 * (w[0] + w[1]),
             ];
