@@ -199,6 +199,57 @@ mod tests {
         assert_eq!(e.loops[0].robot.payload, 0.5);
     }
 
+    /// "Every key is optional" holds inside every table: a file that sets any one key of the
+    /// default configuration alone (to its default value) loads as the default.
+    #[test]
+    fn every_key_alone_loads_as_the_default() {
+        fn leaves(
+            v: &toml::Value,
+            path: &mut Vec<String>,
+            out: &mut Vec<(Vec<String>, toml::Value)>,
+        ) {
+            match v {
+                toml::Value::Table(t) => {
+                    for (k, x) in t {
+                        path.push(k.clone());
+                        leaves(x, path, out);
+                        path.pop();
+                    }
+                }
+                other => out.push((path.clone(), other.clone())),
+            }
+        }
+        let default = toml::Value::try_from(Config::default()).unwrap();
+        let mut keys = Vec::new();
+        leaves(&default, &mut Vec::new(), &mut keys);
+        assert!(keys.len() > 20, "{keys:?}");
+        for (path, value) in keys {
+            let mut v = value;
+            for k in path.iter().rev() {
+                let mut t = toml::map::Map::new();
+                t.insert(k.clone(), v);
+                v = toml::Value::Table(t);
+            }
+            let text = toml::to_string(&v).unwrap();
+            assert_eq!(
+                Config::parse(&text),
+                Ok(Config::default()),
+                "{} alone: {text}",
+                path.join(".")
+            );
+        }
+        // And a changed key keeps its table's other defaults.
+        let c = Config::parse("[scenario.desired]\nfrequency = [2.0, 2.0, 2.0]\n").unwrap();
+        let paper = crate::model::scenario::Sinusoids::paper_trajectory();
+        assert_eq!(c.scenario.desired.frequency, [2.0; 3]);
+        assert_eq!(c.scenario.desired.amplitude, paper.amplitude);
+        assert_eq!(c.scenario.desired.phase, paper.phase);
+        let c = Config::parse("[scenario.disturbance]\namplitude = [0.0, 0.0, 0.0]\n").unwrap();
+        let paper = crate::model::scenario::Sinusoids::paper_disturbance();
+        assert_eq!(c.scenario.disturbance.frequency, paper.frequency);
+        assert!(Config::parse("[scenario.desired]\nfreq = [2.0, 2.0, 2.0]\n").is_err());
+    }
+
     #[test]
     fn bad_config_is_refused_with_its_line() {
         let e = Config::parse("[robot]\nmasses = [1.0, 2.0]\n").unwrap_err();

@@ -118,6 +118,34 @@ impl FromStr for Start {
     }
 }
 
+/// A `[scenario.desired]` or `[scenario.disturbance]` table as written: every key optional,
+/// a missing one taking the default of the table it stands in.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialSinusoids {
+    amplitude: Option<[f64; 3]>,
+    frequency: Option<[f64; 3]>,
+    phase: Option<[f64; 3]>,
+}
+
+impl PartialSinusoids {
+    fn over(self, default: Sinusoids) -> Sinusoids {
+        Sinusoids {
+            amplitude: self.amplitude.unwrap_or(default.amplitude),
+            frequency: self.frequency.unwrap_or(default.frequency),
+            phase: self.phase.unwrap_or(default.phase),
+        }
+    }
+}
+
+fn desired_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinusoids, D::Error> {
+    Ok(PartialSinusoids::deserialize(d)?.over(Sinusoids::paper_trajectory()))
+}
+
+fn disturbance_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinusoids, D::Error> {
+    Ok(PartialSinusoids::deserialize(d)?.over(Sinusoids::paper_disturbance()))
+}
+
 /// An offset of the initial state [rad], [rad/s].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -137,9 +165,12 @@ pub struct Scenario {
     pub start: Start,
     /// Added to the initial state `start` chooses (zero in the paper).
     pub initial_offset: InitialOffset,
-    /// Desired trajectory q_d(t).
+    /// Desired trajectory q_d(t); a key missing from its table keeps the paper's value.
+    #[serde(deserialize_with = "desired_or_paper")]
     pub desired: Sinusoids,
-    /// Disturbance τ_d(t), entering as M q̈ + C q̇ + G + τ_d = τ (eq. 1).
+    /// Disturbance τ_d(t), entering as M q̈ + C q̇ + G + τ_d = τ (eq. 1); a key missing from
+    /// its table keeps the paper's value.
+    #[serde(deserialize_with = "disturbance_or_paper")]
     pub disturbance: Sinusoids,
     /// A run is diverged once any state component (q, q̇ or ν) exceeds this in magnitude or
     /// stops being finite. A bound well inside f32's range makes the verdict the same in f32 and
