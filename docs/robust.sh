@@ -1,5 +1,5 @@
 #!/bin/bash
-# The README's nominal-vs-robust comparison: three `rise-pso robust` runs (CPU backend, seeds
+# The nominal-vs-robust comparison of docs/robust.md: three `rise-pso robust` runs (CPU backend, seeds
 # 7..16, training set configs/uncertainty-train.toml, held-out set configs/uncertainty-test.toml)
 # and the figure docs/figures/heldout-cdf.png. About 3 minutes on a 2-core machine.
 set -euo pipefail
