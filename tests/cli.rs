@@ -459,3 +459,48 @@ fn tune_alpha1_as_a_fourth_gain() {
         assert_refused(&a);
     }
 }
+
+/// A thread count the machine cannot sensibly run is refused at once, before any work.
+#[test]
+fn absurd_thread_counts_are_refused_at_once() {
+    for n in ["100000", "1025", "0"] {
+        let start = std::time::Instant::now();
+        assert_refused(&[
+            "evaluate",
+            "--backend",
+            "cpu",
+            "--threads",
+            n,
+            "--gains",
+            "1,2,3",
+        ]);
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(5),
+            "--threads {n}"
+        );
+    }
+    let hw = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let over = (4 * hw + 1).to_string();
+    assert_refused(&[
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--threads",
+        &over,
+        "--gains",
+        "1,2,3",
+    ]);
+    let ok = (4 * hw).min(1024).to_string();
+    let o = run(&[
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--threads",
+        &ok,
+        "--gains",
+        "1,2,3",
+        "--horizon",
+        "0.1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

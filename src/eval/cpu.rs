@@ -22,11 +22,7 @@ impl CpuEvaluator {
 
     /// Every gain set on every plant of `ensemble`.
     pub fn with_ensemble(ensemble: Ensemble, threads: Option<usize>) -> Result<Self> {
-        let n = match threads {
-            Some(0) => return Err(Error::config("--threads must be at least 1")),
-            Some(n) => n,
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
+        let n = thread_count(threads)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
@@ -83,6 +79,24 @@ impl Evaluator for CpuEvaluator {
             return Ok(by_plant);
         }
         Ok(gain_major(&by_plant, p, m))
+    }
+}
+
+/// The most CPU threads accepted: four per hardware thread, and never more than this.
+pub const MAX_THREADS: usize = 1024;
+
+/// The thread count a CPU evaluator runs: every hardware thread the OS reports by default; a
+/// request of 0, or above 4 × the hardware threads or [`MAX_THREADS`], is refused at once.
+pub fn thread_count(threads: Option<usize>) -> Result<usize> {
+    let hardware = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match threads {
+        None => Ok(hardware.min(MAX_THREADS)),
+        Some(0) => Err(Error::config("--threads must be at least 1")),
+        Some(n) if n > MAX_THREADS || n > 4 * hardware => Err(Error::config(format!(
+            "--threads {n} is more than this machine can use (at most {}: 4 per hardware thread, {hardware} here, and at most {MAX_THREADS})",
+            (4 * hardware).min(MAX_THREADS)
+        ))),
+        Some(n) => Ok(n),
     }
 }
 
