@@ -1787,22 +1787,20 @@ fn study_point(
     let mut results = done;
     if !todo.is_empty() {
         let bar = progress(quiet, todo.len() as u64, "study runs");
-        run_waves(
-            &cfg.pso,
-            &todo,
-            a.runs_per_batch,
-            &fp,
-            ev.as_mut(),
-            a.backend.threads,
-            |r| {
-                if let Some(dir) = &out {
-                    append_run(dir, r)?;
-                }
-                results.push(r.clone());
-                bar.inc(1);
-                Ok(())
-            },
-        )?;
+        let waves = crate::study::Waves {
+            per_batch: a.runs_per_batch,
+            fingerprint: &fp,
+            threads: a.backend.threads,
+            stop: &crate::study::never,
+        };
+        run_waves(&cfg.pso, &todo, &waves, ev.as_mut(), |r| {
+            if let Some(dir) = &out {
+                append_run(dir, r)?;
+            }
+            results.push(r.clone());
+            bar.inc(1);
+            Ok(())
+        })?;
         bar.finish_and_clear();
     }
     let summary = summarize(results)?;

@@ -21,11 +21,28 @@ pub enum Error {
     /// The GPU (or its absence) stopped the work.
     #[error("gpu: {0}")]
     Device(String),
+    /// The operating system refused something the work needs (threads, signal handlers).
+    #[error("{0}")]
+    System(String),
+    /// A signal (SIGTERM, SIGINT) or the caller stopped the work; what was finished is kept.
+    #[error("{message}")]
+    Interrupted {
+        message: String,
+        /// The process exit code it calls for (128 + the signal's number).
+        exit_code: i32,
+    },
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    /// The process exit code for this error: 128 + the signal for an interruption, else 1.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Interrupted { exit_code, .. } => *exit_code,
+            _ => 1,
+        }
+    }
     pub fn config(msg: impl Into<String>) -> Self {
         Error::Config(msg.into())
     }

@@ -16,6 +16,7 @@ pub mod model;
 pub mod output;
 pub mod pso;
 pub mod robust;
+pub mod signals;
 pub mod sim;
 pub mod study;
 

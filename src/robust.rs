@@ -8,7 +8,7 @@ use crate::error::Result;
 use crate::eval::Evaluator;
 use crate::model::rise::Gains;
 use crate::pso::{positions_to_gains, PsoSettings};
-use crate::study::run_waves;
+use crate::study::{never, run_waves, Waves};
 
 /// One tuned (or given) gain set on the test plants.
 #[derive(Clone, Debug, Serialize)]
@@ -118,7 +118,13 @@ pub fn compare(
     let mut methods = Vec::new();
     let tune = |evaluator: &mut dyn Evaluator| -> Result<Vec<(u64, Vec<f64>, f64)>> {
         let mut out = Vec::new();
-        run_waves(settings, &runs, runs.len(), "", evaluator, None, |r| {
+        let waves = Waves {
+            per_batch: runs.len(),
+            fingerprint: "",
+            threads: None,
+            stop: &never,
+        };
+        run_waves(settings, &runs, &waves, evaluator, |r| {
             out.push((r.seed, r.best.clone(), r.best_cost));
             Ok(())
         })?;

@@ -166,28 +166,47 @@ impl Shard {
     }
 }
 
-/// Runs `runs` (index, seed) PSOs, `per_batch` swarms at a time sharing one evaluation per
-/// iteration; `done(result)` is called as each wave finishes, in run order.
+/// How [`run_waves`] groups and labels its runs.
+pub struct Waves<'a> {
+    /// Swarms evaluated together in one batch per iteration.
+    pub per_batch: usize,
+    /// Recorded in every [`RunResult`].
+    pub fingerprint: &'a str,
+    /// CPU threads of the f64 reference (with an f32 evaluator).
+    pub threads: Option<usize>,
+    /// Asked before every iteration; an error stops the study there (a signal, a
+    /// KeyboardInterrupt): the waves already done have been handed to `done`, the wave in
+    /// flight is dropped.
+    pub stop: &'a dyn Fn() -> Result<()>,
+}
+
+/// Never stops.
+pub fn never() -> Result<()> {
+    Ok(())
+}
+
+/// Runs `runs` (index, seed) PSOs, `waves.per_batch` swarms at a time sharing one evaluation
+/// per iteration; `done(result)` is called as each wave finishes, in run order.
 pub fn run_waves(
     settings: &PsoSettings,
     runs: &[(usize, u64)],
-    per_batch: usize,
-    fingerprint: &str,
+    waves: &Waves,
     evaluator: &mut dyn Evaluator,
-    threads: Option<usize>,
     mut done: impl FnMut(&RunResult) -> Result<()>,
 ) -> Result<()> {
     let dim = check_gain_dim(settings)?;
+    let fingerprint = waves.fingerprint;
     // With an f32 evaluator: the f64 reference, made once, which checks would-be bests
     // (`verify_best`) and gives each run's best its reference cost.
-    let mut reference = f64_reference(evaluator, threads)?;
-    for wave in runs.chunks(per_batch.max(1)) {
+    let mut reference = f64_reference(evaluator, waves.threads)?;
+    for wave in runs.chunks(waves.per_batch.max(1)) {
         let mut swarms = wave
             .iter()
             .map(|&(_, seed)| Swarm::new(settings, seed))
             .collect::<Result<Vec<_>>>()?;
         // Swarms that stall stop early; the others go on sharing the batch.
         while swarms.iter().any(|s| !s.is_done()) {
+            (waves.stop)()?;
             let active: Vec<usize> = (0..swarms.len())
                 .filter(|&i| !swarms[i].is_done())
                 .collect();
