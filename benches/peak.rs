@@ -1,4 +1,4 @@
-//! This machine's peak floating-point throughput, the ceiling the README's figures are set
+//! This machine's peak floating-point throughput, the ceiling docs/performance.md's figures are set
 //! against: independent chains of 256- and 512-bit vector multiplies and adds (what code
 //! without FMAs can issue) and of FMAs, f32 and f64, on one thread and on every thread.
 //! `cargo bench --bench peak`. x86-64 only (elsewhere it says so and exits).

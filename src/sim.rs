@@ -394,7 +394,7 @@ mod tests {
     }
 
     /// The floating-point work of one particle-step (one RK4 step of the reference kernel plus
-    /// its MRSE term), counted by running it on a counting number type. The README's ceiling
+    /// its MRSE term), counted by running it on a counting number type. docs/performance.md's ceiling
     /// arithmetic uses this figure; the reference (q_d, q̇_d, τ_d), shared by all particles, is
     /// not included.
     #[test]

@@ -249,7 +249,7 @@ fn f32_shader_matches_cpu_reference() {
     // Measured on lavapipe: median <= 8e-6 in all four scenarios; worst 1.3e-3 from the zero
     // start, 1.6e-2 / 8.3e-3 from the trajectory start (alpha1 = 1 / 5), where the f64
     // reference run on the shader's f32-rounded inputs is itself off by 1.2e-2 / 8.2e-3 (see
-    // README, "How close f32 gets").
+    // docs/accuracy.md, "Conditioning: why the tail is about 1e-2").
     check_precision(
         Precision::F32,
         Tolerance {

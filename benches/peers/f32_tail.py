@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The f32 shader's agreement with the f64 CPU reference beside that of plain JAX loops of the
-same model (benches/peers/jax_rise.py), on the same gain sets: how the tail of README "How
-close f32 gets" compares with other ways of computing the same MRSE.
+same model (benches/peers/jax_rise.py), on the same gain sets: how the tail in docs/accuracy.md
+("Other ways of computing the same MRSE") compares with other ways of computing the same MRSE.
 
     cargo build --release && pip install numpy jax
     python3 benches/peers/f32_tail.py [--sets 300] [--seed 2024] [--reference]

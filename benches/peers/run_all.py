@@ -68,7 +68,7 @@ def bench(backend, particles, steps, precision="f32", check=True, repeat=1):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=os.path.join(ROOT, "benches", "results"))
-    ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run, not for the README)")
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run, not for docs/performance.md)")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     q = 10 if args.quick else 1

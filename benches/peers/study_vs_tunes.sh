@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One study of R runs against R sequential tune runs, same backend and settings (the README's
+# One study of R runs against R sequential tune runs, same backend and settings (docs/performance.md's
 # "one study beats sequential runs" figure). From the repository root, after
 # `cargo build --release`:  bash benches/peers/study_vs_tunes.sh [gpu|cpu] [R]
 set -eu

@@ -118,7 +118,7 @@ pub trait Evaluator {
 
 /// With an f32 evaluator, the f64 CPU reference on the same plants (same aggregate); `None`
 /// when `ev` computes in f64 already. f32 costs differ from f64 by up to about 1 % near the
-/// optimum, and a swarm keeps its luckiest evaluation (README, "How close f32 gets"), so tuned
+/// optimum, and a swarm keeps its luckiest evaluation (docs/accuracy.md, "What f32 means for a PSO"), so tuned
 /// gains are also given, or checked, as the reference computes them.
 pub fn f64_reference(
     ev: &dyn Evaluator,
