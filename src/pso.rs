@@ -481,12 +481,35 @@ pub type Verify<'a> = &'a mut dyn FnMut(&[f64]) -> Result<Vec<f64>>;
 pub fn minimize_verified(
     settings: &PsoSettings,
     seed: u64,
+    cost: impl FnMut(&[f64]) -> Result<Vec<f64>>,
+    verify: Option<Verify>,
+    on_iteration: impl FnMut(usize, f64),
+) -> Result<PsoResult> {
+    minimize_until(
+        settings,
+        seed,
+        cost,
+        verify,
+        &crate::study::never,
+        on_iteration,
+    )
+}
+
+/// [`minimize_verified`] with a stop check, as [`crate::study::Waves::stop`] is for a study:
+/// `stop()` is asked before every iteration, and an error from it (a signal, a
+/// KeyboardInterrupt) ends the run there and is returned. A stop that never fires changes
+/// nothing: the run is [`minimize_verified`]'s, to the bit.
+pub fn minimize_until(
+    settings: &PsoSettings,
+    seed: u64,
     mut cost: impl FnMut(&[f64]) -> Result<Vec<f64>>,
     mut verify: Option<Verify>,
+    stop: &dyn Fn() -> Result<()>,
     mut on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
     let mut swarm = Swarm::new(settings, seed)?;
     while !swarm.is_done() {
+        stop()?;
         let mut costs = cost(swarm.positions())?;
         if let Some(v) = verify.as_deref_mut() {
             let (idx, x) = swarm.candidates(&costs);
@@ -528,15 +551,35 @@ pub fn tune(
     verifier: Option<&mut dyn Evaluator>,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
+    tune_until(
+        settings,
+        seed,
+        evaluator,
+        verifier,
+        &crate::study::never,
+        on_iteration,
+    )
+}
+
+/// [`tune`] with a stop check asked before every iteration (see [`minimize_until`]).
+pub fn tune_until(
+    settings: &PsoSettings,
+    seed: u64,
+    evaluator: &mut dyn Evaluator,
+    verifier: Option<&mut dyn Evaluator>,
+    stop: &dyn Fn() -> Result<()>,
+    on_iteration: impl FnMut(usize, f64),
+) -> Result<PsoResult> {
     let dim = check_gain_dim(settings)?;
     let mut check = verifier
         .filter(|_| settings.verify_best)
         .map(|v| move |x: &[f64]| v.evaluate(&positions_to_gains(x, dim)));
-    minimize_verified(
+    minimize_until(
         settings,
         seed,
         |x| evaluator.evaluate(&positions_to_gains(x, dim)),
         check.as_mut().map(|c| c as Verify),
+        stop,
         on_iteration,
     )
 }
@@ -849,5 +892,54 @@ mod tests {
                 assert!(seen > 0);
             }
         }
+    }
+
+    /// A stop that never fires leaves the run as it was; one that fires before iteration k
+    /// ends it there with the stop's error, after k - 1 iterations.
+    #[test]
+    fn stop_is_asked_before_every_iteration() {
+        let s = boxed(3, -2.0, 2.0, 12, 9);
+        let plain = minimize(&s, 5, |x| rows(x, 3, rosenbrock), |_, _| {}).unwrap();
+        let asked = std::cell::Cell::new(0);
+        let counting = || {
+            asked.set(asked.get() + 1);
+            Ok(())
+        };
+        let until = minimize_until(
+            &s,
+            5,
+            |x| rows(x, 3, rosenbrock),
+            None,
+            &counting,
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(until, plain);
+        assert_eq!(asked.get(), 9);
+        let done = std::cell::Cell::new(0);
+        let stop = || {
+            if done.get() == 4 {
+                Err(Error::Interrupted {
+                    message: "stopped".into(),
+                    exit_code: 130,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        let e = minimize_until(
+            &s,
+            5,
+            |x| rows(x, 3, rosenbrock),
+            None,
+            &stop,
+            |k, _| done.set(k),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, Error::Interrupted { exit_code: 130, .. }),
+            "{e}"
+        );
+        assert_eq!(done.get(), 4);
     }
 }
