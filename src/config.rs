@@ -48,6 +48,16 @@ impl Config {
         })
     }
 
+    /// Parses JSON text with the TOML file's sections and keys (a section is an object): the
+    /// same configuration, defaults and refusals as [`Config::parse`] of the equivalent TOML
+    /// (an unknown key is an error; JSON `null` is no TOML value and is refused too).
+    pub fn parse_json(text: &str) -> std::result::Result<Config, String> {
+        let value: toml::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        value
+            .try_into::<Config>()
+            .map_err(|e| e.message().trim().replace('\n', " "))
+    }
+
     /// The configuration as TOML with a comment on every section and key: what
     /// `rise-pso config --print-default` prints. It loads back to the same configuration.
     pub fn to_commented_toml(&self) -> std::result::Result<String, String> {
@@ -248,6 +258,27 @@ mod tests {
         let paper = crate::model::scenario::Sinusoids::paper_disturbance();
         assert_eq!(c.scenario.disturbance.frequency, paper.frequency);
         assert!(Config::parse("[scenario.desired]\nfreq = [2.0, 2.0, 2.0]\n").is_err());
+    }
+
+    #[test]
+    fn json_config_is_the_toml_config() {
+        let toml = "[scenario]\nhorizon = 2.0\nstart = \"trajectory\"\n[controller]\nalpha1 = 2\n[pso]\nlower = [1, 1, 1]\n";
+        let json = r#"{"scenario": {"horizon": 2.0, "start": "trajectory"}, "controller": {"alpha1": 2}, "pso": {"lower": [1, 1, 1]}}"#;
+        let a = Config::parse(toml).unwrap();
+        assert_eq!(Config::parse_json(json).unwrap(), a);
+        assert_eq!(a.controller.alpha1, 2.0);
+        assert_eq!(Config::parse_json("{}").unwrap(), Config::default());
+        for bad in [
+            r#"{"robot": {"mass": [1, 2, 3]}}"#,
+            r#"{"nonsense": {}}"#,
+            r#"{"robot": {"masses": [1, 2]}}"#,
+            r#"{"controller": {"alpha1": null}}"#,
+            r#"{"controller": {"alpha1": "five"}}"#,
+            "[1, 2]",
+            "{",
+        ] {
+            assert!(Config::parse_json(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -85,8 +85,9 @@ pub(crate) fn gain_major(by_plant: &[f64], gains: usize, plants: usize) -> Vec<f
 /// Evaluates the fitness (MRSE, eq. 10) of many gain sets at once.
 ///
 /// One entry per gain set, in input order; a diverged run is `f64::INFINITY`, never NaN. On an
-/// ensemble of M plants the fitness is the ensemble's aggregate of the M MRSEs.
-pub trait Evaluator {
+/// ensemble of M plants the fitness is the ensemble's aggregate of the M MRSEs. An evaluator can
+/// move to another thread (the Python binding runs it with the GIL released).
+pub trait Evaluator: Send {
     /// A short description of the backend, e.g. `cpu (2 threads)`.
     fn describe(&self) -> String;
     /// The backend's name as the CLI spells it (`cpu`, `gpu`).

@@ -54,6 +54,23 @@ impl Gains {
     }
 }
 
+impl Gains {
+    /// A gain set from (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1), refused as `--gains`
+    /// refuses its text: unless three or four values, each a finite number.
+    pub fn checked(x: &[f64]) -> std::result::Result<Gains, String> {
+        if x.len() != 3 && x.len() != 4 {
+            return Err(format!(
+                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1), got {} value(s)",
+                x.len()
+            ));
+        }
+        if let Some(v) = x.iter().find(|v| !v.is_finite()) {
+            return Err(format!("gains must be finite, got '{v}'"));
+        }
+        Ok(Gains::from_slice(x))
+    }
+}
+
 impl fmt::Display for Gains {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{},{},{}", self.ks, self.beta1, self.alpha2)?;
