@@ -94,29 +94,29 @@ enum Format {
 }
 
 #[derive(Args, Debug)]
-struct ScenarioArgs {
+pub struct ScenarioArgs {
     /// TOML configuration (robot, scenario, controller, pso); flags override it.
     #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    pub config: Option<PathBuf>,
     /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
     #[arg(long)]
-    start: Option<Start>,
+    pub start: Option<Start>,
     /// The scalar a of α1 = a·I.
     #[arg(long, allow_negative_numbers = true)]
-    alpha1: Option<f64>,
+    pub alpha1: Option<f64>,
     /// Horizon T [s].
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
-    horizon: Option<f64>,
+    pub horizon: Option<f64>,
     /// RK4 step and sampling period [s].
     #[arg(long, allow_negative_numbers = true)]
-    dt: Option<f64>,
+    pub dt: Option<f64>,
     /// Evaluate every gain set on the perturbed plants of this TOML file (the keys of the
     /// config's [uncertainty] section) instead of the nominal arm alone.
     #[arg(long, value_name = "FILE")]
-    uncertainty: Option<PathBuf>,
+    pub uncertainty: Option<PathBuf>,
     /// The fitness over the plants: mean, worst or mean+Kstd (e.g. mean+2std).
     #[arg(long, value_name = "RULE")]
-    aggregate: Option<Aggregate>,
+    pub aggregate: Option<Aggregate>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -429,11 +429,17 @@ fn alpha1_label(cfg: &Config) -> String {
     }
 }
 
-fn load_config(s: &ScenarioArgs) -> Result<Config> {
-    let mut c = match &s.config {
+/// The configuration: the --config file (or the paper's defaults) with the flags over it.
+pub fn load_config(s: &ScenarioArgs) -> Result<Config> {
+    let c = match &s.config {
         Some(path) => Config::load(path)?,
         None => Config::default(),
     };
+    config_over(s, c)
+}
+
+/// The scenario flags of `s` over `c` (its `config` path aside).
+pub fn config_over(s: &ScenarioArgs, mut c: Config) -> Result<Config> {
     if let Some(v) = s.start {
         c.scenario.start = v;
     }
