@@ -1,0 +1,331 @@
+//! The Python module `rise_pso`: the rise-pso library's evaluator, simulator, device list and
+//! commands (tune, study, paper) for Python. It converts arguments and results and calls the
+//! library; it computes nothing itself.
+//!
+//! Errors: a refused setting or input (`Error::Config`, `Error::Input`, `Error::Io`) is a
+//! `ValueError`, a device or system failure (`Error::Device`, `Error::System`) a
+//! `RuntimeError`, each with the message the CLI prints after `rise-pso: `; `Error::Interrupted`
+//! is the `KeyboardInterrupt` (or whatever a Python signal handler raised) that stopped the work.
+//! The GIL is released while the engine runs.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use rise_pso::config::Config;
+use rise_pso::error::Error;
+use rise_pso::model::rise::Gains;
+use rise_pso::sim::{simulate_recorded, ClosedLoop};
+
+mod settings;
+
+use settings::Settings;
+
+/// A library error as the Python exception the module documents.
+pub(crate) fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::Config(_) | Error::Input(_) | Error::Io { .. } => PyValueError::new_err(msg),
+        Error::Device(_) | Error::System(_) => PyRuntimeError::new_err(msg),
+        Error::Interrupted { .. } => PyKeyboardInterrupt::new_err(msg),
+    }
+}
+
+/// `json.loads(text)`: the CLI's JSON as Python objects.
+pub(crate) fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// Gain sets from an array-like of shape (P, 3) or (P, 4) (α1 in the 4th column), or of shape
+/// (3,) / (4,) with `row`: real numbers of any dtype and memory order, every one finite.
+fn gains_from(py: Python<'_>, obj: &Bound<'_, PyAny>, row: bool) -> PyResult<Vec<Gains>> {
+    let bad = |m: String| to_py(Error::input(m));
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| bad(format!("gains are not an array of numbers: {e}")))?;
+    let dtype = arr.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        return Err(bad(format!(
+            "gains must be real numbers, got an array of dtype {}",
+            dtype.str()?
+        )));
+    }
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let shown = arr.getattr("shape")?.str()?.to_string();
+    let want = if row { "(3,) or (4,)" } else { "(P, 3) or (P, 4)" };
+    let (p, d) = match (row, shape.as_slice()) {
+        (false, &[p, d]) => (p, d),
+        (true, &[d]) => (1, d),
+        _ => {
+            return Err(bad(format!(
+                "gains must have shape {want} (ks, beta1, alpha2[, alpha1]), got {shown}"
+            )))
+        }
+    };
+    if d != 3 && d != 4 {
+        return Err(bad(format!(
+            "gains must have shape {want} (ks, beta1, alpha2[, alpha1]), got {shown}"
+        )));
+    }
+    if p == 0 {
+        return Err(bad("no gain sets: the array has no rows".to_string()));
+    }
+    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    let arr = arr.call_method1("reshape", ((p, d),))?;
+    let view: PyReadonlyArray2<f64> = arr.extract()?;
+    let flat = view.as_slice()?;
+    flat.chunks_exact(d)
+        .enumerate()
+        .map(|(i, g)| {
+            Gains::checked(g).map_err(|m| {
+                if row {
+                    bad(m)
+                } else {
+                    bad(format!("gains row {i}: {m}"))
+                }
+            })
+        })
+        .collect()
+}
+
+/// Evaluates gain sets of the RISE controller on the configured arm: the MRSE (eq. 10) of each,
+/// or its aggregate over an uncertainty set's plants, on the CPU (f64) or the GPU (wgpu).
+///
+/// Args:
+///     config: a TOML file's path, or a dict with the TOML's sections and keys (unknown keys
+///         are refused); None: the paper's settings.
+///     start, alpha1, horizon, dt, uncertainty, aggregate: override the config as the CLI's
+///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
+///     backend: "auto" (a real GPU if one is found, else cpu), "cpu" or "gpu".
+///     precision: the GPU's "f32" (default) or "f64"; the CPU is always f64.
+///     adapter: the GPU adapter whose name contains this (see devices()).
+///     threads: CPU threads (default: every hardware thread).
+#[pyclass(module = "rise_pso", name = "Evaluator", frozen)]
+struct PyEvaluator {
+    inner: Mutex<Box<dyn rise_pso::eval::Evaluator>>,
+    config: Config,
+    describe: String,
+    backend: &'static str,
+    device: String,
+    precision: &'static str,
+    plants: usize,
+}
+
+impl PyEvaluator {
+    fn run<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut dyn rise_pso::eval::Evaluator) -> rise_pso::Result<T> + Send,
+    ) -> PyResult<T> {
+        py.detach(|| {
+            let mut ev = self
+                .inner
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            f(ev.as_mut())
+        })
+        .map_err(to_py)
+    }
+}
+
+#[pymethods]
+impl PyEvaluator {
+    #[new]
+    #[pyo3(signature = (config=None, *, start=None, alpha1=None, horizon=None, dt=None,
+        uncertainty=None, aggregate=None, backend="auto", precision="f32", adapter=None,
+        threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        start: Option<String>,
+        alpha1: Option<f64>,
+        horizon: Option<f64>,
+        dt: Option<f64>,
+        uncertainty: Option<PathBuf>,
+        aggregate: Option<String>,
+        backend: &str,
+        precision: &str,
+        adapter: Option<String>,
+        threads: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let s = Settings {
+            config,
+            start,
+            alpha1,
+            horizon,
+            dt,
+            uncertainty,
+            aggregate,
+            backend,
+            precision,
+            adapter,
+            threads,
+        };
+        let (cfg, _, backend_args) = s.resolve(py)?;
+        let (ev, cfg) = py
+            .detach(|| -> rise_pso::Result<_> {
+                let ev = rise_pso::app::make_evaluator(&backend_args, cfg.ensemble()?)?;
+                Ok((ev, cfg))
+            })
+            .map_err(to_py)?;
+        Ok(PyEvaluator {
+            describe: ev.describe(),
+            backend: ev.backend(),
+            device: ev.device(),
+            precision: ev.precision(),
+            plants: ev.ensemble().plants(),
+            inner: Mutex::new(ev),
+            config: cfg,
+        })
+    }
+
+    /// The fitness of every gain set: an array of shape (P,), +inf where a run diverged.
+    ///
+    /// gains: shape (P, 3) of (ks, beta1, alpha2), or (P, 4) with alpha1 as the 4th column;
+    /// any real dtype, C or Fortran order.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = gains_from(py, gains, false)?;
+        let costs = self.run(py, |ev| ev.evaluate(&g))?;
+        Ok(PyArray1::from_vec(py, costs))
+    }
+
+    /// The MRSE of every gain set on every plant: an array of shape (P, M), +inf where a run
+    /// diverged (M = 1 without an uncertainty set).
+    fn evaluate_each<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let g = gains_from(py, gains, false)?;
+        let p = g.len();
+        let each = self.run(py, |ev| ev.evaluate_each(&g))?;
+        let m = self.plants;
+        Ok(PyArray1::from_vec(py, each).reshape([p, m])?.into_any())
+    }
+
+    /// One gain set's closed loop, sample by sample, on the CPU in f64 (as `rise-pso
+    /// simulate`): a dict of arrays `t` (N+1,), `q`, `q_d`, `e1`, `tau` (N+1, 3), and `mrse`.
+    ///
+    /// gains: (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
+    /// plant: simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
+    #[pyo3(signature = (gains, plant=None))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+        plant: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let g = gains_from(py, gains, true)?[0];
+        let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
+        let cl: ClosedLoop = self.run(py, |ev| closed_loop(&self.config, ev, plant))?;
+        let (samples, mrse) = py.detach(|| simulate_recorded(&cl, &g));
+        let n = samples.len();
+        let d = PyDict::new(py);
+        d.set_item(
+            "t",
+            PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
+        )?;
+        let columns: [(&str, fn(&rise_pso::sim::Sample) -> [f64; 3]); 4] = [
+            ("q", |s| s.q),
+            ("q_d", |s| s.qd),
+            ("e1", |s| s.e1),
+            ("tau", |s| s.tau),
+        ];
+        for (name, get) in columns {
+            let v: Vec<f64> = samples.iter().flat_map(get).collect();
+            d.set_item(name, PyArray1::from_vec(py, v).reshape([n, 3])?)?;
+        }
+        d.set_item("mrse", mrse)?;
+        Ok(d)
+    }
+
+    /// "cpu" or "gpu".
+    #[getter]
+    fn backend(&self) -> &'static str {
+        self.backend
+    }
+    /// The device that evaluates: the GPU adapter's name, or the CPU's with its thread count.
+    #[getter]
+    fn device(&self) -> &str {
+        &self.device
+    }
+    /// "f64" or "f32".
+    #[getter]
+    fn precision(&self) -> &'static str {
+        self.precision
+    }
+    /// M, the plants every gain set is evaluated on (1: the nominal arm).
+    #[getter]
+    fn plants(&self) -> usize {
+        self.plants
+    }
+    /// Every setting in force (the TOML's sections and keys), as a dict.
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.config)
+            .map_err(|e| to_py(Error::config(format!("cannot serialize: {e}"))))?;
+        json_loads(py, &text)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<rise_pso.Evaluator {}, {} plant{}>",
+            self.describe,
+            self.plants,
+            if self.plants == 1 { "" } else { "s" }
+        )
+    }
+}
+
+/// The closed loop `simulate` integrates: the nominal arm, or plant `k` of the uncertainty set.
+fn closed_loop(
+    cfg: &Config,
+    ev: &mut dyn rise_pso::eval::Evaluator,
+    plant: Option<usize>,
+) -> rise_pso::Result<ClosedLoop> {
+    let Some(k) = plant else {
+        return cfg.closed_loop();
+    };
+    if cfg.uncertainty.is_none() {
+        return Err(Error::config(
+            "plant needs an uncertainty set (uncertainty=FILE or [uncertainty] in the config)",
+        ));
+    }
+    let loops = &ev.ensemble().loops;
+    loops.get(k).cloned().ok_or_else(|| {
+        Error::config(format!(
+            "plant {k}: the uncertainty set has plants 0..{}",
+            loops.len() - 1
+        ))
+    })
+}
+
+/// The GPU adapters wgpu finds, best first, as `rise-pso devices --format json` lists them:
+/// dicts with name, backend, device_type, f64, driver...
+#[pyfunction]
+fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    let all = py.detach(rise_pso::eval::gpu::list_adapters);
+    let text = serde_json::to_string(&all)
+        .map_err(|e| to_py(Error::config(format!("cannot serialize: {e}"))))?;
+    json_loads(py, &text)
+}
+
+#[pymodule]
+#[pyo3(name = "rise_pso")]
+fn rise_pso_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<PyEvaluator>()?;
+    m.add_function(wrap_pyfunction!(devices, m)?)?;
+    Ok(())
+}

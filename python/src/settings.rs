@@ -1,0 +1,157 @@
+//! Python arguments as the CLI's flag structs, so that the library turns them into a
+//! configuration and an evaluator exactly as it does for the command line.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict};
+
+use rise_pso::app::{config_over, load_config, Backend, BackendArgs, ScenarioArgs};
+use rise_pso::config::Config;
+use rise_pso::error::Error;
+use rise_pso::eval::gpu::{GpuOptions, Precision};
+
+use crate::to_py;
+
+/// A whole number >= 0 (a size, a count, a seed), refused with a ValueError otherwise.
+pub(crate) fn size(name: &str, v: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let n = if v.is_instance_of::<PyBool>() {
+        None
+    } else {
+        v.extract::<u64>().ok().and_then(|n| usize::try_from(n).ok())
+    };
+    n.ok_or_else(|| {
+        to_py(Error::config(format!(
+            "{name} must be a whole number >= 0, got {}",
+            v.repr().map_or_else(|_| "?".to_string(), |r| r.to_string())
+        )))
+    })
+}
+
+/// A seed: a whole number in 0..2^64.
+pub(crate) fn seed(v: &Bound<'_, PyAny>) -> PyResult<u64> {
+    if !v.is_instance_of::<PyBool>() {
+        if let Ok(n) = v.extract::<u64>() {
+            return Ok(n);
+        }
+    }
+    Err(to_py(Error::config(format!(
+        "seed must be a whole number in 0..2^64, got {}",
+        v.repr().map_or_else(|_| "?".to_string(), |r| r.to_string())
+    ))))
+}
+
+/// The scenario and backend arguments every entry point takes.
+pub(crate) struct Settings<'a, 'py> {
+    pub config: Option<&'a Bound<'py, PyAny>>,
+    pub start: Option<String>,
+    pub alpha1: Option<f64>,
+    pub horizon: Option<f64>,
+    pub dt: Option<f64>,
+    pub uncertainty: Option<PathBuf>,
+    pub aggregate: Option<String>,
+    pub backend: &'a str,
+    pub precision: &'a str,
+    pub adapter: Option<String>,
+    pub threads: Option<&'a Bound<'py, PyAny>>,
+}
+
+/// A setting's text as the CLI parses its flag, refused with the flag's name.
+fn parsed<T>(name: &str, v: Option<String>, parse: impl Fn(&str) -> Result<T, String>) -> PyResult<Option<T>> {
+    v.map(|s| parse(&s).map_err(|m| to_py(Error::config(format!("{name}: {m}")))))
+        .transpose()
+}
+
+fn value_enum<T: clap::ValueEnum>(name: &str, s: &str) -> PyResult<T> {
+    T::from_str(s, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value().map(|p| format!("'{}'", p.get_name())))
+            .collect();
+        to_py(Error::config(format!(
+            "{name} '{s}' is not one of {}",
+            names.join(", ")
+        )))
+    })
+}
+
+impl Settings<'_, '_> {
+    /// The scenario flags, the configuration they make (config file or dict, then the
+    /// overrides), and the backend flags.
+    pub fn resolve(&self, py: Python<'_>) -> PyResult<(Config, ScenarioArgs, BackendArgs)> {
+        let (path, dict) = match self.config {
+            None => (None, None),
+            Some(c) if c.is_none() => (None, None),
+            Some(c) if c.is_instance_of::<PyDict>() => (None, Some(c)),
+            Some(c) => (Some(c.extract::<PathBuf>()?), None),
+        };
+        let scenario = ScenarioArgs {
+            config: path,
+            start: parsed("start", self.start.clone(), str::parse)?,
+            alpha1: self.alpha1,
+            horizon: self.horizon,
+            dt: self.dt,
+            uncertainty: self.uncertainty.clone(),
+            aggregate: parsed("aggregate", self.aggregate.clone(), str::parse)?,
+        };
+        let cfg = match dict {
+            None => load_config(&scenario),
+            Some(d) => {
+                let text: String = py
+                    .import("json")?
+                    .call_method1("dumps", (d,))
+                    .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
+                    .extract()?;
+                Config::parse_json(&text)
+                    .map_err(|m| Error::config(format!("config dict: {m}")))
+                    .and_then(|base| config_over(&scenario, base))
+            }
+        }
+        .map_err(to_py)?;
+        let backend = BackendArgs {
+            backend: value_enum::<Backend>("backend", self.backend)?,
+            threads: self.threads.map(|t| size("threads", t)).transpose()?,
+            precision: value_enum::<Precision>("precision", self.precision)?,
+            adapter: self.adapter.clone(),
+            workgroup_size: GpuOptions::default().workgroup_size,
+            loops_per_invocation: None,
+        };
+        Ok((cfg, scenario, backend))
+    }
+}
+
+/// The stop check of a long run: re-attaches to Python and runs its signal handlers
+/// (`py.check_signals()`), keeping the exception one raised (KeyboardInterrupt on Ctrl-C).
+pub(crate) struct Interrupt {
+    raised: Mutex<Option<PyErr>>,
+}
+
+impl Interrupt {
+    pub fn new() -> Interrupt {
+        Interrupt {
+            raised: Mutex::new(None),
+        }
+    }
+
+    /// Asked between iterations: `Err(Interrupted)` once a Python signal handler raised.
+    pub fn check(&self) -> rise_pso::Result<()> {
+        Python::attach(|py| py.check_signals()).map_err(|e| {
+            let message = format!("stopped by {e}");
+            *self.raised.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+            Error::Interrupted {
+                message,
+                exit_code: 130,
+            }
+        })
+    }
+
+    /// The exception for `e`: the one a signal handler raised, if `e` is its interruption.
+    pub fn error(&self, e: Error) -> PyErr {
+        let raised = self.raised.lock().unwrap_or_else(|p| p.into_inner()).take();
+        match (e, raised) {
+            (Error::Interrupted { .. }, Some(raised)) => raised,
+            (e, _) => to_py(e),
+        }
+    }
+}
