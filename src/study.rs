@@ -648,6 +648,26 @@ pub fn collect(paths: &[PathBuf]) -> Result<Collected> {
     })
 }
 
+/// Cuts a last line that a kill left unfinished off `dir/runs.jsonl`, so the runs appended
+/// by a resumed study start on a line of their own. Call it with the folder's [`DirLock`] held.
+pub fn drop_unfinished_line(dir: &Path) -> Result<()> {
+    let path = dir.join(RUNS_FILE);
+    let text = match std::fs::read(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(Error::io("cannot read", &path, e)),
+    };
+    if text.is_empty() || text.ends_with(b"\n") {
+        return Ok(());
+    }
+    let keep = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .and_then(|f| f.set_len(keep as u64).and_then(|_| f.sync_data()))
+        .map_err(|e| Error::io("cannot truncate", &path, e))
+}
+
 /// Appends one finished run as one line, flushed to disk before the next run starts.
 pub fn append_run(dir: &Path, r: &RunResult) -> Result<()> {
     let path = dir.join(RUNS_FILE);
@@ -854,6 +874,25 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("beyond"));
+    }
+
+    #[test]
+    fn an_unfinished_last_line_is_cut_before_appending() {
+        let d = tempfile::tempdir().unwrap();
+        fake_study(d.path(), "f", 4, &[0, 1]);
+        let path = d.path().join(RUNS_FILE);
+        let whole = std::fs::read(&path).unwrap();
+        let mut cut = whole.clone();
+        cut.extend_from_slice(br#"{"run":2,"seed":2,"fing"#);
+        std::fs::write(&path, &cut).unwrap();
+        assert_eq!(read_runs(d.path()).unwrap().len(), 2);
+        drop_unfinished_line(d.path()).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), whole);
+        drop_unfinished_line(d.path()).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), whole);
+        fake_study(d.path(), "f", 4, &[2]);
+        assert_eq!(read_runs(d.path()).unwrap().len(), 3);
+        drop_unfinished_line(&d.path().join("none")).unwrap();
     }
 
     #[test]
