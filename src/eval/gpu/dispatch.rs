@@ -1,0 +1,162 @@
+//! The kernel's shape (invocations per workgroup, closed loops per invocation), a batch in
+//! chunks that fit the adapter's limits, a horizon in dispatches of bounded work: encoding,
+//! submitting, and the fitness back.
+
+use super::buffers::{read_back, STATE_REALS};
+use super::context::GpuContext;
+use super::{GpuEvaluator, Precision};
+use crate::error::{Error, Result};
+use crate::eval::gain_major;
+use crate::model::rise::Gains;
+
+/// `wg` invocations per workgroup, if the adapter allows it.
+pub(super) fn workgroup_size(ctx: &GpuContext, wg: u32) -> Result<u32> {
+    let wg_max = ctx
+        .limits
+        .max_compute_invocations_per_workgroup
+        .min(ctx.limits.max_compute_workgroup_size_x);
+    if wg == 0 || wg > wg_max {
+        return Err(Error::config(format!(
+            "workgroup size {wg} is outside 1..={wg_max} on this adapter"
+        )));
+    }
+    Ok(wg)
+}
+
+/// Closed loops per invocation: 1 or 4 as asked, else 4 on a CPU adapter and 1 on a GPU.
+pub(super) fn loops_per_invocation(ctx: &GpuContext, asked: Option<u32>) -> Result<u32> {
+    match asked {
+        None if ctx.adapter.device_type == "Cpu" => Ok(4),
+        None => Ok(1),
+        Some(k @ (1 | 4)) => Ok(k),
+        Some(k) => Err(Error::config(format!(
+            "loops per invocation must be 1 or 4, got {k}"
+        ))),
+    }
+}
+
+/// Gain sets per chunk: P × M closed loops within the storage limits, and
+/// ceil(P / (workgroup · loops per invocation)) × M workgroups within the dispatch limit;
+/// at most `max_chunk`.
+pub(super) fn chunk_capacity(
+    ctx: &GpuContext,
+    p: Precision,
+    m: usize,
+    wg: u32,
+    loops_per_invocation: u32,
+    max_chunk: Option<usize>,
+) -> Result<usize> {
+    let stride = STATE_REALS * p.bytes() * m as u64;
+    let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
+    let by_buffer = ctx.limits.max_buffer_size / stride;
+    let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64
+        * u64::from(wg)
+        * u64::from(loops_per_invocation);
+    let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
+    if let Some(c) = max_chunk {
+        chunk_cap = chunk_cap.min(c.max(1));
+    }
+    if chunk_cap == 0 {
+        return Err(Error::config(format!(
+            "{m} plants are too many for this adapter's dispatch limits"
+        )));
+    }
+    Ok(chunk_cap)
+}
+
+impl GpuEvaluator {
+    /// Gain sets `gains` on every plant; appends their costs to `out`, gain-major.
+    pub(super) fn evaluate_chunk(&mut self, gains: &[Gains], out: &mut Vec<f64>) -> Result<()> {
+        let count = gains.len();
+        let m = self.ensemble.plants();
+        let loops = count * m;
+        self.ensure_capacity(count)?;
+        let p = self.opts.precision;
+        let flat: Vec<f64> = gains
+            .iter()
+            .flat_map(|g| {
+                [
+                    g.ks,
+                    g.beta1,
+                    g.alpha2,
+                    g.alpha1_or(self.ensemble.first().controller.alpha1),
+                ]
+            })
+            .collect();
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        self.ctx.queue.write_buffer(&b.gains, 0, &p.pack(&flat));
+
+        let n = self.ensemble.steps();
+        let per_dispatch = (self.opts.work_per_dispatch / loops as u64).clamp(1, self.table_steps);
+        let groups_per_plant =
+            (count as u32).div_ceil(self.loops_per_invocation * self.opts.workgroup_size);
+        let mut step0 = 0;
+        while step0 < n {
+            let steps = per_dispatch.min(n - step0);
+            let table_step0 = self.table_step0.unwrap_or(0);
+            if step0 < table_step0 || step0 + steps > table_step0 + self.table_steps {
+                self.fill_table(step0)?;
+            }
+            let last = step0 + steps == n;
+            let seg: [u32; 8] = [
+                step0 as u32,
+                steps as u32,
+                u32::from(step0 == 0),
+                u32::from(last),
+                count as u32,
+                self.table_step0.unwrap_or(0) as u32,
+                groups_per_plant,
+                (self.table_steps + 1) as u32,
+            ];
+            self.ctx
+                .queue
+                .write_buffer(&self.fixed.segment, 0, bytemuck::cast_slice(&seg));
+            let Some(b) = self.buffers.as_ref() else {
+                return Err(Error::device("buffers missing"));
+            };
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("closed_loop"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &b.bind_group, &[]);
+                pass.dispatch_workgroups(groups_per_plant * m as u32, 1, 1);
+            }
+            if last {
+                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, loops as u64 * p.bytes());
+            }
+            self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
+            step0 += steps;
+        }
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        let bytes = read_back(
+            &self.ctx,
+            &b.staging,
+            loops as u64 * p.bytes(),
+            self.opts.timeout,
+        )?;
+        let by_plant: Vec<f64> = p
+            .unpack(&bytes)
+            .into_iter()
+            .map(|v| {
+                if v >= 0.0 && v.is_finite() {
+                    v
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
+        // The shader writes plant-major (m·count + g); the seam is gain-major.
+        out.extend(gain_major(&by_plant, count, m));
+        Ok(())
+    }
+}
