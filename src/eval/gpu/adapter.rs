@@ -14,8 +14,69 @@ pub struct AdapterSummary {
     pub f64: bool,
 }
 
+/// A wgpu instance for compute: no display handle, backends and flags from the environment
+/// (`WGPU_BACKEND` etc.). Every instance of this crate is made here.
 pub(super) fn instance() -> wgpu::Instance {
+    runtime_dir::ensure();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// A private `XDG_RUNTIME_DIR` for a process that has none.
+///
+/// Mesa's implicit Vulkan layer `VK_LAYER_MESA_device_select` (libVkLayer_MESA_device_select,
+/// installed with mesa-vulkan-drivers) looks for the Wayland compositor's GPU in
+/// `vkEnumeratePhysicalDevices`: it calls `wl_display_connect(NULL)`, and libwayland-client,
+/// when `XDG_RUNTIME_DIR` is unset or not absolute (and `WAYLAND_DISPLAY` is not an absolute
+/// path), prints `error: XDG_RUNTIME_DIR is invalid or not set in the environment.` on stderr:
+/// once per enumeration, on a successful run. With a runtime folder that holds no socket the
+/// connection fails quietly, as it fails without one, and the layer orders the adapters as
+/// before.
+///
+/// The folder is `rise-pso-runtime-<uid>` in the temp dir, made 0700 or reused only if it is
+/// a real folder of ours with mode 0700; otherwise nothing is set (and the message stays).
+/// The variable is set once, before the first wgpu instance, so before any Mesa, LLVM or
+/// Vulkan loader thread that reads the environment from C exists; reads from Rust take std's
+/// lock on the environment.
+#[cfg(target_os = "linux")]
+mod runtime_dir {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    use std::path::{Path, PathBuf};
+    use std::sync::Once;
+
+    pub(super) fn ensure() {
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            let absolute = |var| std::env::var_os(var).is_some_and(|v| Path::new(&v).is_absolute());
+            if absolute("XDG_RUNTIME_DIR")
+                || absolute("WAYLAND_DISPLAY")
+                || std::env::var_os("WAYLAND_SOCKET").is_some()
+            {
+                return;
+            }
+            if let Some(dir) = private_dir() {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        });
+    }
+
+    fn private_dir() -> Option<PathBuf> {
+        let uid = std::fs::metadata("/proc/self").ok()?.uid();
+        let dir = std::env::temp_dir().join(format!("rise-pso-runtime-{uid}"));
+        if !dir.is_absolute() {
+            return None;
+        }
+        if std::fs::DirBuilder::new().mode(0o700).create(&dir).is_ok() {
+            return Some(dir);
+        }
+        let m = std::fs::symlink_metadata(&dir).ok()?;
+        let ours = m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700;
+        ours.then_some(dir)
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+mod runtime_dir {
+    pub(super) fn ensure() {}
 }
 
 pub(super) fn summary(a: &wgpu::Adapter) -> AdapterSummary {

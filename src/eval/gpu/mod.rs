@@ -6,7 +6,8 @@
 //! with the state kept on the device between them. Only the fitness comes back.
 //!
 //! One file per job:
-//! - `adapter.rs`: the wgpu instance, the adapters it finds and their ranking;
+//! - `adapter.rs`: the wgpu instance (with a private XDG_RUNTIME_DIR where the process has
+//!   none), the adapters it finds, their ranking and the choice among them;
 //! - `context.rs`: [`GpuContext`]: the device and queue, its error scopes, the shader's parts
 //!   and the pipelines compiled from them;
 //! - `tables.rs`: what the host computes in f64 for the shader: `Params`, the plants' records,
