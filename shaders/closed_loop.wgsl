@@ -69,7 +69,7 @@ struct Segment {
 // (ks, beta1, alpha2, alpha1) per gain set: alpha1 is the controller's unless it is tuned.
 @group(0) @binding(2) var<storage, read> gains: array<vec4<real>>;
 // Per step n (from segment.table_step0), RECORD vec4, the same for every particle and plant,
-// written by `fill_table` in src/eval/gpu.rs: the reference at t_n (q̇_d, q̈_d, sin q_d, cos q_d)
+// written by `fill_table` in src/eval/gpu/tables.rs: the reference at t_n (q̇_d, q̈_d, sin q_d, cos q_d)
 // and at t_n + h/2, the stage defects of q_d and q̇_d, and q_d(t_n+1); see `step_reference`.
 // Four vec3 are packed into three vec4 (`vec3x4`): on lavapipe every load from a storage buffer
 // is a loop over the SIMD lanes, so what counts is the number of loads.
