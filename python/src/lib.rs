@@ -236,7 +236,7 @@ impl PyEvaluator {
             "t",
             PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
         )?;
-        let columns: [(&str, fn(&rise_pso::sim::Sample) -> [f64; 3]); 4] = [
+        let columns: [(&str, Column); 4] = [
             ("q", |s| s.q),
             ("q_d", |s| s.qd),
             ("e1", |s| s.e1),
@@ -287,6 +287,9 @@ impl PyEvaluator {
         )
     }
 }
+
+/// One 3-vector column of a recorded sample.
+type Column = fn(&rise_pso::sim::Sample) -> [f64; 3];
 
 /// The closed loop `simulate` integrates: the nominal arm, or plant `k` of the uncertainty set.
 fn closed_loop(
