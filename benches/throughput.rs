@@ -7,7 +7,7 @@
 //! trajectory, alpha1 = 1, so no gain set of the box diverges.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use rise_pso::app::bench_gains;
+use rise_pso::bench::bench_gains;
 use rise_pso::eval::cpu::CpuEvaluator;
 use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
 use rise_pso::model::rise::ControllerParams;

@@ -1,24 +1,31 @@
-//! The command line: parse (clap), build the validated setup, call the library, print.
+//! The command line: parse (clap), build the validated setup, call the library, hand the result
+//! to [`crate::report`].
 
 use std::cell::RefCell;
-use std::io::Write;
+use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use serde::Serialize;
 
+use crate::bench::{bench_gains, check, time_batches};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::{f64_reference, f64_reference_costs, Ensemble, Evaluator};
-use crate::figures::{self, HistorySeries};
+use crate::files::{prepare_dir, read_gains_file, write_atomic};
 use crate::model::rise::Gains;
-use crate::model::scenario::Start;
+use crate::model::scenario::{Start, MAX_STEPS};
 use crate::model::uncertainty::{Aggregate, Uncertainty};
-use crate::output::{num, prepare_dir, read_gains_file, write_atomic};
 use crate::pso::{self, PsoResult, PsoSettings};
+use crate::report::bench::BenchReport;
+use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
+use crate::report::robust::RobustReport;
+use crate::report::simulate::trajectory_csv;
+use crate::report::study::StudyRecord;
+use crate::report::tune::TuneReport;
+use crate::report::{self, json_line, num, print_stdout, to_json};
 use crate::sim::simulate_recorded;
 use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Shard, Summary};
 
@@ -77,285 +84,6 @@ enum Command {
     Robust(RobustArgs),
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Backend {
-    /// The GPU backend when an adapter is found, else cpu.
-    Auto,
-    /// The f64 reference simulator on every CPU thread.
-    Cpu,
-    /// WGSL compute shaders through wgpu.
-    Gpu,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum Format {
-    Text,
-    Json,
-}
-
-#[derive(Args, Debug)]
-struct ScenarioArgs {
-    /// TOML configuration (robot, scenario, controller, pso); flags override it.
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
-    /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
-    #[arg(long)]
-    start: Option<Start>,
-    /// The scalar a of α1 = a·I.
-    #[arg(long, allow_negative_numbers = true)]
-    alpha1: Option<f64>,
-    /// Horizon T [s].
-    #[arg(long, value_name = "T", allow_negative_numbers = true)]
-    horizon: Option<f64>,
-    /// RK4 step and sampling period [s].
-    #[arg(long, allow_negative_numbers = true)]
-    dt: Option<f64>,
-    /// Evaluate every gain set on the perturbed plants of this TOML file (the keys of the
-    /// config's [uncertainty] section) instead of the nominal arm alone.
-    #[arg(long, value_name = "FILE")]
-    uncertainty: Option<PathBuf>,
-    /// The fitness over the plants: mean, worst or mean+Kstd (e.g. mean+2std).
-    #[arg(long, value_name = "RULE")]
-    aggregate: Option<Aggregate>,
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct BackendArgs {
-    /// Which backend evaluates the closed loops.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// CPU threads (default: every hardware thread).
-    #[arg(long, allow_negative_numbers = true)]
-    pub threads: Option<usize>,
-    /// GPU shader precision (f64 needs an adapter with SHADER_F64).
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
-    pub precision: Precision,
-    /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
-    #[arg(long, value_name = "NAME")]
-    pub adapter: Option<String>,
-    /// Invocations per workgroup of the GPU kernel.
-    #[arg(long, default_value_t = GpuOptions::default().workgroup_size, allow_negative_numbers = true)]
-    pub workgroup_size: u32,
-    /// Closed loops each GPU invocation steps side by side, 1 or 4 (default: 4 on a software
-    /// adapter such as lavapipe, 1 on a GPU).
-    #[arg(long, allow_negative_numbers = true)]
-    pub loops_per_invocation: Option<u32>,
-}
-
-#[derive(Args, Debug)]
-struct PsoArgs {
-    /// Swarm size.
-    #[arg(long, allow_negative_numbers = true)]
-    particles: Option<usize>,
-    /// Iterations (the first evaluates the initial swarm).
-    #[arg(long, allow_negative_numbers = true)]
-    iterations: Option<usize>,
-    /// Lower bounds of (ks, beta1, alpha2).
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "L1,L2,L3")]
-    lower: Option<Vec<f64>>,
-    /// Upper bounds of (ks, beta1, alpha2).
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "U1,U2,U3")]
-    upper: Option<Vec<f64>>,
-    /// Velocity bound.
-    #[arg(long, allow_negative_numbers = true)]
-    vmax: Option<f64>,
-    /// Seed of the PSO's random stream.
-    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
-    seed: u64,
-    /// gbest (the paper's) or ring (lbest).
-    #[arg(long, value_enum)]
-    topology: Option<pso::Topology>,
-    /// Neighbours on each side in the ring topology.
-    #[arg(long, allow_negative_numbers = true)]
-    neighbors: Option<usize>,
-    /// Let the inertia weight fall linearly to this by the last iteration.
-    #[arg(long, allow_negative_numbers = true)]
-    inertia_end: Option<f64>,
-    /// What a coordinate leaving the box does.
-    #[arg(long, value_enum)]
-    boundary: Option<pso::Boundary>,
-    /// Stop once the best cost has not improved for this many iterations.
-    #[arg(long, allow_negative_numbers = true)]
-    stall_iterations: Option<usize>,
-    /// Relative improvement below which an iteration counts as stalled.
-    #[arg(long, allow_negative_numbers = true)]
-    stall_tolerance: Option<f64>,
-    /// With an f32 backend: re-evaluate every gain set that would become a swarm's best on the
-    /// f64 CPU reference first, so the best cost and the history are the reference's
-    #[arg(long)]
-    verify_best: bool,
-    /// Tune alpha1 as a fourth gain, within --alpha1-bounds.
-    #[arg(long)]
-    tune_alpha1: bool,
-    /// Bounds of alpha1 when it is tuned.
-    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "LO,HI", default_values_t = [0.1, 30.0])]
-    alpha1_bounds: Vec<f64>,
-}
-
-#[derive(Args, Debug)]
-struct EvaluateArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    /// A gain set KS,BETA1,ALPHA2 (repeatable).
-    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Vec<Gains>,
-    /// CSV file with header ks,beta1,alpha2.
-    #[arg(long, value_name = "FILE", conflicts_with = "gains")]
-    gains_file: Option<PathBuf>,
-    /// With an uncertainty set: one row per gain set and plant (column `plant`, 0-based)
-    /// instead of one aggregated row per gain set.
-    #[arg(long)]
-    per_plant: bool,
-}
-
-#[derive(Args, Debug)]
-struct SimulateArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    /// The gain set KS,BETA1,ALPHA2.
-    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Gains,
-    /// Write DIR/trajectory.csv instead of printing it.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
-    #[arg(long, value_name = "K", allow_negative_numbers = true)]
-    plant: Option<usize>,
-}
-
-#[derive(Args, Debug)]
-struct TuneArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[command(flatten)]
-    pso: PsoArgs,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct PaperArgs {
-    /// Seed of the PSO's random stream.
-    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
-    seed: u64,
-    /// The scalar a of α1 = a·I.
-    #[arg(long, allow_negative_numbers = true)]
-    alpha1: Option<f64>,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-    /// Also write paper.json, table3.csv and history.csv into DIR.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-}
-
-#[derive(Args, Debug)]
-struct BenchArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    /// Gain sets, drawn uniformly from the paper's box [0, 30]^3.
-    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
-    particles: usize,
-    /// RK4 steps per gain set (the horizon is steps × dt).
-    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
-    steps: u64,
-    /// Seed of the gain sets.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
-    seed: u64,
-    /// Timed repetitions after the warm-up; the fastest is reported.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
-    repeat: usize,
-    /// Also compare a sample of 64 gain sets with the CPU reference.
-    #[arg(long)]
-    check: bool,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct StudyArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[command(flatten)]
-    pso: PsoArgs,
-    /// Independent runs; run i uses seed S + i.
-    #[arg(long, allow_negative_numbers = true)]
-    runs: usize,
-    /// Swarms evaluated together in one batch per iteration.
-    #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
-    runs_per_batch: usize,
-    /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Continue the study in --out DIR, skipping the runs already there.
-    #[arg(long, requires = "out")]
-    resume: bool,
-    /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
-    #[arg(long, value_name = "I/N")]
-    shard: Option<String>,
-    /// A grid axis, KEY=V1,V2,… (repeatable; keys: alpha1, start, horizon, dt, particles,
-    /// iterations, vmax): one study per grid point, in DIR/KEY=V_… with --out.
-    #[arg(long, value_name = "KEY=V1,V2")]
-    sweep: Vec<String>,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct RobustArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[command(flatten)]
-    pso: PsoArgs,
-    /// Held-out plants (an uncertainty file) on which every result is evaluated.
-    #[arg(long, value_name = "FILE")]
-    test: PathBuf,
-    /// Seeds S..S+R-1 (S = --seed), each tuned both ways.
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
-    runs: usize,
-    /// Write robust.json, heldout.csv and the figure heldout-cdf.{svg,png} into DIR.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct MergeArgs {
-    /// Study output directories (each with a runs.jsonl).
-    #[arg(required = true, value_name = "DIR")]
-    dirs: Vec<PathBuf>,
-    /// Also write the merged summary.json into DIR.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct DevicesArgs {
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-#[derive(Args, Debug)]
-struct ConfigArgs {
-    /// Print the paper's defaults as TOML.
-    #[arg(long)]
-    print_default: bool,
-}
-
 /// Runs the command line; returns the process exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
@@ -407,114 +135,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Study(a) => study_cmd(a, q),
         Command::Merge(a) => merge(a),
         Command::Robust(a) => robust_cmd(a, q),
-    }
-}
-
-fn needs_uncertainty(flag: &str) -> Error {
-    Error::config(format!(
-        "{flag} needs an uncertainty set (--uncertainty FILE or [uncertainty] in the config)"
-    ))
-}
-
-/// "tuned in [LO, HI]" when α1 is a fourth tuned gain, else the controller's α1.
-fn alpha1_label(cfg: &Config) -> String {
-    if cfg.pso.lower.len() == 4 {
-        format!(
-            "tuned in [{}, {}]",
-            num(cfg.pso.lower[3]),
-            num(cfg.pso.upper[3])
-        )
-    } else {
-        num(cfg.controller.alpha1)
-    }
-}
-
-fn load_config(s: &ScenarioArgs) -> Result<Config> {
-    let mut c = match &s.config {
-        Some(path) => Config::load(path)?,
-        None => Config::default(),
-    };
-    if let Some(v) = s.start {
-        c.scenario.start = v;
-    }
-    if let Some(v) = s.alpha1 {
-        c.controller.alpha1 = v;
-    }
-    if let Some(v) = s.horizon {
-        c.scenario.horizon = v;
-    }
-    if let Some(v) = s.dt {
-        c.scenario.dt = v;
-    }
-    if let Some(path) = &s.uncertainty {
-        c.uncertainty = Some(Uncertainty::load(path)?);
-    }
-    if let Some(a) = s.aggregate {
-        match &mut c.uncertainty {
-            Some(u) => u.aggregate = a,
-            None => return Err(needs_uncertainty("--aggregate")),
-        }
-    }
-    Ok(c)
-}
-
-impl PsoArgs {
-    /// The flags over the config's PSO settings; refuses malformed --alpha1-bounds.
-    fn apply(&self, p: &mut PsoSettings) -> Result<()> {
-        if self.alpha1_bounds.len() != 2 {
-            return Err(Error::config("--alpha1-bounds takes two values LO,HI"));
-        }
-        if let Some(v) = self.particles {
-            p.particles = v;
-        }
-        if let Some(v) = self.iterations {
-            p.iterations = v;
-        }
-        if let Some(v) = &self.lower {
-            p.lower = v.clone();
-        }
-        if let Some(v) = &self.upper {
-            p.upper = v.clone();
-        }
-        if let Some(v) = self.vmax {
-            p.vmax = v;
-        }
-        if let Some(v) = self.topology {
-            p.topology = v;
-        }
-        if let Some(v) = self.neighbors {
-            p.neighbors = v;
-        }
-        if let Some(v) = self.inertia_end {
-            p.inertia_end = Some(v);
-        }
-        if let Some(v) = self.boundary {
-            p.boundary = v;
-        }
-        if let Some(v) = self.stall_iterations {
-            p.stall_iterations = Some(v);
-        }
-        if let Some(v) = self.stall_tolerance {
-            p.stall_tolerance = v;
-        }
-        if self.verify_best {
-            p.verify_best = true;
-        }
-        // alpha1 as a fourth dimension, unless the bounds already have four values.
-        if self.tune_alpha1 && p.lower.len() == 3 && p.upper.len() == 3 {
-            p.lower.push(self.alpha1_bounds[0]);
-            p.upper.push(self.alpha1_bounds[1]);
-        }
-        Ok(())
-    }
-
-    /// 4 with --tune-alpha1, else 3: the dimension the bounds must have.
-    fn dim(&self) -> usize {
-        if self.tune_alpha1 {
-            4
-        } else {
-            3
-        }
     }
 }
 
@@ -614,35 +234,256 @@ impl<'a> Backends<'a> {
     }
 }
 
-fn devices(a: DevicesArgs) -> Result<()> {
-    let all = list_adapters();
-    match a.format {
-        Format::Json => print_stdout(&(to_json(&all)? + "\n")),
-        Format::Text => {
-            if all.is_empty() {
-                return print_stdout("no GPU adapter found\n");
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The GPU backend when an adapter is found, else cpu.
+    Auto,
+    /// The f64 reference simulator on every CPU thread.
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Gpu,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    Text,
+    Json,
+}
+
+#[derive(Args, Debug)]
+pub struct ScenarioArgs {
+    /// TOML configuration (robot, scenario, controller, pso); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
+    #[arg(long)]
+    pub start: Option<Start>,
+    /// The scalar a of α1 = a·I.
+    #[arg(long, allow_negative_numbers = true)]
+    pub alpha1: Option<f64>,
+    /// Horizon T [s].
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    pub horizon: Option<f64>,
+    /// RK4 step and sampling period [s].
+    #[arg(long, allow_negative_numbers = true)]
+    pub dt: Option<f64>,
+    /// Evaluate every gain set on the perturbed plants of this TOML file (the keys of the
+    /// config's [uncertainty] section) instead of the nominal arm alone.
+    #[arg(long, value_name = "FILE")]
+    pub uncertainty: Option<PathBuf>,
+    /// The fitness over the plants: mean, worst or mean+Kstd (e.g. mean+2std).
+    #[arg(long, value_name = "RULE")]
+    pub aggregate: Option<Aggregate>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BackendArgs {
+    /// Which backend evaluates the closed loops.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// CPU threads (default: every hardware thread).
+    #[arg(long, allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// GPU shader precision (f64 needs an adapter with SHADER_F64).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    pub precision: Precision,
+    /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+    /// Invocations per workgroup of the GPU kernel.
+    #[arg(long, default_value_t = GpuOptions::default().workgroup_size, allow_negative_numbers = true)]
+    pub workgroup_size: u32,
+    /// Closed loops each GPU invocation steps side by side, 1 or 4 (default: 4 on a software
+    /// adapter such as lavapipe, 1 on a GPU).
+    #[arg(long, allow_negative_numbers = true)]
+    pub loops_per_invocation: Option<u32>,
+}
+
+#[derive(Args, Debug)]
+pub struct PsoArgs {
+    /// Swarm size.
+    #[arg(long, allow_negative_numbers = true)]
+    pub particles: Option<usize>,
+    /// Iterations (the first evaluates the initial swarm).
+    #[arg(long, allow_negative_numbers = true)]
+    pub iterations: Option<usize>,
+    /// Lower bounds of (ks, beta1, alpha2).
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "L1,L2,L3")]
+    pub lower: Option<Vec<f64>>,
+    /// Upper bounds of (ks, beta1, alpha2).
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "U1,U2,U3")]
+    pub upper: Option<Vec<f64>>,
+    /// Velocity bound.
+    #[arg(long, allow_negative_numbers = true)]
+    pub vmax: Option<f64>,
+    /// Seed of the PSO's random stream.
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
+    pub seed: u64,
+    /// gbest (the paper's) or ring (lbest).
+    #[arg(long, value_enum)]
+    pub topology: Option<pso::Topology>,
+    /// Neighbours on each side in the ring topology.
+    #[arg(long, allow_negative_numbers = true)]
+    pub neighbors: Option<usize>,
+    /// Let the inertia weight fall linearly to this by the last iteration.
+    #[arg(long, allow_negative_numbers = true)]
+    pub inertia_end: Option<f64>,
+    /// What a coordinate leaving the box does.
+    #[arg(long, value_enum)]
+    pub boundary: Option<pso::Boundary>,
+    /// Stop once the best cost has not improved for this many iterations.
+    #[arg(long, allow_negative_numbers = true)]
+    pub stall_iterations: Option<usize>,
+    /// Relative improvement below which an iteration counts as stalled.
+    #[arg(long, allow_negative_numbers = true)]
+    pub stall_tolerance: Option<f64>,
+    /// With an f32 backend: re-evaluate every gain set that would become a swarm's best on the
+    /// f64 CPU reference first, so the best cost and the history are the reference's
+    #[arg(long)]
+    pub verify_best: bool,
+    /// Tune alpha1 as a fourth gain, within --alpha1-bounds.
+    #[arg(long)]
+    pub tune_alpha1: bool,
+    /// Bounds of alpha1 when it is tuned.
+    #[arg(long, value_delimiter = ',', num_args = 1.., allow_negative_numbers = true, value_name = "LO,HI", default_values_t = [0.1, 30.0])]
+    pub alpha1_bounds: Vec<f64>,
+}
+
+/// The error of a flag that only means something with an uncertainty set.
+pub fn needs_uncertainty(flag: &str) -> Error {
+    Error::config(format!(
+        "{flag} needs an uncertainty set (--uncertainty FILE or [uncertainty] in the config)"
+    ))
+}
+
+impl ScenarioArgs {
+    /// The configuration: the --config file (or the paper's defaults) with the flags over it.
+    pub fn load_config(&self) -> Result<Config> {
+        let mut c = match &self.config {
+            Some(path) => Config::load(path)?,
+            None => Config::default(),
+        };
+        if let Some(v) = self.start {
+            c.scenario.start = v;
+        }
+        if let Some(v) = self.alpha1 {
+            c.controller.alpha1 = v;
+        }
+        if let Some(v) = self.horizon {
+            c.scenario.horizon = v;
+        }
+        if let Some(v) = self.dt {
+            c.scenario.dt = v;
+        }
+        if let Some(path) = &self.uncertainty {
+            c.uncertainty = Some(Uncertainty::load(path)?);
+        }
+        if let Some(a) = self.aggregate {
+            match &mut c.uncertainty {
+                Some(u) => u.aggregate = a,
+                None => return Err(needs_uncertainty("--aggregate")),
             }
-            let mut s = format!(
-                "{:<44} {:<8} {:<14} {:<4} {}\n",
-                "name", "backend", "type", "f64", "driver"
-            );
-            for d in &all {
-                s.push_str(&format!(
-                    "{:<44} {:<8} {:<14} {:<4} {}\n",
-                    d.name,
-                    d.backend,
-                    d.device_type,
-                    if d.f64 { "yes" } else { "no" },
-                    d.driver
-                ));
-            }
-            print_stdout(&s)
+        }
+        Ok(c)
+    }
+}
+
+impl PsoArgs {
+    /// The flags over the config's PSO settings; refuses malformed --alpha1-bounds.
+    pub fn apply(&self, p: &mut PsoSettings) -> Result<()> {
+        if self.alpha1_bounds.len() != 2 {
+            return Err(Error::config("--alpha1-bounds takes two values LO,HI"));
+        }
+        if let Some(v) = self.particles {
+            p.particles = v;
+        }
+        if let Some(v) = self.iterations {
+            p.iterations = v;
+        }
+        if let Some(v) = &self.lower {
+            p.lower = v.clone();
+        }
+        if let Some(v) = &self.upper {
+            p.upper = v.clone();
+        }
+        if let Some(v) = self.vmax {
+            p.vmax = v;
+        }
+        if let Some(v) = self.topology {
+            p.topology = v;
+        }
+        if let Some(v) = self.neighbors {
+            p.neighbors = v;
+        }
+        if let Some(v) = self.inertia_end {
+            p.inertia_end = Some(v);
+        }
+        if let Some(v) = self.boundary {
+            p.boundary = v;
+        }
+        if let Some(v) = self.stall_iterations {
+            p.stall_iterations = Some(v);
+        }
+        if let Some(v) = self.stall_tolerance {
+            p.stall_tolerance = v;
+        }
+        if self.verify_best {
+            p.verify_best = true;
+        }
+        // alpha1 as a fourth dimension, unless the bounds already have four values.
+        if self.tune_alpha1 && p.lower.len() == 3 && p.upper.len() == 3 {
+            p.lower.push(self.alpha1_bounds[0]);
+            p.upper.push(self.alpha1_bounds[1]);
+        }
+        Ok(())
+    }
+
+    /// 4 with --tune-alpha1, else 3: the dimension the bounds must have.
+    pub fn dim(&self) -> usize {
+        if self.tune_alpha1 {
+            4
+        } else {
+            3
         }
     }
 }
 
+/// Largest study accepted.
+pub const MAX_RUNS: usize = 10_000_000;
+
+/// Runs seeds S..S+R-1: R in 1..=MAX_RUNS and S + R - 1 within a u64.
+pub fn check_runs(runs: usize, seed: u64) -> Result<()> {
+    if runs == 0 || runs > MAX_RUNS {
+        return Err(Error::config(format!(
+            "--runs must be in 1..={MAX_RUNS}, got {runs}"
+        )));
+    }
+    if seed.checked_add(runs as u64 - 1).is_none() {
+        return Err(Error::config("seed + runs - 1 overflows a u64"));
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// A gain set KS,BETA1,ALPHA2 (repeatable).
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Vec<Gains>,
+    /// CSV file with header ks,beta1,alpha2.
+    #[arg(long, value_name = "FILE", conflicts_with = "gains")]
+    gains_file: Option<PathBuf>,
+    /// With an uncertainty set: one row per gain set and plant (column `plant`, 0-based)
+    /// instead of one aggregated row per gain set.
+    #[arg(long)]
+    per_plant: bool,
+}
+
 fn evaluate(a: EvaluateArgs) -> Result<()> {
-    let cfg = load_config(&a.scenario)?;
+    let cfg = a.scenario.load_config()?;
     let ensemble = cfg.ensemble()?;
     let gains = match &a.gains_file {
         Some(path) => read_gains_file(path)?,
@@ -660,44 +501,35 @@ fn evaluate(a: EvaluateArgs) -> Result<()> {
     let m = ensemble.plants();
     let aggregate = ensemble.aggregate;
     let mut ev = make_evaluator(&a.backend, ensemble)?;
-    let alpha1 = gains.iter().any(|g| g.alpha1.is_some());
-    let mut out = String::from("ks,beta1,alpha2,");
-    if alpha1 {
-        out.push_str("alpha1,");
-    }
-    let row = |g: &Gains| {
-        let a1 = if alpha1 {
-            format!("{},", num(g.alpha1_or(cfg.controller.alpha1)))
-        } else {
-            String::new()
-        };
-        format!("{},{},{},{a1}", num(g.ks), num(g.beta1), num(g.alpha2))
-    };
-    if a.per_plant {
-        out.push_str("plant,mrse\n");
+    let alpha1 = cfg.controller.alpha1;
+    let out = if a.per_plant {
         let each = ev.evaluate_each(&gains)?;
-        for (g, costs) in gains.iter().zip(each.chunks_exact(m)) {
-            for (k, c) in costs.iter().enumerate() {
-                out.push_str(&format!("{}{k},{}\n", row(g), num(*c)));
-            }
-        }
+        report::evaluate::per_plant_csv(&gains, alpha1, m, &each)
     } else {
         // Nominal: the MRSE; robust: the aggregate over the M plants, named by its rule.
-        if robust {
-            out.push_str(&format!("{aggregate}_mrse\n"));
-        } else {
-            out.push_str("mrse\n");
-        }
         let fitness = ev.evaluate(&gains)?;
-        for (g, f) in gains.iter().zip(&fitness) {
-            out.push_str(&format!("{}{}\n", row(g), num(*f)));
-        }
-    }
+        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), &fitness)
+    };
     print_stdout(&out)
 }
 
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The gain set KS,BETA1,ALPHA2.
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Gains,
+    /// Write DIR/trajectory.csv instead of printing it.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    plant: Option<usize>,
+}
+
 fn simulate(a: SimulateArgs) -> Result<()> {
-    let cfg = load_config(&a.scenario)?;
+    let cfg = a.scenario.load_config()?;
     let cl = match a.plant {
         None => cfg.closed_loop()?,
         Some(k) => {
@@ -725,47 +557,20 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     }
 }
 
-/// A recorded run as CSV: t, q, q_d, e1, τ per sample.
-fn trajectory_csv(samples: &[crate::sim::Sample]) -> String {
-    let mut csv = String::from("t,q1,q2,q3,qd1,qd2,qd3,e1_1,e1_2,e1_3,tau1,tau2,tau3\n");
-    for s in samples {
-        let cols: Vec<String> = std::iter::once(s.t)
-            .chain(s.q)
-            .chain(s.qd)
-            .chain(s.e1)
-            .chain(s.tau)
-            .map(num)
-            .collect();
-        csv.push_str(&cols.join(","));
-        csv.push('\n');
-    }
-    csv
-}
-
-#[derive(Serialize)]
-struct TuneReport<'a> {
-    seed: u64,
-    backend: &'a str,
-    start: Start,
-    alpha1: f64,
-    ks: f64,
-    beta1: f64,
-    alpha2: f64,
-    best_cost: f64,
-    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    best_cost_f64: Option<f64>,
-    evaluations: usize,
-    stop: pso::StopReason,
-    history: &'a [f64],
-    precision: &'a str,
-    adapter: String,
-    version: &'a str,
-    settings: &'a Config,
+#[derive(Args, Debug)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    pso: PsoArgs,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
 fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
-    let mut cfg = load_config(&a.scenario)?;
+    let mut cfg = a.scenario.load_config()?;
     a.pso.apply(&mut cfg.pso)?;
     cfg.pso.validate(a.pso.dim())?;
     let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
@@ -806,71 +611,36 @@ fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
                 version: env!("CARGO_PKG_VERSION"),
                 settings: &cfg,
             };
-            print_stdout(&(to_json(&rep)? + "\n"))
+            print_stdout(&json_line(&rep)?)
         }
-        Format::Text => {
-            let e = ev.ensemble();
-            let cost = if cfg.uncertainty.is_some() {
-                format!("{} MRSE over {} plants", e.aggregate, e.plants())
-            } else {
-                "MRSE".to_string()
-            };
-            let mut s = format!(
-                "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
-                ev.describe(), a.pso.seed, cfg.scenario.start, alpha1_label(&cfg),
-                num(g.ks), num(g.beta1), num(g.alpha2),
-                g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
-                num(r.best_cost)
-            );
-            if let Some(c) = best_cost_f64 {
-                s.push_str(&f64_check_line(r.best_cost, c));
-            }
-            s.push_str("history (best cost after each iteration):\n");
-            for (k, h) in r.history.iter().enumerate() {
-                s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
-            }
-            print_stdout(&s)
-        }
+        Format::Text => print_stdout(&report::tune::text(
+            &cfg,
+            a.pso.seed,
+            &ev.describe(),
+            ev.ensemble(),
+            &g,
+            &r,
+            best_cost_f64,
+        )),
     }
 }
 
-fn f64_check_line(cost: f64, f64_cost: f64) -> String {
-    format!(
-        "the same gains on the f64 CPU reference: {} (relative difference {:.1e})\n",
-        num(f64_cost),
-        ((cost - f64_cost) / f64_cost).abs()
-    )
-}
-
-/// One row of the regenerated Table 3.
-#[derive(Serialize, Clone, Debug)]
-pub struct PaperRow {
-    pub start: Start,
-    pub alpha1: f64,
-    pub ks: f64,
-    pub beta1: f64,
-    pub alpha2: f64,
-    pub best_cost: f64,
-    pub paper_gains_cost: f64,
-    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub best_cost_f64: Option<f64>,
-    pub history: Vec<f64>,
-}
-
-#[derive(Serialize)]
-struct PaperReport<'a> {
+#[derive(Args, Debug)]
+pub struct PaperArgs {
+    /// Seed of the PSO's random stream.
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
     seed: u64,
-    backend: &'a str,
-    rows: &'a [PaperRow],
-    sensitivity: &'a [SensitivityRow],
-    adapter: &'a str,
-    version: &'a str,
-    settings: &'a Config,
+    /// The scalar a of α1 = a·I.
+    #[arg(long, allow_negative_numbers = true)]
+    alpha1: Option<f64>,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Also write paper.json, table3.csv and history.csv into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
 }
-
-/// The paper's best cost in Table 3.
-pub const PAPER_BEST_COST: f64 = 0.001139;
 
 /// The α1 values of the sensitivity table (the paper's other open choice, the start, is the
 /// table's other axis).
@@ -951,7 +721,7 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
             sensitivity.push(SensitivityRow::from(&row));
         }
     }
-    let json = to_json(&PaperReport {
+    let json = json_line(&PaperReport {
         seed: a.seed,
         backend: backend_name,
         rows: &rows,
@@ -959,15 +729,18 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
         adapter: &described,
         version: env!("CARGO_PKG_VERSION"),
         settings: &base,
-    })? + "\n";
-    let mut text = paper_text(&base, a.seed, &described, &rows);
-    text.push_str(&sensitivity_text(&sensitivity));
+    })?;
+    let mut text = report::paper::text(&base, a.seed, &described, &rows);
+    text.push_str(&report::paper::sensitivity_text(&sensitivity));
     if let Some(dir) = out_dir {
-        write_atomic(&dir.join("paper.json"), json.as_bytes())?;
-        write_atomic(&dir.join("table3.csv"), table3_csv(&rows).as_bytes())?;
-        write_atomic(&dir.join("history.csv"), history_csv(&rows).as_bytes())?;
-        write_atomic(&dir.join("table.txt"), text.as_bytes())?;
-        paper_figures(&dir, &base, &rows)?;
+        // Figs. 4 and 5: each row's gains simulated again, recorded.
+        report::paper::write_outputs(&dir, &rows, &json, &text, |r| {
+            let mut cfg = base.clone();
+            cfg.scenario.start = r.start;
+            let cl = cfg.closed_loop()?;
+            let g = Gains::new(r.ks, r.beta1, r.alpha2);
+            Ok(simulate_recorded(&cl, &g).0)
+        })?;
     }
     match a.format {
         Format::Json => print_stdout(&json),
@@ -975,253 +748,71 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
     }
 }
 
-/// A row of the sensitivity table.
-#[derive(Serialize, Clone, Debug)]
-pub struct SensitivityRow {
-    pub alpha1: f64,
-    pub start: Start,
-    pub ks: f64,
-    pub beta1: f64,
-    pub alpha2: f64,
-    pub best_cost: f64,
-    pub paper_gains_cost: f64,
+#[derive(Args, Debug)]
+pub struct ConfigArgs {
+    /// Print the paper's defaults as TOML.
+    #[arg(long)]
+    print_default: bool,
 }
 
-impl From<&PaperRow> for SensitivityRow {
-    fn from(r: &PaperRow) -> Self {
-        SensitivityRow {
-            alpha1: r.alpha1,
-            start: r.start,
-            ks: r.ks,
-            beta1: r.beta1,
-            alpha2: r.alpha2,
-            best_cost: r.best_cost,
-            paper_gains_cost: r.paper_gains_cost,
-        }
-    }
-}
-
-fn sensitivity_text(rows: &[SensitivityRow]) -> String {
-    let mut out = String::from(
-        "\nSensitivity of Table 3 to the choices the paper leaves open (same seed and PSO settings)\n",
-    );
-    out.push_str(&format!(
-        "  {:>6} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
-        "alpha1", "start", "ks", "beta1", "alpha2", "best cost", "paper gains' cost"
-    ));
-    for r in rows {
-        out.push_str(&format!(
-            "  {:>6} {}\n",
-            num(r.alpha1),
-            gains_and_costs(
-                r.start,
-                [r.ks, r.beta1, r.alpha2],
-                r.best_cost,
-                r.paper_gains_cost
-            )
+fn config(a: ConfigArgs) -> Result<()> {
+    if !a.print_default {
+        return Err(Error::input(
+            "nothing to do: use `rise-pso config --print-default`",
         ));
     }
-    out
+    let text = Config::default()
+        .to_commented_toml()
+        .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
+    print_stdout(&text)
 }
 
-/// The columns start, ks, beta1, alpha2, best cost, paper gains' cost of a table row.
-fn gains_and_costs(start: Start, g: [f64; 3], best: f64, paper: f64) -> String {
-    format!(
-        "{:<11} {:>9.4} {:>9.4} {:>9.4} {:>12.6e} {:>18.6e}",
-        start.name(),
-        g[0],
-        g[1],
-        g[2],
-        best,
-        paper
-    )
+#[derive(Args, Debug)]
+pub struct DevicesArgs {
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
-/// Figs. 3–5 of the paper for the regenerated rows, each with the CSV behind it.
-fn paper_figures(dir: &std::path::Path, base: &Config, rows: &[PaperRow]) -> Result<()> {
-    let series: Vec<HistorySeries> = rows
-        .iter()
-        .map(|r| HistorySeries {
-            label: r.start.name(),
-            values: &r.history,
-            band: None,
-        })
-        .collect();
-    figures::fig3_history(
-        &dir.join("fig3-history"),
-        "Fig. 3: best cost per iteration (PSO, both initial states)",
-        &series,
-    )?;
-    for r in rows {
-        let mut cfg = base.clone();
-        cfg.scenario.start = r.start;
-        let cl = cfg.closed_loop()?;
-        let g = Gains::new(r.ks, r.beta1, r.alpha2);
-        let (samples, _) = simulate_recorded(&cl, &g);
-        let name = r.start.name();
-        write_atomic(
-            &dir.join(format!("trajectory-{name}.csv")),
-            trajectory_csv(&samples).as_bytes(),
-        )?;
-        let gains = format!(
-            "ks = {:.3}, β1 = {:.3}, α2 = {:.3}",
-            g.ks, g.beta1, g.alpha2
-        );
-        figures::fig4_tracking(
-            &dir.join(format!("fig4-tracking-{name}")),
-            &format!("Fig. 4: tracking and torques, start {name} ({gains})"),
-            &samples,
-        )?;
-        figures::fig5_errors(
-            &dir.join(format!("fig5-errors-{name}")),
-            &format!("Fig. 5: tracking errors, start {name} ({gains})"),
-            &samples,
-        )?;
+fn devices(a: DevicesArgs) -> Result<()> {
+    let all = list_adapters();
+    match a.format {
+        Format::Json => print_stdout(&json_line(&all)?),
+        Format::Text => print_stdout(&report::devices::text(&all)),
     }
-    Ok(())
 }
 
-fn paper_text(cfg: &Config, seed: u64, backend: &str, rows: &[PaperRow]) -> String {
-    let p = &cfg.pso;
-    let s = &cfg.scenario;
-    let mut out = String::new();
-    out.push_str("Table 2. PSO settings\n");
-    let fmt_v = |v: &[f64]| v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(" ");
-    for (k, v) in [
-        ("Population size", p.particles.to_string()),
-        ("No. of iterations (k)", p.iterations.to_string()),
-        ("v_max", num(p.vmax)),
-        ("w", num(p.inertia)),
-        ("c1", num(p.c1)),
-        ("c2", num(p.c2)),
-        (
-            "Lower bound (ks beta1 alpha2)",
-            format!("({})", fmt_v(&p.lower)),
-        ),
-        (
-            "Upper bound (ks beta1 alpha2)",
-            format!("({})", fmt_v(&p.upper)),
-        ),
-    ] {
-        out.push_str(&format!("  {k:<31} {v}\n"));
-    }
-    out.push_str(&format!(
-        "\nTable 3. RISE gains found by PSO (seed {seed}, {backend}; alpha1 = {}, T = {} s, dt = {} s)\n",
-        num(cfg.controller.alpha1),
-        num(s.horizon),
-        num(s.dt)
-    ));
-    out.push_str(&format!(
-        "  {:<9} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
-        "source", "start", "ks", "beta1", "alpha2", "best cost", "paper gains' cost"
-    ));
-    out.push_str(&format!(
-        "  {:<9} {:<11} {:>9} {:>9} {:>9} {:>12} {:>18}\n",
-        "paper",
-        "zero",
-        "25.32",
-        "16.7",
-        "29.3",
-        num(PAPER_BEST_COST),
-        "-"
-    ));
-    for r in rows {
-        out.push_str(&format!(
-            "  {:<9} {}\n",
-            "rise-pso",
-            gains_and_costs(
-                r.start,
-                [r.ks, r.beta1, r.alpha2],
-                r.best_cost,
-                r.paper_gains_cost
-            )
-        ));
-    }
-    for r in rows {
-        if let Some(c) = r.best_cost_f64 {
-            out.push_str(&format!(
-                "  {}: {}",
-                r.start.name(),
-                f64_check_line(r.best_cost, c)
-            ));
-        }
-    }
-    out
-}
-
-fn table3_csv(rows: &[PaperRow]) -> String {
-    let mut s = String::from("start,alpha1,ks,beta1,alpha2,best_cost,paper_gains_cost\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            r.start,
-            num(r.alpha1),
-            num(r.ks),
-            num(r.beta1),
-            num(r.alpha2),
-            num(r.best_cost),
-            num(r.paper_gains_cost)
-        ));
-    }
-    s
-}
-
-fn history_csv(rows: &[PaperRow]) -> String {
-    let mut s = String::from("iteration");
-    for r in rows {
-        s.push_str(&format!(",{}", r.start));
-    }
-    s.push('\n');
-    let n = rows.iter().map(|r| r.history.len()).max().unwrap_or(0);
-    for k in 0..n {
-        s.push_str(&(k + 1).to_string());
-        for r in rows {
-            s.push(',');
-            if let Some(h) = r.history.get(k) {
-                s.push_str(&num(*h));
-            }
-        }
-        s.push('\n');
-    }
-    s
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// Gain sets, drawn uniformly from the paper's box [0, 30]^3.
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
+    particles: usize,
+    /// RK4 steps per gain set (the horizon is steps × dt).
+    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
+    steps: u64,
+    /// Seed of the gain sets.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    seed: u64,
+    /// Timed repetitions after the warm-up; the fastest is reported.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    repeat: usize,
+    /// Also compare a sample of 64 gain sets with the CPU reference.
+    #[arg(long)]
+    check: bool,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
 /// Largest batch `bench` accepts.
 const MAX_BENCH_PARTICLES: usize = 100_000_000;
 
-#[derive(Serialize)]
-struct BenchCheck {
-    sampled: usize,
-    compared: usize,
-    max_rel_diff: f64,
-    verdict_mismatches: usize,
-}
-
-#[derive(Serialize)]
-struct BenchReport {
-    backend: &'static str,
-    adapter: String,
-    precision: &'static str,
-    /// Closed loops per GPU invocation (GPU only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    loops_per_invocation: Option<u32>,
-    particles: usize,
-    /// Plants each gain set runs on (1 without an uncertainty set).
-    plants: usize,
-    steps: u64,
-    start: Start,
-    alpha1: f64,
-    seconds: f64,
-    particle_steps_per_second: f64,
-    diverged: usize,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    check: Option<BenchCheck>,
-}
-
 fn bench(a: BenchArgs) -> Result<()> {
     // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
     // particle-step is work on every backend and peer.
-    let mut cfg = load_config(&a.scenario)?;
+    let mut cfg = a.scenario.load_config()?;
     if a.scenario.start.is_none() && a.scenario.config.is_none() {
         cfg.scenario.start = Start::Trajectory;
     }
@@ -1234,10 +825,9 @@ fn bench(a: BenchArgs) -> Result<()> {
             a.particles
         )));
     }
-    if a.steps == 0 || a.steps > crate::model::scenario::MAX_STEPS {
+    if a.steps == 0 || a.steps > MAX_STEPS {
         return Err(Error::config(format!(
-            "--steps must be in 1..={}, got {}",
-            crate::model::scenario::MAX_STEPS,
+            "--steps must be in 1..={MAX_STEPS}, got {}",
             a.steps
         )));
     }
@@ -1249,45 +839,9 @@ fn bench(a: BenchArgs) -> Result<()> {
     let plants = ensemble.plants();
     let gains = bench_gains(a.particles, a.seed);
     let mut ev = make_evaluator(&a.backend, ensemble.clone())?;
-    // Warm-up: buffers allocated, threads started, caches warm; not timed.
-    ev.prepare(gains.len())?;
-    ev.evaluate(&gains[..gains.len().min(64)])?;
-    let mut best = f64::INFINITY;
-    // Every gain set on every plant: particles × plants closed loops.
-    let mut mrse = Vec::new();
-    for _ in 0..a.repeat {
-        let t0 = std::time::Instant::now();
-        mrse = ev.evaluate_each(&gains)?;
-        best = best.min(t0.elapsed().as_secs_f64());
-    }
+    let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
     let check = if a.check {
-        let idx: Vec<usize> = (0..64.min(gains.len()))
-            .map(|k| k * gains.len() / 64.min(gains.len()))
-            .collect();
-        let sample: Vec<Gains> = idx.iter().map(|&i| gains[i]).collect();
-        let reference =
-            CpuEvaluator::with_ensemble(ensemble, a.backend.threads)?.evaluate_each(&sample)?;
-        // Gain set i on plant k: entry i·M + k of the batch, (position of i in idx)·M + k here.
-        let idx: Vec<usize> = idx
-            .iter()
-            .flat_map(|&i| (0..plants).map(move |k| i * plants + k))
-            .collect();
-        let mut c = BenchCheck {
-            sampled: idx.len(),
-            compared: 0,
-            max_rel_diff: 0.0,
-            verdict_mismatches: 0,
-        };
-        for (&i, r) in idx.iter().zip(&reference) {
-            let g = mrse[i];
-            if r.is_infinite() != g.is_infinite() {
-                c.verdict_mismatches += 1;
-            } else if r.is_finite() {
-                c.compared += 1;
-                c.max_rel_diff = c.max_rel_diff.max(((g - r) / r).abs());
-            }
-        }
-        Some(c)
+        Some(check(ensemble, a.backend.threads, &gains, &mrse)?)
     } else {
         None
     };
@@ -1308,231 +862,183 @@ fn bench(a: BenchArgs) -> Result<()> {
         check,
     };
     match a.format {
-        Format::Json => print_stdout(&(to_json(&rep)? + "\n")),
-        Format::Text => {
-            let mut s = format!(
-                "{} {} on {}: {} particles{} x {} steps in {:.4} s = {:.4e} particle-steps/s ({} diverged; start {}, alpha1 {})\n",
-                rep.backend, rep.precision, rep.adapter, rep.particles,
-                if rep.plants > 1 { format!(" x {} plants", rep.plants) } else { String::new() },
-                rep.steps, rep.seconds,
-                rep.particle_steps_per_second, rep.diverged, rep.start, num(rep.alpha1)
-            );
-            if let Some(c) = &rep.check {
-                s.push_str(&format!(
-                    "check against the cpu reference: {} sampled, {} compared, largest relative difference {:.3e}, {} verdict mismatches\n",
-                    c.sampled, c.compared, c.max_rel_diff, c.verdict_mismatches
-                ));
-            }
-            print_stdout(&s)
-        }
+        Format::Json => print_stdout(&json_line(&rep)?),
+        Format::Text => print_stdout(&report::bench::text(&rep)),
     }
 }
 
-/// `n` gain sets uniform in the paper's box [0, 30]^3 from a ChaCha8 stream: the same on every
-/// machine.
-pub fn bench_gains(n: usize, seed: u64) -> Vec<Gains> {
-    let box_ = PsoSettings::default();
-    pso::uniform_in_box(&box_.lower, &box_.upper, n, seed)
-        .chunks_exact(3)
-        .map(Gains::from_slice)
-        .collect()
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    pso: PsoArgs,
+    /// Independent runs; run i uses seed S + i.
+    #[arg(long, allow_negative_numbers = true)]
+    runs: usize,
+    /// Swarms evaluated together in one batch per iteration.
+    #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
+    runs_per_batch: usize,
+    /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Continue the study in --out DIR, skipping the runs already there.
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// A grid axis, KEY=V1,V2,… (repeatable; keys: alpha1, start, horizon, dt, particles,
+    /// iterations, vmax): one study per grid point, in DIR/KEY=V_… with --out.
+    #[arg(long, value_name = "KEY=V1,V2")]
+    sweep: Vec<String>,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
-#[derive(Serialize)]
-struct RobustReport<'a> {
-    version: &'a str,
-    backend: &'a str,
-    precision: &'a str,
-    adapter: String,
-    seeds: Vec<u64>,
-    train_plants: usize,
-    test_plants: usize,
-    aggregate: String,
-    settings: &'a Config,
-    test_set: &'a Uncertainty,
-    methods: &'a [crate::robust::Method],
-}
-
-fn robust_cmd(a: RobustArgs, quiet: bool) -> Result<()> {
-    let mut cfg = load_config(&a.scenario)?;
-    if cfg.uncertainty.is_none() {
-        return Err(Error::config(
-            "robust needs a training set: --uncertainty FILE or [uncertainty] in the config",
-        ));
-    }
-    a.pso.apply(&mut cfg.pso)?;
-    cfg.pso.validate(a.pso.dim())?;
+fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
+    let mut base = a.scenario.load_config()?;
+    a.pso.apply(&mut base.pso)?;
+    let axes = parse_sweeps(&a.sweep)?;
+    let points = sweep_points(&base, &axes)?;
     check_runs(a.runs, a.pso.seed)?;
-    let test_set = Uncertainty::load(&a.test)?;
-    let train = cfg.ensemble()?;
-    let test = Config {
-        uncertainty: Some(test_set.clone()),
-        ..cfg.clone()
+    if a.runs_per_batch == 0 {
+        return Err(Error::config("--runs-per-batch must be at least 1"));
     }
-    .ensemble()?;
-    let nominal = Ensemble::nominal(cfg.closed_loop()?);
-    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let (train_plants, test_plants) = (train.plants(), test.plants());
-    let aggregate = train.aggregate.to_string();
+    let shard = shard_from(a.shard.as_deref())?;
     let backends = Backends::new(&a.backend);
-    let mut ev_nominal = backends.make(nominal)?;
-    let mut ev_train = backends.make(train)?;
-    let mut ev_test = backends.make(test)?;
-    let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
-    let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
-    let bar = progress(quiet, 1, "robust comparison");
-    let methods = crate::robust::compare(
-        &cfg.pso,
-        &seeds,
-        Some((
-            "paper's gains",
-            Gains {
-                alpha1: Some(cfg.controller.alpha1),
-                ..Gains::PAPER
-            },
-        )),
-        crate::robust::Evaluators {
-            nominal: ev_nominal.as_mut(),
-            train: ev_train.as_mut(),
-            test: ev_test.as_mut(),
-        },
-        &train_name,
-    )?;
-    bar.finish_and_clear();
-    let rep = RobustReport {
-        version: env!("CARGO_PKG_VERSION"),
-        backend: ev_test.backend(),
-        precision: ev_test.precision(),
-        adapter: ev_test.device(),
-        seeds: seeds.clone(),
-        train_plants,
-        test_plants,
-        aggregate: aggregate.clone(),
-        settings: &cfg,
-        test_set: &test_set,
-        methods: &methods,
-    };
-    let text = robust_text(&rep);
-    if let Some(dir) = &out_dir {
-        let dim = cfg.pso.lower.len();
-        let mut csv = String::from(if dim == 4 {
-            "method,seed,ks,beta1,alpha2,alpha1,plant,mrse\n"
-        } else {
-            "method,seed,ks,beta1,alpha2,plant,mrse\n"
-        });
-        for m in &methods {
-            for r in &m.runs {
-                let seed = r.seed.map_or(String::new(), |s| s.to_string());
-                let g: Vec<String> = r.gains.iter().take(dim).map(|x| num(*x)).collect();
-                for (k, c) in r.test.iter().enumerate() {
-                    csv.push_str(&format!(
-                        "{},{seed},{},{k},{}\n",
-                        m.name,
-                        g.join(","),
-                        num(*c)
-                    ));
-                }
-            }
-        }
-        write_atomic(&dir.join("heldout.csv"), csv.as_bytes())?;
-        write_atomic(&dir.join("robust.json"), (to_json(&rep)? + "\n").as_bytes())?;
-        write_atomic(&dir.join("robust.txt"), text.as_bytes())?;
-        let pooled: Vec<Vec<f64>> = methods
-            .iter()
-            .map(|m| m.runs.iter().flat_map(|r| r.test.iter().copied()).collect())
-            .collect();
-        let series: Vec<figures::CdfSeries> = methods
-            .iter()
-            .zip(&pooled)
-            .map(|(m, v)| figures::CdfSeries {
-                label: m.name.clone(),
-                values: v,
-            })
-            .collect();
-        figures::fig_heldout_cdf(
-            &dir.join("heldout-cdf"),
-            &format!(
-                "{test_plants} held-out plants, start {}: nominal- vs robust-tuned gains, {} seeds",
-                cfg.scenario.start,
-                seeds.len()
-            ),
-            &series,
-        )?;
+    if axes.is_empty() {
+        let s = study_point(&a, &backends, &base, a.out.clone(), shard, quiet)?;
+        return print_summary(&s, a.format);
+    }
+    let mut summaries = Vec::new();
+    for (labels, cfg) in &points {
+        let dir = a
+            .out
+            .as_ref()
+            .map(|d| d.join(report::study::point_dir_name(labels)));
+        summaries.push((
+            labels.as_slice(),
+            study_point(&a, &backends, cfg, dir, shard, quiet)?,
+        ));
     }
     match a.format {
-        Format::Json => print_stdout(&(to_json(&rep)? + "\n")),
-        Format::Text => print_stdout(&text),
+        Format::Json => print_stdout(&report::study::sweep_json(&summaries)?),
+        Format::Text => print_stdout(&report::study::sweep_text(&summaries)),
     }
 }
 
-fn robust_text(rep: &RobustReport) -> String {
-    let opt = |x: f64| {
-        if x.is_finite() {
-            format!("{x:.4e}")
-        } else {
-            "inf".to_string()
-        }
-    };
-    let s = &rep.settings;
-    let mut t = format!(
-        "backend {} ({}), start {}, alpha1 {}, horizon {} s; seeds {}..{}; training: {} plants, fitness {}; held out: {} plants\n",
-        rep.backend, rep.adapter, s.scenario.start, alpha1_label(s),
-        num(s.scenario.horizon),
-        rep.seeds[0], rep.seeds[rep.seeds.len() - 1], rep.train_plants, rep.aggregate, rep.test_plants
-    );
-    t.push_str("medians over the runs of each run's figure on the held-out plants:\n");
-    t.push_str(&format!(
-        "{:<28} {:>5} {:>12} {:>12} {:>12} {:>12} {:>10}\n",
-        "method", "runs", "nominal", "mean", "p90", "worst", "diverged"
-    ));
-    for m in rep.methods {
-        let u = &m.summary;
-        t.push_str(&format!(
-            "{:<28} {:>5} {:>12} {:>12} {:>12} {:>12} {:>10}\n",
-            m.name,
-            m.runs.len(),
-            opt(u.nominal_mrse),
-            opt(u.test_mean),
-            opt(u.test_p90),
-            opt(u.test_worst),
-            format!("{}/{}", u.test_diverged, u.test_pairs)
-        ));
+/// A study's summary on stdout, as text or JSON (`study` and `merge`).
+fn print_summary(s: &Summary, format: Format) -> Result<()> {
+    match format {
+        Format::Json => print_stdout(&json_line(s)?),
+        Format::Text => print_stdout(&report::study::summary_text(s)),
     }
-    // Seed by seed: which tuning has the smaller worst held-out MRSE.
-    if rep.methods.len() >= 2 {
-        let (a, b) = (&rep.methods[0], &rep.methods[1]);
-        let worst = |r: &crate::robust::TestedGains| r.test.iter().copied().fold(0.0, f64::max);
-        let wins = a
-            .runs
-            .iter()
-            .zip(&b.runs)
-            .filter(|(x, y)| worst(y) < worst(x))
-            .count();
-        t.push_str(&format!(
-            "same seed, smaller worst held-out MRSE: {} in {wins} of {} seeds\n",
-            b.name,
-            a.runs.len()
-        ));
-    }
-    t
 }
 
-/// Runs seeds S..S+R-1: R in 1..=MAX_RUNS and S + R - 1 within a u64.
-fn check_runs(runs: usize, seed: u64) -> Result<()> {
-    if runs == 0 || runs > MAX_RUNS {
+/// One study: the runs of `shard` not yet in `out`, then the summary of all runs there.
+fn study_point(
+    a: &StudyArgs,
+    backends: &Backends,
+    cfg: &Config,
+    out: Option<PathBuf>,
+    shard: Shard,
+    quiet: bool,
+) -> Result<Summary> {
+    let cfg = cfg.clone();
+    if a.runs_per_batch.saturating_mul(cfg.pso.particles) > pso::MAX_PARTICLES {
         return Err(Error::config(format!(
-            "--runs must be in 1..={MAX_RUNS}, got {runs}"
+            "--runs-per-batch x particles must be at most {}",
+            pso::MAX_PARTICLES
         )));
     }
-    if seed.checked_add(runs as u64 - 1).is_none() {
-        return Err(Error::config("seed + runs - 1 overflows a u64"));
+
+    let ensemble = cfg.ensemble()?;
+    if let Some(dir) = &out {
+        prepare_dir(dir)?;
     }
-    Ok(())
+    let mut ev = backends.make(ensemble)?;
+    // Every setting that shapes a run's result, the backend and precision included.
+    let fp = fingerprint(&to_json(&(
+        &cfg,
+        a.runs,
+        a.pso.seed,
+        ev.backend(),
+        ev.precision(),
+    ))?);
+
+    let mut done = Vec::new();
+    if let Some(dir) = &out {
+        done = read_runs(dir)?;
+        if !done.is_empty() && !a.resume {
+            return Err(Error::input(format!(
+                "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
+                dir.display(),
+                done.len()
+            )));
+        }
+        if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
+            return Err(Error::input(format!(
+                "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
+                dir.display(),
+                r.run,
+                r.fingerprint
+            )));
+        }
+    }
+    if let Some(dir) = &out {
+        // Provenance: every setting, the seeds, the backend and adapter, the tool's version.
+        let record = StudyRecord {
+            version: env!("CARGO_PKG_VERSION"),
+            fingerprint: &fp,
+            runs: a.runs,
+            seed: a.pso.seed,
+            backend: ev.backend(),
+            precision: ev.precision(),
+            adapter: ev.device(),
+            settings: &cfg,
+        };
+        let path = dir.join("study.json");
+        if !path.exists() {
+            write_atomic(&path, json_line(&record)?.as_bytes())?;
+        }
+    }
+    let have: HashSet<usize> = done.iter().map(|r| r.run).collect();
+    let todo: Vec<(usize, u64)> = (0..a.runs)
+        .filter(|i| shard.contains(*i) && !have.contains(i))
+        .map(|i| (i, a.pso.seed + i as u64))
+        .collect();
+    let mut results = done;
+    if !todo.is_empty() {
+        let bar = progress(quiet, todo.len() as u64, "study runs");
+        run_waves(
+            &cfg.pso,
+            &todo,
+            a.runs_per_batch,
+            &fp,
+            ev.as_mut(),
+            a.backend.threads,
+            |r| {
+                if let Some(dir) = &out {
+                    append_run(dir, r)?;
+                }
+                results.push(r.clone());
+                bar.inc(1);
+                Ok(())
+            },
+        )?;
+        bar.finish_and_clear();
+    }
+    let summary = summarize(results)?;
+    if let Some(dir) = &out {
+        report::study::write_outputs(dir, &summary)?;
+    }
+    Ok(summary)
 }
 
-/// Largest study accepted.
-const MAX_RUNS: usize = 10_000_000;
-
+/// `--shard I/N`, else the SLURM array's task, else every run.
 fn shard_from(arg: Option<&str>) -> Result<Shard> {
     if let Some(s) = arg {
         return Shard::parse(s).map_err(Error::config);
@@ -1629,187 +1135,16 @@ fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<Swe
     Ok(points)
 }
 
-/// `DIR/study.json`: what produced a study's runs.
-#[derive(Serialize)]
-struct StudyRecord<'a> {
-    version: &'a str,
-    fingerprint: &'a str,
-    runs: usize,
-    seed: u64,
-    backend: &'a str,
-    precision: &'a str,
-    adapter: String,
-    settings: &'a Config,
-}
-
-#[derive(Serialize)]
-struct SweepPoint<'a> {
-    point: std::collections::BTreeMap<&'a str, &'a str>,
-    summary: &'a Summary,
-}
-
-fn study_cmd(a: StudyArgs, quiet: bool) -> Result<()> {
-    let mut base = load_config(&a.scenario)?;
-    a.pso.apply(&mut base.pso)?;
-    let axes = parse_sweeps(&a.sweep)?;
-    let points = sweep_points(&base, &axes)?;
-    check_runs(a.runs, a.pso.seed)?;
-    if a.runs_per_batch == 0 {
-        return Err(Error::config("--runs-per-batch must be at least 1"));
-    }
-    let shard = shard_from(a.shard.as_deref())?;
-    let backends = Backends::new(&a.backend);
-    if axes.is_empty() {
-        let s = study_point(&a, &backends, &base, a.out.clone(), shard, quiet)?;
-        return print_summary(&s, a.format);
-    }
-    let mut summaries = Vec::new();
-    for (labels, cfg) in &points {
-        let name = labels
-            .iter()
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect::<Vec<_>>()
-            .join("_");
-        let dir = a.out.as_ref().map(|d| d.join(&name));
-        summaries.push((labels, study_point(&a, &backends, cfg, dir, shard, quiet)?));
-    }
-    match a.format {
-        Format::Json => {
-            let pts: Vec<SweepPoint> = summaries
-                .iter()
-                .map(|(l, s)| SweepPoint {
-                    point: l.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
-                    summary: s,
-                })
-                .collect();
-            print_stdout(&(to_json(&pts)? + "\n"))
-        }
-        Format::Text => {
-            let opt = |x: Option<f64>| x.map_or("inf".to_string(), |v| format!("{v:.6e}"));
-            let mut t = format!(
-                "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
-                "point", "runs", "best", "median", "worst", "std", "diverged"
-            );
-            for (l, s) in &summaries {
-                let name = l
-                    .iter()
-                    .map(|(k, v)| format!("{k}={v}"))
-                    .collect::<Vec<_>>()
-                    .join(" ");
-                t.push_str(&format!(
-                    "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
-                    name,
-                    s.runs,
-                    opt(s.best),
-                    opt(s.median),
-                    opt(s.worst),
-                    opt(s.std),
-                    s.diverged
-                ));
-            }
-            print_stdout(&t)
-        }
-    }
-}
-
-/// One study: the runs of `shard` not yet in `out`, then the summary of all runs there.
-fn study_point(
-    a: &StudyArgs,
-    backends: &Backends,
-    cfg: &Config,
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Study output directories (each with a runs.jsonl).
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<PathBuf>,
+    /// Also write the merged summary.json into DIR.
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    shard: Shard,
-    quiet: bool,
-) -> Result<Summary> {
-    let cfg = cfg.clone();
-    if a.runs_per_batch.saturating_mul(cfg.pso.particles) > crate::pso::MAX_PARTICLES {
-        return Err(Error::config(format!(
-            "--runs-per-batch x particles must be at most {}",
-            crate::pso::MAX_PARTICLES
-        )));
-    }
-
-    let ensemble = cfg.ensemble()?;
-    if let Some(dir) = &out {
-        prepare_dir(dir)?;
-    }
-    let mut ev = backends.make(ensemble)?;
-    // Every setting that shapes a run's result, the backend and precision included.
-    let fp = fingerprint(&to_json(&(
-        &cfg,
-        a.runs,
-        a.pso.seed,
-        ev.backend(),
-        ev.precision(),
-    ))?);
-
-    let mut done = Vec::new();
-    if let Some(dir) = &out {
-        done = read_runs(dir)?;
-        if !done.is_empty() && !a.resume {
-            return Err(Error::input(format!(
-                "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
-                dir.display(),
-                done.len()
-            )));
-        }
-        if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
-            return Err(Error::input(format!(
-                "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
-                dir.display(),
-                r.run,
-                r.fingerprint
-            )));
-        }
-    }
-    if let Some(dir) = &out {
-        // Provenance: every setting, the seeds, the backend and adapter, the tool's version.
-        let record = StudyRecord {
-            version: env!("CARGO_PKG_VERSION"),
-            fingerprint: &fp,
-            runs: a.runs,
-            seed: a.pso.seed,
-            backend: ev.backend(),
-            precision: ev.precision(),
-            adapter: ev.device(),
-            settings: &cfg,
-        };
-        let path = dir.join("study.json");
-        if !path.exists() {
-            write_atomic(&path, (to_json(&record)? + "\n").as_bytes())?;
-        }
-    }
-    let have: std::collections::HashSet<usize> = done.iter().map(|r| r.run).collect();
-    let todo: Vec<(usize, u64)> = (0..a.runs)
-        .filter(|i| shard.contains(*i) && !have.contains(i))
-        .map(|i| (i, a.pso.seed + i as u64))
-        .collect();
-    let mut results = done;
-    if !todo.is_empty() {
-        let bar = progress(quiet, todo.len() as u64, "study runs");
-        run_waves(
-            &cfg.pso,
-            &todo,
-            a.runs_per_batch,
-            &fp,
-            ev.as_mut(),
-            a.backend.threads,
-            |r| {
-                if let Some(dir) = &out {
-                    append_run(dir, r)?;
-                }
-                results.push(r.clone());
-                bar.inc(1);
-                Ok(())
-            },
-        )?;
-        bar.finish_and_clear();
-    }
-    let summary = summarize(results)?;
-    if let Some(dir) = &out {
-        write_study_outputs(dir, &summary)?;
-    }
-    Ok(summary)
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
 fn merge(a: MergeArgs) -> Result<()> {
@@ -1836,128 +1171,97 @@ fn merge(a: MergeArgs) -> Result<()> {
     let summary = summarize(all)?;
     if let Some(dir) = &a.out {
         prepare_dir(dir)?;
-        write_study_outputs(dir, &summary)?;
+        report::study::write_outputs(dir, &summary)?;
     }
     print_summary(&summary, a.format)
 }
 
-/// summary.json, the per-iteration CSV and Fig. 3 with the 10–90 % band.
-fn write_study_outputs(dir: &std::path::Path, s: &Summary) -> Result<()> {
-    write_atomic(&dir.join("summary.json"), (to_json(s)? + "\n").as_bytes())?;
-    let fill =
-        |v: &[Option<f64>]| -> Vec<f64> { v.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect() };
-    let (median, q10, q90) = (
-        fill(&s.median_history),
-        fill(&s.q10_history),
-        fill(&s.q90_history),
-    );
-    let mut csv = String::from("iteration,median,q10,q90\n");
-    for k in 0..median.len() {
-        csv.push_str(&format!(
-            "{},{},{},{}\n",
-            k + 1,
-            num(median[k]),
-            num(q10[k]),
-            num(q90[k])
+#[derive(Args, Debug)]
+pub struct RobustArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[command(flatten)]
+    pso: PsoArgs,
+    /// Held-out plants (an uncertainty file) on which every result is evaluated.
+    #[arg(long, value_name = "FILE")]
+    test: PathBuf,
+    /// Seeds S..S+R-1 (S = --seed), each tuned both ways.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    runs: usize,
+    /// Write robust.json, heldout.csv and the figure heldout-cdf.{svg,png} into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+fn robust_cmd(a: RobustArgs, quiet: bool) -> Result<()> {
+    let mut cfg = a.scenario.load_config()?;
+    if cfg.uncertainty.is_none() {
+        return Err(Error::config(
+            "robust needs a training set: --uncertainty FILE or [uncertainty] in the config",
         ));
     }
-    write_atomic(&dir.join("study-history.csv"), csv.as_bytes())?;
-    figures::fig3_history(
-        &dir.join("fig3-study"),
-        &format!(
-            "Fig. 3 over {} runs: median best cost and 10–90 % band",
-            s.runs
-        ),
-        &[HistorySeries {
-            label: "median",
-            values: &median,
-            band: Some((&q10, &q90)),
-        }],
-    )
-}
-
-fn print_summary(s: &Summary, format: Format) -> Result<()> {
-    if format == Format::Json {
-        return print_stdout(&(to_json(s)? + "\n"));
+    a.pso.apply(&mut cfg.pso)?;
+    cfg.pso.validate(a.pso.dim())?;
+    check_runs(a.runs, a.pso.seed)?;
+    let test_set = Uncertainty::load(&a.test)?;
+    let train = cfg.ensemble()?;
+    let test = Config {
+        uncertainty: Some(test_set.clone()),
+        ..cfg.clone()
     }
-    let opt = |x: Option<f64>| x.map_or("inf".to_string(), |v| format!("{v:.6e}"));
-    // With an f32 backend, each run's best gains on the f64 reference too.
-    let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
-    let mut t = format!(
-        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>14} {:>8}{}\n",
-        "run",
-        "seed",
-        "ks",
-        "beta1",
-        "alpha2",
-        "best cost",
-        "1% iter",
-        if checked { "  f64 reference" } else { "" }
-    );
-    for (r, k) in s.results.iter().zip(&s.iterations_to_1pct) {
-        let f64_cost = r
-            .best_cost_f64
-            .map_or(String::new(), |c| format!(" {:>14}", opt(finite_opt(c))));
-        t.push_str(&format!(
-            "{:>6} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>14} {:>8}{f64_cost}\n",
-            r.run,
-            r.seed,
-            r.best[0],
-            r.best[1],
-            r.best[2],
-            opt(finite_opt(r.best_cost)),
-            k
-        ));
+    .ensemble()?;
+    let nominal = Ensemble::nominal(cfg.closed_loop()?);
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let (train_plants, test_plants) = (train.plants(), test.plants());
+    let aggregate = train.aggregate.to_string();
+    let backends = Backends::new(&a.backend);
+    let mut ev_nominal = backends.make(nominal)?;
+    let mut ev_train = backends.make(train)?;
+    let mut ev_test = backends.make(test)?;
+    let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
+    let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
+    let bar = progress(quiet, 1, "robust comparison");
+    let methods = crate::robust::compare(
+        &cfg.pso,
+        &seeds,
+        Some((
+            "paper's gains",
+            Gains {
+                alpha1: Some(cfg.controller.alpha1),
+                ..Gains::PAPER
+            },
+        )),
+        crate::robust::Evaluators {
+            nominal: ev_nominal.as_mut(),
+            train: ev_train.as_mut(),
+            test: ev_test.as_mut(),
+        },
+        &train_name,
+    )?;
+    bar.finish_and_clear();
+    let rep = RobustReport {
+        version: env!("CARGO_PKG_VERSION"),
+        backend: ev_test.backend(),
+        precision: ev_test.precision(),
+        adapter: ev_test.device(),
+        seeds,
+        train_plants,
+        test_plants,
+        aggregate,
+        settings: &cfg,
+        test_set: &test_set,
+        methods: &methods,
+    };
+    let text = report::robust::text(&rep);
+    if let Some(dir) = &out_dir {
+        report::robust::write_outputs(dir, &rep, &text)?;
     }
-    t.push_str(&format!(
-        "\n{} runs ({} diverged): best {}, median {}, mean {}, worst {}, std {}\n",
-        s.runs,
-        s.diverged,
-        opt(s.best),
-        opt(s.median),
-        opt(s.mean),
-        opt(s.worst),
-        opt(s.std)
-    ));
-    t.push_str("iteration  median      q10         q90\n");
-    for k in 0..s.median_history.len() {
-        t.push_str(&format!(
-            "{:>9}  {}  {}  {}\n",
-            k + 1,
-            opt(s.median_history[k]),
-            opt(s.q10_history[k]),
-            opt(s.q90_history[k])
-        ));
-    }
-    print_stdout(&t)
-}
-
-fn finite_opt(x: f64) -> Option<f64> {
-    x.is_finite().then_some(x)
-}
-
-fn config(a: ConfigArgs) -> Result<()> {
-    if !a.print_default {
-        return Err(Error::input(
-            "nothing to do: use `rise-pso config --print-default`",
-        ));
-    }
-    let text = Config::default()
-        .to_commented_toml()
-        .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
-    print_stdout(&text)
-}
-
-fn to_json(v: &impl Serialize) -> Result<String> {
-    serde_json::to_string(v).map_err(|e| Error::config(format!("cannot serialize: {e}")))
-}
-
-/// Prints to stdout; a closed pipe is not a crash.
-fn print_stdout(s: &str) -> Result<()> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(s.as_bytes()).and_then(|_| out.flush()) {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        Err(e) => Err(Error::io("cannot write", "stdout", e)),
+    match a.format {
+        Format::Json => print_stdout(&json_line(&rep)?),
+        Format::Text => print_stdout(&text),
     }
 }

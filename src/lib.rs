@@ -8,13 +8,14 @@
 //! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration.
 
 pub mod app;
+pub mod bench;
 pub mod config;
 pub mod error;
 pub mod eval;
-pub mod figures;
+pub mod files;
 pub mod model;
-pub mod output;
 pub mod pso;
+pub mod report;
 pub mod robust;
 pub mod sim;
 pub mod study;

@@ -1,4 +1,4 @@
-//! Files a user keeps: written whole or not at all, and the CSV/number formats they use.
+//! Files: the outputs a user keeps, written whole or not at all, and the gains CSV a user gives.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -38,11 +38,6 @@ pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
         )));
     }
     Ok(dir.to_path_buf())
-}
-
-/// A number as CSV and text print it: shortest round-trip form, `inf` for +∞.
-pub fn num(x: f64) -> String {
-    format!("{x}")
 }
 
 /// Reads a gains CSV file with header `ks,beta1,alpha2`.

@@ -1,0 +1,88 @@
+//! The throughput benchmark of `rise-pso bench` and `benches/throughput.rs`: its gain sets,
+//! the timed batches, and the check of a sample against the CPU reference.
+
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::eval::cpu::CpuEvaluator;
+use crate::eval::{Ensemble, Evaluator};
+use crate::model::rise::Gains;
+use crate::pso::{self, PsoSettings};
+
+/// `n` gain sets uniform in the paper's box [0, 30]^3 from a ChaCha8 stream: the same on every
+/// machine.
+pub fn bench_gains(n: usize, seed: u64) -> Vec<Gains> {
+    let box_ = PsoSettings::default();
+    pso::uniform_in_box(&box_.lower, &box_.upper, n, seed)
+        .chunks_exact(3)
+        .map(Gains::from_slice)
+        .collect()
+}
+
+/// Evaluates every gain set on every plant `repeat` times after an untimed warm-up; returns
+/// the fastest time [s] and the MRSE of each (gain set, plant), gain set i on plant k at
+/// i·plants + k.
+pub fn time_batches(
+    ev: &mut dyn Evaluator,
+    gains: &[Gains],
+    repeat: usize,
+) -> Result<(f64, Vec<f64>)> {
+    // Warm-up: buffers allocated, threads started, caches warm; not timed.
+    ev.prepare(gains.len())?;
+    ev.evaluate(&gains[..gains.len().min(64)])?;
+    let mut best = f64::INFINITY;
+    // Every gain set on every plant: particles × plants closed loops.
+    let mut mrse = Vec::new();
+    for _ in 0..repeat {
+        let t0 = std::time::Instant::now();
+        mrse = ev.evaluate_each(gains)?;
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    Ok((best, mrse))
+}
+
+/// How a backend's MRSE compare with the CPU reference's on a sample of the gain sets.
+#[derive(Serialize)]
+pub struct BenchCheck {
+    pub sampled: usize,
+    pub compared: usize,
+    pub max_rel_diff: f64,
+    pub verdict_mismatches: usize,
+}
+
+/// Compares `mrse` (from [`time_batches`] over `ensemble`) with the CPU reference on 64 gain
+/// sets spread over `gains`, on every plant.
+pub fn check(
+    ensemble: Ensemble,
+    threads: Option<usize>,
+    gains: &[Gains],
+    mrse: &[f64],
+) -> Result<BenchCheck> {
+    let plants = ensemble.plants();
+    let idx: Vec<usize> = (0..64.min(gains.len()))
+        .map(|k| k * gains.len() / 64.min(gains.len()))
+        .collect();
+    let sample: Vec<Gains> = idx.iter().map(|&i| gains[i]).collect();
+    let reference = CpuEvaluator::with_ensemble(ensemble, threads)?.evaluate_each(&sample)?;
+    // Gain set i on plant k: entry i·M + k of the batch, (position of i in idx)·M + k here.
+    let idx: Vec<usize> = idx
+        .iter()
+        .flat_map(|&i| (0..plants).map(move |k| i * plants + k))
+        .collect();
+    let mut c = BenchCheck {
+        sampled: idx.len(),
+        compared: 0,
+        max_rel_diff: 0.0,
+        verdict_mismatches: 0,
+    };
+    for (&i, r) in idx.iter().zip(&reference) {
+        let g = mrse[i];
+        if r.is_infinite() != g.is_infinite() {
+            c.verdict_mismatches += 1;
+        } else if r.is_finite() {
+            c.compared += 1;
+            c.max_rel_diff = c.max_rel_diff.max(((g - r) / r).abs());
+        }
+    }
+    Ok(c)
+}

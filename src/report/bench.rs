@@ -1,0 +1,47 @@
+//! `bench`: the throughput as text or JSON.
+
+use serde::Serialize;
+
+use super::num;
+use crate::bench::BenchCheck;
+use crate::model::scenario::Start;
+
+/// `bench --format json`.
+#[derive(Serialize)]
+pub struct BenchReport {
+    pub backend: &'static str,
+    pub adapter: String,
+    pub precision: &'static str,
+    /// Closed loops per GPU invocation (GPU only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loops_per_invocation: Option<u32>,
+    pub particles: usize,
+    /// Plants each gain set runs on (1 without an uncertainty set).
+    pub plants: usize,
+    pub steps: u64,
+    pub start: Start,
+    pub alpha1: f64,
+    pub seconds: f64,
+    pub particle_steps_per_second: f64,
+    pub diverged: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub check: Option<BenchCheck>,
+}
+
+/// One line, and one more for the check when there is one.
+pub fn text(rep: &BenchReport) -> String {
+    let mut s = format!(
+        "{} {} on {}: {} particles{} x {} steps in {:.4} s = {:.4e} particle-steps/s ({} diverged; start {}, alpha1 {})\n",
+        rep.backend, rep.precision, rep.adapter, rep.particles,
+        if rep.plants > 1 { format!(" x {} plants", rep.plants) } else { String::new() },
+        rep.steps, rep.seconds,
+        rep.particle_steps_per_second, rep.diverged, rep.start, num(rep.alpha1)
+    );
+    if let Some(c) = &rep.check {
+        s.push_str(&format!(
+            "check against the cpu reference: {} sampled, {} compared, largest relative difference {:.3e}, {} verdict mismatches\n",
+            c.sampled, c.compared, c.max_rel_diff, c.verdict_mismatches
+        ));
+    }
+    s
+}

@@ -1,0 +1,65 @@
+//! `evaluate`: the MRSE of gain sets as CSV.
+
+use super::num;
+use crate::model::rise::Gains;
+use crate::model::uncertainty::Aggregate;
+
+/// The gain columns of the rows, each with a trailing comma: ks, beta1, alpha2, and alpha1
+/// (a gain set's own, else the controller's) when some gain set has its own.
+struct Rows {
+    alpha1: Option<f64>,
+}
+
+impl Rows {
+    fn new(gains: &[Gains], alpha1: f64) -> Rows {
+        Rows {
+            alpha1: gains.iter().any(|g| g.alpha1.is_some()).then_some(alpha1),
+        }
+    }
+
+    fn header(&self) -> String {
+        let mut out = String::from("ks,beta1,alpha2,");
+        if self.alpha1.is_some() {
+            out.push_str("alpha1,");
+        }
+        out
+    }
+
+    fn row(&self, g: &Gains) -> String {
+        let a1 = match self.alpha1 {
+            Some(a1) => format!("{},", num(g.alpha1_or(a1))),
+            None => String::new(),
+        };
+        format!("{},{},{},{a1}", num(g.ks), num(g.beta1), num(g.alpha2))
+    }
+}
+
+/// One row per gain set: its fitness, the MRSE on the nominal arm or, with an uncertainty
+/// set, the `aggregate` over its plants (a column named by the rule). `alpha1` is the
+/// controller's, for gain sets without their own.
+pub fn csv(gains: &[Gains], alpha1: f64, aggregate: Option<Aggregate>, fitness: &[f64]) -> String {
+    let rows = Rows::new(gains, alpha1);
+    let mut out = rows.header();
+    match aggregate {
+        Some(aggregate) => out.push_str(&format!("{aggregate}_mrse\n")),
+        None => out.push_str("mrse\n"),
+    }
+    for (g, f) in gains.iter().zip(fitness) {
+        out.push_str(&format!("{}{}\n", rows.row(g), num(*f)));
+    }
+    out
+}
+
+/// One row per gain set and plant (column `plant`, 0-based); `each` holds gain set i on plant
+/// k at i·plants + k.
+pub fn per_plant_csv(gains: &[Gains], alpha1: f64, plants: usize, each: &[f64]) -> String {
+    let rows = Rows::new(gains, alpha1);
+    let mut out = rows.header();
+    out.push_str("plant,mrse\n");
+    for (g, costs) in gains.iter().zip(each.chunks_exact(plants)) {
+        for (k, c) in costs.iter().enumerate() {
+            out.push_str(&format!("{}{k},{}\n", rows.row(g), num(*c)));
+        }
+    }
+    out
+}

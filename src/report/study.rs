@@ -1,0 +1,178 @@
+//! `study` and `merge`: a study's record, its summary as text or JSON, a sweep's table, and
+//! the files of `--out DIR`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::figures::{self, HistorySeries};
+use super::{json_line, num};
+use crate::config::Config;
+use crate::error::Result;
+use crate::files::write_atomic;
+use crate::study::Summary;
+
+/// `DIR/study.json`: what produced a study's runs.
+#[derive(Serialize)]
+pub struct StudyRecord<'a> {
+    pub version: &'a str,
+    pub fingerprint: &'a str,
+    pub runs: usize,
+    pub seed: u64,
+    pub backend: &'a str,
+    pub precision: &'a str,
+    pub adapter: String,
+    pub settings: &'a Config,
+}
+
+/// One grid point of `study --sweep --format json`.
+#[derive(Serialize)]
+pub struct SweepPoint<'a> {
+    pub point: BTreeMap<&'a str, &'a str>,
+    pub summary: &'a Summary,
+}
+
+/// A cost in the summaries, `inf` for a diverged one.
+fn opt(x: Option<f64>) -> String {
+    x.map_or("inf".to_string(), |v| format!("{v:.6e}"))
+}
+
+fn finite_opt(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// A study's summary as text: one row per run, the statistics, the per-iteration quantiles.
+pub fn summary_text(s: &Summary) -> String {
+    // With an f32 backend, each run's best gains on the f64 reference too.
+    let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
+    let mut t = format!(
+        "{:>6} {:>8} {:>10} {:>10} {:>10} {:>14} {:>8}{}\n",
+        "run",
+        "seed",
+        "ks",
+        "beta1",
+        "alpha2",
+        "best cost",
+        "1% iter",
+        if checked { "  f64 reference" } else { "" }
+    );
+    for (r, k) in s.results.iter().zip(&s.iterations_to_1pct) {
+        let f64_cost = r
+            .best_cost_f64
+            .map_or(String::new(), |c| format!(" {:>14}", opt(finite_opt(c))));
+        t.push_str(&format!(
+            "{:>6} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>14} {:>8}{f64_cost}\n",
+            r.run,
+            r.seed,
+            r.best[0],
+            r.best[1],
+            r.best[2],
+            opt(finite_opt(r.best_cost)),
+            k
+        ));
+    }
+    t.push_str(&format!(
+        "\n{} runs ({} diverged): best {}, median {}, mean {}, worst {}, std {}\n",
+        s.runs,
+        s.diverged,
+        opt(s.best),
+        opt(s.median),
+        opt(s.mean),
+        opt(s.worst),
+        opt(s.std)
+    ));
+    t.push_str("iteration  median      q10         q90\n");
+    for k in 0..s.median_history.len() {
+        t.push_str(&format!(
+            "{:>9}  {}  {}  {}\n",
+            k + 1,
+            opt(s.median_history[k]),
+            opt(s.q10_history[k]),
+            opt(s.q90_history[k])
+        ));
+    }
+    t
+}
+
+/// The name of a grid point's directory: `KEY=V_KEY=V…`.
+pub fn point_dir_name(labels: &[(String, String)]) -> String {
+    labels
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join("_")
+}
+
+/// A sweep's summaries, one JSON object per grid point.
+pub fn sweep_json(summaries: &[(&[(String, String)], Summary)]) -> Result<String> {
+    let pts: Vec<SweepPoint> = summaries
+        .iter()
+        .map(|(l, s)| SweepPoint {
+            point: l.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect(),
+            summary: s,
+        })
+        .collect();
+    json_line(&pts)
+}
+
+/// A sweep's summaries as text, one row per grid point.
+pub fn sweep_text(summaries: &[(&[(String, String)], Summary)]) -> String {
+    let mut t = format!(
+        "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
+        "point", "runs", "best", "median", "worst", "std", "diverged"
+    );
+    for (l, s) in summaries {
+        let name = l
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        t.push_str(&format!(
+            "{:<32} {:>6} {:>14} {:>14} {:>14} {:>14} {:>9}\n",
+            name,
+            s.runs,
+            opt(s.best),
+            opt(s.median),
+            opt(s.worst),
+            opt(s.std),
+            s.diverged
+        ));
+    }
+    t
+}
+
+/// summary.json, the per-iteration CSV and Fig. 3 with the 10–90 % band.
+pub fn write_outputs(dir: &Path, s: &Summary) -> Result<()> {
+    write_atomic(&dir.join("summary.json"), json_line(s)?.as_bytes())?;
+    let fill =
+        |v: &[Option<f64>]| -> Vec<f64> { v.iter().map(|x| x.unwrap_or(f64::INFINITY)).collect() };
+    let (median, q10, q90) = (
+        fill(&s.median_history),
+        fill(&s.q10_history),
+        fill(&s.q90_history),
+    );
+    let mut csv = String::from("iteration,median,q10,q90\n");
+    for k in 0..median.len() {
+        csv.push_str(&format!(
+            "{},{},{},{}\n",
+            k + 1,
+            num(median[k]),
+            num(q10[k]),
+            num(q90[k])
+        ));
+    }
+    write_atomic(&dir.join("study-history.csv"), csv.as_bytes())?;
+    figures::fig3_history(
+        &dir.join("fig3-study"),
+        &format!(
+            "Fig. 3 over {} runs: median best cost and 10–90 % band",
+            s.runs
+        ),
+        &[HistorySeries {
+            label: "median",
+            values: &median,
+            band: Some((&q10, &q90)),
+        }],
+    )
+}

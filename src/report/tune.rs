@@ -1,0 +1,71 @@
+//! `tune`: the best gains, cost and history, as text or JSON.
+
+use serde::Serialize;
+
+use super::{alpha1_label, f64_check_line, num};
+use crate::config::Config;
+use crate::eval::Ensemble;
+use crate::model::rise::Gains;
+use crate::model::scenario::Start;
+use crate::pso::{PsoResult, StopReason};
+
+/// `tune --format json`.
+#[derive(Serialize)]
+pub struct TuneReport<'a> {
+    pub seed: u64,
+    pub backend: &'a str,
+    pub start: Start,
+    pub alpha1: f64,
+    pub ks: f64,
+    pub beta1: f64,
+    pub alpha2: f64,
+    pub best_cost: f64,
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_cost_f64: Option<f64>,
+    pub evaluations: usize,
+    pub stop: StopReason,
+    pub history: &'a [f64],
+    pub precision: &'a str,
+    pub adapter: String,
+    pub version: &'a str,
+    pub settings: &'a Config,
+}
+
+/// `tune`'s text: the setup (`backend` as the evaluator describes itself), the best gains `g`
+/// and cost of `r` (a fitness over `ensemble`), the f64 reference's cost of `g` when there is
+/// one, and the history.
+pub fn text(
+    cfg: &Config,
+    seed: u64,
+    backend: &str,
+    ensemble: &Ensemble,
+    g: &Gains,
+    r: &PsoResult,
+    best_cost_f64: Option<f64>,
+) -> String {
+    let cost = if cfg.uncertainty.is_some() {
+        format!(
+            "{} MRSE over {} plants",
+            ensemble.aggregate,
+            ensemble.plants()
+        )
+    } else {
+        "MRSE".to_string()
+    };
+    let mut s = format!(
+        "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
+        backend, seed, cfg.scenario.start, alpha1_label(cfg),
+        num(g.ks), num(g.beta1), num(g.alpha2),
+        g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
+        num(r.best_cost)
+    );
+    if let Some(c) = best_cost_f64 {
+        s.push_str(&f64_check_line(r.best_cost, c));
+    }
+    s.push_str("history (best cost after each iteration):\n");
+    for (k, h) in r.history.iter().enumerate() {
+        s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
+    }
+    s
+}
