@@ -5,10 +5,12 @@
 //! arm by particle swarm optimization, evaluating every particle's closed loop in one batch.
 //!
 //! Data flows one way: [`config::Config`] → [`sim::ClosedLoop`] (validated plain data) →
-//! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration.
+//! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration. The command
+//! line ([`cli`], one module per subcommand) parses flags, calls the library and hands the
+//! results to [`report`], which prints and writes them.
 
-pub mod app;
 pub mod bench;
+pub mod cli;
 pub mod config;
 pub mod error;
 pub mod eval;

@@ -1,3 +1,3 @@
 fn main() {
-    std::process::exit(rise_pso::app::main());
+    std::process::exit(rise_pso::cli::main());
 }
