@@ -8,14 +8,14 @@ use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 
-use self::args::{check_runs, needs_uncertainty, Format, PsoArgs, ScenarioArgs};
+use self::args::{check_runs, Format, PsoArgs, ScenarioArgs};
 use crate::bench::{bench_gains, check, time_batches};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::{f64_reference, f64_reference_costs, Ensemble, Evaluator};
-use crate::files::{prepare_dir, read_gains_file, write_atomic};
+use crate::files::{prepare_dir, write_atomic};
 use crate::model::rise::Gains;
 use crate::model::scenario::{Start, MAX_STEPS};
 use crate::model::uncertainty::Uncertainty;
@@ -23,7 +23,6 @@ use crate::pso::{self, PsoResult};
 use crate::report::bench::BenchReport;
 use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
 use crate::report::robust::RobustReport;
-use crate::report::simulate::trajectory_csv;
 use crate::report::study::StudyRecord;
 use crate::report::tune::TuneReport;
 use crate::report::{self, json_line, num, print_stdout, to_json};
@@ -31,6 +30,10 @@ use crate::sim::simulate_recorded;
 use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Shard, Summary};
 
 pub mod args;
+pub mod config;
+pub mod devices;
+pub mod evaluate;
+pub mod simulate;
 
 pub use args::{Backend, BackendArgs};
 
@@ -67,17 +70,17 @@ fn progress(quiet: bool, len: u64, what: &str) -> indicatif::ProgressBar {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Print the MRSE (eq. 10) of gain sets as CSV: ks,beta1,alpha2,mrse.
-    Evaluate(EvaluateArgs),
+    Evaluate(evaluate::EvaluateArgs),
     /// Simulate one gain set and write its trajectory as CSV.
-    Simulate(SimulateArgs),
+    Simulate(simulate::SimulateArgs),
     /// Run one PSO and print the best gains, cost and history.
     Tune(TuneArgs),
     /// Regenerate the paper's Tables 2 and 3 for both initial states.
     Paper(PaperArgs),
     /// Print the default configuration (the paper's settings) as TOML.
-    Config(ConfigArgs),
+    Config(config::ConfigArgs),
     /// List the GPU adapters wgpu finds, best first.
-    Devices(DevicesArgs),
+    Devices(devices::DevicesArgs),
     /// Measure a backend's throughput in particle-steps per second.
     Bench(BenchArgs),
     /// Run many independent PSOs (seeds S, S+1, ...), their swarms evaluated in one batch.
@@ -130,12 +133,12 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<()> {
     let q = cli.quiet;
     match cli.command {
-        Command::Evaluate(a) => evaluate(a),
-        Command::Simulate(a) => simulate(a),
+        Command::Evaluate(a) => evaluate::exec(a),
+        Command::Simulate(a) => simulate::exec(a),
         Command::Tune(a) => tune(a, q),
         Command::Paper(a) => paper(a, q),
-        Command::Config(a) => config(a),
-        Command::Devices(a) => devices(a),
+        Command::Config(a) => config::exec(a),
+        Command::Devices(a) => devices::exec(a),
         Command::Bench(a) => bench(a),
         Command::Study(a) => study_cmd(a, q),
         Command::Merge(a) => merge(a),
@@ -236,99 +239,6 @@ impl<'a> Backends<'a> {
                 Ok(Box::new(e))
             }
         }
-    }
-}
-
-#[derive(Args, Debug)]
-pub struct EvaluateArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    /// A gain set KS,BETA1,ALPHA2 (repeatable).
-    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Vec<Gains>,
-    /// CSV file with header ks,beta1,alpha2.
-    #[arg(long, value_name = "FILE", conflicts_with = "gains")]
-    gains_file: Option<PathBuf>,
-    /// With an uncertainty set: one row per gain set and plant (column `plant`, 0-based)
-    /// instead of one aggregated row per gain set.
-    #[arg(long)]
-    per_plant: bool,
-}
-
-fn evaluate(a: EvaluateArgs) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
-    let ensemble = cfg.ensemble()?;
-    let gains = match &a.gains_file {
-        Some(path) => read_gains_file(path)?,
-        None if a.gains.is_empty() => {
-            return Err(Error::input(
-                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
-            ))
-        }
-        None => a.gains.clone(),
-    };
-    let robust = cfg.uncertainty.is_some();
-    if a.per_plant && !robust {
-        return Err(needs_uncertainty("--per-plant"));
-    }
-    let m = ensemble.plants();
-    let aggregate = ensemble.aggregate;
-    let mut ev = make_evaluator(&a.backend, ensemble)?;
-    let alpha1 = cfg.controller.alpha1;
-    let out = if a.per_plant {
-        let each = ev.evaluate_each(&gains)?;
-        report::evaluate::per_plant_csv(&gains, alpha1, m, &each)
-    } else {
-        // Nominal: the MRSE; robust: the aggregate over the M plants, named by its rule.
-        let fitness = ev.evaluate(&gains)?;
-        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), &fitness)
-    };
-    print_stdout(&out)
-}
-
-#[derive(Args, Debug)]
-pub struct SimulateArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    /// The gain set KS,BETA1,ALPHA2.
-    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Gains,
-    /// Write DIR/trajectory.csv instead of printing it.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
-    #[arg(long, value_name = "K", allow_negative_numbers = true)]
-    plant: Option<usize>,
-}
-
-fn simulate(a: SimulateArgs) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
-    let cl = match a.plant {
-        None => cfg.closed_loop()?,
-        Some(k) => {
-            if cfg.uncertainty.is_none() {
-                return Err(needs_uncertainty("--plant"));
-            }
-            let mut e = cfg.ensemble()?;
-            let m = e.plants();
-            if k >= m {
-                return Err(Error::config(format!(
-                    "--plant {k}: the uncertainty set has plants 0..{}",
-                    m - 1
-                )));
-            }
-            e.loops.swap_remove(k)
-        }
-    };
-    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let (samples, mrse) = simulate_recorded(&cl, &a.gains);
-    let csv = trajectory_csv(&samples);
-    eprintln!("rise-pso: mrse = {}", num(mrse));
-    match out_dir {
-        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
-        None => print_stdout(&csv),
     }
 }
 
@@ -520,39 +430,6 @@ fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
     match a.format {
         Format::Json => print_stdout(&json),
         Format::Text => print_stdout(&text),
-    }
-}
-
-#[derive(Args, Debug)]
-pub struct ConfigArgs {
-    /// Print the paper's defaults as TOML.
-    #[arg(long)]
-    print_default: bool,
-}
-
-fn config(a: ConfigArgs) -> Result<()> {
-    if !a.print_default {
-        return Err(Error::input(
-            "nothing to do: use `rise-pso config --print-default`",
-        ));
-    }
-    let text = Config::default()
-        .to_commented_toml()
-        .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
-    print_stdout(&text)
-}
-
-#[derive(Args, Debug)]
-pub struct DevicesArgs {
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-fn devices(a: DevicesArgs) -> Result<()> {
-    let all = list_adapters();
-    match a.format {
-        Format::Json => print_stdout(&json_line(&all)?),
-        Format::Text => print_stdout(&report::devices::text(&all)),
     }
 }
 

@@ -1,0 +1,61 @@
+//! `rise-pso evaluate`: the MRSE of gain sets, as CSV.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::args::{needs_uncertainty, BackendArgs, ScenarioArgs};
+use super::make_evaluator;
+use crate::error::{Error, Result};
+use crate::files::read_gains_file;
+use crate::model::rise::Gains;
+use crate::report::{self, print_stdout};
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// A gain set KS,BETA1,ALPHA2 (repeatable).
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Vec<Gains>,
+    /// CSV file with header ks,beta1,alpha2.
+    #[arg(long, value_name = "FILE", conflicts_with = "gains")]
+    gains_file: Option<PathBuf>,
+    /// With an uncertainty set: one row per gain set and plant (column `plant`, 0-based)
+    /// instead of one aggregated row per gain set.
+    #[arg(long)]
+    per_plant: bool,
+}
+
+pub fn exec(a: EvaluateArgs) -> Result<()> {
+    let cfg = a.scenario.load_config()?;
+    let ensemble = cfg.ensemble()?;
+    let gains = match &a.gains_file {
+        Some(path) => read_gains_file(path)?,
+        None if a.gains.is_empty() => {
+            return Err(Error::input(
+                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
+            ))
+        }
+        None => a.gains.clone(),
+    };
+    let robust = cfg.uncertainty.is_some();
+    if a.per_plant && !robust {
+        return Err(needs_uncertainty("--per-plant"));
+    }
+    let m = ensemble.plants();
+    let aggregate = ensemble.aggregate;
+    let mut ev = make_evaluator(&a.backend, ensemble)?;
+    let alpha1 = cfg.controller.alpha1;
+    let out = if a.per_plant {
+        let each = ev.evaluate_each(&gains)?;
+        report::evaluate::per_plant_csv(&gains, alpha1, m, &each)
+    } else {
+        // Nominal: the MRSE; robust: the aggregate over the M plants, named by its rule.
+        let fitness = ev.evaluate(&gains)?;
+        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), &fitness)
+    };
+    print_stdout(&out)
+}

@@ -1,0 +1,57 @@
+//! `rise-pso simulate`: one gain set's recorded closed loop, as CSV.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::args::{needs_uncertainty, ScenarioArgs};
+use crate::error::{Error, Result};
+use crate::files::{prepare_dir, write_atomic};
+use crate::model::rise::Gains;
+use crate::report::simulate::trajectory_csv;
+use crate::report::{num, print_stdout};
+use crate::sim::simulate_recorded;
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The gain set KS,BETA1,ALPHA2.
+    #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
+    gains: Gains,
+    /// Write DIR/trajectory.csv instead of printing it.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    plant: Option<usize>,
+}
+
+pub fn exec(a: SimulateArgs) -> Result<()> {
+    let cfg = a.scenario.load_config()?;
+    let cl = match a.plant {
+        None => cfg.closed_loop()?,
+        Some(k) => {
+            if cfg.uncertainty.is_none() {
+                return Err(needs_uncertainty("--plant"));
+            }
+            let mut e = cfg.ensemble()?;
+            let m = e.plants();
+            if k >= m {
+                return Err(Error::config(format!(
+                    "--plant {k}: the uncertainty set has plants 0..{}",
+                    m - 1
+                )));
+            }
+            e.loops.swap_remove(k)
+        }
+    };
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let (samples, mrse) = simulate_recorded(&cl, &a.gains);
+    let csv = trajectory_csv(&samples);
+    eprintln!("rise-pso: mrse = {}", num(mrse));
+    match out_dir {
+        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
+        None => print_stdout(&csv),
+    }
+}
