@@ -9,31 +9,28 @@ use std::sync::Arc;
 use clap::{Args, Parser, Subcommand};
 
 use self::args::{check_runs, Format, PsoArgs, ScenarioArgs};
-use crate::bench::{bench_gains, check, time_batches};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
-use crate::eval::{f64_reference, f64_reference_costs, Ensemble, Evaluator};
+use crate::eval::{Ensemble, Evaluator};
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::rise::Gains;
-use crate::model::scenario::{Start, MAX_STEPS};
 use crate::model::uncertainty::Uncertainty;
-use crate::pso::{self, PsoResult};
-use crate::report::bench::BenchReport;
-use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
+use crate::pso;
 use crate::report::robust::RobustReport;
 use crate::report::study::StudyRecord;
-use crate::report::tune::TuneReport;
-use crate::report::{self, json_line, num, print_stdout, to_json};
-use crate::sim::simulate_recorded;
+use crate::report::{self, json_line, print_stdout, to_json};
 use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Shard, Summary};
 
 pub mod args;
+pub mod bench;
 pub mod config;
 pub mod devices;
 pub mod evaluate;
+pub mod paper;
 pub mod simulate;
+pub mod tune;
 
 pub use args::{Backend, BackendArgs};
 
@@ -74,15 +71,15 @@ enum Command {
     /// Simulate one gain set and write its trajectory as CSV.
     Simulate(simulate::SimulateArgs),
     /// Run one PSO and print the best gains, cost and history.
-    Tune(TuneArgs),
+    Tune(tune::TuneArgs),
     /// Regenerate the paper's Tables 2 and 3 for both initial states.
-    Paper(PaperArgs),
+    Paper(paper::PaperArgs),
     /// Print the default configuration (the paper's settings) as TOML.
     Config(config::ConfigArgs),
     /// List the GPU adapters wgpu finds, best first.
     Devices(devices::DevicesArgs),
     /// Measure a backend's throughput in particle-steps per second.
-    Bench(BenchArgs),
+    Bench(bench::BenchArgs),
     /// Run many independent PSOs (seeds S, S+1, ...), their swarms evaluated in one batch.
     Study(StudyArgs),
     /// Combine the runs.jsonl of study shards into one summary.
@@ -135,11 +132,11 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Evaluate(a) => evaluate::exec(a),
         Command::Simulate(a) => simulate::exec(a),
-        Command::Tune(a) => tune(a, q),
-        Command::Paper(a) => paper(a, q),
+        Command::Tune(a) => tune::exec(a, q),
+        Command::Paper(a) => paper::exec(a, q),
         Command::Config(a) => config::exec(a),
         Command::Devices(a) => devices::exec(a),
-        Command::Bench(a) => bench(a),
+        Command::Bench(a) => bench::exec(a),
         Command::Study(a) => study_cmd(a, q),
         Command::Merge(a) => merge(a),
         Command::Robust(a) => robust_cmd(a, q),
@@ -239,283 +236,6 @@ impl<'a> Backends<'a> {
                 Ok(Box::new(e))
             }
         }
-    }
-}
-
-#[derive(Args, Debug)]
-pub struct TuneArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[command(flatten)]
-    pso: PsoArgs,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-fn tune(a: TuneArgs, quiet: bool) -> Result<()> {
-    let mut cfg = a.scenario.load_config()?;
-    a.pso.apply(&mut cfg.pso)?;
-    cfg.pso.validate(a.pso.dim())?;
-    let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
-    // With an f32 backend: the f64 reference, which checks would-be bests (--verify-best)
-    // and gives the tuned gains' reference cost.
-    let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
-    let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = pso::tune(
-        &cfg.pso,
-        a.pso.seed,
-        ev.as_mut(),
-        reference.as_mut().map(|r| r as &mut dyn Evaluator),
-        |k, _| bar.set_position(k as u64),
-    )?;
-    bar.finish_and_clear();
-    let g = Gains::from_slice(&r.best);
-    let best_cost_f64 = reference
-        .as_mut()
-        .map(|r| r.evaluate(std::slice::from_ref(&g)).map(|c| c[0]))
-        .transpose()?;
-    match a.format {
-        Format::Json => {
-            let rep = TuneReport {
-                seed: a.pso.seed,
-                backend: ev.backend(),
-                start: cfg.scenario.start,
-                alpha1: g.alpha1_or(cfg.controller.alpha1),
-                ks: g.ks,
-                beta1: g.beta1,
-                alpha2: g.alpha2,
-                best_cost: r.best_cost,
-                best_cost_f64,
-                evaluations: r.evaluations,
-                stop: r.stop,
-                history: &r.history,
-                precision: ev.precision(),
-                adapter: ev.device(),
-                version: env!("CARGO_PKG_VERSION"),
-                settings: &cfg,
-            };
-            print_stdout(&json_line(&rep)?)
-        }
-        Format::Text => print_stdout(&report::tune::text(
-            &cfg,
-            a.pso.seed,
-            &ev.describe(),
-            ev.ensemble(),
-            &g,
-            &r,
-            best_cost_f64,
-        )),
-    }
-}
-
-#[derive(Args, Debug)]
-pub struct PaperArgs {
-    /// Seed of the PSO's random stream.
-    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
-    seed: u64,
-    /// The scalar a of α1 = a·I.
-    #[arg(long, allow_negative_numbers = true)]
-    alpha1: Option<f64>,
-    #[command(flatten)]
-    backend: BackendArgs,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-    /// Also write paper.json, table3.csv and history.csv into DIR.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-}
-
-/// The α1 values of the sensitivity table (the paper's other open choice, the start, is the
-/// table's other axis).
-pub const SENSITIVITY_ALPHA1: [f64; 4] = [1.0, 2.0, 5.0, 10.0];
-
-/// One PSO with the paper's settings in `cfg`, and the cost of the paper's gains there.
-fn paper_row(
-    cfg: &Config,
-    seed: u64,
-    backends: &Backends,
-    quiet: bool,
-) -> Result<(PaperRow, String, &'static str)> {
-    let b = backends.args;
-    let mut ev = backends.make(Ensemble::nominal(cfg.closed_loop()?))?;
-    let start = cfg.scenario.start;
-    let label = format!(
-        "paper, start {start}, alpha1 {}",
-        num(cfg.controller.alpha1)
-    );
-    let bar = progress(quiet, cfg.pso.iterations as u64, &label);
-    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), None, |k, _| {
-        bar.set_position(k as u64)
-    })?;
-    bar.finish_and_clear();
-    let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
-    let g = Gains::from_slice(&r.best);
-    let best_cost_f64 =
-        f64_reference_costs(ev.as_ref(), std::slice::from_ref(&g), b.threads)?.map(|c| c[0]);
-    let row = PaperRow {
-        start,
-        alpha1: cfg.controller.alpha1,
-        ks: g.ks,
-        beta1: g.beta1,
-        alpha2: g.alpha2,
-        best_cost: r.best_cost,
-        paper_gains_cost,
-        best_cost_f64,
-        history: r.history,
-    };
-    Ok((row, ev.describe(), ev.backend()))
-}
-
-fn paper(a: PaperArgs, quiet: bool) -> Result<()> {
-    let mut base = Config::default();
-    if let Some(v) = a.alpha1 {
-        base.controller.alpha1 = v;
-    }
-    base.closed_loop()?;
-    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let with = |alpha1: f64, start: Start| {
-        let mut c = base.clone();
-        c.controller.alpha1 = alpha1;
-        c.scenario.start = start;
-        c
-    };
-    let backends = Backends::new(&a.backend);
-    let mut rows = Vec::new();
-    let mut backend_name = "";
-    let mut described = String::new();
-    for start in Start::ALL {
-        let (row, d, b) = paper_row(
-            &with(base.controller.alpha1, start),
-            a.seed,
-            &backends,
-            quiet,
-        )?;
-        (described, backend_name) = (d, b);
-        rows.push(row);
-    }
-    // How Table 3 depends on the choices the paper leaves open: alpha1 and the start.
-    let mut sensitivity = Vec::new();
-    for alpha1 in SENSITIVITY_ALPHA1 {
-        for start in Start::ALL {
-            let row = match rows.iter().find(|r| r.alpha1 == alpha1 && r.start == start) {
-                Some(r) => r.clone(),
-                None => paper_row(&with(alpha1, start), a.seed, &backends, quiet)?.0,
-            };
-            sensitivity.push(SensitivityRow::from(&row));
-        }
-    }
-    let json = json_line(&PaperReport {
-        seed: a.seed,
-        backend: backend_name,
-        rows: &rows,
-        sensitivity: &sensitivity,
-        adapter: &described,
-        version: env!("CARGO_PKG_VERSION"),
-        settings: &base,
-    })?;
-    let mut text = report::paper::text(&base, a.seed, &described, &rows);
-    text.push_str(&report::paper::sensitivity_text(&sensitivity));
-    if let Some(dir) = out_dir {
-        // Figs. 4 and 5: each row's gains simulated again, recorded.
-        report::paper::write_outputs(&dir, &rows, &json, &text, |r| {
-            let mut cfg = base.clone();
-            cfg.scenario.start = r.start;
-            let cl = cfg.closed_loop()?;
-            let g = Gains::new(r.ks, r.beta1, r.alpha2);
-            Ok(simulate_recorded(&cl, &g).0)
-        })?;
-    }
-    match a.format {
-        Format::Json => print_stdout(&json),
-        Format::Text => print_stdout(&text),
-    }
-}
-
-#[derive(Args, Debug)]
-pub struct BenchArgs {
-    #[command(flatten)]
-    scenario: ScenarioArgs,
-    #[command(flatten)]
-    backend: BackendArgs,
-    /// Gain sets, drawn uniformly from the paper's box [0, 30]^3.
-    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
-    particles: usize,
-    /// RK4 steps per gain set (the horizon is steps × dt).
-    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
-    steps: u64,
-    /// Seed of the gain sets.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
-    seed: u64,
-    /// Timed repetitions after the warm-up; the fastest is reported.
-    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
-    repeat: usize,
-    /// Also compare a sample of 64 gain sets with the CPU reference.
-    #[arg(long)]
-    check: bool,
-    #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
-}
-
-/// Largest batch `bench` accepts.
-const MAX_BENCH_PARTICLES: usize = 100_000_000;
-
-fn bench(a: BenchArgs) -> Result<()> {
-    // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
-    // particle-step is work on every backend and peer.
-    let mut cfg = a.scenario.load_config()?;
-    if a.scenario.start.is_none() && a.scenario.config.is_none() {
-        cfg.scenario.start = Start::Trajectory;
-    }
-    if a.scenario.alpha1.is_none() && a.scenario.config.is_none() {
-        cfg.controller.alpha1 = 1.0;
-    }
-    if a.particles == 0 || a.particles > MAX_BENCH_PARTICLES {
-        return Err(Error::config(format!(
-            "--particles must be in 1..={MAX_BENCH_PARTICLES}, got {}",
-            a.particles
-        )));
-    }
-    if a.steps == 0 || a.steps > MAX_STEPS {
-        return Err(Error::config(format!(
-            "--steps must be in 1..={MAX_STEPS}, got {}",
-            a.steps
-        )));
-    }
-    if a.repeat == 0 {
-        return Err(Error::config("--repeat must be at least 1"));
-    }
-    cfg.scenario.horizon = a.steps as f64 * cfg.scenario.dt;
-    let ensemble = cfg.ensemble()?;
-    let plants = ensemble.plants();
-    let gains = bench_gains(a.particles, a.seed);
-    let mut ev = make_evaluator(&a.backend, ensemble.clone())?;
-    let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
-    let check = if a.check {
-        Some(check(ensemble, a.backend.threads, &gains, &mrse)?)
-    } else {
-        None
-    };
-    let rep = BenchReport {
-        backend: ev.backend(),
-        adapter: ev.device(),
-        precision: ev.precision(),
-        loops_per_invocation: ev.loops_per_invocation(),
-        particles: a.particles,
-        steps: a.steps,
-        start: cfg.scenario.start,
-        alpha1: cfg.controller.alpha1,
-        seconds: best,
-        plants,
-        // One particle-step = one RK4 step of one closed loop (gain set × plant).
-        particle_steps_per_second: a.particles as f64 * plants as f64 * a.steps as f64 / best,
-        diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
-        check,
-    };
-    match a.format {
-        Format::Json => print_stdout(&json_line(&rep)?),
-        Format::Text => print_stdout(&report::bench::text(&rep)),
     }
 }
 

@@ -1,0 +1,97 @@
+//! `rise-pso bench`: a backend's throughput in particle-steps per second.
+
+use clap::Args;
+
+use super::args::{BackendArgs, Format, ScenarioArgs};
+use super::make_evaluator;
+use crate::bench::{bench_gains, check, time_batches};
+use crate::error::{Error, Result};
+use crate::model::scenario::{Start, MAX_STEPS};
+use crate::report::bench::BenchReport;
+use crate::report::{self, json_line, print_stdout};
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[command(flatten)]
+    backend: BackendArgs,
+    /// Gain sets, drawn uniformly from the paper's box [0, 30]^3.
+    #[arg(long, default_value_t = 2000, allow_negative_numbers = true)]
+    particles: usize,
+    /// RK4 steps per gain set (the horizon is steps × dt).
+    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
+    steps: u64,
+    /// Seed of the gain sets.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    seed: u64,
+    /// Timed repetitions after the warm-up; the fastest is reported.
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
+    repeat: usize,
+    /// Also compare a sample of 64 gain sets with the CPU reference.
+    #[arg(long)]
+    check: bool,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+}
+
+/// Largest batch `bench` accepts.
+const MAX_BENCH_PARTICLES: usize = 100_000_000;
+
+pub fn exec(a: BenchArgs) -> Result<()> {
+    // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
+    // particle-step is work on every backend and peer.
+    let mut cfg = a.scenario.load_config()?;
+    if a.scenario.start.is_none() && a.scenario.config.is_none() {
+        cfg.scenario.start = Start::Trajectory;
+    }
+    if a.scenario.alpha1.is_none() && a.scenario.config.is_none() {
+        cfg.controller.alpha1 = 1.0;
+    }
+    if a.particles == 0 || a.particles > MAX_BENCH_PARTICLES {
+        return Err(Error::config(format!(
+            "--particles must be in 1..={MAX_BENCH_PARTICLES}, got {}",
+            a.particles
+        )));
+    }
+    if a.steps == 0 || a.steps > MAX_STEPS {
+        return Err(Error::config(format!(
+            "--steps must be in 1..={MAX_STEPS}, got {}",
+            a.steps
+        )));
+    }
+    if a.repeat == 0 {
+        return Err(Error::config("--repeat must be at least 1"));
+    }
+    cfg.scenario.horizon = a.steps as f64 * cfg.scenario.dt;
+    let ensemble = cfg.ensemble()?;
+    let plants = ensemble.plants();
+    let gains = bench_gains(a.particles, a.seed);
+    let mut ev = make_evaluator(&a.backend, ensemble.clone())?;
+    let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
+    let check = if a.check {
+        Some(check(ensemble, a.backend.threads, &gains, &mrse)?)
+    } else {
+        None
+    };
+    let rep = BenchReport {
+        backend: ev.backend(),
+        adapter: ev.device(),
+        precision: ev.precision(),
+        loops_per_invocation: ev.loops_per_invocation(),
+        particles: a.particles,
+        steps: a.steps,
+        start: cfg.scenario.start,
+        alpha1: cfg.controller.alpha1,
+        seconds: best,
+        plants,
+        // One particle-step = one RK4 step of one closed loop (gain set × plant).
+        particle_steps_per_second: a.particles as f64 * plants as f64 * a.steps as f64 / best,
+        diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
+        check,
+    };
+    match a.format {
+        Format::Json => print_stdout(&json_line(&rep)?),
+        Format::Text => print_stdout(&report::bench::text(&rep)),
+    }
+}

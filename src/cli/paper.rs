@@ -1,0 +1,142 @@
+//! `rise-pso paper`: the paper's Tables 2 and 3 regenerated, for both initial states, and
+//! their sensitivity to α1.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::args::{BackendArgs, Format};
+use super::{progress, Backends};
+use crate::config::Config;
+use crate::error::Result;
+use crate::eval::{f64_reference_costs, Ensemble};
+use crate::files::prepare_dir;
+use crate::model::rise::Gains;
+use crate::model::scenario::Start;
+use crate::pso::{self, PsoResult};
+use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
+use crate::report::{self, json_line, num, print_stdout};
+use crate::sim::simulate_recorded;
+
+#[derive(Args, Debug)]
+pub struct PaperArgs {
+    /// Seed of the PSO's random stream.
+    #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
+    seed: u64,
+    /// The scalar a of α1 = a·I.
+    #[arg(long, allow_negative_numbers = true)]
+    alpha1: Option<f64>,
+    #[command(flatten)]
+    backend: BackendArgs,
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Also write paper.json, table3.csv and history.csv into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+/// The α1 values of the sensitivity table (the paper's other open choice, the start, is the
+/// table's other axis).
+pub const SENSITIVITY_ALPHA1: [f64; 4] = [1.0, 2.0, 5.0, 10.0];
+
+/// One PSO with the paper's settings in `cfg`, and the cost of the paper's gains there.
+fn paper_row(
+    cfg: &Config,
+    seed: u64,
+    backends: &Backends,
+    quiet: bool,
+) -> Result<(PaperRow, String, &'static str)> {
+    let b = backends.args;
+    let mut ev = backends.make(Ensemble::nominal(cfg.closed_loop()?))?;
+    let start = cfg.scenario.start;
+    let label = format!(
+        "paper, start {start}, alpha1 {}",
+        num(cfg.controller.alpha1)
+    );
+    let bar = progress(quiet, cfg.pso.iterations as u64, &label);
+    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), None, |k, _| {
+        bar.set_position(k as u64)
+    })?;
+    bar.finish_and_clear();
+    let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
+    let g = Gains::from_slice(&r.best);
+    let best_cost_f64 =
+        f64_reference_costs(ev.as_ref(), std::slice::from_ref(&g), b.threads)?.map(|c| c[0]);
+    let row = PaperRow {
+        start,
+        alpha1: cfg.controller.alpha1,
+        ks: g.ks,
+        beta1: g.beta1,
+        alpha2: g.alpha2,
+        best_cost: r.best_cost,
+        paper_gains_cost,
+        best_cost_f64,
+        history: r.history,
+    };
+    Ok((row, ev.describe(), ev.backend()))
+}
+
+pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
+    let mut base = Config::default();
+    if let Some(v) = a.alpha1 {
+        base.controller.alpha1 = v;
+    }
+    base.closed_loop()?;
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let with = |alpha1: f64, start: Start| {
+        let mut c = base.clone();
+        c.controller.alpha1 = alpha1;
+        c.scenario.start = start;
+        c
+    };
+    let backends = Backends::new(&a.backend);
+    let mut rows = Vec::new();
+    let mut backend_name = "";
+    let mut described = String::new();
+    for start in Start::ALL {
+        let (row, d, b) = paper_row(
+            &with(base.controller.alpha1, start),
+            a.seed,
+            &backends,
+            quiet,
+        )?;
+        (described, backend_name) = (d, b);
+        rows.push(row);
+    }
+    // How Table 3 depends on the choices the paper leaves open: alpha1 and the start.
+    let mut sensitivity = Vec::new();
+    for alpha1 in SENSITIVITY_ALPHA1 {
+        for start in Start::ALL {
+            let row = match rows.iter().find(|r| r.alpha1 == alpha1 && r.start == start) {
+                Some(r) => r.clone(),
+                None => paper_row(&with(alpha1, start), a.seed, &backends, quiet)?.0,
+            };
+            sensitivity.push(SensitivityRow::from(&row));
+        }
+    }
+    let json = json_line(&PaperReport {
+        seed: a.seed,
+        backend: backend_name,
+        rows: &rows,
+        sensitivity: &sensitivity,
+        adapter: &described,
+        version: env!("CARGO_PKG_VERSION"),
+        settings: &base,
+    })?;
+    let mut text = report::paper::text(&base, a.seed, &described, &rows);
+    text.push_str(&report::paper::sensitivity_text(&sensitivity));
+    if let Some(dir) = out_dir {
+        // Figs. 4 and 5: each row's gains simulated again, recorded.
+        report::paper::write_outputs(&dir, &rows, &json, &text, |r| {
+            let mut cfg = base.clone();
+            cfg.scenario.start = r.start;
+            let cl = cfg.closed_loop()?;
+            let g = Gains::new(r.ks, r.beta1, r.alpha2);
+            Ok(simulate_recorded(&cl, &g).0)
+        })?;
+    }
+    match a.format {
+        Format::Json => print_stdout(&json),
+        Format::Text => print_stdout(&text),
+    }
+}
