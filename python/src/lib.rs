@@ -171,7 +171,7 @@ impl PyEvaluator {
         let (cfg, _, backend_args) = s.resolve(py)?;
         let (ev, cfg) = py
             .detach(|| -> rise_pso::Result<_> {
-                let ev = rise_pso::app::make_evaluator(&backend_args, cfg.ensemble()?)?;
+                let ev = rise_pso::cli::make_evaluator(&backend_args, cfg.ensemble()?)?;
                 Ok((ev, cfg))
             })
             .map_err(to_py)?;

@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 
-use rise_pso::app::{config_over, load_config, Backend, BackendArgs, ScenarioArgs};
+use rise_pso::cli::args::{Backend, BackendArgs, ScenarioArgs};
 use rise_pso::config::Config;
 use rise_pso::error::Error;
 use rise_pso::eval::gpu::{GpuOptions, Precision};
@@ -96,7 +96,7 @@ impl Settings<'_, '_> {
             aggregate: parsed("aggregate", self.aggregate.clone(), str::parse)?,
         };
         let cfg = match dict {
-            None => load_config(&scenario),
+            None => scenario.load_config(),
             Some(d) => {
                 let text: String = py
                     .import("json")?
@@ -105,7 +105,7 @@ impl Settings<'_, '_> {
                     .extract()?;
                 Config::parse_json(&text)
                     .map_err(|m| Error::config(format!("config dict: {m}")))
-                    .and_then(|base| config_over(&scenario, base))
+                    .and_then(|base| scenario.over(base))
             }
         }
         .map_err(to_py)?;
