@@ -1,7 +1,7 @@
 //! `rise-pso paper`: the paper's Tables 2 and 3 regenerated, for both initial states, and
 //! their sensitivity to α1.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 
@@ -22,17 +22,17 @@ use crate::sim::simulate_recorded;
 pub struct PaperArgs {
     /// Seed of the PSO's random stream.
     #[arg(long, default_value_t = 7, allow_negative_numbers = true)]
-    seed: u64,
+    pub seed: u64,
     /// The scalar a of α1 = a·I.
     #[arg(long, allow_negative_numbers = true)]
-    alpha1: Option<f64>,
+    pub alpha1: Option<f64>,
     #[command(flatten)]
-    backend: BackendArgs,
+    pub backend: BackendArgs,
     #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
+    pub format: Format,
     /// Also write paper.json, table3.csv and history.csv into DIR.
     #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
 }
 
 /// The α1 values of the sensitivity table (the paper's other open choice, the start, is the
@@ -44,6 +44,7 @@ fn paper_row(
     cfg: &Config,
     seed: u64,
     backends: &Backends,
+    stop: &dyn Fn() -> Result<()>,
     quiet: bool,
 ) -> Result<(PaperRow, String, &'static str)> {
     let b = backends.args;
@@ -54,7 +55,7 @@ fn paper_row(
         num(cfg.controller.alpha1)
     );
     let bar = progress(quiet, cfg.pso.iterations as u64, &label);
-    let r: PsoResult = pso::tune(&cfg.pso, seed, ev.as_mut(), None, |k, _| {
+    let r: PsoResult = pso::tune_until(&cfg.pso, seed, ev.as_mut(), None, stop, |k, _| {
         bar.set_position(k as u64)
     })?;
     bar.finish_and_clear();
@@ -76,13 +77,38 @@ fn paper_row(
     Ok((row, ev.describe(), ev.backend()))
 }
 
-pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
+/// The paper's settings with `--alpha1` over them, validated.
+pub fn base_config(alpha1: Option<f64>) -> Result<Config> {
     let mut base = Config::default();
-    if let Some(v) = a.alpha1 {
+    if let Some(v) = alpha1 {
         base.controller.alpha1 = v;
     }
     base.closed_loop()?;
-    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    Ok(base)
+}
+
+/// What `paper` computed, before it is printed and written.
+pub struct Paper {
+    /// The paper's settings (with `--alpha1`).
+    pub base: Config,
+    pub seed: u64,
+    /// Table 3: one row per start.
+    pub rows: Vec<PaperRow>,
+    /// Every α1 of [`SENSITIVITY_ALPHA1`] × start.
+    pub sensitivity: Vec<SensitivityRow>,
+    pub backend: &'static str,
+    /// The evaluator as it describes itself.
+    pub described: String,
+}
+
+/// Runs `paper` on `base` (see [`base_config`]) with `a.seed` and `a.backend`; `stop` is asked
+/// before every PSO iteration. Progress bars unless `quiet`.
+pub fn run(
+    a: &PaperArgs,
+    base: Config,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Paper> {
     let with = |alpha1: f64, start: Start| {
         let mut c = base.clone();
         c.controller.alpha1 = alpha1;
@@ -98,6 +124,7 @@ pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
             &with(base.controller.alpha1, start),
             a.seed,
             &backends,
+            stop,
             quiet,
         )?;
         (described, backend_name) = (d, b);
@@ -109,34 +136,64 @@ pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
         for start in Start::ALL {
             let row = match rows.iter().find(|r| r.alpha1 == alpha1 && r.start == start) {
                 Some(r) => r.clone(),
-                None => paper_row(&with(alpha1, start), a.seed, &backends, quiet)?.0,
+                None => paper_row(&with(alpha1, start), a.seed, &backends, stop, quiet)?.0,
             };
             sensitivity.push(SensitivityRow::from(&row));
         }
     }
-    let json = json_line(&PaperReport {
+    Ok(Paper {
+        base,
         seed: a.seed,
+        rows,
+        sensitivity,
         backend: backend_name,
-        rows: &rows,
-        sensitivity: &sensitivity,
-        adapter: &described,
-        version: env!("CARGO_PKG_VERSION"),
-        settings: &base,
-    })?;
-    let mut text = report::paper::text(&base, a.seed, &described, &rows);
-    text.push_str(&report::paper::sensitivity_text(&sensitivity));
-    if let Some(dir) = out_dir {
+        described,
+    })
+}
+
+impl Paper {
+    /// What `paper --format json` prints (and `--out` writes as paper.json).
+    pub fn json(&self) -> Result<String> {
+        json_line(&PaperReport {
+            seed: self.seed,
+            backend: self.backend,
+            rows: &self.rows,
+            sensitivity: &self.sensitivity,
+            adapter: &self.described,
+            version: env!("CARGO_PKG_VERSION"),
+            settings: &self.base,
+        })
+    }
+
+    /// What `paper` prints (and `--out` writes as table.txt).
+    pub fn text(&self) -> String {
+        let mut text = report::paper::text(&self.base, self.seed, &self.described, &self.rows);
+        text.push_str(&report::paper::sensitivity_text(&self.sensitivity));
+        text
+    }
+
+    /// `--out DIR`'s files, DIR made already ([`prepare_dir`]).
+    pub fn write(&self, dir: &Path) -> Result<()> {
         // Figs. 4 and 5: each row's gains simulated again, recorded.
-        report::paper::write_outputs(&dir, &rows, &json, &text, |r| {
-            let mut cfg = base.clone();
+        report::paper::write_outputs(dir, &self.rows, &self.json()?, &self.text(), |r| {
+            let mut cfg = self.base.clone();
             cfg.scenario.start = r.start;
             let cl = cfg.closed_loop()?;
             let g = Gains::new(r.ks, r.beta1, r.alpha2);
             Ok(simulate_recorded(&cl, &g).0)
-        })?;
+        })
+    }
+}
+
+pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
+    let base = base_config(a.alpha1)?;
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let p = run(&a, base, &crate::study::never, quiet)?;
+    if let Some(dir) = out_dir {
+        p.write(&dir)?;
     }
     match a.format {
-        Format::Json => print_stdout(&json),
-        Format::Text => print_stdout(&text),
+        Format::Json => print_stdout(&p.json()?),
+        Format::Text => print_stdout(&p.text()),
     }
 }

@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::args::{needs_uncertainty, ScenarioArgs};
+use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::rise::Gains;
 use crate::report::simulate::trajectory_csv;
 use crate::report::{num, print_stdout};
-use crate::sim::simulate_recorded;
+use crate::sim::{simulate_recorded, ClosedLoop};
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
@@ -27,9 +28,10 @@ pub struct SimulateArgs {
     plant: Option<usize>,
 }
 
-pub fn exec(a: SimulateArgs) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
-    let cl = match a.plant {
+/// The closed loop `simulate` records: the nominal arm of `cfg`, or plant `plant` (0-based) of
+/// its uncertainty set (`--plant K`).
+pub fn closed_loop(cfg: &Config, plant: Option<usize>) -> Result<ClosedLoop> {
+    Ok(match plant {
         None => cfg.closed_loop()?,
         Some(k) => {
             if cfg.uncertainty.is_none() {
@@ -45,7 +47,12 @@ pub fn exec(a: SimulateArgs) -> Result<()> {
             }
             e.loops.swap_remove(k)
         }
-    };
+    })
+}
+
+pub fn exec(a: SimulateArgs) -> Result<()> {
+    let cfg = a.scenario.load_config()?;
+    let cl = closed_loop(&cfg, a.plant)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let (samples, mrse) = simulate_recorded(&cl, &a.gains);
     let csv = trajectory_csv(&samples);

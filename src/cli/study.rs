@@ -19,36 +19,50 @@ use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Sha
 #[derive(Args, Debug)]
 pub struct StudyArgs {
     #[command(flatten)]
-    scenario: ScenarioArgs,
+    pub scenario: ScenarioArgs,
     #[command(flatten)]
-    backend: BackendArgs,
+    pub backend: BackendArgs,
     #[command(flatten)]
-    pso: PsoArgs,
+    pub pso: PsoArgs,
     /// Independent runs; run i uses seed S + i.
     #[arg(long, allow_negative_numbers = true)]
-    runs: usize,
+    pub runs: usize,
     /// Swarms evaluated together in one batch per iteration.
     #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
-    runs_per_batch: usize,
+    pub runs_per_batch: usize,
     /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json.
     #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
     /// Continue the study in --out DIR, skipping the runs already there.
     #[arg(long, requires = "out")]
-    resume: bool,
+    pub resume: bool,
     /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
     #[arg(long, value_name = "I/N")]
-    shard: Option<String>,
+    pub shard: Option<String>,
     /// A grid axis, KEY=V1,V2,… (repeatable; keys: alpha1, start, horizon, dt, particles,
     /// iterations, vmax): one study per grid point, in DIR/KEY=V_… with --out.
     #[arg(long, value_name = "KEY=V1,V2")]
-    sweep: Vec<String>,
+    pub sweep: Vec<String>,
     #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
+    pub format: Format,
 }
 
-pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
-    let mut base = a.scenario.load_config()?;
+/// What `study` computed: one summary, or one per grid point with `--sweep`.
+pub enum Studied {
+    One(Summary),
+    /// Each point's (key, value) pairs and summary, in grid order.
+    Sweep(Vec<(Vec<(String, String)>, Summary)>),
+}
+
+/// Runs `study` on `base` (what `a.scenario` describes, or a configuration from elsewhere) with
+/// the rest of `a`; `stop` is asked before every iteration (see [`crate::study::Waves`]).
+/// Progress bars unless `quiet`.
+pub fn run(
+    a: &StudyArgs,
+    mut base: Config,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Studied> {
     a.pso.apply(&mut base.pso)?;
     let axes = parse_sweeps(&a.sweep)?;
     let points = sweep_points(&base, &axes)?;
@@ -59,23 +73,49 @@ pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
     let shard = shard_from(a.shard.as_deref())?;
     let backends = Backends::new(&a.backend);
     if axes.is_empty() {
-        let s = study_point(&a, &backends, &base, a.out.clone(), shard, quiet)?;
-        return print_summary(&s, a.format);
+        let s = study_point(a, &backends, &base, a.out.clone(), shard, stop, quiet)?;
+        return Ok(Studied::One(s));
     }
     let mut summaries = Vec::new();
-    for (labels, cfg) in &points {
+    for (labels, cfg) in points {
         let dir = a
             .out
             .as_ref()
-            .map(|d| d.join(report::study::point_dir_name(labels)));
-        summaries.push((
-            labels.as_slice(),
-            study_point(&a, &backends, cfg, dir, shard, quiet)?,
-        ));
+            .map(|d| d.join(report::study::point_dir_name(&labels)));
+        let s = study_point(a, &backends, &cfg, dir, shard, stop, quiet)?;
+        summaries.push((labels, s));
     }
+    Ok(Studied::Sweep(summaries))
+}
+
+impl Studied {
+    fn points(v: &[(Vec<(String, String)>, Summary)]) -> Vec<(&[(String, String)], Summary)> {
+        v.iter().map(|(l, s)| (l.as_slice(), s.clone())).collect()
+    }
+
+    /// What `study --format json` prints.
+    pub fn json(&self) -> Result<String> {
+        match self {
+            Studied::One(s) => json_line(s),
+            Studied::Sweep(v) => report::study::sweep_json(&Self::points(v)),
+        }
+    }
+
+    /// What `study` prints.
+    pub fn text(&self) -> String {
+        match self {
+            Studied::One(s) => report::study::summary_text(s),
+            Studied::Sweep(v) => report::study::sweep_text(&Self::points(v)),
+        }
+    }
+}
+
+pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
+    let base = a.scenario.load_config()?;
+    let s = run(&a, base, &crate::study::never, quiet)?;
     match a.format {
-        Format::Json => print_stdout(&report::study::sweep_json(&summaries)?),
-        Format::Text => print_stdout(&report::study::sweep_text(&summaries)),
+        Format::Json => print_stdout(&s.json()?),
+        Format::Text => print_stdout(&s.text()),
     }
 }
 
@@ -94,6 +134,7 @@ fn study_point(
     cfg: &Config,
     out: Option<PathBuf>,
     shard: Shard,
+    stop: &dyn Fn() -> Result<()>,
     quiet: bool,
 ) -> Result<Summary> {
     let cfg = cfg.clone();
@@ -166,7 +207,7 @@ fn study_point(
             per_batch: a.runs_per_batch,
             fingerprint: &fp,
             threads: a.backend.threads,
-            stop: &crate::study::never,
+            stop,
         };
         run_waves(&cfg.pso, &todo, &waves, ev.as_mut(), |r| {
             if let Some(dir) = &out {

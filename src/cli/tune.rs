@@ -4,27 +4,52 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use super::{make_evaluator, progress};
+use crate::config::Config;
 use crate::error::Result;
-use crate::eval::{f64_reference, Evaluator};
+use crate::eval::{f64_reference, Ensemble, Evaluator};
 use crate::model::rise::Gains;
-use crate::pso;
+use crate::pso::{self, PsoResult};
 use crate::report::tune::TuneReport;
 use crate::report::{self, json_line, print_stdout};
 
 #[derive(Args, Debug)]
 pub struct TuneArgs {
     #[command(flatten)]
-    scenario: ScenarioArgs,
+    pub scenario: ScenarioArgs,
     #[command(flatten)]
-    backend: BackendArgs,
+    pub backend: BackendArgs,
     #[command(flatten)]
-    pso: PsoArgs,
+    pub pso: PsoArgs,
     #[arg(long, value_enum, default_value_t = Format::Text)]
-    format: Format,
+    pub format: Format,
 }
 
-pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
-    let mut cfg = a.scenario.load_config()?;
+/// What one `tune` found, before it is printed: the report's content.
+pub struct Tuned {
+    /// Every setting, the flags applied.
+    pub cfg: Config,
+    pub seed: u64,
+    /// The best gains (with α1 when it was tuned).
+    pub gains: Gains,
+    pub result: PsoResult,
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
+    pub best_cost_f64: Option<f64>,
+    pub backend: &'static str,
+    pub precision: &'static str,
+    pub device: String,
+    pub describe: String,
+    pub ensemble: Ensemble,
+}
+
+/// Runs `tune` on `cfg` (what `a.scenario` describes, or a configuration from elsewhere):
+/// `a.pso` over its PSO settings, `a.backend`'s evaluator; `stop` is asked before every
+/// iteration (see [`pso::tune_until`]). A progress bar unless `quiet`.
+pub fn run(
+    a: &TuneArgs,
+    mut cfg: Config,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Tuned> {
     a.pso.apply(&mut cfg.pso)?;
     cfg.pso.validate(a.pso.dim())?;
     let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
@@ -32,11 +57,12 @@ pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
     // and gives the tuned gains' reference cost.
     let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = pso::tune(
+    let r = pso::tune_until(
         &cfg.pso,
         a.pso.seed,
         ev.as_mut(),
         reference.as_mut().map(|r| r as &mut dyn Evaluator),
+        stop,
         |k, _| bar.set_position(k as u64),
     )?;
     bar.finish_and_clear();
@@ -45,36 +71,68 @@ pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
         .as_mut()
         .map(|r| r.evaluate(std::slice::from_ref(&g)).map(|c| c[0]))
         .transpose()?;
-    match a.format {
-        Format::Json => {
-            let rep = TuneReport {
-                seed: a.pso.seed,
-                backend: ev.backend(),
-                start: cfg.scenario.start,
-                alpha1: g.alpha1_or(cfg.controller.alpha1),
-                ks: g.ks,
-                beta1: g.beta1,
-                alpha2: g.alpha2,
-                best_cost: r.best_cost,
-                best_cost_f64,
-                evaluations: r.evaluations,
-                stop: r.stop,
-                history: &r.history,
-                precision: ev.precision(),
-                adapter: ev.device(),
-                version: env!("CARGO_PKG_VERSION"),
-                settings: &cfg,
-            };
-            print_stdout(&json_line(&rep)?)
+    Ok(Tuned {
+        seed: a.pso.seed,
+        gains: g,
+        result: r,
+        best_cost_f64,
+        backend: ev.backend(),
+        precision: ev.precision(),
+        device: ev.device(),
+        describe: ev.describe(),
+        ensemble: ev.ensemble().clone(),
+        cfg,
+    })
+}
+
+impl Tuned {
+    /// `tune --format json`'s content.
+    pub fn report(&self) -> TuneReport<'_> {
+        let (g, r, cfg) = (&self.gains, &self.result, &self.cfg);
+        TuneReport {
+            seed: self.seed,
+            backend: self.backend,
+            start: cfg.scenario.start,
+            alpha1: g.alpha1_or(cfg.controller.alpha1),
+            ks: g.ks,
+            beta1: g.beta1,
+            alpha2: g.alpha2,
+            best_cost: r.best_cost,
+            best_cost_f64: self.best_cost_f64,
+            evaluations: r.evaluations,
+            stop: r.stop,
+            history: &r.history,
+            precision: self.precision,
+            adapter: self.device.clone(),
+            version: env!("CARGO_PKG_VERSION"),
+            settings: cfg,
         }
-        Format::Text => print_stdout(&report::tune::text(
-            &cfg,
-            a.pso.seed,
-            &ev.describe(),
-            ev.ensemble(),
-            &g,
-            &r,
-            best_cost_f64,
-        )),
+    }
+
+    /// What `tune --format json` prints.
+    pub fn json(&self) -> Result<String> {
+        json_line(&self.report())
+    }
+
+    /// What `tune` prints.
+    pub fn text(&self) -> String {
+        report::tune::text(
+            &self.cfg,
+            self.seed,
+            &self.describe,
+            &self.ensemble,
+            &self.gains,
+            &self.result,
+            self.best_cost_f64,
+        )
+    }
+}
+
+pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
+    let cfg = a.scenario.load_config()?;
+    let t = run(&a, cfg, &crate::study::never, quiet)?;
+    match a.format {
+        Format::Json => print_stdout(&t.json()?),
+        Format::Text => print_stdout(&t.text()),
     }
 }
