@@ -19,10 +19,13 @@ use pyo3::types::PyDict;
 use rise_pso::config::Config;
 use rise_pso::error::Error;
 use rise_pso::model::rise::Gains;
+use rise_pso::report::to_json;
 use rise_pso::sim::{simulate_recorded, ClosedLoop};
 
+mod commands;
 mod settings;
 
+use commands::{Pso, Study};
 use settings::Settings;
 
 /// A library error as the Python exception the module documents.
@@ -58,7 +61,11 @@ fn gains_from(py: Python<'_>, obj: &Bound<'_, PyAny>, row: bool) -> PyResult<Vec
     }
     let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
     let shown = arr.getattr("shape")?.str()?.to_string();
-    let want = if row { "(3,) or (4,)" } else { "(P, 3) or (P, 4)" };
+    let want = if row {
+        "(3,) or (4,)"
+    } else {
+        "(P, 3) or (P, 4)"
+    };
     let (p, d) = match (row, shape.as_slice()) {
         (false, &[p, d]) => (p, d),
         (true, &[d]) => (1, d),
@@ -228,7 +235,9 @@ impl PyEvaluator {
     ) -> PyResult<Bound<'py, PyDict>> {
         let g = gains_from(py, gains, true)?[0];
         let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
-        let cl: ClosedLoop = self.run(py, |ev| closed_loop(&self.config, ev, plant))?;
+        let cl: ClosedLoop = py
+            .detach(|| rise_pso::cli::simulate::closed_loop(&self.config, plant))
+            .map_err(to_py)?;
         let (samples, mrse) = py.detach(|| simulate_recorded(&cl, &g));
         let n = samples.len();
         let d = PyDict::new(py);
@@ -273,9 +282,7 @@ impl PyEvaluator {
     /// Every setting in force (the TOML's sections and keys), as a dict.
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(&self.config)
-            .map_err(|e| to_py(Error::config(format!("cannot serialize: {e}"))))?;
-        json_loads(py, &text)
+        json_loads(py, &to_json(&self.config).map_err(to_py)?)
     }
 
     fn __repr__(&self) -> String {
@@ -291,37 +298,215 @@ impl PyEvaluator {
 /// One 3-vector column of a recorded sample.
 type Column = fn(&rise_pso::sim::Sample) -> [f64; 3];
 
-/// The closed loop `simulate` integrates: the nominal arm, or plant `k` of the uncertainty set.
-fn closed_loop(
-    cfg: &Config,
-    ev: &mut dyn rise_pso::eval::Evaluator,
-    plant: Option<usize>,
-) -> rise_pso::Result<ClosedLoop> {
-    let Some(k) = plant else {
-        return cfg.closed_loop();
-    };
-    if cfg.uncertainty.is_none() {
-        return Err(Error::config(
-            "plant needs an uncertainty set (uncertainty=FILE or [uncertainty] in the config)",
-        ));
-    }
-    let loops = &ev.ensemble().loops;
-    loops.get(k).cloned().ok_or_else(|| {
-        Error::config(format!(
-            "plant {k}: the uncertainty set has plants 0..{}",
-            loops.len() - 1
-        ))
-    })
-}
-
 /// The GPU adapters wgpu finds, best first, as `rise-pso devices --format json` lists them:
 /// dicts with name, backend, device_type, f64, driver...
 #[pyfunction]
 fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     let all = py.detach(rise_pso::eval::gpu::list_adapters);
-    let text = serde_json::to_string(&all)
-        .map_err(|e| to_py(Error::config(format!("cannot serialize: {e}"))))?;
-    json_loads(py, &text)
+    json_loads(py, &to_json(&all).map_err(to_py)?)
+}
+
+/// One PSO, as `rise-pso tune --format json` prints it: a dict with the best gains (ks, beta1,
+/// alpha2, alpha1), best_cost, history (best cost after each iteration), evaluations, stop, the
+/// backend and every setting. Keyword arguments are the CLI's flags (config as in Evaluator).
+/// Ctrl-C stops it between iterations with KeyboardInterrupt.
+#[pyfunction]
+#[pyo3(signature = (config=None, *, start=None, alpha1=None, horizon=None, dt=None,
+    uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
+    vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
+    stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
+    alpha1_bounds=vec![0.1, 30.0], backend="auto", precision="f32", adapter=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn tune<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    start: Option<String>,
+    alpha1: Option<f64>,
+    horizon: Option<f64>,
+    dt: Option<f64>,
+    uncertainty: Option<PathBuf>,
+    aggregate: Option<String>,
+    particles: Option<&Bound<'py, PyAny>>,
+    iterations: Option<&Bound<'py, PyAny>>,
+    lower: Option<Vec<f64>>,
+    upper: Option<Vec<f64>>,
+    vmax: Option<f64>,
+    seed: Option<&Bound<'py, PyAny>>,
+    topology: Option<String>,
+    neighbors: Option<&Bound<'py, PyAny>>,
+    inertia_end: Option<f64>,
+    boundary: Option<String>,
+    stall_iterations: Option<&Bound<'py, PyAny>>,
+    stall_tolerance: Option<f64>,
+    verify_best: bool,
+    tune_alpha1: bool,
+    alpha1_bounds: Vec<f64>,
+    backend: &str,
+    precision: &str,
+    adapter: Option<String>,
+    threads: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = Settings {
+        config,
+        start,
+        alpha1,
+        horizon,
+        dt,
+        uncertainty,
+        aggregate,
+        backend,
+        precision,
+        adapter,
+        threads,
+    };
+    // The CLI's default: --seed 7.
+    let seven = 7u64.into_pyobject(py)?.into_any();
+    let p = Pso {
+        particles,
+        iterations,
+        lower,
+        upper,
+        vmax,
+        seed: seed.unwrap_or(&seven),
+        topology,
+        neighbors,
+        inertia_end,
+        boundary,
+        stall_iterations,
+        stall_tolerance,
+        verify_best,
+        tune_alpha1,
+        alpha1_bounds,
+    };
+    commands::tune(py, s, p)
+}
+
+/// Many independent PSOs (seeds seed..seed+runs-1), their swarms evaluated in one batch, as
+/// `rise-pso study --format json` prints it: the summary dict (best, median, ...,
+/// median_history, q10_history, q90_history, results), or with `sweep` ({"alpha1": [1, 5]} or
+/// ["alpha1=1,5"]) a list of {point, summary}. `out` (a folder), `resume` and `shard` ("I/N")
+/// are --out, --resume and --shard. Ctrl-C stops it between iterations with KeyboardInterrupt
+/// (with `out`, the finished waves stay in out/runs.jsonl).
+#[pyfunction]
+#[pyo3(signature = (config=None, *, runs, runs_per_batch=None, out=None, resume=false,
+    shard=None, sweep=None, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
+    topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
+    stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
+    backend="auto", precision="f32", adapter=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn study<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    runs: &Bound<'py, PyAny>,
+    runs_per_batch: Option<&Bound<'py, PyAny>>,
+    out: Option<PathBuf>,
+    resume: bool,
+    shard: Option<String>,
+    sweep: Option<&Bound<'py, PyAny>>,
+    start: Option<String>,
+    alpha1: Option<f64>,
+    horizon: Option<f64>,
+    dt: Option<f64>,
+    uncertainty: Option<PathBuf>,
+    aggregate: Option<String>,
+    particles: Option<&Bound<'py, PyAny>>,
+    iterations: Option<&Bound<'py, PyAny>>,
+    lower: Option<Vec<f64>>,
+    upper: Option<Vec<f64>>,
+    vmax: Option<f64>,
+    seed: Option<&Bound<'py, PyAny>>,
+    topology: Option<String>,
+    neighbors: Option<&Bound<'py, PyAny>>,
+    inertia_end: Option<f64>,
+    boundary: Option<String>,
+    stall_iterations: Option<&Bound<'py, PyAny>>,
+    stall_tolerance: Option<f64>,
+    verify_best: bool,
+    tune_alpha1: bool,
+    alpha1_bounds: Vec<f64>,
+    backend: &str,
+    precision: &str,
+    adapter: Option<String>,
+    threads: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = Settings {
+        config,
+        start,
+        alpha1,
+        horizon,
+        dt,
+        uncertainty,
+        aggregate,
+        backend,
+        precision,
+        adapter,
+        threads,
+    };
+    // The CLI's defaults: --seed 7, --runs-per-batch 64.
+    let seven = 7u64.into_pyobject(py)?.into_any();
+    let sixty_four = 64u64.into_pyobject(py)?.into_any();
+    let p = Pso {
+        particles,
+        iterations,
+        lower,
+        upper,
+        vmax,
+        seed: seed.unwrap_or(&seven),
+        topology,
+        neighbors,
+        inertia_end,
+        boundary,
+        stall_iterations,
+        stall_tolerance,
+        verify_best,
+        tune_alpha1,
+        alpha1_bounds,
+    };
+    let st = Study {
+        runs,
+        runs_per_batch: runs_per_batch.unwrap_or(&sixty_four),
+        out,
+        resume,
+        shard,
+        sweep,
+    };
+    commands::study(py, s, p, st)
+}
+
+/// The paper's Tables 2 and 3 for both initial states and the sensitivity table, as
+/// `rise-pso paper --format json` prints it: a dict with rows, sensitivity, the backend and
+/// the settings. `out`: also write the CLI's files (paper.json, table3.csv, the figures...)
+/// into that folder.
+#[pyfunction]
+#[pyo3(signature = (seed=None, *, alpha1=None, out=None, backend="auto", precision="f32",
+    adapter=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn paper<'py>(
+    py: Python<'py>,
+    seed: Option<&Bound<'py, PyAny>>,
+    alpha1: Option<f64>,
+    out: Option<PathBuf>,
+    backend: &str,
+    precision: &str,
+    adapter: Option<String>,
+    threads: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = Settings {
+        config: None,
+        start: None,
+        alpha1: None,
+        horizon: None,
+        dt: None,
+        uncertainty: None,
+        aggregate: None,
+        backend,
+        precision,
+        adapter,
+        threads,
+    };
+    let seven = 7u64.into_pyobject(py)?.into_any();
+    commands::paper(py, seed.unwrap_or(&seven), alpha1, out, s)
 }
 
 #[pymodule]
@@ -330,5 +515,8 @@ fn rise_pso_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PyEvaluator>()?;
     m.add_function(wrap_pyfunction!(devices, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(study, m)?)?;
+    m.add_function(wrap_pyfunction!(paper, m)?)?;
     Ok(())
 }

@@ -19,7 +19,9 @@ pub(crate) fn size(name: &str, v: &Bound<'_, PyAny>) -> PyResult<usize> {
     let n = if v.is_instance_of::<PyBool>() {
         None
     } else {
-        v.extract::<u64>().ok().and_then(|n| usize::try_from(n).ok())
+        v.extract::<u64>()
+            .ok()
+            .and_then(|n| usize::try_from(n).ok())
     };
     n.ok_or_else(|| {
         to_py(Error::config(format!(
@@ -58,12 +60,16 @@ pub(crate) struct Settings<'a, 'py> {
 }
 
 /// A setting's text as the CLI parses its flag, refused with the flag's name.
-fn parsed<T>(name: &str, v: Option<String>, parse: impl Fn(&str) -> Result<T, String>) -> PyResult<Option<T>> {
+fn parsed<T>(
+    name: &str,
+    v: Option<String>,
+    parse: impl Fn(&str) -> Result<T, String>,
+) -> PyResult<Option<T>> {
     v.map(|s| parse(&s).map_err(|m| to_py(Error::config(format!("{name}: {m}")))))
         .transpose()
 }
 
-fn value_enum<T: clap::ValueEnum>(name: &str, s: &str) -> PyResult<T> {
+pub(crate) fn value_enum<T: clap::ValueEnum>(name: &str, s: &str) -> PyResult<T> {
     T::from_str(s, false).map_err(|_| {
         let names: Vec<String> = T::value_variants()
             .iter()
