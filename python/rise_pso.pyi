@@ -1,0 +1,148 @@
+"""Type stubs of rise_pso, the rise-pso engine (Rust) from Python.
+
+Errors: a refused setting, input or file is a ValueError, a device or system failure a
+RuntimeError, each with the CLI's one-line message; Ctrl-C during tune/study/paper raises
+KeyboardInterrupt between iterations.
+"""
+
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ConfigLike = Union[str, "os.PathLike[str]", Mapping[str, Any], None]
+PathLike = Union[str, "os.PathLike[str]"]
+GainsLike = npt.ArrayLike
+
+class Evaluator:
+    """Evaluates gain sets of the RISE controller on the configured arm (or on every plant of an
+    uncertainty set), on the CPU in f64 or on the GPU (wgpu) in f32/f64.
+
+    config: a TOML file's path, or a dict with the TOML's sections and keys; keyword arguments
+    override it as the CLI's flags do. backend: "auto", "cpu" or "gpu".
+    """
+
+    def __init__(
+        self,
+        config: ConfigLike = None,
+        *,
+        start: Optional[str] = None,
+        alpha1: Optional[float] = None,
+        horizon: Optional[float] = None,
+        dt: Optional[float] = None,
+        uncertainty: Optional[PathLike] = None,
+        aggregate: Optional[str] = None,
+        backend: str = "auto",
+        precision: str = "f32",
+        adapter: Optional[str] = None,
+        threads: Optional[int] = None,
+    ) -> None: ...
+    def evaluate(self, gains: GainsLike) -> npt.NDArray[np.float64]:
+        """Fitness of each row of `gains` (P, 3) or (P, 4) (alpha1 4th): shape (P,), inf = diverged."""
+    def evaluate_each(self, gains: GainsLike) -> npt.NDArray[np.float64]:
+        """MRSE of each gain set on each plant: shape (P, M), inf = diverged."""
+    def simulate(self, gains: GainsLike, plant: Optional[int] = None) -> Dict[str, Any]:
+        """One run, recorded: arrays t (N+1,), q, q_d, e1, tau (N+1, 3), and the float mrse."""
+    @property
+    def backend(self) -> str:
+        """"cpu" or "gpu"."""
+    @property
+    def device(self) -> str:
+        """The GPU adapter, or the CPU with its thread count."""
+    @property
+    def precision(self) -> str:
+        """"f64" or "f32"."""
+    @property
+    def plants(self) -> int:
+        """M, the plants each gain set is evaluated on."""
+    @property
+    def settings(self) -> Dict[str, Any]:
+        """Every setting in force, as the TOML's sections and keys."""
+
+def devices() -> List[Dict[str, Any]]:
+    """The GPU adapters wgpu finds, best first (as `rise-pso devices --format json`)."""
+
+def tune(
+    config: ConfigLike = None,
+    *,
+    start: Optional[str] = None,
+    alpha1: Optional[float] = None,
+    horizon: Optional[float] = None,
+    dt: Optional[float] = None,
+    uncertainty: Optional[PathLike] = None,
+    aggregate: Optional[str] = None,
+    particles: Optional[int] = None,
+    iterations: Optional[int] = None,
+    lower: Optional[Sequence[float]] = None,
+    upper: Optional[Sequence[float]] = None,
+    vmax: Optional[float] = None,
+    seed: int = 7,
+    topology: Optional[str] = None,
+    neighbors: Optional[int] = None,
+    inertia_end: Optional[float] = None,
+    boundary: Optional[str] = None,
+    stall_iterations: Optional[int] = None,
+    stall_tolerance: Optional[float] = None,
+    verify_best: bool = False,
+    tune_alpha1: bool = False,
+    alpha1_bounds: Tuple[float, float] = (0.1, 30.0),
+    backend: str = "auto",
+    precision: str = "f32",
+    adapter: Optional[str] = None,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
+    """One PSO: what `rise-pso tune --format json` prints, as a dict (gains, best_cost, history...)."""
+
+def study(
+    config: ConfigLike = None,
+    *,
+    runs: int,
+    runs_per_batch: int = 64,
+    out: Optional[PathLike] = None,
+    resume: bool = False,
+    shard: Optional[str] = None,
+    sweep: Optional[Mapping[str, Sequence[Any]]] = None,
+    start: Optional[str] = None,
+    alpha1: Optional[float] = None,
+    horizon: Optional[float] = None,
+    dt: Optional[float] = None,
+    uncertainty: Optional[PathLike] = None,
+    aggregate: Optional[str] = None,
+    particles: Optional[int] = None,
+    iterations: Optional[int] = None,
+    lower: Optional[Sequence[float]] = None,
+    upper: Optional[Sequence[float]] = None,
+    vmax: Optional[float] = None,
+    seed: int = 7,
+    topology: Optional[str] = None,
+    neighbors: Optional[int] = None,
+    inertia_end: Optional[float] = None,
+    boundary: Optional[str] = None,
+    stall_iterations: Optional[int] = None,
+    stall_tolerance: Optional[float] = None,
+    verify_best: bool = False,
+    tune_alpha1: bool = False,
+    alpha1_bounds: Tuple[float, float] = (0.1, 30.0),
+    backend: str = "auto",
+    precision: str = "f32",
+    adapter: Optional[str] = None,
+    threads: Optional[int] = None,
+) -> Any:
+    """Runs seeds seed..seed+runs-1: what `rise-pso study --format json` prints (a summary dict,
+    or with `sweep` a list of {point, summary})."""
+
+def paper(
+    seed: int = 7,
+    *,
+    alpha1: Optional[float] = None,
+    out: Optional[PathLike] = None,
+    backend: str = "auto",
+    precision: str = "f32",
+    adapter: Optional[str] = None,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
+    """The paper's Tables 2 and 3 and the sensitivity table: what `rise-pso paper --format json`
+    prints, as a dict."""
