@@ -49,7 +49,7 @@ pub struct StudyArgs {
 
 /// What `study` computed: one summary, or one per grid point with `--sweep`.
 pub enum Studied {
-    One(Summary),
+    One(Box<Summary>),
     /// Each point's (key, value) pairs and summary, in grid order.
     Sweep(Vec<(Vec<(String, String)>, Summary)>),
 }
@@ -74,7 +74,7 @@ pub fn run(
     let backends = Backends::new(&a.backend);
     if axes.is_empty() {
         let s = study_point(a, &backends, &base, a.out.clone(), shard, stop, quiet)?;
-        return Ok(Studied::One(s));
+        return Ok(Studied::One(Box::new(s)));
     }
     let mut summaries = Vec::new();
     for (labels, cfg) in points {
