@@ -35,7 +35,7 @@ def main() -> None:
         polish=False,
         seed=7,
     )
-    print(f"scipy DE on {ev.backend} ({ev.device}): ks, beta1, alpha2 = {np.round(r.x, 4).tolist()}, MRSE = {r.fun:.6g}, {r.nfev} evaluations")
+    print(f"scipy DE on {ev.backend} ({ev.device}): ks, beta1, alpha2 = {np.round(r.x, 4).tolist()}, MRSE = {r.fun:.6g} after {r.nit} generations")
     assert np.isfinite(r.fun)
 
 
