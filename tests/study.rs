@@ -169,10 +169,12 @@ fn shards_merge_to_the_unsharded_study() {
     assert!(merged.status.success(), "{}", stderr(&merged));
     assert_eq!(stdout(&merged), stdout(&whole));
 
-    // The shard can come from Slurm's variables.
+    // The shard can come from Slurm's variables: task 11 of --array=10-12 is shard 1 of 3.
     let slurm = bin()
         .args(&base)
-        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_TASK_ID", "11")
+        .env("SLURM_ARRAY_TASK_MIN", "10")
+        .env("SLURM_ARRAY_TASK_MAX", "12")
         .env("SLURM_ARRAY_TASK_COUNT", "3")
         .output()
         .unwrap();

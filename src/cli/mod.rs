@@ -114,7 +114,7 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("rise-pso: {e}");
-            1
+            e.exit_code()
         }
     }
 }

@@ -2,7 +2,7 @@
 //! shardable, and over a grid of settings with `--sweep`.
 
 use std::collections::HashSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 
@@ -14,7 +14,11 @@ use crate::files::{prepare_dir, write_atomic};
 use crate::pso;
 use crate::report::study::StudyRecord;
 use crate::report::{self, json_line, print_stdout, to_json};
-use crate::study::{append_run, fingerprint, read_runs, run_waves, summarize, Shard, Summary};
+use crate::signals::StopOnSignal;
+use crate::study::{
+    append_run, drop_unfinished_line, fingerprint, read_runs, run_waves, summarize, DirLock, Shard,
+    StudyHead, Summary, Waves, STUDY_FILE,
+};
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
@@ -30,13 +34,15 @@ pub struct StudyArgs {
     /// Swarms evaluated together in one batch per iteration.
     #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
     runs_per_batch: usize,
-    /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json.
+    /// Append each finished run to DIR/runs.jsonl and write DIR/summary.json; a shard writes
+    /// into DIR/shards/I-of-N/ instead, so every task of an array can share one DIR.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue the study in --out DIR, skipping the runs already there.
     #[arg(long, requires = "out")]
     resume: bool,
-    /// Only the runs with index = I (mod N); default from SLURM_ARRAY_TASK_ID/COUNT.
+    /// Only the runs with index = I (mod N); default inside a Slurm array: the task's position
+    /// (SLURM_ARRAY_TASK_ID - MIN) / STEP of SLURM_ARRAY_TASK_COUNT.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// A grid axis, KEY=V1,V2,… (repeatable; keys: alpha1, start, horizon, dt, particles,
@@ -58,8 +64,18 @@ pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
     }
     let shard = shard_from(a.shard.as_deref())?;
     let backends = Backends::new(&a.backend);
+    // SIGTERM (a Slurm requeue or preemption) or Ctrl-C: stop before the next iteration, keep
+    // the finished runs.
+    let signals = StopOnSignal::install()?;
+    let ctx = Ctx {
+        a: &a,
+        backends: &backends,
+        shard,
+        signals: &signals,
+        quiet,
+    };
     if axes.is_empty() {
-        let s = study_point(&a, &backends, &base, a.out.clone(), shard, quiet)?;
+        let s = study_point(&ctx, &base, a.out.as_deref())?;
         return print_summary(&s, a.format);
     }
     let mut summaries = Vec::new();
@@ -68,10 +84,7 @@ pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
             .out
             .as_ref()
             .map(|d| d.join(report::study::point_dir_name(labels)));
-        summaries.push((
-            labels.as_slice(),
-            study_point(&a, &backends, cfg, dir, shard, quiet)?,
-        ));
+        summaries.push((labels.as_slice(), study_point(&ctx, cfg, dir.as_deref())?));
     }
     match a.format {
         Format::Json => print_stdout(&report::study::sweep_json(&summaries)?),
@@ -87,15 +100,19 @@ pub(super) fn print_summary(s: &Summary, format: Format) -> Result<()> {
     }
 }
 
-/// One study: the runs of `shard` not yet in `out`, then the summary of all runs there.
-fn study_point(
-    a: &StudyArgs,
-    backends: &Backends,
-    cfg: &Config,
-    out: Option<PathBuf>,
+/// What every grid point of one `study` shares.
+struct Ctx<'a> {
+    a: &'a StudyArgs,
+    backends: &'a Backends<'a>,
     shard: Shard,
+    signals: &'a StopOnSignal,
     quiet: bool,
-) -> Result<Summary> {
+}
+
+/// One study: the runs of the shard not yet in its folder under `out`, then the summary of
+/// all runs there.
+fn study_point(ctx: &Ctx, cfg: &Config, out: Option<&Path>) -> Result<Summary> {
+    let (a, shard) = (ctx.a, ctx.shard);
     let cfg = cfg.clone();
     if a.runs_per_batch.saturating_mul(cfg.pso.particles) > pso::MAX_PARTICLES {
         return Err(Error::config(format!(
@@ -105,10 +122,19 @@ fn study_point(
     }
 
     let ensemble = cfg.ensemble()?;
-    if let Some(dir) = &out {
-        prepare_dir(dir)?;
-    }
-    let mut ev = backends.make(ensemble)?;
+    let out = out.map(|d| shard.dir(d));
+    // Held until this point's runs are written: a second process on the same folder (the same
+    // shard started twice) is refused.
+    let _lock = match &out {
+        Some(dir) => {
+            prepare_dir(dir)?;
+            let lock = DirLock::acquire(dir)?;
+            drop_unfinished_line(dir)?;
+            Some(lock)
+        }
+        None => None,
+    };
+    let mut ev = ctx.backends.make(ensemble)?;
     // Every setting that shapes a run's result, the backend and precision included.
     let fp = fingerprint(&to_json(&(
         &cfg,
@@ -126,6 +152,16 @@ fn study_point(
                 "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
                 dir.display(),
                 done.len()
+            )));
+        }
+        let head = std::fs::read_to_string(dir.join(STUDY_FILE))
+            .ok()
+            .and_then(|t| serde_json::from_str::<StudyHead>(&t).ok());
+        if let Some(h) = head.filter(|h| h.fingerprint != fp) {
+            return Err(Error::input(format!(
+                "{} holds a study with other settings (fingerprint {}, this one {fp}); nothing was changed",
+                dir.display(),
+                h.fingerprint
             )));
         }
         if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
@@ -147,9 +183,10 @@ fn study_point(
             backend: ev.backend(),
             precision: ev.precision(),
             adapter: ev.device(),
+            shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
             settings: &cfg,
         };
-        let path = dir.join("study.json");
+        let path = dir.join(STUDY_FILE);
         if !path.exists() {
             write_atomic(&path, json_line(&record)?.as_bytes())?;
         }
@@ -161,12 +198,20 @@ fn study_point(
         .collect();
     let mut results = done;
     if !todo.is_empty() {
-        let bar = progress(quiet, todo.len() as u64, "study runs");
-        let waves = crate::study::Waves {
+        let bar = progress(ctx.quiet, todo.len() as u64, "study runs");
+        let kept = match &out {
+            Some(dir) => format!(
+                "the finished runs are in {}; run the same command with --resume to go on",
+                dir.display()
+            ),
+            None => "nothing was kept (no --out)".to_string(),
+        };
+        let stop = || ctx.signals.check(&kept);
+        let waves = Waves {
             per_batch: a.runs_per_batch,
             fingerprint: &fp,
             threads: a.backend.threads,
-            stop: &crate::study::never,
+            stop: &stop,
         };
         run_waves(&cfg.pso, &todo, &waves, ev.as_mut(), |r| {
             if let Some(dir) = &out {
@@ -185,19 +230,14 @@ fn study_point(
     Ok(summary)
 }
 
-/// `--shard I/N`, else the SLURM array's task, else every run.
+/// `--shard I/N`, else the Slurm array task's position, else every run.
 fn shard_from(arg: Option<&str>) -> Result<Shard> {
     if let Some(s) = arg {
-        return Shard::parse(s).map_err(Error::config);
+        return Shard::parse(s).map_err(|m| Error::config(format!("--shard: {m}")));
     }
-    match (
-        std::env::var("SLURM_ARRAY_TASK_ID"),
-        std::env::var("SLURM_ARRAY_TASK_COUNT"),
-    ) {
-        (Ok(i), Ok(n)) => Shard::parse(&format!("{i}/{n}"))
-            .map_err(|m| Error::config(format!("from SLURM_ARRAY_TASK_ID/COUNT: {m}"))),
-        _ => Ok(Shard::ALL),
-    }
+    Shard::from_slurm(|k| std::env::var(k).ok())
+        .map(|s| s.unwrap_or(Shard::ALL))
+        .map_err(|m| Error::config(format!("the Slurm array's shard: {m}")))
 }
 
 /// Parses `--sweep KEY=V1,V2,…` axes.

@@ -23,6 +23,9 @@ pub struct StudyRecord<'a> {
     pub backend: &'a str,
     pub precision: &'a str,
     pub adapter: String,
+    /// `I/N` for a shard of the study (absent for the whole study).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
     pub settings: &'a Config,
 }
 
@@ -82,6 +85,13 @@ pub fn summary_text(s: &Summary) -> String {
         opt(s.worst),
         opt(s.std)
     ));
+    if let (Some(of), Some(missing)) = (s.of, &s.missing) {
+        t.push_str(&format!(
+            "partial: {} of the study's {of} runs; missing {}\n",
+            s.runs,
+            crate::study::index_list(missing)
+        ));
+    }
     t.push_str("iteration  median      q10         q90\n");
     for k in 0..s.median_history.len() {
         t.push_str(&format!(
