@@ -3,11 +3,9 @@
 mod common;
 use common::*;
 
-/// Lines of stderr that are ours (lavapipe's XDG_RUNTIME_DIR note is not).
+/// The non-empty lines of stderr (the GPU probe no longer prints lines of its own).
 fn our_lines(err: &str) -> Vec<&str> {
-    err.lines()
-        .filter(|l| !l.trim().is_empty() && !l.contains("XDG_RUNTIME_DIR"))
-        .collect()
+    err.lines().filter(|l| !l.trim().is_empty()).collect()
 }
 
 fn assert_refused(args: &[&str]) {

@@ -123,7 +123,7 @@ fn assert_refused(args: &[&str], says: &str) {
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     let lines: Vec<&str> = err
         .lines()
-        .filter(|l| !l.trim().is_empty() && !l.contains("XDG_RUNTIME_DIR"))
+        .filter(|l| !l.trim().is_empty())
         .collect();
     assert_eq!(lines.len(), 1, "{args:?}: want one line, got {err}");
     assert!(lines[0].starts_with("rise-pso: "), "{args:?}: {err}");
