@@ -121,10 +121,7 @@ fn assert_refused(args: &[&str], says: &str) {
     let err = stderr(&o);
     assert!(!o.status.success(), "{args:?} was accepted");
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    let lines: Vec<&str> = err
-        .lines()
-        .filter(|l| !l.trim().is_empty())
-        .collect();
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 1, "{args:?}: want one line, got {err}");
     assert!(lines[0].starts_with("rise-pso: "), "{args:?}: {err}");
     assert!(lines[0].contains(says), "{args:?}: want '{says}' in {err}");
