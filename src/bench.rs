@@ -20,7 +20,7 @@ pub fn bench_gains(n: usize, seed: u64) -> Vec<Gains> {
 }
 
 /// Evaluates every gain set on every plant `repeat` times after an untimed warm-up; returns
-/// the fastest time [s] and the MRSE of each (gain set, plant), gain set i on plant k at
+/// the fastest time \[s\] and the MRSE of each (gain set, plant), gain set i on plant k at
 /// i·plants + k.
 pub fn time_batches(
     ev: &mut dyn Evaluator,
@@ -44,9 +44,13 @@ pub fn time_batches(
 /// How a backend's MRSE compare with the CPU reference's on a sample of the gain sets.
 #[derive(Serialize)]
 pub struct BenchCheck {
+    /// (gain set, plant) pairs sampled.
     pub sampled: usize,
+    /// Pairs finite on both sides, whose MRSE were compared.
     pub compared: usize,
+    /// Largest |MRSE − reference| / reference over the compared pairs.
     pub max_rel_diff: f64,
+    /// Pairs one side calls diverged (+∞) and the other does not.
     pub verdict_mismatches: usize,
 }
 

@@ -14,12 +14,18 @@ use crate::model::uncertainty::Uncertainty;
 use crate::pso::PsoSettings;
 use crate::sim::ClosedLoop;
 
+/// Everything a run is set up from, as one TOML file holds it; [`Config::default`] is the
+/// paper's setup (Tables 1 and 2, Section V).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    /// The arm: masses, lengths, inertias (Table 1), gravity and payload.
     pub robot: RobotParams,
+    /// The task: q_d, τ_d, initial state, horizon T and step dt (Section V).
     pub scenario: Scenario,
+    /// The controller's untuned setting α1 (eq. 6).
     pub controller: ControllerParams,
+    /// The swarm: size, iterations, box, velocity bound and coefficients (Table 2, eqs. 9, 11–12).
     pub pso: PsoSettings,
     /// Tune and evaluate over perturbed plants (absent: the nominal arm alone).
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -47,6 +47,8 @@ pub fn read_gains_file(path: &Path) -> Result<Vec<Gains>> {
     parse_gains_csv(&text).map_err(|m| Error::input(format!("{}: {m}", path.display())))
 }
 
+/// Parses gains CSV text: a header `ks,beta1,alpha2` (or `ks,beta1,alpha2,alpha1`) and one
+/// gain set a line, blank lines ignored; the error names the line.
 pub fn parse_gains_csv(text: &str) -> std::result::Result<Vec<Gains>, String> {
     let mut lines = text
         .lines()

@@ -15,6 +15,7 @@ use crate::study::{never, run_waves, Waves};
 pub struct TestedGains {
     /// The PSO seed, or None for gains not tuned here.
     pub seed: Option<u64>,
+    /// The gains: (ks, β1, α2), or (ks, β1, α2, α1) when α1 is tuned.
     pub gains: Vec<f64>,
     /// The fitness the tuning minimized (None for gains not tuned here; null if +∞).
     pub tuned_cost: Option<f64>,
@@ -29,24 +30,32 @@ pub struct TestedGains {
 /// What one way of choosing gains gives on the test plants.
 #[derive(Clone, Debug, Serialize)]
 pub struct Method {
+    /// `nominal-tuned`, the training set's name, or the reference's (e.g. `paper`).
     pub name: String,
+    /// One entry per seed (one for a reference gain set).
     pub runs: Vec<TestedGains>,
+    /// Medians and counts over `runs`.
     pub summary: MethodSummary,
 }
 
 /// Medians over the runs of each run's figure on the test set, and pooled counts.
 #[derive(Clone, Debug, Serialize)]
 pub struct MethodSummary {
+    /// Median of the runs' MRSE on the nominal plant.
     #[serde(with = "crate::study::inf_as_null")]
     pub nominal_mrse: f64,
+    /// Median of the runs' mean MRSE over the test plants (+∞ for a run with a diverged plant).
     #[serde(with = "crate::study::inf_as_null")]
     pub test_mean: f64,
+    /// Median of the runs' 90th-percentile MRSE over the test plants (nearest rank).
     #[serde(with = "crate::study::inf_as_null")]
     pub test_p90: f64,
+    /// Median of the runs' worst MRSE over the test plants.
     #[serde(with = "crate::study::inf_as_null")]
     pub test_worst: f64,
     /// (run, plant) pairs that diverged, of `test_pairs`.
     pub test_diverged: usize,
+    /// (run, plant) pairs evaluated on the test set.
     pub test_pairs: usize,
 }
 
@@ -99,8 +108,11 @@ fn summarize(runs: &[TestedGains]) -> MethodSummary {
 
 /// The evaluators of a comparison: the nominal plant, the training set, the test set.
 pub struct Evaluators<'a> {
+    /// The nominal arm alone: tunes the nominal method and gives every gain set's nominal MRSE.
     pub nominal: &'a mut dyn Evaluator,
+    /// The training uncertainty set the robust method tunes on (its aggregate is the fitness).
     pub train: &'a mut dyn Evaluator,
+    /// The held-out plants every gain set is evaluated on, plant by plant.
     pub test: &'a mut dyn Evaluator,
 }
 

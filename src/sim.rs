@@ -26,13 +26,18 @@ use crate::model::scenario::Scenario;
 /// Everything a closed-loop run needs except the gains: validated once.
 #[derive(Clone, Debug)]
 pub struct ClosedLoop {
+    /// The arm's parameters (Table 1).
     pub robot: RobotParams,
+    /// The constants of the dynamics derived from `robot` (d1..d6 of eq. 3, gravity terms).
     pub plant: Plant,
+    /// The task: q_d, τ_d, initial state, horizon, step and divergence bound.
     pub scenario: Scenario,
+    /// The controller's untuned settings (α1).
     pub controller: ControllerParams,
 }
 
 impl ClosedLoop {
+    /// Validates the three parts and derives the plant; the error names the first bad value.
     pub fn new(
         robot: &RobotParams,
         scenario: &Scenario,
@@ -49,6 +54,7 @@ impl ClosedLoop {
         })
     }
 
+    /// N = T/dt, the RK4 steps of one run and the samples of its MRSE (eq. 10).
     pub fn steps(&self) -> u64 {
         self.scenario.steps()
     }
@@ -65,12 +71,16 @@ fn split<T: Copy>(x: &State<T>) -> ([T; 3], [T; 3], [T; 3]) {
 /// q_d, q̇_d and τ_d at one instant in the model's number type (the same in every lane).
 #[derive(Clone, Copy, Debug)]
 pub struct Ref<T> {
+    /// Desired joint angles q_d \[rad\].
     pub qd: [T; 3],
+    /// Desired joint velocities q̇_d [rad/s].
     pub qd_dot: [T; 3],
+    /// Disturbance torques τ_d [N m] (eq. 1).
     pub tau_d: [T; 3],
 }
 
 impl<T: Real> Ref<T> {
+    /// The scenario's reference at time `t` \[s\], in every lane.
     #[inline(always)]
     pub fn at(scenario: &Scenario, t: f64) -> Ref<T> {
         let r = scenario.reference(t);
@@ -146,10 +156,15 @@ pub const GROUP: usize = BLOCKS * LANES;
 /// One sample of a recorded trajectory.
 #[derive(Clone, Copy, Debug)]
 pub struct Sample {
+    /// Time t_i \[s\].
     pub t: f64,
+    /// Joint angles q \[rad\].
     pub q: [f64; 3],
+    /// Desired joint angles q_d \[rad\].
     pub qd: [f64; 3],
+    /// Tracking error e1 = q_d − q \[rad\] (eq. 5).
     pub e1: [f64; 3],
+    /// Control torque τ [N m] (eq. 8).
     pub tau: [f64; 3],
 }
 

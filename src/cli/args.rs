@@ -12,6 +12,7 @@ use crate::model::scenario::Start;
 use crate::model::uncertainty::{Aggregate, Uncertainty};
 use crate::pso::{self, PsoSettings};
 
+/// `--backend`: which [`Evaluator`](crate::eval::Evaluator) evaluates the closed loops.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
     /// The GPU backend when an adapter is found, else cpu.
@@ -22,12 +23,23 @@ pub enum Backend {
     Gpu,
 }
 
+/// `--format`: how a command prints its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Format {
+    // `help = None`: clap would show these doc comments in `--help`, which lists the values
+    // bare (tests/identical_outputs.sh compares it).
+    /// Human-readable text.
+    #[value(help = None::<&str>)]
     Text,
+    /// JSON on one line.
+    #[value(help = None::<&str>)]
     Json,
 }
 
+/// What is simulated: `--config` and the flags that override the file's scenario,
+/// controller and uncertainty set.
+// The fields' doc comments are also their --help, verbatim: `[s]` stays unescaped there.
+#[allow(rustdoc::broken_intra_doc_links)]
 #[derive(Args, Debug)]
 pub struct ScenarioArgs {
     /// TOML configuration (robot, scenario, controller, pso); flags override it.
@@ -54,6 +66,7 @@ pub struct ScenarioArgs {
     pub aggregate: Option<Aggregate>,
 }
 
+/// Which backend evaluates, on which device, and how the GPU kernel is shaped.
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
     /// Which backend evaluates the closed loops.
@@ -77,6 +90,7 @@ pub struct BackendArgs {
     pub loops_per_invocation: Option<u32>,
 }
 
+/// The PSO flags, over the config's `[pso]` section (Table 2), and the seed.
 #[derive(Args, Debug)]
 pub struct PsoArgs {
     /// Swarm size.

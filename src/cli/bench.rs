@@ -10,6 +10,7 @@ use crate::model::scenario::{Start, MAX_STEPS};
 use crate::report::bench::BenchReport;
 use crate::report::{self, json_line, print_stdout};
 
+/// The flags of `rise-pso bench`.
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     #[command(flatten)]
@@ -38,6 +39,8 @@ pub struct BenchArgs {
 /// Largest batch `bench` accepts.
 const MAX_BENCH_PARTICLES: usize = 100_000_000;
 
+/// Times the backend on `--particles` gain sets of the paper's box, prints the
+/// particle-steps per second (and, with `--check`, the comparison with the CPU reference).
 pub fn exec(a: BenchArgs) -> Result<()> {
     // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
     // particle-step is work on every backend and peer.

@@ -6,6 +6,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::report::print_stdout;
 
+/// The flags of `rise-pso config`.
 #[derive(Args, Debug)]
 pub struct ConfigArgs {
     /// Print the paper's defaults as TOML.
@@ -13,6 +14,8 @@ pub struct ConfigArgs {
     print_default: bool,
 }
 
+/// Prints [`Config::default`](crate::config::Config::default) as commented TOML; without
+/// `--print-default` there is nothing to do, which is an input error.
 pub fn exec(a: ConfigArgs) -> Result<()> {
     if !a.print_default {
         return Err(Error::input(

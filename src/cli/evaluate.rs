@@ -11,6 +11,7 @@ use crate::files::read_gains_file;
 use crate::model::rise::Gains;
 use crate::report::{self, print_stdout};
 
+/// The flags of `rise-pso evaluate`.
 #[derive(Args, Debug)]
 pub struct EvaluateArgs {
     #[command(flatten)]
@@ -29,6 +30,8 @@ pub struct EvaluateArgs {
     per_plant: bool,
 }
 
+/// Prints `ks,beta1,alpha2,mrse` (eq. 10) for every gain set given, one CSV row each (per
+/// plant with `--per-plant`).
 pub fn exec(a: EvaluateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let ensemble = cfg.ensemble()?;

@@ -17,15 +17,20 @@ pub mod bench;
 pub mod config;
 pub mod devices;
 pub mod evaluate;
+#[allow(missing_docs)] // documented separately
 pub mod merge;
+#[allow(missing_docs)] // documented separately
 pub mod paper;
 pub mod robust;
 pub mod simulate;
+#[allow(missing_docs)] // documented separately
 pub mod study;
+#[allow(missing_docs)] // documented separately
 pub mod tune;
 
 pub use args::{Backend, BackendArgs};
 
+/// The parsed command line: the global flags and one subcommand.
 #[derive(Parser, Debug)]
 #[command(
     name = "rise-pso",
@@ -151,6 +156,8 @@ pub struct Backends<'a> {
 }
 
 impl<'a> Backends<'a> {
+    /// No evaluator made yet: the GPU context is opened, and `auto` decided, by the first
+    /// [`Backends::make`].
     pub fn new(args: &'a BackendArgs) -> Backends<'a> {
         Backends {
             args,

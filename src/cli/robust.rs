@@ -15,6 +15,7 @@ use crate::model::uncertainty::Uncertainty;
 use crate::report::robust::RobustReport;
 use crate::report::{self, json_line, print_stdout};
 
+/// The flags of `rise-pso robust`.
 #[derive(Args, Debug)]
 pub struct RobustArgs {
     #[command(flatten)]
@@ -36,6 +37,8 @@ pub struct RobustArgs {
     format: Format,
 }
 
+/// Tunes `--runs` seeds on the nominal arm and on the training set, evaluates both (and the
+/// paper's gains) on the `--test` plants ([`crate::robust::compare`]) and reports them.
 pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
     let mut cfg = a.scenario.load_config()?;
     if cfg.uncertainty.is_none() {

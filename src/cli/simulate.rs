@@ -12,6 +12,7 @@ use crate::report::simulate::trajectory_csv;
 use crate::report::{num, print_stdout};
 use crate::sim::simulate_recorded;
 
+/// The flags of `rise-pso simulate`.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     #[command(flatten)]
@@ -27,6 +28,8 @@ pub struct SimulateArgs {
     plant: Option<usize>,
 }
 
+/// Simulates one gain set ([`crate::sim::simulate_recorded`]) and prints or writes its
+/// trajectory as CSV.
 pub fn exec(a: SimulateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let cl = match a.plant {

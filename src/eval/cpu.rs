@@ -9,6 +9,9 @@ use crate::model::real::LANES;
 use crate::model::rise::Gains;
 use crate::sim::{simulate_group, ClosedLoop, GROUP};
 
+/// The f64 reference backend: [`simulate_group`] on groups of up to [`GROUP`] gain sets,
+/// spread over a thread pool of its own. Its results are the same bits whatever the thread
+/// count.
 pub struct CpuEvaluator {
     ensemble: Ensemble,
     pool: rayon::ThreadPool,

@@ -1,4 +1,9 @@
 //! The seam between the optimizer and the backends: one batched call per swarm.
+//!
+//! An [`Evaluator`] turns a slice of [`Gains`] into one fitness each (the MRSE of eq. 10, or
+//! an aggregate over an [`Ensemble`] of plants). [`cpu::CpuEvaluator`] is the f64 reference;
+//! [`gpu::GpuEvaluator`] runs the same closed loop as WGSL compute shaders. [`crate::pso`]
+//! drives one, and so can any other optimizer (`examples/own_optimizer.rs`).
 
 pub mod cpu;
 pub mod gpu;
@@ -15,7 +20,9 @@ use crate::sim::ClosedLoop;
 /// differ in the arm's parameters, the disturbance and the initial state.
 #[derive(Clone, Debug)]
 pub struct Ensemble {
+    /// The M closed loops, plant 0 first.
     pub loops: Vec<ClosedLoop>,
+    /// How the M MRSEs of one gain set become its fitness (mean, worst, mean + k·std).
     pub aggregate: Aggregate,
 }
 
@@ -28,6 +35,9 @@ impl Ensemble {
         }
     }
 
+    /// M plants with one aggregate; refuses an empty list and plants that differ from plant 0
+    /// in what they must share (controller, step, horizon, desired trajectory, divergence
+    /// bound).
     pub fn new(loops: Vec<ClosedLoop>, aggregate: Aggregate) -> Result<Ensemble> {
         let Some(first) = loops.first() else {
             return Err(Error::config("an ensemble needs at least one plant"));
@@ -54,6 +64,7 @@ impl Ensemble {
         self.loops.len()
     }
 
+    /// N = T/dt, the steps of every plant's run.
     pub fn steps(&self) -> u64 {
         self.loops[0].steps()
     }

@@ -1,4 +1,9 @@
 //! What is simulated: plain data and pure f64 functions.
+//!
+//! [`robot`] is the arm of Section II (Table 1, eqs. 1–3), [`rise`] the controller of
+//! Section III (eqs. 5–8), [`scenario`] the task of Section V (q_d, τ_d, initial state, horizon,
+//! step), [`uncertainty`] the perturbed plants a robust tuning is evaluated on, and [`real`] the
+//! number type (`f64` or SIMD lanes) the model is written in.
 
 pub mod real;
 pub mod rise;

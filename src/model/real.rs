@@ -17,8 +17,11 @@ pub trait Real:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
+    /// `x` in every lane (the value itself for `f64`).
     fn splat(x: f64) -> Self;
+    /// (sin, cos) of the value, by [`sin_cos`] in every lane.
     fn sin_cos(self) -> (Self, Self);
+    /// The square root.
     fn sqrt(self) -> Self;
     /// sgn with sgn(0) = 0.
     fn sgn(self) -> Self;
@@ -215,6 +218,7 @@ pub mod counting {
         FLOPS.with(|c| c.replace(0))
     }
 
+    /// An `f64` whose every arithmetic operation adds to this thread's count (see [`take`]).
     #[derive(Clone, Copy, Debug, Default, PartialEq)]
     pub struct Counted(pub f64);
 

@@ -14,8 +14,11 @@ use crate::model::real::{each, Real};
 /// The three gains the PSO tunes (Table 3's columns).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct Gains {
+    /// ks of eq. (8): the proportional gain on e2 is ks + 1.
     pub ks: f64,
+    /// β1 of eq. (8): the gain of the integrated sign term β1 sgn(e2).
     pub beta1: f64,
+    /// α2 of eq. (7), r = ė2 + α2 e2; in eq. (8) it scales the integral of (ks+1) e2.
     pub alpha2: f64,
     /// The a of α1 = a·I when it is tuned as a fourth gain; `None` takes the controller's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -23,6 +26,7 @@ pub struct Gains {
 }
 
 impl Gains {
+    /// (ks, β1, α2) with the controller's α1.
     pub const fn new(ks: f64, beta1: f64, alpha2: f64) -> Gains {
         Gains {
             ks,
@@ -31,6 +35,7 @@ impl Gains {
             alpha1: None,
         }
     }
+    /// The same gains with their own α1 = `alpha1`·I (α1 tuned as a fourth gain).
     pub const fn with_alpha1(self, alpha1: f64) -> Gains {
         Gains {
             alpha1: Some(alpha1),
@@ -105,6 +110,7 @@ impl Default for ControllerParams {
 }
 
 impl ControllerParams {
+    /// Refuses an α1 scalar that is not a finite number > 0 (eq. 6 needs α1 positive).
     pub fn validate(&self) -> Result<()> {
         if !self.alpha1.is_finite() || self.alpha1 <= 0.0 {
             return Err(Error::config(format!(
@@ -121,8 +127,11 @@ impl ControllerParams {
 pub struct RiseLaw<T> {
     /// ks + 1.
     pub ks1: T,
+    /// The scalar a of α1 = a·I (eq. 6).
     pub alpha1: T,
+    /// α2 (eqs. 7–8).
     pub alpha2: T,
+    /// β1, the gain of the sign term (eq. 8).
     pub beta1: T,
     /// e2(0), subtracted so that τ(0) = 0.
     pub e2_0: [T; 3],
@@ -131,10 +140,14 @@ pub struct RiseLaw<T> {
 /// Position and filtered tracking errors, eqs. (5)–(6).
 #[derive(Clone, Copy, Debug)]
 pub struct Errors<T> {
+    /// e1 = q_d − q \[rad\] (eq. 5).
     pub e1: [T; 3],
+    /// e2 = ė1 + α1 e1 [rad/s] (eq. 6).
     pub e2: [T; 3],
 }
 
+/// e1 and e2 (eqs. 5–6) of the state (q, q̇) against the reference (q_d, q̇_d), with α1 =
+/// `alpha1`·I.
 #[inline(always)]
 pub fn errors<T: Real>(
     alpha1: T,

@@ -13,15 +13,15 @@ use crate::model::real::Real;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotParams {
-    /// Link masses m_i [kg].
+    /// Link masses m_i \[kg\].
     pub masses: [f64; 3],
-    /// Link lengths a_i [m].
+    /// Link lengths a_i \[m\].
     pub lengths: [f64; 3],
     /// Moments of inertia I_oi [kg m²].
     pub inertias: [f64; 3],
     /// Gravitational acceleration g [m/s²].
     pub gravity: f64,
-    /// A point mass at the tip of link 3 [kg] (0 in the paper).
+    /// A point mass at the tip of link 3 \[kg\] (0 in the paper).
     pub payload: f64,
 }
 
@@ -38,6 +38,8 @@ impl Default for RobotParams {
 }
 
 impl RobotParams {
+    /// Refuses masses, lengths or inertias that are not finite and > 0, a negative or
+    /// non-finite payload, and a non-finite gravity.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [
             ("robot.masses", &self.masses),
@@ -108,18 +110,28 @@ impl Plant {
 /// identities (s_i = sin q_i, c_ij = cos(q_i + q_j), c123 = cos(q1 + q2 + q3)).
 #[derive(Clone, Copy, Debug)]
 pub struct Trig<T> {
+    /// cos q1.
     pub c1: T,
+    /// sin q2.
     pub s2: T,
+    /// cos q2.
     pub c2: T,
+    /// sin q3.
     pub s3: T,
+    /// cos q3.
     pub c3: T,
+    /// sin(q2 + q3).
     pub s23: T,
+    /// cos(q2 + q3).
     pub c23: T,
+    /// cos(q1 + q2).
     pub c12: T,
+    /// cos(q1 + q2 + q3).
     pub c123: T,
 }
 
 impl<T: Real> Trig<T> {
+    /// The terms at joint angles `q` \[rad\].
     #[inline(always)]
     pub fn new(q: &[T; 3]) -> Trig<T> {
         let (s1, c1) = q[0].sin_cos();
@@ -128,6 +140,8 @@ impl<T: Real> Trig<T> {
         Trig::from_sin_cos([s1, s2, s3], [c1, c2, c3])
     }
 
+    /// The terms from sin q_i and cos q_i already computed (`s[i]`, `c[i]`), by the angle-sum
+    /// identities.
     #[inline(always)]
     pub fn from_sin_cos(s: [T; 3], c: [T; 3]) -> Trig<T> {
         let [s1, s2, s3] = s;
@@ -154,14 +168,21 @@ impl<T: Real> Trig<T> {
 /// The six distinct entries of the symmetric inertia matrix M(q), as printed in Section II.
 #[derive(Clone, Copy, Debug)]
 pub struct Inertia<T> {
+    /// M11 = 2(d1 + d2 + d3) + 2 d4 c2 + 2 d5 c23 + 2 d6 c3 [kg m²].
     pub m11: T,
+    /// M12 = M21 = 2(d2 + d3) + d4 c2 + d5 c23 + 2 d6 c3 [kg m²].
     pub m12: T,
+    /// M13 = M31 = 2 d3 + d5 c23 + d6 c3 [kg m²].
     pub m13: T,
+    /// M22 = 2(d2 + d3) + 2 d6 c3 [kg m²].
     pub m22: T,
+    /// M23 = M32 = 2 d3 + d6 c3 [kg m²].
     pub m23: T,
+    /// M33 = 2 d3 [kg m²].
     pub m33: T,
 }
 
+/// M(q) of eq. (1) from the plant's d1..d6 and the trigonometric terms of q.
 #[inline(always)]
 pub fn inertia<T: Real>(p: &Plant, t: &Trig<T>) -> Inertia<T> {
     let [d1, d2, d3, d4, d5, d6] = p.d.map(T::splat);

@@ -18,10 +18,11 @@ use crate::error::{Error, Result};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sinusoids {
+    /// Amplitude per joint: \[rad\] for q_d, [N m] for τ_d.
     pub amplitude: [f64; 3],
     /// Angular frequency [rad/s].
     pub frequency: [f64; 3],
-    /// Phase [rad].
+    /// Phase \[rad\].
     pub phase: [f64; 3],
 }
 
@@ -92,7 +93,9 @@ pub enum Start {
 }
 
 impl Start {
+    /// Both initial states, in the order the paper's tables list them.
     pub const ALL: [Start; 2] = [Start::Zero, Start::Trajectory];
+    /// The name the configuration and the command line use: `zero` or `trajectory`.
     pub fn name(self) -> &'static str {
         match self {
             Start::Zero => "zero",
@@ -146,11 +149,13 @@ fn disturbance_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinuso
     Ok(PartialSinusoids::deserialize(d)?.over(Sinusoids::paper_disturbance()))
 }
 
-/// An offset of the initial state [rad], [rad/s].
+/// An offset of the initial state \[rad\], [rad/s].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialOffset {
+    /// Added to q(0) \[rad\].
     pub q: [f64; 3],
+    /// Added to q̇(0) [rad/s].
     pub qdot: [f64; 3],
 }
 
@@ -158,10 +163,11 @@ pub struct InitialOffset {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
-    /// Horizon T [s].
+    /// Horizon T \[s\].
     pub horizon: f64,
-    /// RK4 step dt [s]; also the sampling period of the MRSE (eq. 10).
+    /// RK4 step dt \[s\]; also the sampling period of the MRSE (eq. 10).
     pub dt: f64,
+    /// The initial state: the paper's q(0) = q̇(0) = 0, or on the trajectory.
     pub start: Start,
     /// Added to the initial state `start` chooses (zero in the paper).
     pub initial_offset: InitialOffset,
@@ -196,6 +202,9 @@ impl Default for Scenario {
 pub const MAX_STEPS: u64 = 1_000_000_000;
 
 impl Scenario {
+    /// Refuses a horizon or step that is not finite and > 0, a step over the horizon, a
+    /// horizon that is not a whole number of steps or more than [`MAX_STEPS`] of them, a
+    /// divergence bound outside (0, 1e30], and non-finite offsets or sinusoids.
     pub fn validate(&self) -> Result<()> {
         if !self.horizon.is_finite() || self.horizon <= 0.0 {
             return Err(Error::config(format!(
@@ -280,8 +289,11 @@ impl Scenario {
 /// q_d, q̇_d and τ_d at one instant: the same for every particle.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Reference {
+    /// Desired joint angles q_d \[rad\].
     pub qd: [f64; 3],
+    /// Desired joint velocities q̇_d [rad/s].
     pub qd_dot: [f64; 3],
+    /// Disturbance torques τ_d [N m] (eq. 1).
     pub tau_d: [f64; 3],
 }
 

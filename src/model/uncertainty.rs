@@ -116,11 +116,11 @@ pub struct Perturbation {
     pub length: [f64; 3],
     /// Relative change of each moment of inertia.
     pub inertia: [f64; 3],
-    /// Payload at the tip of link 3 [kg], added to the robot's.
+    /// Payload at the tip of link 3 \[kg\], added to the robot's.
     pub payload: f64,
     /// Factor on the disturbance τ_d.
     pub disturbance_scale: f64,
-    /// Added to q(0) [rad].
+    /// Added to q(0) \[rad\].
     pub q0_offset: [f64; 3],
     /// Added to q̇(0) [rad/s].
     pub qdot0_offset: [f64; 3],
@@ -214,16 +214,19 @@ impl Perturbation {
 pub struct Sample {
     /// How many plants to draw.
     pub count: usize,
+    /// Seed of the ChaCha8 stream the plants are drawn from.
     pub seed: u64,
     /// Half-width r of the relative mass change (0.2 = ±20 %).
     pub mass: f64,
+    /// Half-width r of the relative link-length change.
     pub length: f64,
+    /// Half-width r of the relative moment-of-inertia change.
     pub inertia: f64,
-    /// [lo, hi] of the payload [kg].
+    /// [lo, hi] of the payload \[kg\].
     pub payload: [f64; 2],
     /// [lo, hi] of the disturbance scale.
     pub disturbance_scale: [f64; 2],
-    /// Half-width of the offset of each q_j(0) [rad].
+    /// Half-width of the offset of each q_j(0) \[rad\].
     pub q0_offset: f64,
     /// Half-width of the offset of each q̇_j(0) [rad/s].
     pub qdot0_offset: f64,

@@ -9,22 +9,34 @@ use crate::model::scenario::Start;
 /// `bench --format json`.
 #[derive(Serialize)]
 pub struct BenchReport {
+    /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'static str,
+    /// The device that evaluated ([`Evaluator::device`](crate::eval::Evaluator::device)).
     pub adapter: String,
+    /// The backend's precision: `f64` or `f32`.
     pub precision: &'static str,
     /// Closed loops per GPU invocation (GPU only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loops_per_invocation: Option<u32>,
+    /// Gain sets in the batch, uniform in the paper's box.
     pub particles: usize,
     /// Plants each gain set runs on (1 without an uncertainty set).
     pub plants: usize,
+    /// RK4 steps per closed loop (the horizon is steps × dt).
     pub steps: u64,
+    /// The initial state.
     pub start: Start,
+    /// The scalar a of α1 = a·I.
     pub alpha1: f64,
+    /// The fastest timed batch \[s\].
     pub seconds: f64,
+    /// particles × plants × steps / seconds: one particle-step is one RK4 step of one closed
+    /// loop.
     pub particle_steps_per_second: f64,
+    /// (gain set, plant) runs that diverged.
     pub diverged: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
+    /// With `--check`: the comparison of a sample with the CPU reference.
     pub check: Option<BenchCheck>,
 }
 

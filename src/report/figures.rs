@@ -20,8 +20,11 @@ const COLORS: [RGBColor; 4] = [
 
 /// One line of Fig. 3, with an optional band (lower, upper) around it.
 pub struct HistorySeries<'a> {
+    /// The legend's text.
     pub label: &'a str,
+    /// The cost per iteration, iteration 1 first.
     pub values: &'a [f64],
+    /// Lower and upper edges of a band per iteration (a study's 10 % and 90 % quantiles).
     pub band: Option<(&'a [f64], &'a [f64])>,
 }
 
@@ -298,7 +301,9 @@ pub fn fig5_errors(stem: &Path, title: &str, samples: &[Sample]) -> Result<()> {
 
 /// One curve of the held-out figure: a label and the per-plant costs (+∞ = diverged).
 pub struct CdfSeries<'a> {
+    /// The legend's text.
     pub label: String,
+    /// MRSE per (run, plant) pair, +∞ for a diverged one.
     pub values: &'a [f64],
 }
 

@@ -20,28 +20,43 @@ pub const PAPER_BEST_COST: f64 = 0.001139;
 /// One row of the regenerated Table 3.
 #[derive(Serialize, Clone, Debug)]
 pub struct PaperRow {
+    /// The initial state.
     pub start: Start,
+    /// The scalar a of α1 = a·I.
     pub alpha1: f64,
+    /// Best ks found.
     pub ks: f64,
+    /// Best β1 found.
     pub beta1: f64,
+    /// Best α2 found.
     pub alpha2: f64,
+    /// The best MRSE (eq. 10) found, on the backend.
     pub best_cost: f64,
+    /// The MRSE of the paper's gains (Table 3) in the same setup.
     pub paper_gains_cost: f64,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub best_cost_f64: Option<f64>,
+    /// Best cost so far after each iteration (Fig. 3).
     pub history: Vec<f64>,
 }
 
 /// A row of the sensitivity table.
 #[derive(Serialize, Clone, Debug)]
 pub struct SensitivityRow {
+    /// The scalar a of α1 = a·I.
     pub alpha1: f64,
+    /// The initial state.
     pub start: Start,
+    /// Best ks found.
     pub ks: f64,
+    /// Best β1 found.
     pub beta1: f64,
+    /// Best α2 found.
     pub alpha2: f64,
+    /// The best MRSE (eq. 10) found, on the backend.
     pub best_cost: f64,
+    /// The MRSE of the paper's gains (Table 3) in the same setup.
     pub paper_gains_cost: f64,
 }
 
@@ -62,12 +77,20 @@ impl From<&PaperRow> for SensitivityRow {
 /// `paper --format json`, and paper.json.
 #[derive(Serialize)]
 pub struct PaperReport<'a> {
+    /// Seed of the PSO's random stream, the same for every row.
     pub seed: u64,
+    /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
+    /// Table 3 regenerated: one row per initial state.
     pub rows: &'a [PaperRow],
+    /// The same tuning for every α1 of the sensitivity grid and both initial states (how Table 3
+    /// depends on the choices the paper leaves open).
     pub sensitivity: &'a [SensitivityRow],
+    /// The evaluator as it describes itself ([`Evaluator::describe`](crate::eval::Evaluator::describe)).
     pub adapter: &'a str,
+    /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
+    /// The base settings (the rows differ from them in the initial state and α1).
     pub settings: &'a Config,
 }
 

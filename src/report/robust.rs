@@ -15,16 +15,27 @@ use crate::robust::{Method, TestedGains};
 /// `robust --format json`, and robust.json.
 #[derive(Serialize)]
 pub struct RobustReport<'a> {
+    /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
+    /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
+    /// The backend's precision: `f64` or `f32`.
     pub precision: &'a str,
+    /// The device that evaluated ([`Evaluator::device`](crate::eval::Evaluator::device)).
     pub adapter: String,
+    /// The PSO seeds, each tuned both ways.
     pub seeds: Vec<u64>,
+    /// Plants in the training set.
     pub train_plants: usize,
+    /// Plants in the held-out test set.
     pub test_plants: usize,
+    /// The training set's fitness over its plants, e.g. `mean` or `mean+2std`.
     pub aggregate: String,
+    /// Every setting, the training set included.
     pub settings: &'a Config,
+    /// The held-out plants.
     pub test_set: &'a Uncertainty,
+    /// Nominal-tuned, robust-tuned and (when given) the reference gains, on the test set.
     pub methods: &'a [Method],
 }
 

@@ -16,20 +16,30 @@ use crate::study::Summary;
 /// `DIR/study.json`: what produced a study's runs.
 #[derive(Serialize)]
 pub struct StudyRecord<'a> {
+    /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
+    /// The fingerprint of every setting that shapes the result; a resume checks it.
     pub fingerprint: &'a str,
+    /// R, the number of runs.
     pub runs: usize,
+    /// S, the first seed: the runs use S..S+R-1.
     pub seed: u64,
+    /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
+    /// The backend's precision: `f64` or `f32`.
     pub precision: &'a str,
+    /// The device that evaluated ([`Evaluator::device`](crate::eval::Evaluator::device)).
     pub adapter: String,
+    /// Every setting, after the flags.
     pub settings: &'a Config,
 }
 
 /// One grid point of `study --sweep --format json`.
 #[derive(Serialize)]
 pub struct SweepPoint<'a> {
+    /// The swept keys and their values at this point.
     pub point: BTreeMap<&'a str, &'a str>,
+    /// The summary of the point's runs.
     pub summary: &'a Summary,
 }
 

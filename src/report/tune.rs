@@ -12,23 +12,38 @@ use crate::pso::{PsoResult, StopReason};
 /// `tune --format json`.
 #[derive(Serialize)]
 pub struct TuneReport<'a> {
+    /// Seed of the PSO's random stream.
     pub seed: u64,
+    /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
+    /// The initial state.
     pub start: Start,
+    /// The scalar a of α1 = a·I: the controller's, or the tuned one.
     pub alpha1: f64,
+    /// Best ks found.
     pub ks: f64,
+    /// Best β1 found.
     pub beta1: f64,
+    /// Best α2 found.
     pub alpha2: f64,
+    /// The best fitness (MRSE, eq. 10, or the ensemble's aggregate) on the backend.
     pub best_cost: f64,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub best_cost_f64: Option<f64>,
+    /// Gain sets evaluated: particles × iterations run.
     pub evaluations: usize,
+    /// Why the run stopped.
     pub stop: StopReason,
+    /// Best cost so far after each iteration (Fig. 3).
     pub history: &'a [f64],
+    /// The backend's precision: `f64` or `f32`.
     pub precision: &'a str,
+    /// The device that evaluated ([`Evaluator::device`](crate::eval::Evaluator::device)).
     pub adapter: String,
+    /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
+    /// Every setting, after the flags.
     pub settings: &'a Config,
 }
 

@@ -7,10 +7,16 @@ use crate::error::{Error, Result};
 /// One adapter as `rise-pso devices` lists it.
 #[derive(Clone, Debug, Serialize)]
 pub struct AdapterSummary {
+    /// The adapter's name, e.g. `NVIDIA H100 80GB HBM3` or `llvmpipe (LLVM 15.0.7, 256 bits)`.
     pub name: String,
+    /// The graphics API wgpu reaches it through, lowercase: `vulkan`, `metal`, `dx12`, `gl`.
     pub backend: String,
+    /// wgpu's device type: `DiscreteGpu`, `IntegratedGpu`, `VirtualGpu`, `Cpu` or `Other`.
     pub device_type: String,
+    /// The driver's name and version information.
     pub driver: String,
+    /// Whether the adapter offers 64-bit shader floats (SHADER_F64), which `--precision f64`
+    /// needs.
     pub f64: bool,
 }
 

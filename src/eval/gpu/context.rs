@@ -46,8 +46,11 @@ pub(super) fn one_line(s: impl std::fmt::Display) -> String {
 /// context can serve several evaluators (`GpuEvaluator::on`): a command that evaluates on
 /// several plant sets or scenarios opens the device and compiles the shader once.
 pub struct GpuContext {
+    /// The logical device, opened with the adapter's own limits (and SHADER_F64 when asked).
     pub device: wgpu::Device,
+    /// The device's queue every dispatch is submitted to.
     pub queue: wgpu::Queue,
+    /// The adapter the device was opened on.
     pub adapter: AdapterSummary,
     pub(super) limits: wgpu::Limits,
     /// Whether the device was opened with SHADER_F64.
@@ -59,6 +62,8 @@ pub struct GpuContext {
 }
 
 impl GpuContext {
+    /// Opens the best adapter (see [`list_adapters`](super::list_adapters)) whose name
+    /// contains `adapter_name` (case-insensitive) and, with `need_f64`, that has SHADER_F64.
     pub fn new(adapter_name: Option<&str>, need_f64: bool) -> Result<GpuContext> {
         let instance = adapter::instance();
         let all = adapter::ranked_adapters(&instance);

@@ -47,6 +47,7 @@ pub enum Precision {
 }
 
 impl Precision {
+    /// `f32` or `f64`, as the CLI and the reports spell it.
     pub fn name(self) -> &'static str {
         match self {
             Precision::F32 => "f32",
@@ -86,11 +87,13 @@ impl Precision {
 /// counted in its IR by `tests/shader_flops.rs` with the rules of the CPU count; the CPU
 /// reference's is [`crate::sim::FLOPS_PER_PARTICLE_STEP`].
 pub const SHADER_F32_FLOPS_PER_PARTICLE_STEP: u64 = 1773;
+/// [`SHADER_F32_FLOPS_PER_PARTICLE_STEP`] with the f64 prelude.
 pub const SHADER_F64_FLOPS_PER_PARTICLE_STEP: u64 = 2001;
 
 /// How the GPU backend is set up.
 #[derive(Clone, Debug)]
 pub struct GpuOptions {
+    /// The shader's floating-point width (f64 needs SHADER_F64 on the adapter).
     pub precision: Precision,
     /// Pick the adapter whose name contains this (case-insensitive).
     pub adapter: Option<String>,
@@ -203,9 +206,11 @@ impl GpuEvaluator {
         Ok(ev)
     }
 
+    /// The adapter this evaluator's context opened.
     pub fn adapter(&self) -> &AdapterSummary {
         &self.ctx.adapter
     }
+    /// The shader's floating-point width.
     pub fn precision(&self) -> Precision {
         self.opts.precision
     }
