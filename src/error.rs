@@ -14,8 +14,11 @@ pub enum Error {
     /// A file or directory could not be read or written.
     #[error("{action} {path}: {source}")]
     Io {
+        /// What was being done ("cannot read", …).
         action: &'static str,
+        /// The file or directory.
         path: PathBuf,
+        /// What the operating system said.
         source: std::io::Error,
     },
     /// The GPU (or its absence) stopped the work.
@@ -27,12 +30,14 @@ pub enum Error {
     /// A signal (SIGTERM, SIGINT) or the caller stopped the work; what was finished is kept.
     #[error("{message}")]
     Interrupted {
+        /// What stopped and what was kept, as one line.
         message: String,
         /// The process exit code it calls for (128 + the signal's number).
         exit_code: i32,
     },
 }
 
+/// The crate's result: [`Error`] unless said otherwise.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
@@ -43,15 +48,19 @@ impl Error {
             _ => 1,
         }
     }
+    /// An [`Error::Config`].
     pub fn config(msg: impl Into<String>) -> Self {
         Error::Config(msg.into())
     }
+    /// An [`Error::Input`].
     pub fn input(msg: impl Into<String>) -> Self {
         Error::Input(msg.into())
     }
+    /// An [`Error::Device`].
     pub fn device(msg: impl Into<String>) -> Self {
         Error::Device(msg.into())
     }
+    /// An [`Error::Io`]: `action` on `path` failed with `source`.
     pub fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             action,

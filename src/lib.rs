@@ -79,19 +79,15 @@
 pub mod bench;
 pub mod cli;
 pub mod config;
-#[allow(missing_docs)] // documented separately
 pub mod error;
 pub mod eval;
 pub mod files;
 pub mod model;
-#[allow(missing_docs)] // documented separately
 pub mod pso;
 pub mod report;
 pub mod robust;
-#[allow(missing_docs)] // documented separately
 pub mod signals;
 pub mod sim;
-#[allow(missing_docs)] // documented separately
 pub mod study;
 
 pub use error::{Error, Result};

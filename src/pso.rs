@@ -55,6 +55,7 @@ pub struct PsoSettings {
     /// Stop early once the best cost has not improved by more than `stall_tolerance`
     /// (relative) for this many iterations.
     pub stall_iterations: Option<usize>,
+    /// The relative improvement below which an iteration counts as stalled.
     pub stall_tolerance: f64,
     /// Re-evaluate every position that would become the swarm's best with a second, exact
     /// evaluator before it counts (the f64 reference behind an f32 backend), so the best cost
@@ -62,13 +63,20 @@ pub struct PsoSettings {
     pub verify_best: bool,
 }
 
+/// Whose best a particle follows (the social term of eq. 13).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Topology {
+    // `help = None`: --help lists these values bare (tests/identical_outputs.sh compares it).
+    /// The swarm's best (the paper's).
+    #[value(help = None::<&str>)]
     Gbest,
+    /// The best of its `neighbors` on each side on a ring (lbest).
+    #[value(help = None::<&str>)]
     Ring,
 }
 
+/// What a coordinate that leaves the search box does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Boundary {
@@ -106,10 +114,13 @@ impl Default for PsoSettings {
 }
 
 impl PsoSettings {
+    /// The search space's dimension D: 3 gains, or 4 with α1 tuned.
     pub fn dim(&self) -> usize {
         self.lower.len()
     }
 
+    /// Refuses settings no PSO can run with: sizes out of range, bounds of another length
+    /// than `dim` or with lower ≥ upper, a non-positive v_max, non-finite factors.
     pub fn validate(&self, dim: usize) -> Result<()> {
         if self.particles == 0 || self.particles > MAX_PARTICLES {
             return Err(Error::config(format!(
@@ -255,6 +266,7 @@ impl Swarm {
         })
     }
 
+    /// The search space's dimension D.
     pub fn dim(&self) -> usize {
         self.dim
     }
@@ -262,12 +274,15 @@ impl Swarm {
     pub fn positions(&self) -> &[f64] {
         &self.x
     }
+    /// Whether the swarm has stopped (its iterations are spent, or it stalled).
     pub fn is_done(&self) -> bool {
         self.stop.is_some()
     }
+    /// The best cost after each iteration so far.
     pub fn history(&self) -> &[f64] {
         &self.history
     }
+    /// The best position so far and its cost (+∞ before any finite evaluation).
     pub fn best(&self) -> (&[f64], f64) {
         (&self.gbest_x, self.gbest_f)
     }
@@ -440,6 +455,7 @@ impl Swarm {
         }
     }
 
+    /// The finished swarm's result.
     pub fn into_result(self) -> PsoResult {
         PsoResult {
             best: self.gbest_x,
@@ -454,11 +470,15 @@ impl Swarm {
 /// What a finished run reports.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PsoResult {
+    /// The best position found (ks, β1, α2 and, when tuned, α1).
     pub best: Vec<f64>,
+    /// Its cost; +∞ when every evaluation diverged.
     pub best_cost: f64,
     /// Best cost so far after each iteration.
     pub history: Vec<f64>,
+    /// Gain sets evaluated: iterations run × particles.
     pub evaluations: usize,
+    /// Why the run stopped.
     pub stop: StopReason,
 }
 
@@ -502,7 +522,6 @@ pub fn minimize_verified(
     Ok(swarm.into_result())
 }
 
-/// Positions (`n × 3`) as gain sets.
 /// Positions (`n × dim`, dim 3 = (ks, beta1, alpha2), 4 = with alpha1) as gain sets.
 pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
     x.chunks_exact(dim).map(Gains::from_slice).collect()

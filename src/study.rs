@@ -19,13 +19,16 @@ use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 pub struct RunResult {
     /// Index of the run in the study, 0..runs.
     pub run: usize,
+    /// The PSO's seed: the study's seed + `run`.
     pub seed: u64,
     /// A fingerprint of every setting that shapes the result; a resume checks it.
     pub fingerprint: String,
+    /// The best gains (ks, β1, α2 and, when tuned, α1).
     pub best: Vec<f64>,
     /// Best cost; `None` in JSON when it is +∞ (every evaluation diverged).
     #[serde(with = "inf_as_null")]
     pub best_cost: f64,
+    /// The best cost after each iteration (`null` in JSON for +∞).
     #[serde(with = "inf_as_null_vec")]
     pub history: Vec<f64>,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference (null when +∞;
@@ -38,8 +41,10 @@ pub struct RunResult {
     pub best_cost_f64: Option<f64>,
 }
 
+/// serde for an `f64` that may be +∞: `null` in JSON.
 pub mod inf_as_null {
     use serde::{Deserialize, Deserializer, Serializer};
+    /// A finite number as itself, +∞ as `null`.
     pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
         if v.is_finite() {
             s.serialize_f64(*v)
@@ -47,6 +52,7 @@ pub mod inf_as_null {
             s.serialize_none()
         }
     }
+    /// `null` back to +∞.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
     }
@@ -55,23 +61,28 @@ pub mod inf_as_null {
 /// For an optional field: absent = None (with `default`), null = Some(+∞).
 pub mod opt_inf_as_null {
     use serde::{Deserializer, Serializer};
+    /// `Some(x)` as [`inf_as_null`](super::inf_as_null) writes `x`.
     pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
         match v {
             Some(x) => super::inf_as_null::serialize(x, s),
             None => s.serialize_none(),
         }
     }
+    /// A present value (`null` = +∞) as `Some`.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
         super::inf_as_null::deserialize(d).map(Some)
     }
 }
 
+/// serde for a `Vec<f64>` whose entries may be +∞: `null` in JSON.
 pub mod inf_as_null_vec {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    /// Each entry as [`inf_as_null`](super::inf_as_null) writes it.
     pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
         let o: Vec<Option<f64>> = v.iter().map(|x| x.is_finite().then_some(*x)).collect();
         o.serialize(s)
     }
+    /// Each `null` back to +∞.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
         let o = Vec::<Option<f64>>::deserialize(d)?;
         Ok(o.into_iter().map(|x| x.unwrap_or(f64::INFINITY)).collect())
@@ -81,11 +92,14 @@ pub mod inf_as_null_vec {
 /// Which runs this process does: index ≡ shard (mod of).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
+    /// I: this shard takes the runs whose index is I mod N.
     pub index: usize,
+    /// N: the number of shards.
     pub of: usize,
 }
 
 impl Shard {
+    /// The whole study: shard 0 of 1.
     pub const ALL: Shard = Shard { index: 0, of: 1 };
 
     /// Parses `I/N`.
@@ -104,6 +118,7 @@ impl Shard {
         Shard::new(index, of)
     }
 
+    /// Shard I of N; refused unless 0 ≤ I < N.
     pub fn new(index: usize, of: usize) -> std::result::Result<Shard, String> {
         if of == 0 || index >= of {
             return Err(format!("shard {index}/{of}: need 0 <= I < N"));
@@ -111,6 +126,7 @@ impl Shard {
         Ok(Shard { index, of })
     }
 
+    /// Whether run `run` is this shard's.
     pub fn contains(&self, run: usize) -> bool {
         run % self.of == self.index
     }
@@ -273,6 +289,7 @@ fn verify_candidates(
 /// What a study reports over its runs.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
+    /// The runs summarized.
     pub runs: usize,
     /// A partial merge (`merge --allow-partial`): the study's run count R, of which `runs` are here.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -280,11 +297,17 @@ pub struct Summary {
     /// A partial merge: the indices of the runs that are not here.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub missing: Option<Vec<usize>>,
+    /// The study's settings fingerprint, the same for every run.
     pub fingerprint: String,
+    /// The lowest final cost over the runs (`None`: every run diverged).
     pub best: Option<f64>,
+    /// The median final cost (`None` when it touches a diverged run).
     pub median: Option<f64>,
+    /// The mean final cost of the runs that did not diverge.
     pub mean: Option<f64>,
+    /// The highest final cost (`None` when a run diverged).
     pub worst: Option<f64>,
+    /// The standard deviation of the final costs that did not diverge.
     pub std: Option<f64>,
     /// Runs whose every evaluation diverged (final cost +∞).
     pub diverged: usize,
@@ -292,7 +315,9 @@ pub struct Summary {
     pub iterations_to_1pct: Vec<usize>,
     /// Per iteration over the runs: the median and the 10 % / 90 % quantiles of the best cost.
     pub median_history: Vec<Option<f64>>,
+    /// The 10 % quantile of the best cost per iteration.
     pub q10_history: Vec<Option<f64>>,
+    /// The 90 % quantile of the best cost per iteration.
     pub q90_history: Vec<Option<f64>>,
     /// Every run, by index.
     pub results: Vec<RunResult>,
@@ -317,6 +342,8 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// The summary of finished runs (sorted by index; a repeated index counts once); refused
+/// when there is none or when they come from different settings.
 pub fn summarize(mut results: Vec<RunResult>) -> Result<Summary> {
     results.sort_by_key(|r| r.run);
     results.dedup_by_key(|r| r.run);
@@ -410,6 +437,7 @@ pub fn read_runs(dir: &Path) -> Result<Vec<RunResult>> {
     Ok(out)
 }
 
+/// The file of finished runs in a study folder, one JSON line each.
 pub const RUNS_FILE: &str = "runs.jsonl";
 /// The study's provenance (settings, seeds, backend), written once beside `runs.jsonl`.
 pub const STUDY_FILE: &str = "study.json";
@@ -502,7 +530,9 @@ fn holder_description() -> String {
 /// What `study.json` says that a merge needs: which study, how many runs.
 #[derive(Clone, Debug, Deserialize)]
 pub struct StudyHead {
+    /// The study's settings fingerprint.
     pub fingerprint: String,
+    /// R, the study's run count.
     pub runs: usize,
 }
 

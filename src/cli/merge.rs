@@ -12,6 +12,7 @@ use crate::files::prepare_dir;
 use crate::report;
 use crate::study::{collect, index_list, summarize};
 
+/// `merge`'s flags.
 #[derive(Args, Debug)]
 pub struct MergeArgs {
     /// Study output directories: a study's --out DIR (every DIR/shards/I-of-N/ in it is
@@ -29,6 +30,7 @@ pub struct MergeArgs {
     format: Format,
 }
 
+/// Runs `merge`.
 pub fn exec(a: MergeArgs) -> Result<()> {
     let c = collect(&a.dirs)?;
     let names = || {

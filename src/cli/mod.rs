@@ -17,13 +17,11 @@ pub mod bench;
 pub mod config;
 pub mod devices;
 pub mod evaluate;
-#[allow(missing_docs)] // documented separately
 pub mod merge;
 #[allow(missing_docs)] // documented separately
 pub mod paper;
 pub mod robust;
 pub mod simulate;
-#[allow(missing_docs)] // documented separately
 pub mod study;
 #[allow(missing_docs)] // documented separately
 pub mod tune;

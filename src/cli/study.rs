@@ -20,6 +20,7 @@ use crate::study::{
     StudyHead, Summary, Waves, STUDY_FILE,
 };
 
+/// `study`'s flags.
 #[derive(Args, Debug)]
 pub struct StudyArgs {
     #[command(flatten)]
@@ -53,6 +54,7 @@ pub struct StudyArgs {
     format: Format,
 }
 
+/// Runs `study`.
 pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
     let mut base = a.scenario.load_config()?;
     a.pso.apply(&mut base.pso)?;
