@@ -168,7 +168,9 @@ pub(crate) fn study<'py>(
         sweep: sweep_specs(st.sweep)?,
         format: Format::Json,
     };
-    let json = interruptible(py, |stop| study::run(&args, cfg, stop, true)?.json())?;
+    let json = interruptible(py, |stop| {
+        study::run(&args, cfg, &|_kept| stop(), true)?.json()
+    })?;
     json_loads(py, &json)
 }
 

@@ -18,14 +18,17 @@ pub mod config;
 pub mod devices;
 pub mod evaluate;
 pub mod merge;
+#[allow(missing_docs)] // documented separately
 pub mod paper;
 pub mod robust;
 pub mod simulate;
 pub mod study;
+#[allow(missing_docs)] // documented separately
 pub mod tune;
 
 pub use args::{Backend, BackendArgs};
 
+/// The parsed command line: the global flags and one subcommand.
 #[derive(Parser, Debug)]
 #[command(
     name = "rise-pso",
@@ -114,7 +117,7 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("rise-pso: {e}");
-            1
+            e.exit_code()
         }
     }
 }
@@ -151,6 +154,8 @@ pub struct Backends<'a> {
 }
 
 impl<'a> Backends<'a> {
+    /// No evaluator made yet: the GPU context is opened, and `auto` decided, by the first
+    /// [`Backends::make`].
     pub fn new(args: &'a BackendArgs) -> Backends<'a> {
         Backends {
             args,

@@ -18,6 +18,9 @@ use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
 use crate::report::{self, json_line, num, print_stdout};
 use crate::sim::simulate_recorded;
 
+// Public fields, so that the Python binding builds the same flags; each documents itself as
+// its --help text (a doc comment on a field would change --help).
+#[allow(missing_docs)]
 #[derive(Args, Debug)]
 pub struct PaperArgs {
     /// Seed of the PSO's random stream.
@@ -91,11 +94,13 @@ pub fn base_config(alpha1: Option<f64>) -> Result<Config> {
 pub struct Paper {
     /// The paper's settings (with `--alpha1`).
     pub base: Config,
+    /// The PSO's seed.
     pub seed: u64,
     /// Table 3: one row per start.
     pub rows: Vec<PaperRow>,
     /// Every α1 of [`SENSITIVITY_ALPHA1`] × start.
     pub sensitivity: Vec<SensitivityRow>,
+    /// The evaluator's backend (`cpu`, `gpu`).
     pub backend: &'static str,
     /// The evaluator as it describes itself.
     pub described: String,
@@ -185,6 +190,7 @@ impl Paper {
     }
 }
 
+/// Runs `paper`, writes `--out`'s files and prints its report.
 pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
     let base = base_config(a.alpha1)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;

@@ -13,6 +13,7 @@ use crate::report::simulate::trajectory_csv;
 use crate::report::{num, print_stdout};
 use crate::sim::{simulate_recorded, ClosedLoop};
 
+/// The flags of `rise-pso simulate`.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     #[command(flatten)]
@@ -50,6 +51,8 @@ pub fn closed_loop(cfg: &Config, plant: Option<usize>) -> Result<ClosedLoop> {
     })
 }
 
+/// Simulates one gain set ([`crate::sim::simulate_recorded`]) and prints or writes its
+/// trajectory as CSV.
 pub fn exec(a: SimulateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let cl = closed_loop(&cfg, a.plant)?;

@@ -12,6 +12,9 @@ use crate::pso::{self, PsoResult};
 use crate::report::tune::TuneReport;
 use crate::report::{self, json_line, print_stdout};
 
+// Public fields, so that the Python binding builds the same flags; each documents itself as
+// its --help text (a doc comment on a field would change --help).
+#[allow(missing_docs)]
 #[derive(Args, Debug)]
 pub struct TuneArgs {
     #[command(flatten)]
@@ -28,16 +31,24 @@ pub struct TuneArgs {
 pub struct Tuned {
     /// Every setting, the flags applied.
     pub cfg: Config,
+    /// The PSO's seed.
     pub seed: u64,
     /// The best gains (with α1 when it was tuned).
     pub gains: Gains,
+    /// The run: best position and cost, history, evaluations, why it stopped.
     pub result: PsoResult,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
     pub best_cost_f64: Option<f64>,
+    /// The evaluator's backend (`cpu`, `gpu`), precision and device, and how it describes
+    /// itself.
     pub backend: &'static str,
+    /// See `backend`.
     pub precision: &'static str,
+    /// See `backend`.
     pub device: String,
+    /// See `backend`.
     pub describe: String,
+    /// The plants the fitness was taken over.
     pub ensemble: Ensemble,
 }
 
@@ -128,6 +139,7 @@ impl Tuned {
     }
 }
 
+/// Runs `tune` and prints its report.
 pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let t = run(&a, cfg, &crate::study::never, quiet)?;
