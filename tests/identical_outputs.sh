@@ -161,7 +161,8 @@ for sub in evaluate simulate tune paper config devices bench study merge robust 
 done
 run help-short tune -h
 
-# Compare: the same files on both sides, each byte-identical.
+# Compare: the same files on both sides, each byte-identical. A study folder's `lock` names
+# the process that held it (pid, host), different on every run: not compared.
 echo "== comparing" >&2
 status=0
 files=0
@@ -176,14 +177,14 @@ while IFS= read -r -d '' f; do
         cmp "$f" "$tmp/cur/$rel" || true
         status=1
     fi
-done < <(find "$tmp/base" -type f -print0 | sort -z)
+done < <(find "$tmp/base" -type f ! -name lock -print0 | sort -z)
 while IFS= read -r -d '' f; do
     rel=${f#"$tmp/cur/"}
     if [ ! -f "$tmp/base/$rel" ]; then
         echo "only in the working tree: $rel"
         status=1
     fi
-done < <(find "$tmp/cur" -type f -print0 | sort -z)
+done < <(find "$tmp/cur" -type f ! -name lock -print0 | sort -z)
 
 if [ $status -eq 0 ]; then
     echo "identical: $cases commands, $files files (stdout, stderr, exit status, outputs) against $base_rev"
