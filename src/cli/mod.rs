@@ -18,12 +18,10 @@ pub mod config;
 pub mod devices;
 pub mod evaluate;
 pub mod merge;
-#[allow(missing_docs)] // documented separately
 pub mod paper;
 pub mod robust;
 pub mod simulate;
 pub mod study;
-#[allow(missing_docs)] // documented separately
 pub mod tune;
 
 pub use args::{Backend, BackendArgs};
