@@ -3,7 +3,7 @@
 # packages when missing, starts munged, slurmctld and slurmd with a private configuration
 # under a temporary folder (nothing under /etc is changed), and then checks, with the
 # scripts users copy (docs/slurm/):
-#   1. a 1-based array (--array=1-3) plus its dependent merge: merged == unsharded (cmp);
+#   1. a 1-based array (--array=1-3%2) plus its dependent merge: merged == unsharded (cmp);
 #   2. an array with a failing task: the merge job is cancelled, and a manual `merge` refuses
 #      and names the missing runs;
 #   3. a running task requeued (scontrol requeue): it stops on SIGTERM keeping its finished
@@ -127,15 +127,16 @@ export SBATCH_FLAGS="--cpus-per-task=1"
 flags=(--runs 6 --particles 6 --iterations 6 --horizon 1 --seed 3)
 "$bin" study --quiet --backend cpu --threads 1 "${flags[@]}" --out "$t/whole" --format json >"$t/whole.json"
 
-# 1. A 1-based array (the form most users write) and its dependent merge.
-read -r array merge < <(ARRAY=1-3 bash "$root/docs/slurm/submit.sh" "$t/a" "${flags[@]}")
+# 1. A 1-based array (the form most users write, here with a % throttle, which changes none
+#    of the task's variables) and its dependent merge.
+read -r array merge < <(ARRAY=1-3%2 bash "$root/docs/slurm/submit.sh" "$t/a" "${flags[@]}")
 wait_jobs 120 "$array" "$merge"
 expect_state "$merge" COMPLETED
 [ "$(ls "$t/a/shards")" = "$(printf '0-of-3\n1-of-3\n2-of-3')" ]
 cmp "$t/whole/summary.json" "$t/a/merged/summary.json"
 cmp "$t/whole/study-history.csv" "$t/a/merged/study-history.csv"
 "$bin" merge "$t/a" --format json | cmp - "$t/whole.json"
-echo "slurm test: 1. --array=1-3 and its merge job: merged == unsharded (cmp)"
+echo "slurm test: 1. --array=1-3%2 and its merge job: merged == unsharded (cmp)"
 
 # 2. A task that fails: Slurm cancels the merge, and merge names the missing runs.
 cat >"$t/flaky" <<FLAKY
