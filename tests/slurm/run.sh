@@ -55,6 +55,14 @@ for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
 [ -S "$sock" ] || { echo "slurm test: munged did not start" >&2; exit 1; }
 
 host=$(hostname -s)
+# Two free TCP ports on the loopback for slurmctld and slurmd (no clash with another Slurm).
+read -r ctld_port slurmd_port < <(python3 -c '
+import socket
+s = [socket.socket() for _ in range(2)]
+for x in s:
+    x.bind(("127.0.0.1", 0))
+print(*(x.getsockname()[1] for x in s))
+')
 export SLURM_CONF=$t/slurm.conf
 mkdir -p "$t/state" "$t/spool"
 cat >"$SLURM_CONF" <<CONF
@@ -65,8 +73,8 @@ SlurmdUser=root
 AuthType=auth/munge
 AuthInfo=socket=$sock,cred_expire=5
 CredType=cred/munge
-SlurmctldPort=16817
-SlurmdPort=16818
+SlurmctldPort=$ctld_port
+SlurmdPort=$slurmd_port
 StateSaveLocation=$t/state
 SlurmdSpoolDir=$t/spool
 SlurmctldPidFile=$t/slurmctld.pid
