@@ -7,8 +7,9 @@ use serde::Serialize;
 use crate::error::Result;
 use crate::eval::Evaluator;
 use crate::model::rise::Gains;
+use crate::pso::never;
 use crate::pso::{positions_to_gains, PsoSettings};
-use crate::study::{never, run_waves, Waves};
+use crate::study::{run_waves, Waves};
 
 /// One tuned (or given) gain set on the test plants.
 #[derive(Clone, Debug, Serialize)]

@@ -194,7 +194,7 @@ impl Paper {
 pub fn exec(a: PaperArgs, quiet: bool) -> Result<()> {
     let base = base_config(a.alpha1)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let p = run(&a, base, &crate::study::never, quiet)?;
+    let p = run(&a, base, &crate::pso::never, quiet)?;
     if let Some(dir) = out_dir {
         p.write(&dir)?;
     }

@@ -142,7 +142,7 @@ impl Tuned {
 /// Runs `tune` and prints its report.
 pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
     let cfg = a.scenario.load_config()?;
-    let t = run(&a, cfg, &crate::study::never, quiet)?;
+    let t = run(&a, cfg, &crate::pso::never, quiet)?;
     match a.format {
         Format::Json => print_stdout(&t.json()?),
         Format::Text => print_stdout(&t.text()),

@@ -505,14 +505,13 @@ pub fn minimize_verified(
     verify: Option<Verify>,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
-    minimize_until(
-        settings,
-        seed,
-        cost,
-        verify,
-        &crate::study::never,
-        on_iteration,
-    )
+    minimize_until(settings, seed, cost, verify, &never, on_iteration)
+}
+
+/// A stop check that never fires: what [`minimize_verified`] and [`tune`] pass to the
+/// `_until` forms.
+pub fn never() -> Result<()> {
+    Ok(())
 }
 
 /// [`minimize_verified`] with a stop check, as [`crate::study::Waves::stop`] is for a study:
@@ -570,14 +569,7 @@ pub fn tune(
     verifier: Option<&mut dyn Evaluator>,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
-    tune_until(
-        settings,
-        seed,
-        evaluator,
-        verifier,
-        &crate::study::never,
-        on_iteration,
-    )
+    tune_until(settings, seed, evaluator, verifier, &never, on_iteration)
 }
 
 /// [`tune`] with a stop check asked before every iteration (see [`minimize_until`]).

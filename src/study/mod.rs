@@ -108,11 +108,6 @@ pub struct Waves<'a> {
     pub stop: &'a dyn Fn() -> Result<()>,
 }
 
-/// Never stops.
-pub fn never() -> Result<()> {
-    Ok(())
-}
-
 /// Runs `runs` (index, seed) PSOs, `waves.per_batch` swarms at a time sharing one evaluation
 /// per iteration; `done(result)` is called as each wave finishes, in run order.
 pub fn run_waves(
