@@ -26,7 +26,7 @@ fn closed_loop(steps: u64) -> ClosedLoop {
     ClosedLoop::new(
         &RobotParams::default(),
         &scenario,
-        &ControllerParams { alpha1: 1.0 },
+        &ControllerParams::with_alpha1(1.0),
     )
     .unwrap()
 }

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
+use crate::model::cost::Cost;
 use crate::model::rise::ControllerParams;
 use crate::model::robot::RobotParams;
 use crate::model::scenario::Scenario;
@@ -27,6 +28,10 @@ pub struct Config {
     pub controller: ControllerParams,
     /// The swarm: size, iterations, box, velocity bound and coefficients (Table 2, eqs. 9, 11–12).
     pub pso: PsoSettings,
+    /// What a run is scored by: weights of the MRSE, the RMS torque and the torque's total
+    /// variation (default: the paper's MRSE alone).
+    #[serde(skip_serializing_if = "Cost::is_mrse")]
+    pub cost: Cost,
     /// Tune and evaluate over perturbed plants (absent: the nominal arm alone).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<Uncertainty>,
@@ -99,7 +104,7 @@ impl Config {
 
     /// The validated closed loop this configuration describes (the nominal plant).
     pub fn closed_loop(&self) -> Result<ClosedLoop> {
-        ClosedLoop::new(&self.robot, &self.scenario, &self.controller)
+        ClosedLoop::new(&self.robot, &self.scenario, &self.controller)?.with_cost(self.cost)
     }
 
     /// The plants a gain set is evaluated on: the nominal one, or the uncertainty set's M.
@@ -111,7 +116,7 @@ impl Config {
         let loops = u
             .plants(&self.robot, &self.scenario)?
             .iter()
-            .map(|(r, s)| ClosedLoop::new(r, s, &self.controller))
+            .map(|(r, s)| ClosedLoop::new(r, s, &self.controller)?.with_cost(self.cost))
             .collect::<Result<Vec<_>>>()?;
         Ensemble::new(loops, u.aggregate)
     }

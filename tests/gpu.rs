@@ -3,6 +3,7 @@
 //! say loudly that they skipped.
 
 mod common;
+use common::random_gains;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -42,7 +43,7 @@ fn closed_loop(start: Start, alpha1: f64, horizon: f64) -> ClosedLoop {
     ClosedLoop::new(
         &RobotParams::default(),
         &scenario,
-        &ControllerParams { alpha1 },
+        &ControllerParams::with_alpha1(alpha1),
     )
     .unwrap()
 }
@@ -56,28 +57,6 @@ fn gpu(cl: &ClosedLoop, precision: Precision) -> GpuEvaluator {
         },
     )
     .unwrap()
-}
-
-/// 300 gain sets: 3/4 uniform in the paper's box, 1/4 in its diverging corner.
-fn random_gains(seed: u64, n: usize) -> Vec<Gains> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n)
-        .map(|i| {
-            if i % 4 == 3 {
-                Gains::new(
-                    rng.random_range(0.0..1.0),
-                    rng.random_range(0.0..1.0),
-                    rng.random_range(25.0..30.0),
-                )
-            } else {
-                Gains::new(
-                    rng.random_range(0.0..30.0),
-                    rng.random_range(0.0..30.0),
-                    rng.random_range(0.0..30.0),
-                )
-            }
-        })
-        .collect()
 }
 
 /// The closed loop the f32 shader is given, in f64: the plant's constants d1..d6 and gc1..gc3
@@ -94,7 +73,10 @@ fn as_uploaded(cl: &ClosedLoop) -> ClosedLoop {
         s.initial_offset.q[j] += e1 - f64::from(e1 as f32);
         s.initial_offset.qdot[j] += e1_dot - f64::from(e1_dot as f32);
     }
-    let mut out = ClosedLoop::new(&cl.robot, &s, &cl.controller).unwrap();
+    let mut out = ClosedLoop::new(&cl.robot, &s, &cl.controller)
+        .unwrap()
+        .with_cost(cl.cost)
+        .unwrap();
     for x in out.plant.d.iter_mut().chain(&mut out.plant.gc) {
         *x = f64::from(*x as f32);
     }
@@ -170,31 +152,56 @@ struct Tolerance {
     /// allowed is `factor` times its worst instead: no f32 arithmetic can be closer than its
     /// inputs allow.
     input_rounding_factor: Option<f64>,
+    /// Most runs per closed loop that one side calls diverged and the other failed but finite.
+    verdict_flips: usize,
+}
+
+/// Most verdict flips among the paper's failed runs (chaotic whirls) per closed loop.
+const VERDICT_FLIPS: usize = 3;
+/// The same for the real arm, whose unlimited 1 kHz controller makes high gains whirl: a
+/// twentieth of the 300 runs.
+const ARM_VERDICT_FLIPS: usize = 15;
+
+/// The paper's closed loops: both starts, α1 = 1 and 5.
+fn paper_loops() -> Vec<(String, ClosedLoop)> {
+    let mut loops = Vec::new();
+    for start in Start::ALL {
+        for alpha1 in [1.0, 5.0] {
+            let cl = closed_loop(start, alpha1, 10.0);
+            loops.push((format!("{start} alpha1={alpha1}"), cl));
+        }
+    }
+    loops
 }
 
 fn check_precision(precision: Precision, tol: Tolerance) {
+    check_precision_on(precision, tol, &paper_loops());
+}
+
+/// Every closed loop of `loops` on 300 random gain sets, diverging ones included: the
+/// shader's fitness against the CPU reference's.
+fn check_precision_on(precision: Precision, tol: Tolerance, loops: &[(String, ClosedLoop)]) {
     if !gpu_available(precision) {
         return;
     }
     let gains = random_gains(2024, 300);
     let mut total_diverged = 0;
-    for start in Start::ALL {
-        for alpha1 in [1.0, 5.0] {
-            let cl = closed_loop(start, alpha1, 10.0);
+    for (name, cl) in loops {
+        {
             let cpu = CpuEvaluator::new(cl.clone(), None)
                 .unwrap()
                 .evaluate(&gains)
                 .unwrap();
-            let mut g = gpu(&cl, precision);
+            let mut g = gpu(cl, precision);
             let got = g.evaluate(&gains).unwrap();
-            let what = format!("{} {start} alpha1={alpha1}", precision.name());
+            let what = format!("{} {name}", precision.name());
             let c = compare(&cpu, &got, &gains, &what);
             let mut worst_allowed = tol.worst;
             if let Some(factor) = tol.input_rounding_factor {
                 // The f32 shader's error in two parts. Input rounding alone: the f64 reference
                 // on exactly the numbers the shader is given. f32 arithmetic alone: the shader
                 // against the f64 reference on a closed loop whose inputs are f32 numbers.
-                let (uploaded, uploaded_gains) = (as_uploaded(&cl), gains_as_uploaded(&gains));
+                let (uploaded, uploaded_gains) = (as_uploaded(cl), gains_as_uploaded(&gains));
                 let on_inputs = CpuEvaluator::new(uploaded.clone(), None)
                     .unwrap()
                     .evaluate(&uploaded_gains)
@@ -224,7 +231,7 @@ fn check_precision(precision: Precision, tol: Tolerance) {
             );
             assert!(c.compared >= 50);
             assert!(
-                c.verdict_flips <= 3,
+                c.verdict_flips <= tol.verdict_flips,
                 "{what}: {} verdict flips",
                 c.verdict_flips
             );
@@ -257,6 +264,7 @@ fn f32_shader_matches_cpu_reference() {
             p95: 5e-3,
             median: 2e-4,
             input_rounding_factor: Some(3.0),
+            verdict_flips: VERDICT_FLIPS,
         },
     );
 }
@@ -270,8 +278,162 @@ fn f64_shader_matches_cpu_reference() {
             p95: 1e-9,
             median: 1e-12,
             input_rounding_factor: None,
+            verdict_flips: VERDICT_FLIPS,
         },
     );
+}
+
+/// The real arm with every feature on, from both starts: continuous control with torque
+/// limits, anti-windup and a cost that weights effort and chattering; a 1 kHz sampled
+/// controller with limits, anti-windup and sensor noise; and the same without limits, where
+/// high gains diverge.
+fn arm_loops() -> Vec<(String, ClosedLoop)> {
+    let limited =
+        "[controller]\ntorque_limit = [50.0, 40.0, 30.0]\nanti_windup = \"conditional\"\n\
+        [cost]\nmrse = 1.0\nrms_tau = 1e-4\ntv_tau = 1e-5\n";
+    let noise = "[scenario.noise]\nq = [1e-3, 1e-3, 1e-3]\nqdot = [1e-2, 1e-2, 1e-2]\nseed = 4\n";
+    let sampled = format!(
+        "[controller]\ntorque_limit = [50.0, 40.0, 30.0]\nanti_windup = \"conditional\"\n\
+         sample_period = 0.001\n{noise}"
+    );
+    let unlimited =
+        format!("[controller]\nsample_period = 0.001\n{noise}[cost]\nmrse = 1.0\ntv_tau = 1e-5\n");
+    let mut loops = Vec::new();
+    for start in Start::ALL {
+        for (name, toml) in [
+            ("limited", limited),
+            ("sampled", sampled.as_str()),
+            ("sampled unlimited", unlimited.as_str()),
+        ] {
+            let text = format!("[scenario]\nstart = \"{}\"\n{toml}", start.name());
+            let cl = Config::parse(&text).unwrap().closed_loop().unwrap();
+            loops.push((format!("{name} {start}"), cl));
+        }
+    }
+    loops
+}
+
+#[test]
+fn real_arm_f64_shader_matches_cpu_reference() {
+    check_precision_on(
+        Precision::F64,
+        Tolerance {
+            worst: 1e-7,
+            p95: 1e-9,
+            median: 1e-12,
+            input_rounding_factor: None,
+            verdict_flips: ARM_VERDICT_FLIPS,
+        },
+        &arm_loops(),
+    );
+}
+
+#[test]
+fn real_arm_f32_shader_matches_cpu_reference() {
+    check_precision_on(
+        Precision::F32,
+        Tolerance {
+            worst: 5e-3,
+            p95: 5e-3,
+            median: 2e-4,
+            input_rounding_factor: Some(3.0),
+            verdict_flips: ARM_VERDICT_FLIPS,
+        },
+        &arm_loops(),
+    );
+}
+
+/// The metrics, computed on the device, against the CPU's: every metric of every run that
+/// tracks (MRSE < 1), f64 to 1e-9 relative at the median and 1e-6 at worst; f32 to 1e-3 at the
+/// median. Diverged runs are +∞ in every metric on both.
+#[test]
+fn real_arm_metrics_match_cpu() {
+    for precision in [Precision::F64, Precision::F32] {
+        if !gpu_available(precision) {
+            return;
+        }
+        let gains = random_gains(77, 120);
+        for (name, cl) in arm_loops().into_iter().chain(paper_loops()) {
+            let cpu = CpuEvaluator::new(cl.clone(), None)
+                .unwrap()
+                .evaluate_metrics(&gains)
+                .unwrap();
+            let got = gpu(&cl, precision).evaluate_metrics(&gains).unwrap();
+            let what = format!("{} {name}", precision.name());
+            for (k, name) in rise_pso::model::cost::Metrics::NAMES.iter().enumerate() {
+                let mut rel = Vec::new();
+                for (c, g) in cpu.iter().zip(&got) {
+                    let (cv, gv) = (c.values()[k], g.values()[k]);
+                    assert!(!gv.is_nan(), "{what} {name}: NaN");
+                    if c.mrse < 1.0 {
+                        assert!(g.finite(), "{what}: cpu tracks, gpu diverged");
+                        rel.push(((gv - cv) / cv).abs());
+                    }
+                    if !c.finite() && g.finite() {
+                        assert!(g.mrse >= 1.0, "{what}: cpu diverged, gpu {}", g.mrse);
+                    }
+                    if !g.finite() {
+                        assert!(g.values().iter().all(|v| v.is_infinite()));
+                    }
+                }
+                rel.sort_by(f64::total_cmp);
+                let (median, worst) = (rel[rel.len() / 2], rel[rel.len() - 1]);
+                eprintln!(
+                    "{what} {name}: median {median:.2e}, worst {worst:.2e} over {} runs",
+                    rel.len()
+                );
+                assert!(rel.len() >= 20, "{what}");
+                match precision {
+                    Precision::F64 => assert!(median <= 1e-9 && worst <= 1e-6, "{what} {name}"),
+                    Precision::F32 => assert!(median <= 1e-3, "{what} {name}"),
+                }
+            }
+        }
+    }
+}
+
+/// The real-arm kernel with every feature off computes the paper kernel's MRSE: its metrics'
+/// MRSE against the paper kernel's fitness, both lane files, both precisions.
+#[test]
+fn real_arm_kernel_with_features_off_equals_the_paper_kernel() {
+    for precision in [Precision::F32, Precision::F64] {
+        if !gpu_available(precision) {
+            return;
+        }
+        let gains = random_gains(5, 200);
+        for (name, cl) in paper_loops() {
+            for loops in [1, 4] {
+                let mut g = GpuEvaluator::new(
+                    cl.clone(),
+                    GpuOptions {
+                        precision,
+                        loops_per_invocation: Some(loops),
+                        ..GpuOptions::default()
+                    },
+                )
+                .unwrap();
+                let paper = g.evaluate(&gains).unwrap();
+                let arm = g.evaluate_metrics(&gains).unwrap();
+                let same = paper
+                    .iter()
+                    .zip(&arm)
+                    .filter(|(p, a)| p.to_bits() == a.mrse.to_bits())
+                    .count();
+                let worst = paper
+                    .iter()
+                    .zip(&arm)
+                    .filter(|(p, _)| p.is_finite() && **p < 1.0)
+                    .map(|(p, a)| ((a.mrse - p) / p).abs())
+                    .fold(0.0, f64::max);
+                eprintln!(
+                    "{} {name}, {loops} loops: {same} of {} bit-equal, worst {worst:.2e} where MRSE < 1",
+                    precision.name(),
+                    gains.len()
+                );
+                assert_eq!(same, gains.len(), "{} {name}", precision.name());
+            }
+        }
+    }
 }
 
 /// The f64 path's own sin/cos (lavapipe's built-ins return NaN for f64) to near f64 accuracy,

@@ -49,7 +49,7 @@ fn cpu_ensemble_equals_single_runs_and_aggregates_by_hand() {
         let each = ev.evaluate_each(&gains).unwrap();
         for (g, gain) in gains.iter().enumerate() {
             for (k, cl) in e.loops.iter().enumerate() {
-                let (_, single) = simulate_recorded(cl, gain);
+                let single = simulate_recorded(cl, gain).1.mrse;
                 let batch = each[g * m + k];
                 assert_eq!(single.is_finite(), batch.is_finite(), "{gain:?} plant {k}");
                 if single.is_finite() {

@@ -18,6 +18,7 @@ use pyo3::types::PyDict;
 
 use rise_pso::config::Config;
 use rise_pso::error::Error;
+use rise_pso::model::cost::Metrics;
 use rise_pso::model::rise::Gains;
 use rise_pso::report::to_json;
 use rise_pso::sim::{simulate_recorded, ClosedLoop};
@@ -238,7 +239,7 @@ impl PyEvaluator {
         let cl: ClosedLoop = py
             .detach(|| rise_pso::cli::simulate::closed_loop(&self.config, plant))
             .map_err(to_py)?;
-        let (samples, mrse) = py.detach(|| simulate_recorded(&cl, &g));
+        let (samples, metrics) = py.detach(|| simulate_recorded(&cl, &g));
         let n = samples.len();
         let d = PyDict::new(py);
         d.set_item(
@@ -255,7 +256,9 @@ impl PyEvaluator {
             let v: Vec<f64> = samples.iter().flat_map(get).collect();
             d.set_item(name, PyArray1::from_vec(py, v).reshape([n, 3])?)?;
         }
-        d.set_item("mrse", mrse)?;
+        for (name, v) in Metrics::NAMES.iter().zip(metrics.values()) {
+            d.set_item(*name, v)?;
+        }
         Ok(d)
     }
 

@@ -1,4 +1,4 @@
-//! `rise-pso evaluate`: the MRSE of gain sets, as CSV.
+//! `rise-pso evaluate`: the MRSE (or `[cost]`, or every metric) of gain sets, as CSV.
 
 use std::path::PathBuf;
 
@@ -28,6 +28,10 @@ pub struct EvaluateArgs {
     /// instead of one aggregated row per gain set.
     #[arg(long)]
     per_plant: bool,
+    /// Also the metrics of each run, computed where the fitness is: mrse, rms_tau, peak_tau,
+    /// tv_tau (the chattering index) and max_e (one row per plant with an uncertainty set).
+    #[arg(long)]
+    metrics: bool,
 }
 
 /// Prints `ks,beta1,alpha2,mrse` (eq. 10) for every gain set given, one CSV row each (per
@@ -52,13 +56,20 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
     let aggregate = ensemble.aggregate;
     let mut ev = make_evaluator(&a.backend, ensemble)?;
     let alpha1 = cfg.controller.alpha1;
-    let out = if a.per_plant {
+    // The column of the fitness: the MRSE, or the weighted cost of `[cost]`.
+    let what = if cfg.cost.is_mrse() { "mrse" } else { "cost" };
+    let out = if a.metrics {
+        let metrics = ev.evaluate_metrics(&gains)?;
+        let costs: Option<Vec<f64>> =
+            (!cfg.cost.is_mrse()).then(|| metrics.iter().map(|x| cfg.cost.of(x)).collect());
+        report::evaluate::metrics_csv(&gains, alpha1, m, &metrics, costs.as_deref())
+    } else if a.per_plant {
         let each = ev.evaluate_each(&gains)?;
-        report::evaluate::per_plant_csv(&gains, alpha1, m, &each)
+        report::evaluate::per_plant_csv(&gains, alpha1, m, what, &each)
     } else {
         // Nominal: the MRSE; robust: the aggregate over the M plants, named by its rule.
         let fitness = ev.evaluate(&gains)?;
-        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), &fitness)
+        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), what, &fitness)
     };
     print_stdout(&out)
 }

@@ -9,6 +9,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::rise::Gains;
+use crate::report::evaluate::metrics_line;
 use crate::report::simulate::trajectory_csv;
 use crate::report::{num, print_stdout};
 use crate::sim::{simulate_recorded, ClosedLoop};
@@ -57,9 +58,12 @@ pub fn exec(a: SimulateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let cl = closed_loop(&cfg, a.plant)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let (samples, mrse) = simulate_recorded(&cl, &a.gains);
+    let (samples, metrics) = simulate_recorded(&cl, &a.gains);
     let csv = trajectory_csv(&samples);
-    eprintln!("rise-pso: mrse = {}", num(mrse));
+    eprintln!("rise-pso: mrse = {}", num(metrics.mrse));
+    if !cl.is_paper_loop() {
+        eprintln!("rise-pso: {}", metrics_line(&metrics));
+    }
     match out_dir {
         Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
         None => print_stdout(&csv),

@@ -5,9 +5,10 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::eval::{gain_major, Ensemble, Evaluator};
+use crate::model::cost::Metrics;
 use crate::model::real::LANES;
 use crate::model::rise::Gains;
-use crate::sim::{simulate_group, ClosedLoop, GROUP};
+use crate::sim::{simulate_group_into, ClosedLoop, Outputs, GROUP};
 
 /// The f64 reference backend: [`simulate_group`] on groups of up to [`GROUP`] gain sets,
 /// spread over a thread pool of its own. Its results are the same bits whatever the thread
@@ -55,13 +56,33 @@ impl Evaluator for CpuEvaluator {
         &self.ensemble
     }
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
+        Ok(self.each(gains, 0.0, |f| Outputs {
+            fitness: Some(f),
+            metrics: None,
+        }))
+    }
+    fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>> {
+        Ok(self.each(gains, Metrics::DIVERGED, |m| Outputs {
+            fitness: None,
+            metrics: Some(m),
+        }))
+    }
+}
+
+impl CpuEvaluator {
+    /// One result per gain set and plant, gain-major: each plant's gain sets in groups of up
+    /// to GROUP, small enough that every thread gets one, integrated plant-major.
+    fn each<T: Copy + Send + Sync>(
+        &self,
+        gains: &[Gains],
+        fill: T,
+        outputs: impl Fn(&mut [T]) -> Outputs + Sync,
+    ) -> Vec<T> {
         let (p, m) = (gains.len(), self.ensemble.plants());
         if p == 0 {
-            return Ok(Vec::new());
+            return Vec::new();
         }
-        // Plant-major while integrating: each plant's gain sets in groups of up to GROUP, small
-        // enough that every thread gets one.
-        let mut by_plant = vec![0.0; p * m];
+        let mut by_plant = vec![fill; p * m];
         let threads = self.pool.current_num_threads();
         let chunk = p
             .div_ceil(threads.div_ceil(m))
@@ -75,13 +96,13 @@ impl Evaluator for CpuEvaluator {
                 .for_each(|(o, cl)| {
                     o.par_chunks_mut(chunk)
                         .zip(gains.par_chunks(chunk))
-                        .for_each(|(o, g)| simulate_group(cl, g, o, None));
+                        .for_each(|(o, g)| simulate_group_into(cl, g, outputs(o), None));
                 });
         });
         if m == 1 {
-            return Ok(by_plant);
+            return by_plant;
         }
-        Ok(gain_major(&by_plant, p, m))
+        gain_major(&by_plant, p, m)
     }
 }
 

@@ -9,6 +9,7 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::error::{Error, Result};
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::uncertainty::Aggregate;
 use crate::sim::ClosedLoop;
@@ -50,9 +51,10 @@ impl Ensemble {
                 || s.desired != a.desired
                 || s.divergence_bound != a.divergence_bound
                 || cl.controller != *c
+                || cl.cost != first.cost
             {
                 return Err(Error::config(format!(
-                    "plant {k} differs from plant 0 in the controller, step, horizon, desired trajectory or divergence bound"
+                    "plant {k} differs from plant 0 in the controller, cost, step, horizon, desired trajectory or divergence bound"
                 )));
             }
         }
@@ -87,16 +89,17 @@ impl Ensemble {
 }
 
 /// Entry g·M + m from a plant-major batch (entry m·P + g), the order the backends integrate in.
-pub(crate) fn gain_major(by_plant: &[f64], gains: usize, plants: usize) -> Vec<f64> {
+pub(crate) fn gain_major<T: Copy>(by_plant: &[T], gains: usize, plants: usize) -> Vec<T> {
     (0..gains * plants)
         .map(|k| by_plant[(k % plants) * gains + k / plants])
         .collect()
 }
 
-/// Evaluates the fitness (MRSE, eq. 10) of many gain sets at once.
+/// Evaluates the fitness (MRSE, eq. 10, or the `[cost]`'s weighted sum) of many gain sets at
+/// once.
 ///
 /// One entry per gain set, in input order; a diverged run is `f64::INFINITY`, never NaN. On an
-/// ensemble of M plants the fitness is the ensemble's aggregate of the M MRSEs. An evaluator can
+/// ensemble of M plants the fitness is the ensemble's aggregate of the M costs. An evaluator can
 /// move to another thread (the Python binding runs it with the GIL released).
 pub trait Evaluator: Send {
     /// A short description of the backend, e.g. `cpu (2 threads)`.
@@ -121,6 +124,9 @@ pub trait Evaluator: Send {
     /// The MRSE of every gain set on every plant, gain-major: entry g·M + m is gain set g on
     /// plant m.
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>>;
+    /// The metrics (`model::cost`) of every gain set on every plant, gain-major like
+    /// [`Evaluator::evaluate_each`], computed where the fitness is (on the device for the GPU).
+    fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>>;
     /// The fitness of every gain set.
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let each = self.evaluate_each(gains)?;

@@ -25,6 +25,45 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// sgn with sgn(0) = 0.
     fn sgn(self) -> Self;
+    /// The value clamped to [−limit, limit] (NaN stays NaN): the torque a limited joint
+    /// receives.
+    fn clamp_abs(self, limit: Self) -> Self;
+    /// |x|.
+    fn abs(self) -> Self;
+    /// The larger of the two (the first if either is NaN).
+    fn max_of(self, o: Self) -> Self;
+    /// This rate of ν, or 0 where τ is clamped and the rate would push it further into the
+    /// limit (τ > L and rate > 0, or τ < −L and rate < 0): conditional anti-windup.
+    fn unless_winding(self, tau: Self, limit: Self) -> Self;
+}
+
+#[inline(always)]
+fn clamp_abs(x: f64, l: f64) -> f64 {
+    if x > l {
+        l
+    } else if x < -l {
+        -l
+    } else {
+        x
+    }
+}
+
+#[inline(always)]
+fn max_of(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+#[inline(always)]
+fn unless_winding(rate: f64, tau: f64, l: f64) -> f64 {
+    if (tau > l && rate > 0.0) || (tau < -l && rate < 0.0) {
+        0.0
+    } else {
+        rate
+    }
 }
 
 const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
@@ -110,6 +149,22 @@ impl Real for f64 {
         } else {
             0.0
         }
+    }
+    #[inline(always)]
+    fn clamp_abs(self, limit: Self) -> Self {
+        clamp_abs(self, limit)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max_of(self, o: Self) -> Self {
+        max_of(self, o)
+    }
+    #[inline(always)]
+    fn unless_winding(self, tau: Self, limit: Self) -> Self {
+        unless_winding(self, tau, limit)
     }
 }
 
@@ -197,6 +252,26 @@ impl Real for Lanes {
     fn sgn(self) -> Self {
         self.map(<f64 as Real>::sgn)
     }
+    #[inline(always)]
+    fn clamp_abs(self, limit: Self) -> Self {
+        self.zip(limit, clamp_abs)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline(always)]
+    fn max_of(self, o: Self) -> Self {
+        self.zip(o, max_of)
+    }
+    #[inline(always)]
+    fn unless_winding(self, tau: Self, limit: Self) -> Self {
+        let mut r = [0.0; LANES];
+        for l in 0..LANES {
+            r[l] = unless_winding(self.0[l], tau.0[l], limit.0[l]);
+        }
+        Lanes(r)
+    }
 }
 
 /// A number that counts the floating-point operations done on it (`sin_cos` as
@@ -260,6 +335,18 @@ pub mod counting {
         }
         fn sgn(self) -> Self {
             Counted(self.0.sgn())
+        }
+        fn clamp_abs(self, limit: Self) -> Self {
+            Counted(clamp_abs(self.0, limit.0))
+        }
+        fn abs(self) -> Self {
+            Counted(self.0.abs())
+        }
+        fn max_of(self, o: Self) -> Self {
+            Counted(max_of(self.0, o.0))
+        }
+        fn unless_winding(self, tau: Self, limit: Self) -> Self {
+            Counted(unless_winding(self.0, tau.0, limit.0))
         }
     }
 }

@@ -112,28 +112,93 @@ impl FromStr for Gains {
     }
 }
 
-/// Controller settings that are not tuned: α1 = a·I. The paper never gives `a`.
+/// Controller settings that are not tuned: α1 = a·I (the paper never gives `a`), and how the
+/// controller meets a real arm: torque limits, anti-windup, a sample period.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerParams {
     /// The scalar a of α1 = a·I (eq. 6).
     pub alpha1: f64,
+    /// Per-joint torque limits L [N m]: the arm receives clamp(τ, −L, L). Absent: no limit
+    /// (the paper's). ν integrates as in eq. (8) regardless, unless `anti_windup` says
+    /// otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_limit: Option<[f64; 3]>,
+    /// What ν does while a joint's torque is clamped.
+    #[serde(skip_serializing_if = "AntiWindup::is_none")]
+    pub anti_windup: AntiWindup,
+    /// Sample period Ts \[s\] of a zero-order-hold controller, a whole multiple of dt. Absent:
+    /// the law is evaluated continuously, at every RK4 stage (the paper's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_period: Option<f64>,
+}
+
+/// What ν does on a joint whose torque is clamped by `torque_limit`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AntiWindup {
+    /// ν integrates as in eq. (8) whatever the limit does.
+    #[default]
+    None,
+    /// Conditional integration: on a clamped joint, ν̇_j is held at 0 while it would push τ_j
+    /// further into the limit (same sign as τ_j).
+    Conditional,
+}
+
+impl AntiWindup {
+    fn is_none(&self) -> bool {
+        *self == AntiWindup::None
+    }
 }
 
 impl Default for ControllerParams {
     fn default() -> Self {
-        ControllerParams { alpha1: 5.0 }
+        ControllerParams {
+            alpha1: 5.0,
+            torque_limit: None,
+            anti_windup: AntiWindup::None,
+            sample_period: None,
+        }
     }
 }
 
 impl ControllerParams {
-    /// Refuses an α1 scalar that is not a finite number > 0 (eq. 6 needs α1 positive).
+    /// The paper's controller with α1 = `alpha1`·I.
+    pub fn with_alpha1(alpha1: f64) -> Self {
+        ControllerParams {
+            alpha1,
+            ..ControllerParams::default()
+        }
+    }
+
+    /// Refuses an α1 scalar that is not a finite number > 0 (eq. 6 needs α1 positive), torque
+    /// limits that are not finite numbers > 0, anti-windup without limits, and a sample period
+    /// that is not a finite number > 0 (that it is a multiple of dt within the horizon is the
+    /// closed loop's check).
     pub fn validate(&self) -> Result<()> {
         if !self.alpha1.is_finite() || self.alpha1 <= 0.0 {
             return Err(Error::config(format!(
                 "alpha1 must be a finite number > 0, got {}",
                 self.alpha1
             )));
+        }
+        if let Some(l) = self.torque_limit {
+            if let Some(v) = l.iter().find(|v| !v.is_finite() || **v <= 0.0) {
+                return Err(Error::config(format!(
+                    "torque_limit: every limit must be a finite number > 0 N m, got {v}"
+                )));
+            }
+        } else if self.anti_windup != AntiWindup::None {
+            return Err(Error::config(
+                "anti_windup needs torque_limit: without limits nothing is clamped",
+            ));
+        }
+        if let Some(ts) = self.sample_period {
+            if !ts.is_finite() || ts <= 0.0 {
+                return Err(Error::config(format!(
+                    "sample_period must be a finite number > 0 s, got {ts}"
+                )));
+            }
         }
         Ok(())
     }

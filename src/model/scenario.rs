@@ -13,6 +13,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::noise::Noise;
 
 /// One sinusoid per joint: `amplitude[j] · sin(frequency[j] · t + phase[j])`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -182,6 +183,9 @@ pub struct Scenario {
     /// stops being finite. A bound well inside f32's range makes the verdict the same in f32 and
     /// f64.
     pub divergence_bound: f64,
+    /// Gaussian noise on what a sampled controller measures (absent: exact measurements).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<Noise>,
 }
 
 impl Default for Scenario {
@@ -194,6 +198,7 @@ impl Default for Scenario {
             desired: Sinusoids::paper_trajectory(),
             disturbance: Sinusoids::paper_disturbance(),
             divergence_bound: 1e6,
+            noise: None,
         }
     }
 }

@@ -399,7 +399,12 @@ impl Uncertainty {
                 } else {
                     format!("sampled plant {}", k - nominal - listed + 1)
                 };
-                p.apply(robot, scenario, &what)
+                let (r, mut s) = p.apply(robot, scenario, &what)?;
+                // Each plant its own noise realization (stream k of the seed).
+                if let Some(n) = s.noise.as_mut() {
+                    n.stream = k as u64;
+                }
+                Ok((r, s))
             })
             .collect()
     }

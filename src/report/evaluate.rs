@@ -1,6 +1,7 @@
-//! `evaluate`: the MRSE of gain sets as CSV.
+//! `evaluate`: the MRSE (or cost, or metrics) of gain sets as CSV.
 
 use super::num;
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::uncertainty::Aggregate;
 
@@ -34,15 +35,21 @@ impl Rows {
     }
 }
 
-/// One row per gain set: its fitness, the MRSE on the nominal arm or, with an uncertainty
-/// set, the `aggregate` over its plants (a column named by the rule). `alpha1` is the
-/// controller's, for gain sets without their own.
-pub fn csv(gains: &[Gains], alpha1: f64, aggregate: Option<Aggregate>, fitness: &[f64]) -> String {
+/// One row per gain set: its fitness, the MRSE (`what` = "mrse", or "cost" under `[cost]`
+/// weights) on the nominal arm or, with an uncertainty set, the `aggregate` over its plants (a
+/// column named by the rule). `alpha1` is the controller's, for gain sets without their own.
+pub fn csv(
+    gains: &[Gains],
+    alpha1: f64,
+    aggregate: Option<Aggregate>,
+    what: &str,
+    fitness: &[f64],
+) -> String {
     let rows = Rows::new(gains, alpha1);
     let mut out = rows.header();
     match aggregate {
-        Some(aggregate) => out.push_str(&format!("{aggregate}_mrse\n")),
-        None => out.push_str("mrse\n"),
+        Some(aggregate) => out.push_str(&format!("{aggregate}_{what}\n")),
+        None => out.push_str(&format!("{what}\n")),
     }
     for (g, f) in gains.iter().zip(fitness) {
         out.push_str(&format!("{}{}\n", rows.row(g), num(*f)));
@@ -52,14 +59,69 @@ pub fn csv(gains: &[Gains], alpha1: f64, aggregate: Option<Aggregate>, fitness: 
 
 /// One row per gain set and plant (column `plant`, 0-based); `each` holds gain set i on plant
 /// k at i·plants + k.
-pub fn per_plant_csv(gains: &[Gains], alpha1: f64, plants: usize, each: &[f64]) -> String {
+pub fn per_plant_csv(
+    gains: &[Gains],
+    alpha1: f64,
+    plants: usize,
+    what: &str,
+    each: &[f64],
+) -> String {
     let rows = Rows::new(gains, alpha1);
     let mut out = rows.header();
-    out.push_str("plant,mrse\n");
+    out.push_str(&format!("plant,{what}\n"));
     for (g, costs) in gains.iter().zip(each.chunks_exact(plants)) {
         for (k, c) in costs.iter().enumerate() {
             out.push_str(&format!("{}{k},{}\n", rows.row(g), num(*c)));
         }
     }
     out
+}
+
+/// One row per gain set (and plant, with `plants` > 1: column `plant`, 0-based): its cost
+/// when `costs` are given, then every metric (`model::cost`); `metrics` holds gain set i on
+/// plant k at i·plants + k.
+pub fn metrics_csv(
+    gains: &[Gains],
+    alpha1: f64,
+    plants: usize,
+    metrics: &[Metrics],
+    costs: Option<&[f64]>,
+) -> String {
+    let rows = Rows::new(gains, alpha1);
+    let mut out = rows.header();
+    if plants > 1 {
+        out.push_str("plant,");
+    }
+    if costs.is_some() {
+        out.push_str("cost,");
+    }
+    out.push_str(&Metrics::NAMES.join(","));
+    out.push('\n');
+    for (i, g) in gains.iter().enumerate() {
+        for k in 0..plants {
+            out.push_str(&rows.row(g));
+            if plants > 1 {
+                out.push_str(&format!("{k},"));
+            }
+            if let Some(c) = costs {
+                out.push_str(&format!("{},", num(c[i * plants + k])));
+            }
+            let v = metrics[i * plants + k].values().map(num);
+            out.push_str(&v.join(","));
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The metrics of one run on one line, with their units.
+pub fn metrics_line(m: &Metrics) -> String {
+    format!(
+        "mrse = {} rad, rms_tau = {} N m, peak_tau = {} N m, tv_tau = {} N m/s, max_e = {} rad",
+        num(m.mrse),
+        num(m.rms_tau),
+        num(m.peak_tau),
+        num(m.tv_tau),
+        num(m.max_e)
+    )
 }

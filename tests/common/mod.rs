@@ -4,6 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rise_pso::Gains;
+
 pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rise-pso"))
 }
@@ -143,4 +147,26 @@ pub fn evaluate_reference(name: &str, backend: &[&str]) -> (Reference, Vec<Evalu
         });
     }
     (r, out)
+}
+
+/// n gain sets: 3/4 uniform in the paper's box, 1/4 in its diverging corner.
+pub fn random_gains(seed: u64, n: usize) -> Vec<Gains> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            if i % 4 == 3 {
+                Gains::new(
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(25.0..30.0),
+                )
+            } else {
+                Gains::new(
+                    rng.random_range(0.0..30.0),
+                    rng.random_range(0.0..30.0),
+                    rng.random_range(0.0..30.0),
+                )
+            }
+        })
+        .collect()
 }

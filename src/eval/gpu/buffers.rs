@@ -9,9 +9,73 @@ use wgpu::util::DeviceExt;
 use super::context::{one_line, GpuContext};
 use super::{tables, GpuEvaluator, Precision};
 use crate::error::{Error, Result};
+use crate::eval::Ensemble;
 
-/// Reals per gain set in the state buffer: eight vec4.
-pub(super) const STATE_REALS: u64 = 32;
+/// Reals per closed loop in the state buffer: eight vec4 for the paper's kernel, nine for the
+/// real arm's (`ARM_FIELDS` in shaders/arm.wgsl).
+pub(super) fn state_reals(arm: bool) -> u64 {
+    if arm {
+        36
+    } else {
+        32
+    }
+}
+
+/// Reals per closed loop in the fitness buffer after the fitness itself: the real-arm
+/// kernel's five metrics.
+pub(super) const METRICS: u64 = 5;
+
+/// Bindings 8, 9 and 10 of the real-arm kernel: `ArmParams`, `ArmCounts` (written per chunk)
+/// and the noise table.
+pub(super) struct ArmFixed {
+    pub(super) params: wgpu::Buffer,
+    pub(super) counts: wgpu::Buffer,
+    pub(super) noise: wgpu::Buffer,
+    /// Noise records per plant.
+    pub(super) noise_samples: u64,
+}
+
+impl ArmFixed {
+    pub(super) fn new(ctx: &GpuContext, p: Precision, ensemble: &Ensemble) -> Result<ArmFixed> {
+        let noise = tables::noise_table(ensemble);
+        let bytes = noise.len() as u64 * p.bytes();
+        if bytes > ctx.limits.max_storage_buffer_binding_size {
+            return Err(Error::config(format!(
+                "the sensor-noise realization ({} samples on {} plants, {bytes} bytes) is more than this adapter binds at once; shorten the horizon, lengthen the sample period or use fewer plants",
+                tables::noise_samples(ensemble),
+                ensemble.plants()
+            )));
+        }
+        ctx.scoped("allocating GPU buffers", || {
+            let init = |label, contents: &[u8], usage| {
+                ctx.device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(label),
+                        contents,
+                        usage,
+                    })
+            };
+            let params = init(
+                "arm",
+                &p.pack(&tables::arm_params(ensemble)),
+                wgpu::BufferUsages::UNIFORM,
+            );
+            let noise = init("noise", &p.pack(&noise), wgpu::BufferUsages::STORAGE);
+            let counts = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("arm_counts"),
+                size: 16,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ArmFixed {
+                params,
+                counts,
+                noise,
+                noise_samples: tables::noise_samples(ensemble),
+            }
+        })
+    }
+}
 
 /// Bindings 0, 1, 3, 6 and 7 of the closed-loop kernel, made once per evaluator.
 pub(super) struct Fixed {
@@ -25,6 +89,8 @@ pub(super) struct Fixed {
     pub(super) plants: wgpu::Buffer,
     /// The τ_nom table.
     pub(super) tau_nom: wgpu::Buffer,
+    /// The real-arm kernel's own bindings.
+    pub(super) arm: Option<ArmFixed>,
 }
 
 impl Fixed {
@@ -77,6 +143,7 @@ impl Fixed {
                 table,
                 plants,
                 tau_nom,
+                arm: None,
             }
         })
     }
@@ -116,17 +183,20 @@ impl GpuEvaluator {
         };
         let loops = n64 * self.ensemble.plants() as u64;
         let fixed = &self.fixed;
+        // The real-arm kernel writes its metrics after the fitness.
+        let per_loop = if fixed.arm.is_some() { 1 + METRICS } else { 1 };
+        let state_reals = state_reals(fixed.arm.is_some());
         let buffers = ctx.scoped("allocating GPU buffers", || {
             let gains = storage("gains", n64 * 4 * p.bytes());
-            let state = storage("state", loops * STATE_REALS * p.bytes());
-            let fitness = storage("fitness", loops * p.bytes());
+            let state = storage("state", loops * state_reals * p.bytes());
+            let fitness = storage("fitness", loops * per_loop * p.bytes());
             let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
-                size: loops * p.bytes(),
+                size: loops * per_loop * p.bytes(),
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
-            let entries = [
+            let mut entries = vec![
                 &fixed.params,
                 &fixed.segment,
                 &gains,
@@ -136,6 +206,9 @@ impl GpuEvaluator {
                 &fixed.plants,
                 &fixed.tau_nom,
             ];
+            if let Some(a) = &fixed.arm {
+                entries.extend([&a.params, &a.counts, &a.noise]);
+            }
             let entries: Vec<wgpu::BindGroupEntry> = entries
                 .iter()
                 .enumerate()

@@ -14,6 +14,8 @@ const LANES1: &str = include_str!("../../../shaders/lanes1.wgsl");
 const LANES2: &str = include_str!("../../../shaders/lanes2.wgsl");
 /// The closed-loop kernel, after a prelude and a lane file.
 pub(super) const CLOSED_LOOP: &str = include_str!("../../../shaders/closed_loop.wgsl");
+/// The real-arm kernel, after the closed-loop kernel whose functions it uses.
+pub(super) const ARM: &str = include_str!("../../../shaders/arm.wgsl");
 /// The `sin_cos` check kernel, after a prelude and lanes1.
 pub(super) const SIN_COS_CHECK: &str = include_str!("../../../shaders/sin_cos_check.wgsl");
 

@@ -2,11 +2,12 @@
 //! chunks that fit the adapter's limits, a horizon in dispatches of bounded work: encoding,
 //! submitting, and the fitness back.
 
-use super::buffers::{read_back, STATE_REALS};
+use super::buffers::{read_back, METRICS};
 use super::context::GpuContext;
 use super::{GpuEvaluator, Precision};
 use crate::error::{Error, Result};
 use crate::eval::gain_major;
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 
 /// `wg` invocations per workgroup, if the adapter allows it.
@@ -42,11 +43,12 @@ pub(super) fn chunk_capacity(
     ctx: &GpuContext,
     p: Precision,
     m: usize,
+    state_reals: u64,
     wg: u32,
     loops_per_invocation: u32,
     max_chunk: Option<usize>,
 ) -> Result<usize> {
-    let stride = STATE_REALS * p.bytes() * m as u64;
+    let stride = state_reals * p.bytes() * m as u64;
     let by_binding = ctx.limits.max_storage_buffer_binding_size / stride;
     let by_buffer = ctx.limits.max_buffer_size / stride;
     let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64
@@ -65,8 +67,14 @@ pub(super) fn chunk_capacity(
 }
 
 impl GpuEvaluator {
-    /// Gain sets `gains` on every plant; appends their costs to `out`, gain-major.
-    pub(super) fn evaluate_chunk(&mut self, gains: &[Gains], out: &mut Vec<f64>) -> Result<()> {
+    /// Gain sets `gains` on every plant; appends their costs to `out`, and with `metrics`
+    /// (the real-arm kernel) their metrics to it, gain-major.
+    pub(super) fn evaluate_chunk(
+        &mut self,
+        gains: &[Gains],
+        out: &mut Vec<f64>,
+        metrics: Option<&mut Vec<Metrics>>,
+    ) -> Result<()> {
         let count = gains.len();
         let m = self.ensemble.plants();
         let loops = count * m;
@@ -87,6 +95,19 @@ impl GpuEvaluator {
             return Err(Error::device("buffers missing"));
         };
         self.ctx.queue.write_buffer(&b.gains, 0, &p.pack(&flat));
+        if let Some(a) = &self.fixed.arm {
+            let sample_steps = self.ensemble.first().sample_steps().unwrap_or(1);
+            let counts: [u32; 4] = [sample_steps as u32, a.noise_samples as u32, loops as u32, 0];
+            self.ctx
+                .queue
+                .write_buffer(&a.counts, 0, bytemuck::cast_slice(&counts));
+        }
+        // What comes back: the fitness, and the metrics after it when asked.
+        let reals = if metrics.is_some() {
+            loops as u64 * (1 + METRICS)
+        } else {
+            loops as u64
+        };
 
         let n = self.ensemble.steps();
         let per_dispatch = (self.opts.work_per_dispatch / loops as u64).clamp(1, self.table_steps);
@@ -130,7 +151,7 @@ impl GpuEvaluator {
                 pass.dispatch_workgroups(groups_per_plant * m as u32, 1, 1);
             }
             if last {
-                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, loops as u64 * p.bytes());
+                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, reals * p.bytes());
             }
             self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
             step0 += steps;
@@ -138,13 +159,9 @@ impl GpuEvaluator {
         let Some(b) = self.buffers.as_ref() else {
             return Err(Error::device("buffers missing"));
         };
-        let bytes = read_back(
-            &self.ctx,
-            &b.staging,
-            loops as u64 * p.bytes(),
-            self.opts.timeout,
-        )?;
-        let by_plant: Vec<f64> = p
+        let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
+        // −1 (or anything not a finite number ≥ 0) marks a diverged run.
+        let values: Vec<f64> = p
             .unpack(&bytes)
             .into_iter()
             .map(|v| {
@@ -155,8 +172,23 @@ impl GpuEvaluator {
                 }
             })
             .collect();
+        let (by_plant, rest) = values.split_at(loops);
         // The shader writes plant-major (m·count + g); the seam is gain-major.
-        out.extend(gain_major(&by_plant, count, m));
+        out.extend(gain_major(by_plant, count, m));
+        if let Some(metrics) = metrics {
+            let by_plant: Vec<Metrics> = rest
+                .chunks_exact(METRICS as usize)
+                .map(|v| {
+                    let m = Metrics::from_values([v[0], v[1], v[2], v[3], v[4]]);
+                    if m.finite() {
+                        m
+                    } else {
+                        Metrics::DIVERGED
+                    }
+                })
+                .collect();
+            metrics.extend(gain_major(&by_plant, count, m));
+        }
         Ok(())
     }
 }

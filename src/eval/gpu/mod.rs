@@ -33,6 +33,7 @@ pub use context::GpuContext;
 
 use crate::error::{Error, Result};
 use crate::eval::{Ensemble, Evaluator};
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::sim::ClosedLoop;
 
@@ -129,7 +130,9 @@ impl Default for GpuOptions {
     }
 }
 
-/// The closed loops of a batch, in WGSL.
+/// The closed loops of a batch, in WGSL: the paper's kernel (`closed_loop`), or the real arm's
+/// (`closed_loop_arm`, which also computes the metrics) when a torque limit, a sample period
+/// or a `[cost]` other than the MRSE is set.
 pub struct GpuEvaluator {
     ctx: Arc<GpuContext>,
     ensemble: Ensemble,
@@ -147,6 +150,11 @@ pub struct GpuEvaluator {
     loops_per_invocation: u32,
     /// What a chunk needs; grown on demand.
     buffers: Option<buffers::Buffers>,
+    /// Whether the pipeline is the real arm's kernel.
+    arm: bool,
+    /// The real-arm kernel on the same plants, for the metrics of a paper closed loop (made on
+    /// first use).
+    metrics_twin: Option<Box<GpuEvaluator>>,
 }
 
 impl GpuEvaluator {
@@ -164,6 +172,17 @@ impl GpuEvaluator {
 
     /// The same on a shared context (`opts.adapter` is then the context's business).
     pub fn on(ctx: Arc<GpuContext>, ensemble: Ensemble, opts: GpuOptions) -> Result<GpuEvaluator> {
+        let arm = !ensemble.first().is_paper_loop();
+        GpuEvaluator::build(ctx, ensemble, opts, arm)
+    }
+
+    /// With the paper's kernel, or with the real arm's (`arm`, which any closed loop may run).
+    fn build(
+        ctx: Arc<GpuContext>,
+        ensemble: Ensemble,
+        opts: GpuOptions,
+        arm: bool,
+    ) -> Result<GpuEvaluator> {
         let p = opts.precision;
         if p == Precision::F64 && !ctx.f64 {
             return Err(Error::device(format!(
@@ -174,21 +193,52 @@ impl GpuEvaluator {
         // The kernel's shape, and the pipeline compiled for it.
         let wg = dispatch::workgroup_size(&ctx, opts.workgroup_size)?;
         let loops_per_invocation = dispatch::loops_per_invocation(&ctx, opts.loops_per_invocation)?;
-        let (pipeline, bgl) = ctx.pipeline(
-            p,
-            &[context::lanes(loops_per_invocation), context::CLOSED_LOOP],
-            "closed_loop",
-            &[("WORKGROUP_SIZE", f64::from(wg))],
-        )?;
+        let lanes = context::lanes(loops_per_invocation);
+        let (pipeline, bgl) = if arm {
+            let c = &ensemble.first().controller;
+            let flag = |b: bool| f64::from(u8::from(b));
+            ctx.pipeline(
+                p,
+                &[lanes, context::CLOSED_LOOP, context::ARM],
+                "closed_loop_arm",
+                &[
+                    ("WORKGROUP_SIZE", f64::from(wg)),
+                    ("LIMITED", flag(c.torque_limit.is_some())),
+                    (
+                        "ANTI_WINDUP",
+                        flag(c.anti_windup == crate::model::rise::AntiWindup::Conditional),
+                    ),
+                    ("SAMPLED", flag(c.sample_period.is_some())),
+                    ("NOISY", flag(ensemble.first().noise.is_some())),
+                ],
+            )?
+        } else {
+            ctx.pipeline(
+                p,
+                &[lanes, context::CLOSED_LOOP],
+                "closed_loop",
+                &[("WORKGROUP_SIZE", f64::from(wg))],
+            )?
+        };
         // What the shader reads once, and the steps the tables hold.
         let m = ensemble.plants();
         let params = tables::params(&ensemble, p);
         let plant_params = tables::plant_params(&ensemble);
         let table_steps = tables::table_steps(&ensemble, p, &ctx.limits, opts.max_table_steps)?;
-        let fixed = buffers::Fixed::new(&ctx, p, &params, &plant_params, table_steps, m)?;
+        let mut fixed = buffers::Fixed::new(&ctx, p, &params, &plant_params, table_steps, m)?;
+        if arm {
+            fixed.arm = Some(buffers::ArmFixed::new(&ctx, p, &ensemble)?);
+        }
         // Gain sets per chunk.
-        let chunk_cap =
-            dispatch::chunk_capacity(&ctx, p, m, wg, loops_per_invocation, opts.max_chunk)?;
+        let chunk_cap = dispatch::chunk_capacity(
+            &ctx,
+            p,
+            m,
+            buffers::state_reals(arm),
+            wg,
+            loops_per_invocation,
+            opts.max_chunk,
+        )?;
         let mut ev = GpuEvaluator {
             ctx,
             ensemble,
@@ -201,6 +251,8 @@ impl GpuEvaluator {
             chunk_cap,
             loops_per_invocation,
             buffers: None,
+            arm,
+            metrics_twin: None,
         };
         ev.fill_table(0)?;
         Ok(ev)
@@ -259,8 +311,32 @@ impl Evaluator for GpuEvaluator {
         let mut out = Vec::with_capacity(gains.len() * self.ensemble.plants());
         let cap = self.chunk_cap;
         for chunk in gains.chunks(cap) {
-            self.evaluate_chunk(chunk, &mut out)?;
+            self.evaluate_chunk(chunk, &mut out, None)?;
         }
         Ok(out)
+    }
+    fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>> {
+        if !self.arm {
+            if self.metrics_twin.is_none() {
+                let twin = GpuEvaluator::build(
+                    self.ctx.clone(),
+                    self.ensemble.clone(),
+                    self.opts.clone(),
+                    true,
+                )?;
+                self.metrics_twin = Some(Box::new(twin));
+            }
+            if let Some(twin) = self.metrics_twin.as_mut() {
+                return twin.evaluate_metrics(gains);
+            }
+        }
+        let n = gains.len() * self.ensemble.plants();
+        let mut fitness = Vec::with_capacity(n);
+        let mut metrics = Vec::with_capacity(n);
+        let cap = self.chunk_cap;
+        for chunk in gains.chunks(cap) {
+            self.evaluate_chunk(chunk, &mut fitness, Some(&mut metrics))?;
+        }
+        Ok(metrics)
     }
 }

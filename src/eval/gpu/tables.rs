@@ -106,6 +106,48 @@ pub(super) fn plant_params(ensemble: &Ensemble) -> Vec<f64> {
     plant_params
 }
 
+/// The real arm's `ArmParams` (see `shaders/arm.wgsl`): the torque limits (0 where there are
+/// none: unused), the sample period, the cost's weights and 1/T.
+pub(super) fn arm_params(ensemble: &Ensemble) -> [f64; 8] {
+    let cl = ensemble.first();
+    let l = cl.controller.torque_limit.unwrap_or([0.0; 3]);
+    let c = &cl.cost;
+    [
+        l[0],
+        l[1],
+        l[2],
+        cl.controller.sample_period.unwrap_or(0.0),
+        c.mrse,
+        c.rms_tau,
+        c.tv_tau,
+        1.0 / cl.scenario.horizon,
+    ]
+}
+
+/// Noise records per plant: one per controller sample, N/(Ts/dt) + 1 (none without noise).
+pub(super) fn noise_samples(ensemble: &Ensemble) -> u64 {
+    ensemble
+        .first()
+        .noise
+        .as_ref()
+        .map_or(0, |n| n.len() as u64)
+}
+
+/// The noise table (see `shaders/arm.wgsl`): per plant and controller sample, (n_q, 0) and
+/// (n_q̇, 0); two zero records when no plant has noise (the binding must hold something).
+pub(super) fn noise_table(ensemble: &Ensemble) -> Vec<f64> {
+    let mut v = Vec::new();
+    for cl in &ensemble.loops {
+        for n in cl.noise.iter().flat_map(|n| n.iter()) {
+            v.extend_from_slice(&[n[0], n[1], n[2], 0.0, n[3], n[4], n[5], 0.0]);
+        }
+    }
+    if v.is_empty() {
+        v.resize(8, 0.0);
+    }
+    v
+}
+
 /// Steps the tables hold. The τ_nom table holds every plant over the same steps as the
 /// reference table: fewer steps (more refills) when there are many plants.
 pub(super) fn table_steps(
@@ -202,7 +244,8 @@ fn records(ensemble: &Ensemble, step0: u64, table_steps: u64) -> (Vec<f64>, Vec<
     }
     debug_assert_eq!(v.len(), records * RECORD * 4);
     // Per plant: τ_nom(t_n + h/2) − τ_nom(t_n) and τ_nom(t_n+1) − τ_nom(t_n), with
-    // τ_nom(t_n+1) in their w and the third vec4's x.
+    // τ_nom(t_n+1) in their w and the third vec4's x, and τ_nom(t_n) in its y, z, w (which
+    // the real-arm kernel reads for the torque limits).
     let per_plant: Vec<Vec<f64>> = ensemble
         .loops
         .par_iter()
@@ -218,7 +261,8 @@ fn records(ensemble: &Ensemble, step0: u64, table_steps: u64) -> (Vec<f64>, Vec<
                 ];
                 w.extend_from_slice(&[dh[0], dh[1], dh[2], next[0]]);
                 w.extend_from_slice(&[d1[0], d1[1], d1[2], next[1]]);
-                w.extend_from_slice(&[next[2], 0.0, 0.0, 0.0]);
+                let now = node[k];
+                w.extend_from_slice(&[next[2], now[0], now[1], now[2]]);
             }
             w
         })
