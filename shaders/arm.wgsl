@@ -40,25 +40,24 @@ override NOISY: bool = false;
 // Where this invocation's plant's noise records start.
 var<private> noise_base: u32;
 
-// The deviation of the torque the arm receives, τ = τ_nom + dev clamped to [−L, L]: the
-// deviation itself where nothing clamps, so f32 keeps its digits.
-fn clamp_dev(dev: lane, tau_nom: real, l: real) -> lane {
-    let tau = tau_nom + dev;
+// The deviation of the torque the arm receives, τ = τ_nom + dev (`tau`) clamped to [−L, L]:
+// the deviation itself where nothing clamps, so f32 keeps its digits.
+fn clamp_dev(dev: lane, tau: lane, tau_nom: real, l: real) -> lane {
     return select(select(dev, lane(l - tau_nom), tau > lane(l)), lane(-l - tau_nom),
                   tau < lane(-l));
 }
 
-fn applied_dev(dev: J3, tau_nom: vec3<real>) -> J3 {
+fn applied_dev(dev: J3, tau: J3, tau_nom: vec3<real>) -> J3 {
     let l = arm.limit_ts;
-    return J3(clamp_dev(dev.x, tau_nom.x, l.x), clamp_dev(dev.y, tau_nom.y, l.y),
-              clamp_dev(dev.z, tau_nom.z, l.z));
+    return J3(clamp_dev(dev.x, tau.x, tau_nom.x, l.x), clamp_dev(dev.y, tau.y, tau_nom.y, l.y),
+              clamp_dev(dev.z, tau.z, tau_nom.z, l.z));
 }
 
 // Conditional anti-windup: ν̇_j held at 0 where τ_j (unclamped, absolute) is past its limit
-// and ν̇_j pushes further (Real::unless_winding).
+// and ν̇_j pushes further, |τ_j| > L_j and τ_j ν̇_j > 0 (Real::unless_winding).
 fn unless_winding(rate: lane, tau: lane, l: real) -> lane {
     let z = lane(ZERO);
-    return select(rate, z, ((tau > lane(l)) & (rate > z)) | ((tau < lane(-l)) & (rate < z)));
+    return select(rate, z, (abs(tau) > lane(l)) & (tau * rate > z));
 }
 
 fn unless_winding3(rate: J3, tau: J3) -> J3 {
@@ -78,10 +77,11 @@ fn arm_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
         tau = torque(law, e2, x.mu);
         nu = nu_dot(law, e2);
         if (LIMITED) {
+            let absolute = ref_add(tau_nom, tau);
             if (ANTI_WINDUP) {
-                nu = unless_winding3(nu, ref_add(tau_nom, tau));
+                nu = unless_winding3(nu, absolute);
             }
-            tau = applied_dev(tau, tau_nom);
+            tau = applied_dev(tau, absolute, tau_nom);
         }
     }
     let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, qd_ddot, tau);
@@ -131,10 +131,11 @@ fn sample_at(law: RiseLaw, e1: J3, e1_dot: J3, mu: Acc, tau_nom: vec3<real>, k: 
     var rate = nu_dot(law, e2);
     var held = dev;
     if (LIMITED) {
+        let absolute = ref_add(tau_nom, dev);
         if (ANTI_WINDUP) {
-            rate = unless_winding3(rate, ref_add(tau_nom, dev));
+            rate = unless_winding3(rate, absolute);
         }
-        held = applied_dev(dev, tau_nom);
+        held = applied_dev(dev, absolute, tau_nom);
     }
     return Sampled(held, accumulate(mu, scale(lane(arm.limit_ts.w), rate)));
 }
@@ -282,7 +283,7 @@ fn arm_advance(law: RiseLaw, a: ArmLoop, r: StepReference, tau_nom0: vec3<real>,
     if (!SAMPLED) {
         dev = torque(law, add(e1_dot.x, scale(law.alpha1, e1.x)), mu.x);
         if (LIMITED) {
-            dev = applied_dev(dev, r.tau_nom1);
+            dev = applied_dev(dev, ref_add(r.tau_nom1, dev), r.tau_nom1);
         }
     }
     let tau = ref_add(r.tau_nom1, dev);

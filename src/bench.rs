@@ -3,9 +3,12 @@
 
 use serde::Serialize;
 
+use crate::config::Config;
 use crate::error::Result;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Ensemble, Evaluator};
+use crate::model::noise::Noise;
+use crate::model::rise::AntiWindup;
 use crate::model::rise::Gains;
 use crate::pso::{self, PsoSettings};
 
@@ -89,4 +92,78 @@ pub fn check(
         }
     }
     Ok(c)
+}
+
+/// The real-arm variants `bench --real-arm` times against the paper's closed loop `base`:
+/// its name and configuration, and whether the metrics are computed (the real-arm kernel
+/// with every feature off).
+pub fn real_arm_variants(base: &Config) -> Vec<(&'static str, Config, bool)> {
+    let with = |f: &dyn Fn(&mut Config)| {
+        let mut c = base.clone();
+        f(&mut c);
+        c
+    };
+    let limit = |c: &mut Config| c.controller.torque_limit = Some([50.0; 3]);
+    let sampled = |c: &mut Config| c.controller.sample_period = Some(c.scenario.dt);
+    let noise = |c: &mut Config| {
+        c.scenario.noise = Some(Noise {
+            q: [1e-3; 3],
+            qdot: [1e-2; 3],
+            seed: 1,
+            stream: 0,
+        })
+    };
+    vec![
+        ("paper", base.clone(), false),
+        ("metrics", base.clone(), true),
+        ("torque limit", with(&limit), false),
+        (
+            "limit + anti-windup",
+            with(&|c| {
+                limit(c);
+                c.controller.anti_windup = AntiWindup::Conditional;
+            }),
+            false,
+        ),
+        ("sampled (Ts = dt)", with(&sampled), false),
+        (
+            "sampled + noise",
+            with(&|c| {
+                sampled(c);
+                noise(c);
+            }),
+            false,
+        ),
+        (
+            "all, tv_tau in the cost",
+            with(&|c| {
+                limit(c);
+                c.controller.anti_windup = AntiWindup::Conditional;
+                sampled(c);
+                noise(c);
+                c.cost.tv_tau = 1e-4;
+            }),
+            false,
+        ),
+    ]
+}
+
+/// [`time_batches`] of the fitness, or (`metrics`) of the metrics.
+pub fn time_variant(
+    ev: &mut dyn Evaluator,
+    gains: &[Gains],
+    metrics: bool,
+) -> Result<(f64, usize)> {
+    if !metrics {
+        let (t, f) = time_batches(ev, gains, 1)?;
+        return Ok((t, f.iter().filter(|m| m.is_infinite()).count()));
+    }
+    ev.prepare(gains.len())?;
+    ev.evaluate_metrics(&gains[..gains.len().min(64)])?;
+    let t0 = std::time::Instant::now();
+    let m = ev.evaluate_metrics(gains)?;
+    Ok((
+        t0.elapsed().as_secs_f64(),
+        m.iter().filter(|m| !m.finite()).count(),
+    ))
 }

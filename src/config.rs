@@ -96,6 +96,12 @@ impl Config {
             out.push_str(line);
             out.push('\n');
         }
+        if self.controller.torque_limit.is_none()
+            && self.controller.sample_period.is_none()
+            && self.cost.is_mrse()
+        {
+            out.push_str(REAL_ARM_EXAMPLE);
+        }
         if self.uncertainty.is_none() {
             out.push_str(UNCERTAINTY_EXAMPLE);
         }
@@ -143,6 +149,22 @@ const UNCERTAINTY_EXAMPLE: &str = "
 # q0_offset = 0.05            # half-width [rad]; also qdot0_offset [rad/s]
 ";
 
+/// What `to_commented_toml` says about the optional real-arm keys.
+const REAL_ARM_EXAMPLE: &str = "
+# Optional: a real arm (see \"Tuning for a real arm\" in the README). In [controller]:
+# torque_limit = [50.0, 50.0, 50.0]  # |tau_j| <= L_j [N m] (absent: unlimited)
+# anti_windup = \"conditional\"      # hold nu_j at 0 while tau_j is clamped and nu_j pushes further
+# sample_period = 0.001             # zero-order-hold controller at Ts [s], a multiple of dt
+# [scenario.noise]                  # needs sample_period: noise on what the controller measures
+# q = [1e-3, 1e-3, 1e-3]            # standard deviation per joint [rad]
+# qdot = [1e-2, 1e-2, 1e-2]         # [rad/s]
+# seed = 1
+# [cost]                            # fitness = mrse MRSE + rms_tau rms_tau + tv_tau tv_tau
+# mrse = 1.0
+# rms_tau = 0.0                     # weight of the RMS torque [1/(N m)]
+# tv_tau = 0.0                      # weight of the torque's total variation per second
+";
+
 /// The comment `to_commented_toml` puts above a section or key.
 fn comment(key: &str) -> Option<&'static str> {
     Some(match key {
@@ -167,6 +189,17 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
         "controller" => "The RISE controller (eqs. 5-8).",
         "controller.alpha1" => "a in alpha1 = a I (eq. 6); the paper does not give it.",
+        "controller.torque_limit" => "Per-joint torque limits L [N m]: the arm receives clamp(tau, -L, L).",
+        "controller.anti_windup" => "\"none\" (nu integrates as in eq. 8) or \"conditional\" (nu_j held while clamped and pushing further).",
+        "controller.sample_period" => "Zero-order-hold controller: sample period Ts [s], a whole multiple of dt.",
+        "scenario.noise" => "Gaussian noise on what the sampled controller measures (not on the MRSE).",
+        "scenario.noise.q" => "Standard deviation per joint of the measured q [rad].",
+        "scenario.noise.qdot" => "Standard deviation per joint of the measured qdot [rad/s].",
+        "scenario.noise.seed" => "Seed of the realization (plant k of an uncertainty set: stream k).",
+        "cost" => "fitness = mrse MRSE + rms_tau rms_tau + tv_tau tv_tau (the paper's: the MRSE alone).",
+        "cost.mrse" => "Weight of the MRSE (eq. 10).",
+        "cost.rms_tau" => "Weight of the RMS torque [N m].",
+        "cost.tv_tau" => "Weight of tv_tau, the torque's total variation per second [N m/s] (chattering).",
         "pso" => "Particle swarm optimization (Table 2). Optional keys: inertia_end = W (inertia falls\n# linearly to W by the last iteration), stall_iterations = N (stop after N iterations without\n# improvement beyond stall_tolerance).",
         "pso.particles" => "Population size.",
         "pso.iterations" => "Iterations; the first evaluates the initial swarm.",
@@ -204,6 +237,32 @@ mod tests {
             .filter(|w| !w[1].starts_with('#') && w[1].contains(" = ") && w[0].starts_with('#'))
             .count();
         assert_eq!(keys, commented, "{text}");
+    }
+
+    #[test]
+    fn real_arm_example_parses_when_uncommented() {
+        let body: String = REAL_ARM_EXAMPLE
+            .lines()
+            .filter(|l| l.starts_with("# ") && l.contains(" = ") || l.starts_with("# ["))
+            .map(|l| format!("{}\n", l.trim_start_matches("# ")))
+            .collect();
+        let c = Config::parse(&format!("[controller]\n{body}")).unwrap();
+        assert_eq!(c.controller.torque_limit, Some([50.0; 3]));
+        assert_eq!(c.controller.sample_period, Some(0.001));
+        assert!(c.scenario.noise.is_some());
+        assert!(c.closed_loop().is_ok());
+        // A configuration with them prints them, each with its comment, and loads back.
+        let text = c.to_commented_toml().unwrap();
+        assert_eq!(Config::parse(&text).unwrap(), c);
+        for key in [
+            "torque_limit",
+            "anti_windup",
+            "sample_period",
+            "[scenario.noise]",
+        ] {
+            let at = text.lines().position(|l| l.starts_with(key)).unwrap();
+            assert!(text.lines().nth(at - 1).unwrap().starts_with('#'), "{key}");
+        }
     }
 
     #[test]

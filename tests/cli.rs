@@ -193,6 +193,13 @@ fn paper_is_deterministic_and_no_worse_than_the_papers_gains() {
     ]);
     assert!(a.status.success(), "{}", stderr(&a));
     assert_eq!(a.stdout, b.stdout, "same seed, different bytes");
+    // Table 3 byte for byte as cf139ba (before the real-arm features) printed it: every
+    // feature off must leave the paper's arithmetic, and so its bits, as they were.
+    let golden = std::fs::read(common::data("paper-seed7-cpu.json")).unwrap();
+    assert!(
+        a.stdout == golden,
+        "paper --seed 7 --format json --backend cpu changed (see tests/data/paper-seed7-cpu.json)"
+    );
     let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
     assert_eq!(v["seed"], 7);
     assert_eq!(v["backend"], "cpu");

@@ -4,10 +4,12 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, ScenarioArgs};
 use super::make_evaluator;
-use crate::bench::{bench_gains, check, time_batches};
+use crate::bench::{bench_gains, check, real_arm_variants, time_batches, time_variant};
+use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::model::rise::Gains;
 use crate::model::scenario::{Start, MAX_STEPS};
-use crate::report::bench::BenchReport;
+use crate::report::bench::{BenchReport, RealArmTiming};
 use crate::report::{self, json_line, print_stdout};
 
 /// The flags of `rise-pso bench`.
@@ -32,6 +34,11 @@ pub struct BenchArgs {
     /// Also compare a sample of 64 gain sets with the CPU reference.
     #[arg(long)]
     check: bool,
+    /// Also time the real arm's features against the paper's closed loop in the same run
+    /// (metrics, torque limit, anti-windup, sampled control at Ts = dt, sensor noise, all),
+    /// interleaved --repeat times; the fastest of each is reported.
+    #[arg(long)]
+    real_arm: bool,
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
 }
@@ -77,6 +84,11 @@ pub fn exec(a: BenchArgs) -> Result<()> {
     } else {
         None
     };
+    let real_arm = if a.real_arm {
+        Some(time_real_arm(&a, &cfg, &gains)?)
+    } else {
+        None
+    };
     let rep = BenchReport {
         backend: ev.backend(),
         adapter: ev.device(),
@@ -92,9 +104,41 @@ pub fn exec(a: BenchArgs) -> Result<()> {
         particle_steps_per_second: a.particles as f64 * plants as f64 * a.steps as f64 / best,
         diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
         check,
+        real_arm,
     };
     match a.format {
         Format::Json => print_stdout(&json_line(&rep)?),
         Format::Text => print_stdout(&report::bench::text(&rep)),
     }
+}
+
+/// Every variant of [`real_arm_variants`] on the same gain sets, `--repeat` rounds, each round
+/// timing every variant once; the fastest of each, and its ratio to the paper's.
+fn time_real_arm(a: &BenchArgs, cfg: &Config, gains: &[Gains]) -> Result<Vec<RealArmTiming>> {
+    let variants = real_arm_variants(cfg);
+    let mut evs = Vec::new();
+    for (_, c, _) in &variants {
+        evs.push(make_evaluator(&a.backend, c.ensemble()?)?);
+    }
+    let mut best = vec![(f64::INFINITY, 0); variants.len()];
+    for _ in 0..a.repeat {
+        for (k, ((_, _, metrics), ev)) in variants.iter().zip(evs.iter_mut()).enumerate() {
+            let (t, diverged) = time_variant(ev.as_mut(), gains, *metrics)?;
+            if t < best[k].0 {
+                best[k] = (t, diverged);
+            }
+        }
+    }
+    let loops = gains.len() as f64 * cfg.ensemble()?.plants() as f64 * a.steps as f64;
+    Ok(variants
+        .iter()
+        .zip(&best)
+        .map(|((name, _, _), &(t, diverged))| RealArmTiming {
+            variant: name,
+            seconds: t,
+            particle_steps_per_second: loops / t,
+            relative: best[0].0 / t,
+            diverged,
+        })
+        .collect())
 }

@@ -104,6 +104,11 @@ pub fn run(
         let s = study_point(&ctx, &cfg, dir.as_deref())?;
         summaries.push((labels, s));
     }
+    // The whole sweep (not a shard of it): each point's best tuning, tracking against
+    // chattering.
+    if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
+        report::study::write_tradeoff(dir, &Studied::points(&summaries))?;
+    }
     Ok(Studied::Sweep(summaries))
 }
 
@@ -292,7 +297,7 @@ fn shard_from(arg: Option<&str>) -> Result<Shard> {
 
 /// Parses `--sweep KEY=V1,V2,…` axes.
 fn parse_sweeps(specs: &[String]) -> Result<Vec<(String, Vec<String>)>> {
-    const KEYS: [&str; 7] = [
+    const KEYS: [&str; 11] = [
         "alpha1",
         "start",
         "horizon",
@@ -300,6 +305,10 @@ fn parse_sweeps(specs: &[String]) -> Result<Vec<(String, Vec<String>)>> {
         "particles",
         "iterations",
         "vmax",
+        "torque_limit",
+        "sample_period",
+        "rms_tau",
+        "tv_tau",
     ];
     let mut axes: Vec<(String, Vec<String>)> = Vec::new();
     for spec in specs {
@@ -340,6 +349,11 @@ fn apply_sweep(cfg: &mut Config, key: &str, value: &str) -> Result<()> {
         "particles" => cfg.pso.particles = count()?,
         "iterations" => cfg.pso.iterations = count()?,
         "start" => cfg.scenario.start = value.parse().map_err(|m: String| Error::config(m))?,
+        // The same limit on every joint.
+        "torque_limit" => cfg.controller.torque_limit = Some([float()?; 3]),
+        "sample_period" => cfg.controller.sample_period = Some(float()?),
+        "rms_tau" => cfg.cost.rms_tau = float()?,
+        "tv_tau" => cfg.cost.tv_tau = float()?,
         _ => return Err(bad("a sweepable key")),
     }
     Ok(())

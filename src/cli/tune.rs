@@ -7,6 +7,7 @@ use super::{make_evaluator, progress};
 use crate::config::Config;
 use crate::error::Result;
 use crate::eval::{f64_reference, Ensemble, Evaluator};
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::pso::{self, PsoResult};
 use crate::report::tune::TuneReport;
@@ -39,6 +40,9 @@ pub struct Tuned {
     pub result: PsoResult,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
     pub best_cost_f64: Option<f64>,
+    /// The best gains' metrics on each plant (`model::cost`), computed by the evaluator; None
+    /// when every evaluation diverged.
+    pub metrics: Option<Vec<Metrics>>,
     /// The evaluator's backend (`cpu`, `gpu`), precision and device, and how it describes
     /// itself.
     pub backend: &'static str,
@@ -82,11 +86,17 @@ pub fn run(
         .as_mut()
         .map(|r| r.evaluate(std::slice::from_ref(&g)).map(|c| c[0]))
         .transpose()?;
+    let metrics = if r.best_cost.is_finite() {
+        Some(ev.evaluate_metrics(std::slice::from_ref(&g))?)
+    } else {
+        None
+    };
     Ok(Tuned {
         seed: a.pso.seed,
         gains: g,
         result: r,
         best_cost_f64,
+        metrics,
         backend: ev.backend(),
         precision: ev.precision(),
         device: ev.device(),
@@ -110,6 +120,7 @@ impl Tuned {
             alpha2: g.alpha2,
             best_cost: r.best_cost,
             best_cost_f64: self.best_cost_f64,
+            metrics: self.metrics.as_deref(),
             evaluations: r.evaluations,
             stop: r.stop,
             history: &r.history,
@@ -135,6 +146,7 @@ impl Tuned {
             &self.gains,
             &self.result,
             self.best_cost_f64,
+            self.metrics.as_deref(),
         )
     }
 }

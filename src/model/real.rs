@@ -33,18 +33,19 @@ pub trait Real:
     /// The larger of the two (the first if either is NaN).
     fn max_of(self, o: Self) -> Self;
     /// This rate of ν, or 0 where τ is clamped and the rate would push it further into the
-    /// limit (τ > L and rate > 0, or τ < −L and rate < 0): conditional anti-windup.
+    /// limit (|τ| > L and τ·rate > 0: τ > L and rate > 0, or τ < −L and rate < 0):
+    /// conditional anti-windup.
     fn unless_winding(self, tau: Self, limit: Self) -> Self;
 }
 
+// Written as selects without short-circuits, so that the lane loops vectorize.
 #[inline(always)]
 fn clamp_abs(x: f64, l: f64) -> f64 {
-    if x > l {
-        l
-    } else if x < -l {
+    let y = if x > l { l } else { x };
+    if x < -l {
         -l
     } else {
-        x
+        y
     }
 }
 
@@ -59,7 +60,8 @@ fn max_of(a: f64, b: f64) -> f64 {
 
 #[inline(always)]
 fn unless_winding(rate: f64, tau: f64, l: f64) -> f64 {
-    if (tau > l && rate > 0.0) || (tau < -l && rate < 0.0) {
+    let hold = (tau.abs() > l) & (tau * rate > 0.0);
+    if hold {
         0.0
     } else {
         rate

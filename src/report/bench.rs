@@ -38,6 +38,24 @@ pub struct BenchReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     /// With `--check`: the comparison of a sample with the CPU reference.
     pub check: Option<BenchCheck>,
+    /// With `--real-arm`: each real-arm variant's throughput, measured in the same run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub real_arm: Option<Vec<RealArmTiming>>,
+}
+
+/// One variant of `bench --real-arm`.
+#[derive(Serialize)]
+pub struct RealArmTiming {
+    /// What is on.
+    pub variant: &'static str,
+    /// The fastest batch \[s\].
+    pub seconds: f64,
+    /// Its particle-steps per second.
+    pub particle_steps_per_second: f64,
+    /// Its throughput over the paper's closed loop's (1 = as fast; 0.9 = 10 % dearer).
+    pub relative: f64,
+    /// Runs that diverged (they stop early, so they cost less).
+    pub diverged: usize,
 }
 
 /// One line, and one more for the check when there is one.
@@ -54,6 +72,18 @@ pub fn text(rep: &BenchReport) -> String {
             "check against the cpu reference: {} sampled, {} compared, largest relative difference {:.3e}, {} verdict mismatches\n",
             c.sampled, c.compared, c.max_rel_diff, c.verdict_mismatches
         ));
+    }
+    if let Some(v) = &rep.real_arm {
+        s.push_str(&format!(
+            "{:<26} {:>10} {:>18} {:>9} {:>9}\n",
+            "real arm", "seconds", "particle-steps/s", "vs paper", "diverged"
+        ));
+        for t in v {
+            s.push_str(&format!(
+                "{:<26} {:>10.4} {:>18.4e} {:>9.3} {:>9}\n",
+                t.variant, t.seconds, t.particle_steps_per_second, t.relative, t.diverged
+            ));
+        }
     }
     s
 }

@@ -367,3 +367,65 @@ pub fn fig_heldout_cdf(stem: &Path, title: &str, series: &[CdfSeries]) -> Result
             .map_err(|e| fail("the held-out figure", e))?;
     })
 }
+
+/// One point of the trade-off figure.
+pub struct TradeoffPoint {
+    /// Its label, drawn beside the marker.
+    pub label: String,
+    /// MRSE \[rad\].
+    pub mrse: f64,
+    /// tv_tau [N m/s].
+    pub tv_tau: f64,
+}
+
+/// MRSE against tv_tau (the chattering index), both on log scales, one labelled marker per
+/// point (a sweep's best gains per grid point).
+pub fn fig_tradeoff(stem: &Path, title: &str, points: &[TradeoffPoint]) -> Result<()> {
+    let what = "the trade-off figure";
+    let ok: Vec<&TradeoffPoint> = points
+        .iter()
+        .filter(|p| p.mrse.is_finite() && p.mrse > 0.0 && p.tv_tau.is_finite() && p.tv_tau > 0.0)
+        .collect();
+    let (x0, x1) = log_range(ok.iter().map(|p| p.tv_tau));
+    let (y0, y1) = log_range(ok.iter().map(|p| p.mrse));
+    // Room on the right for the labels.
+    let x1 = x1 + 0.25 * (x1 - x0).max(0.1);
+    render!(stem, SIZE, what, |root| {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 24))
+            .margin(16)
+            .margin_right(30)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| fail(what, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("tv_tau: total variation of the torque per second [N m/s] (log scale)")
+            .y_desc("MRSE [rad] (log scale)")
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 20))
+            .x_label_formatter(&|x| format!("{:.1e}", 10f64.powf(*x)))
+            .y_label_formatter(&|y| format!("{:.1e}", 10f64.powf(*y)))
+            .draw()
+            .map_err(|e| fail(what, e))?;
+        let xy: Vec<(f64, f64)> = ok
+            .iter()
+            .map(|p| (p.tv_tau.log10(), p.mrse.log10()))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(
+                xy.clone(),
+                COLORS[0].mix(0.4).stroke_width(2),
+            ))
+            .map_err(|e| fail(what, e))?;
+        chart
+            .draw_series(xy.iter().map(|&c| Circle::new(c, 7, COLORS[0].filled())))
+            .map_err(|e| fail(what, e))?;
+        chart
+            .draw_series(ok.iter().zip(&xy).map(|(p, &(x, y))| {
+                Text::new(p.label.clone(), (x, y), ("sans-serif", 17).into_font())
+            }))
+            .map_err(|e| fail(what, e))?;
+    })
+}

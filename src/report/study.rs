@@ -11,7 +11,8 @@ use super::{json_line, num};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
-use crate::study::Summary;
+use crate::model::cost::Metrics;
+use crate::study::{RunResult, Summary};
 
 /// `DIR/study.json`: what produced a study's runs.
 #[derive(Serialize)]
@@ -160,6 +161,55 @@ pub fn sweep_text(summaries: &[(&[(String, String)], Summary)]) -> String {
         ));
     }
     t
+}
+
+/// The run with the lowest final cost and its metrics on plant 0, if any run did not diverge.
+fn best_metrics(s: &Summary) -> Option<(&RunResult, &Metrics)> {
+    s.results
+        .iter()
+        .filter(|r| r.best_cost.is_finite())
+        .min_by(|a, b| a.best_cost.total_cmp(&b.best_cost))
+        .and_then(|r| r.metrics.as_ref().and_then(|m| m.first()).map(|m| (r, m)))
+}
+
+/// A sweep's trade-off: per grid point, the metrics of its best run's gains on plant 0, as
+/// `tradeoff.csv` and `fig-tradeoff` (MRSE against tv_tau, the chattering index).
+pub fn write_tradeoff(dir: &Path, summaries: &[(&[(String, String)], Summary)]) -> Result<()> {
+    let mut csv = String::from("point,run,ks,beta1,alpha2,cost,");
+    csv.push_str(&Metrics::NAMES.join(","));
+    csv.push('\n');
+    let mut points = Vec::new();
+    for (l, s) in summaries {
+        let name = point_dir_name(l);
+        let Some((r, m)) = best_metrics(s) else {
+            csv.push_str(&format!("{name},,,,,inf,inf,inf,inf,inf,inf\n"));
+            continue;
+        };
+        csv.push_str(&format!(
+            "{name},{},{},{},{},{},{}\n",
+            r.run,
+            num(r.best[0]),
+            num(r.best[1]),
+            num(r.best[2]),
+            num(r.best_cost),
+            m.values().map(num).join(",")
+        ));
+        points.push(figures::TradeoffPoint {
+            label: l
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join(" "),
+            mrse: m.mrse,
+            tv_tau: m.tv_tau,
+        });
+    }
+    write_atomic(&dir.join("tradeoff.csv"), csv.as_bytes())?;
+    figures::fig_tradeoff(
+        &dir.join("fig-tradeoff"),
+        "Tracking against chattering: each sweep point's best gains",
+        &points,
+    )
 }
 
 /// summary.json, the per-iteration CSV and Fig. 3 with the 10–90 % band.

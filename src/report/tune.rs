@@ -2,9 +2,11 @@
 
 use serde::Serialize;
 
+use super::evaluate::metrics_line;
 use super::{alpha1_label, f64_check_line, num};
 use crate::config::Config;
 use crate::eval::Ensemble;
+use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
 use crate::pso::{PsoResult, StopReason};
@@ -31,6 +33,10 @@ pub struct TuneReport<'a> {
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub best_cost_f64: Option<f64>,
+    /// The best gains' metrics on each plant (`model::cost`; absent when every evaluation
+    /// diverged).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub metrics: Option<&'a [Metrics]>,
     /// Gain sets evaluated: particles × iterations run.
     pub evaluations: usize,
     /// Why the run stopped.
@@ -58,15 +64,17 @@ pub fn text(
     g: &Gains,
     r: &PsoResult,
     best_cost_f64: Option<f64>,
+    metrics: Option<&[Metrics]>,
 ) -> String {
+    let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
     let cost = if cfg.uncertainty.is_some() {
         format!(
-            "{} MRSE over {} plants",
+            "{} {what} over {} plants",
             ensemble.aggregate,
             ensemble.plants()
         )
     } else {
-        "MRSE".to_string()
+        what.to_string()
     };
     let mut s = format!(
         "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
@@ -77,6 +85,11 @@ pub fn text(
     );
     if let Some(c) = best_cost_f64 {
         s.push_str(&f64_check_line(r.best_cost, c));
+    }
+    // The real arm's metrics (the paper's loop keeps its report as it was).
+    if let Some(m) = metrics.filter(|_| !ensemble.first().is_paper_loop()) {
+        let plant = if m.len() > 1 { " on plant 0" } else { "" };
+        s.push_str(&format!("best gains{plant}: {}\n", metrics_line(&m[0])));
     }
     s.push_str("history (best cost after each iteration):\n");
     for (k, h) in r.history.iter().enumerate() {

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::{f64_reference, Evaluator};
+use crate::model::cost::Metrics;
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
 mod shards;
@@ -44,6 +45,10 @@ pub struct RunResult {
         with = "opt_inf_as_null"
     )]
     pub best_cost_f64: Option<f64>,
+    /// The metrics of the best gains on each plant (`model::cost`), computed by the study's
+    /// evaluator; absent when every evaluation diverged, and in runs written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metrics: Option<Vec<Metrics>>,
 }
 
 /// serde for an `f64` that may be +∞: `null` in JSON.
@@ -147,11 +152,18 @@ pub fn run_waves(
         }
         let results: Vec<_> = swarms.into_iter().map(|s| s.into_result()).collect();
         let bests: Vec<f64> = results.iter().flat_map(|r| r.best.clone()).collect();
+        let best_gains = positions_to_gains(&bests, dim);
         let f64_costs = reference
             .as_mut()
-            .map(|r| r.evaluate(&positions_to_gains(&bests, dim)))
+            .map(|r| r.evaluate(&best_gains))
             .transpose()?;
+        let m = evaluator.ensemble().plants();
+        let metrics = evaluator.evaluate_metrics(&best_gains)?;
         for (k, (&(run, seed), r)) in wave.iter().zip(results).enumerate() {
+            let metrics = r
+                .best_cost
+                .is_finite()
+                .then(|| metrics[k * m..(k + 1) * m].to_vec());
             done(&RunResult {
                 run,
                 seed,
@@ -160,6 +172,7 @@ pub fn run_waves(
                 best_cost: r.best_cost,
                 history: r.history,
                 best_cost_f64: f64_costs.as_ref().map(|c| c[k]),
+                metrics,
             })?;
         }
     }
@@ -416,6 +429,7 @@ mod tests {
                     best_cost: i as f64,
                     history: vec![i as f64],
                     best_cost_f64: None,
+                    metrics: None,
                 },
             )
             .unwrap();
@@ -460,6 +474,7 @@ mod tests {
             best_cost: *h.last().unwrap(),
             history: h,
             best_cost_f64: None,
+            metrics: None,
         };
         let s = summarize(vec![
             run(1, vec![4.0, 2.0, 2.0]),
@@ -494,6 +509,7 @@ mod tests {
             best_cost: 0.5,
             history: vec![0.5],
             best_cost_f64: c,
+            metrics: None,
         };
         for c in [None, Some(0.25), Some(f64::INFINITY)] {
             let line = serde_json::to_string(&r(c)).unwrap();
