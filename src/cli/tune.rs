@@ -10,7 +10,7 @@ use crate::eval::{f64_reference, Ensemble, Evaluator};
 use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::pso::{self, PsoResult};
-use crate::report::tune::TuneReport;
+use crate::report::tune::{BestChecks, TuneReport};
 use crate::report::{self, json_line, print_stdout};
 
 // Public fields, so that the Python binding builds the same flags; each documents itself as
@@ -145,8 +145,10 @@ impl Tuned {
             &self.ensemble,
             &self.gains,
             &self.result,
-            self.best_cost_f64,
-            self.metrics.as_deref(),
+            &BestChecks {
+                best_cost_f64: self.best_cost_f64,
+                metrics: self.metrics.as_deref(),
+            },
         )
     }
 }

@@ -53,6 +53,16 @@ pub struct TuneReport<'a> {
     pub settings: &'a Config,
 }
 
+/// What is known of the best gains beyond their cost: their cost on the f64 reference (with
+/// an f32 backend) and their metrics on each plant.
+#[derive(Clone, Copy)]
+pub struct BestChecks<'a> {
+    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
+    pub best_cost_f64: Option<f64>,
+    /// The best gains' metrics on each plant.
+    pub metrics: Option<&'a [Metrics]>,
+}
+
 /// `tune`'s text: the setup (`backend` as the evaluator describes itself), the best gains `g`
 /// and cost of `r` (a fitness over `ensemble`), the f64 reference's cost of `g` when there is
 /// one, and the history.
@@ -63,9 +73,12 @@ pub fn text(
     ensemble: &Ensemble,
     g: &Gains,
     r: &PsoResult,
-    best_cost_f64: Option<f64>,
-    metrics: Option<&[Metrics]>,
+    best: &BestChecks,
 ) -> String {
+    let BestChecks {
+        best_cost_f64,
+        metrics,
+    } = *best;
     let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
     let cost = if cfg.uncertainty.is_some() {
         format!(
