@@ -44,8 +44,11 @@ class Evaluator:
         """Fitness of each row of `gains` (P, 3) or (P, 4) (alpha1 4th): shape (P,), inf = diverged."""
     def evaluate_each(self, gains: GainsLike) -> npt.NDArray[np.float64]:
         """MRSE of each gain set on each plant: shape (P, M), inf = diverged."""
+    def metrics(self, gains: GainsLike) -> Dict[str, npt.NDArray[np.float64]]:
+        """mrse, rms_tau, peak_tau, tv_tau, max_e of each gain set on each plant: (P, M) each."""
     def simulate(self, gains: GainsLike, plant: Optional[int] = None) -> Dict[str, Any]:
-        """One run, recorded: arrays t (N+1,), q, q_d, e1, tau (N+1, 3), and the float mrse."""
+        """One run, recorded: arrays t (N+1,), q, q_d, e1, tau (N+1, 3), and the floats mrse,
+        rms_tau, peak_tau, tv_tau, max_e."""
     @property
     def backend(self) -> str:
         """"cpu" or "gpu"."""

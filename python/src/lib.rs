@@ -222,8 +222,29 @@ impl PyEvaluator {
         Ok(PyArray1::from_vec(py, each).reshape([p, m])?.into_any())
     }
 
+    /// The metrics of every gain set on every plant, computed where the fitness is (on the
+    /// device for the GPU): a dict of arrays of shape (P, M), `mrse`, `rms_tau`, `peak_tau`,
+    /// `tv_tau`, `max_e` (+inf where a run diverged).
+    fn metrics<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let g = gains_from(py, gains, false)?;
+        let p = g.len();
+        let all = self.run(py, |ev| ev.evaluate_metrics(&g))?;
+        let m = self.plants;
+        let d = PyDict::new(py);
+        for (k, name) in Metrics::NAMES.iter().enumerate() {
+            let v: Vec<f64> = all.iter().map(|x| x.values()[k]).collect();
+            d.set_item(*name, PyArray1::from_vec(py, v).reshape([p, m])?)?;
+        }
+        Ok(d)
+    }
+
     /// One gain set's closed loop, sample by sample, on the CPU in f64 (as `rise-pso
-    /// simulate`): a dict of arrays `t` (N+1,), `q`, `q_d`, `e1`, `tau` (N+1, 3), and `mrse`.
+    /// simulate`): a dict of arrays `t` (N+1,), `q`, `q_d`, `e1`, `tau` (N+1, 3, the torque
+    /// the arm receives), and the floats `mrse`, `rms_tau`, `peak_tau`, `tv_tau`, `max_e`.
     ///
     /// gains: (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
     /// plant: simulate plant K (0-based) of the uncertainty set instead of the nominal arm.

@@ -146,3 +146,15 @@ def test_gpu_refusals():
 def test_errors_keep_the_evaluator_usable(ev):
     refused(ValueError, ev.evaluate, [[np.nan, 1, 1]])
     assert ev.evaluate([[1, 1, 1]]).shape == (1,)
+
+
+@pytest.mark.parametrize("cfg", [
+    {"controller": {"torque_limit": [50.0, 0.0, 50.0]}},
+    {"controller": {"sample_period": 0.0015}},
+    {"scenario": {"noise": {"q": [1e-3, 1e-3, 1e-3]}}},
+    {"cost": {"mrse": 0.0}},
+    {"cost": {"tv_tau": -1.0}},
+    {"controller": {"anti_windup": "conditional"}},
+])
+def test_bad_real_arm_settings_are_value_errors(cfg):
+    refused(ValueError, rise_pso.Evaluator, cfg, backend="cpu")

@@ -182,3 +182,30 @@ def test_gil_is_released_while_evaluating():
     assert box["r"].shape == (400,)
     # With the GIL held the loop above would not run at all while the engine works.
     assert ticks >= 0.3 * alone / 0.002, (ticks, alone)
+
+
+def test_metrics_equal_cli_evaluate_metrics_on_a_real_arm():
+    cfg = CONFIGS / "real-arm-1ms.toml"
+    gains = [[25.32, 16.7, 29.3], [10.0, 3.0, 5.0], [30.0, 30.0, 30.0]]
+    ev = rise_pso.Evaluator(cfg, backend="cpu", horizon=2.0)
+    m = ev.metrics(gains)
+    assert sorted(m) == ["max_e", "mrse", "peak_tau", "rms_tau", "tv_tau"]
+    rows = cli_csv("evaluate", "--config", cfg, "--horizon", "2", "--backend", "cpu", "--metrics",
+                   *[a for g in gains for a in ("--gains", ",".join(map(str, g)))])
+    for k in m:
+        assert m[k].shape == (3, 1)
+        assert m[k][:, 0].tolist() == [r[k] for r in rows], k
+    # The fitness is the MRSE here, and the torque never exceeds the 50 N m limit.
+    assert ev.evaluate(gains).tolist() == m["mrse"][:, 0].tolist()
+    assert (m["peak_tau"] <= 50.0).all()
+    tr = ev.simulate(gains[0])
+    assert abs(tr["tau"]).max() == m["peak_tau"][0, 0]
+    assert tr["tv_tau"] == m["tv_tau"][0, 0]
+
+
+def test_a_cost_with_chattering_weighs_the_metrics():
+    cfg = {"controller": {"sample_period": 0.001}, "cost": {"mrse": 1.0, "tv_tau": 1e-4}}
+    ev = rise_pso.Evaluator(cfg, backend="cpu", horizon=1.0)
+    gains = [[25.32, 16.7, 29.3], [10.0, 3.0, 5.0]]
+    m = ev.metrics(gains)
+    assert ev.evaluate(gains).tolist() == (m["mrse"] + 1e-4 * m["tv_tau"])[:, 0].tolist()

@@ -96,6 +96,18 @@ pub fn summary_text(s: &Summary) -> String {
         opt(s.worst),
         opt(s.std)
     ));
+    if let Some((r, m)) = best_metrics(s) {
+        let plant = if r.metrics.as_ref().is_some_and(|m| m.len() > 1) {
+            " on plant 0"
+        } else {
+            ""
+        };
+        t.push_str(&format!(
+            "best run {}{plant}: {}\n",
+            r.run,
+            super::evaluate::metrics_line(m)
+        ));
+    }
     if let (Some(of), Some(missing)) = (s.of, &s.missing) {
         t.push_str(&format!(
             "partial: {} of the study's {of} runs; missing {}\n",
