@@ -9,4 +9,5 @@ pub mod real;
 pub mod rise;
 pub mod robot;
 pub mod scenario;
+pub mod spline;
 pub mod uncertainty;
