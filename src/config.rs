@@ -10,6 +10,7 @@ use crate::eval::Ensemble;
 use crate::model::rise::ControllerParams;
 use crate::model::robot::RobotParams;
 use crate::model::scenario::Scenario;
+use crate::model::trajectory::with_base_dir;
 use crate::model::uncertainty::Uncertainty;
 use crate::pso::PsoSettings;
 use crate::sim::ClosedLoop;
@@ -34,13 +35,17 @@ pub struct Config {
 
 impl Config {
     /// Reads a TOML file; a missing field takes the paper's default, an unknown one is an error.
+    /// A relative `[scenario.desired]` `file` is taken from the file's folder.
     pub fn load(path: &Path) -> Result<Config> {
         let text =
             std::fs::read_to_string(path).map_err(|e| Error::io("cannot read config", path, e))?;
-        Config::parse(&text).map_err(|msg| Error::config(format!("{}: {msg}", path.display())))
+        let dir = path.parent().unwrap_or(Path::new(""));
+        with_base_dir(dir, || Config::parse(&text))
+            .map_err(|msg| Error::config(format!("{}: {msg}", path.display())))
     }
 
-    /// Parses TOML text; the error is one line, with its line number.
+    /// Parses TOML text; the error is one line, with its line number. A relative
+    /// `[scenario.desired]` `file` is taken from the current directory.
     pub fn parse(text: &str) -> std::result::Result<Config, String> {
         toml::from_str::<Config>(text).map_err(|e| {
             let msg = e.message().trim().replace('\n', " ");
@@ -56,7 +61,8 @@ impl Config {
 
     /// Parses JSON text with the TOML file's sections and keys (a section is an object): the
     /// same configuration, defaults and refusals as [`Config::parse`] of the equivalent TOML
-    /// (an unknown key is an error; JSON `null` is no TOML value and is refused too).
+    /// (an unknown key is an error; JSON `null` is no TOML value and is refused too; a relative
+    /// `[scenario.desired]` `file` is taken from the current directory).
     pub fn parse_json(text: &str) -> std::result::Result<Config, String> {
         let value: toml::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
         value
@@ -158,6 +164,11 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario.desired" => "Desired trajectory q_d,j = amplitude_j sin(frequency_j t + phase_j).",
         "scenario.disturbance" => "Disturbance tau_d,j = amplitude_j sin(frequency_j t + phase_j), in M qdd + C qd + G + tau_d = tau.",
         "scenario.desired.amplitude" | "scenario.disturbance.amplitude" => "Amplitudes ([rad] for q_d, [N m] for tau_d).",
+        // Keys the default does not print: the other forms of q_d (README, "The configuration").
+        "scenario.desired.offset" => "Added to q_d [rad] (with one sinusoid or a sum of sinusoids per joint).",
+        "scenario.desired.file" => "CSV of samples t,q1,q2,q3 [s, rad] (header t,q1,q2,q3; covering [0, T]), interpolated by a\n# not-a-knot cubic spline; relative to this file's folder; excludes every other key.",
+        "scenario.desired.t" => "Sample times [s] of a spline through q1, q2, q3 (what a file's samples are written back as).",
+        "scenario.desired.q1" | "scenario.desired.q2" | "scenario.desired.q3" => "Sampled q_d of one joint [rad] at the times t.",
         "scenario.desired.frequency" | "scenario.disturbance.frequency" => "Angular frequencies [rad/s].",
         "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
         "controller" => "The RISE controller (eqs. 5-8).",
@@ -183,6 +194,7 @@ fn comment(key: &str) -> Option<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::scenario::Desired;
 
     #[test]
     fn commented_default_loads_back_unchanged() {
@@ -257,9 +269,13 @@ mod tests {
         // And a changed key keeps its table's other defaults.
         let c = Config::parse("[scenario.desired]\nfrequency = [2.0, 2.0, 2.0]\n").unwrap();
         let paper = crate::model::scenario::Sinusoids::paper_trajectory();
-        assert_eq!(c.scenario.desired.frequency, [2.0; 3]);
-        assert_eq!(c.scenario.desired.amplitude, paper.amplitude);
-        assert_eq!(c.scenario.desired.phase, paper.phase);
+        let Desired::Sinusoids { sines, offset } = &c.scenario.desired else {
+            panic!("{:?}", c.scenario.desired)
+        };
+        assert_eq!(sines.frequency, [2.0; 3]);
+        assert_eq!(sines.amplitude, paper.amplitude);
+        assert_eq!(sines.phase, paper.phase);
+        assert_eq!(*offset, [0.0; 3]);
         let c = Config::parse("[scenario.disturbance]\namplitude = [0.0, 0.0, 0.0]\n").unwrap();
         let paper = crate::model::scenario::Sinusoids::paper_disturbance();
         assert_eq!(c.scenario.disturbance.frequency, paper.frequency);

@@ -2,7 +2,7 @@
 //!
 //! [`robot`] is the arm of Section II (Table 1, eqs. 1–3), [`rise`] the controller of
 //! Section III (eqs. 5–8), [`scenario`] the task of Section V (q_d, τ_d, initial state, horizon,
-//! step), [`uncertainty`] the perturbed plants a robust tuning is evaluated on, and [`real`] the
+//! step), [`trajectory`] and [`spline`] the forms q_d may take, [`uncertainty`] the perturbed plants a robust tuning is evaluated on, and [`real`] the
 //! number type (`f64` or SIMD lanes) the model is written in.
 
 pub mod real;
@@ -10,4 +10,5 @@ pub mod rise;
 pub mod robot;
 pub mod scenario;
 pub mod spline;
+pub mod trajectory;
 pub mod uncertainty;

@@ -1,8 +1,9 @@
 //! What the arm is asked to do (Section V): the desired trajectory q_d(t), the disturbance
 //! τ_d(t), the initial state, the horizon T and the step dt.
 //!
-//! q_d and τ_d are sums of one sinusoid per joint, `amplitude · sin(frequency · t + phase)`;
-//! the defaults are the paper's q_d = [sin t, cos t, sin(t + π/3)] and
+//! τ_d is one sinusoid per joint, `amplitude · sin(frequency · t + phase)`; so is q_d by
+//! default, which may also be a sum of sinusoids or a spline through sampled points
+//! ([`Desired`]). The defaults are the paper's q_d = [sin t, cos t, sin(t + π/3)] and
 //! τ_d = [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t].
 
 use std::f64::consts::FRAC_PI_2;
@@ -12,6 +13,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+pub use super::trajectory::Desired;
 use crate::error::{Error, Result};
 
 /// One sinusoid per joint: `amplitude[j] · sin(frequency[j] · t + phase[j])`.
@@ -66,7 +68,7 @@ impl Sinusoids {
         })
     }
 
-    fn validate(&self, name: &str) -> Result<()> {
+    pub(crate) fn validate(&self, name: &str) -> Result<()> {
         let all = self
             .amplitude
             .iter()
@@ -121,8 +123,8 @@ impl FromStr for Start {
     }
 }
 
-/// A `[scenario.desired]` or `[scenario.disturbance]` table as written: every key optional,
-/// a missing one taking the default of the table it stands in.
+/// A `[scenario.disturbance]` table as written: every key optional, a missing one taking the
+/// paper's value.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PartialSinusoids {
@@ -139,10 +141,6 @@ impl PartialSinusoids {
             phase: self.phase.unwrap_or(default.phase),
         }
     }
-}
-
-fn desired_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinusoids, D::Error> {
-    Ok(PartialSinusoids::deserialize(d)?.over(Sinusoids::paper_trajectory()))
 }
 
 fn disturbance_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinusoids, D::Error> {
@@ -171,9 +169,9 @@ pub struct Scenario {
     pub start: Start,
     /// Added to the initial state `start` chooses (zero in the paper).
     pub initial_offset: InitialOffset,
-    /// Desired trajectory q_d(t); a key missing from its table keeps the paper's value.
-    #[serde(deserialize_with = "desired_or_paper")]
-    pub desired: Sinusoids,
+    /// Desired trajectory q_d(t): one sinusoid per joint (a key missing from its table keeps
+    /// the paper's value), a sum of sinusoids per joint, or a spline through a file's points.
+    pub desired: Desired,
     /// Disturbance τ_d(t), entering as M q̈ + C q̇ + G + τ_d = τ (eq. 1); a key missing from
     /// its table keeps the paper's value.
     #[serde(deserialize_with = "disturbance_or_paper")]
@@ -191,7 +189,7 @@ impl Default for Scenario {
             dt: 1e-3,
             start: Start::Zero,
             initial_offset: InitialOffset::default(),
-            desired: Sinusoids::paper_trajectory(),
+            desired: Desired::paper(),
             disturbance: Sinusoids::paper_disturbance(),
             divergence_bound: 1e6,
         }
@@ -204,7 +202,9 @@ pub const MAX_STEPS: u64 = 1_000_000_000;
 impl Scenario {
     /// Refuses a horizon or step that is not finite and > 0, a step over the horizon, a
     /// horizon that is not a whole number of steps or more than [`MAX_STEPS`] of them, a
-    /// divergence bound outside (0, 1e30], and non-finite offsets or sinusoids.
+    /// divergence bound outside (0, 1e30], non-finite offsets or sinusoids, and a desired
+    /// trajectory that is ill-formed or (from a file) does not cover [0, T]
+    /// ([`Desired::validate`]).
     pub fn validate(&self) -> Result<()> {
         if !self.horizon.is_finite() || self.horizon <= 0.0 {
             return Err(Error::config(format!(
@@ -254,7 +254,7 @@ impl Scenario {
         {
             return Err(Error::config("initial_offset: every number must be finite"));
         }
-        self.desired.validate("desired")?;
+        self.desired.validate(self.horizon)?;
         self.disturbance.validate("disturbance")?;
         Ok(())
     }

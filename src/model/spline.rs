@@ -14,6 +14,7 @@
 //! intervals are one cubic each), which keeps the O(h⁴) accuracy of sampled smooth motion up
 //! to the ends, where a *natural* spline would force q̈_d = 0.
 
+use std::path::Path;
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
@@ -22,10 +23,12 @@ use crate::error::{Error, Result};
 ///
 /// The knot data sits behind an [`Arc`]: cloning a spline (a scenario per plant) copies no
 /// knots. Outside [t_0, t_{n−1}] the end cubics continue. Two splines are equal when their
-/// knots are.
+/// knots are (wherever they were read from).
 #[derive(Clone, Debug)]
 pub struct CubicSpline {
     knots: Arc<Knots>,
+    /// The file the points were read from, for messages.
+    source: Option<Arc<Path>>,
 }
 
 #[derive(Debug)]
@@ -81,7 +84,19 @@ impl CubicSpline {
         let m = not_a_knot_moments(&t, &q);
         Ok(CubicSpline {
             knots: Arc::new(Knots { t, q, m }),
+            source: None,
         })
+    }
+
+    /// The same spline, marked as read from `path` (which messages then name).
+    pub fn with_source(mut self, path: &Path) -> CubicSpline {
+        self.source = Some(Arc::from(path));
+        self
+    }
+
+    /// The file the points were read from, if they were.
+    pub fn source(&self) -> Option<&Path> {
+        self.source.as_deref()
     }
 
     /// The knot times t_0 … t_{n−1} \[s\].
@@ -249,6 +264,7 @@ mod tests {
                 worst[2] = worst[2].max((l.2[j] - r.2[j]).abs() / scale);
             }
         }
+        eprintln!("largest jumps at the interior knots (value, slope, curvature): {worst:?}");
         assert!(worst[0] <= 1e-15, "{worst:?}");
         assert!(worst[1] <= 1e-12, "{worst:?}");
         assert!(worst[2] <= 1e-9, "{worst:?}");
