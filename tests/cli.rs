@@ -502,3 +502,68 @@ fn absurd_thread_counts_are_refused_at_once() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+/// `[scenario.desired] file`: the paper's q_d sampled every 1 ms gives the sinusoid's MRSE
+/// (to 1e-6 relative); the file is found next to the config from any directory; a bad file is
+/// refused with one line.
+#[test]
+fn a_trajectory_file_tracks_like_the_sinusoid_it_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = String::from("t,q1,q2,q3\n");
+    for i in 0..=10_000 {
+        let t = i as f64 * 1e-3;
+        let (a, b, c) = (t.sin(), t.cos(), (t + std::f64::consts::FRAC_PI_3).sin());
+        csv += &format!("{t},{a},{b},{c}\n");
+    }
+    std::fs::write(dir.path().join("traj.csv"), &csv).unwrap();
+    let cfg = dir.path().join("cfg.toml");
+    std::fs::write(&cfg, "[scenario.desired]\nfile = \"traj.csv\"\n").unwrap();
+    let mrse = |args: &[&str]| {
+        let mut o = bin();
+        o.current_dir(env!("CARGO_MANIFEST_DIR"));
+        let o = o
+            .args(["evaluate", "--backend", "cpu", "--gains", "25.32,16.7,29.3"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let out = stdout(&o);
+        let last = out.lines().nth(1).unwrap().rsplit(',').next().unwrap();
+        last.parse::<f64>().unwrap()
+    };
+    for start in ["zero", "trajectory"] {
+        let sine = mrse(&["--start", start]);
+        let file = mrse(&["--start", start, "--config", cfg.to_str().unwrap()]);
+        assert!(
+            ((file - sine) / sine).abs() < 1e-6,
+            "start {start}: file {file} vs sinusoid {sine}"
+        );
+    }
+
+    // A time going back, and a file that ends before the horizon.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        dir.path().join("back.csv"),
+        "t,q1,q2,q3\n0,0,0,0\n1,0,0,0\n0.5,0,0,0\n2,0,0,0\n",
+    )
+    .unwrap();
+    std::fs::write(&bad, "[scenario.desired]\nfile = \"back.csv\"\n").unwrap();
+    let args = [
+        "evaluate",
+        "--backend",
+        "cpu",
+        "--gains",
+        "1,1,1",
+        "--config",
+        bad.to_str().unwrap(),
+    ];
+    assert_refused(&args);
+    let err = stderr(&run(&args));
+    assert!(err.contains("back.csv: line 4"), "{err}");
+    let mut args = args.to_vec();
+    args[6] = cfg.to_str().unwrap();
+    args.extend(["--horizon", "12"]);
+    assert_refused(&args);
+    let err = stderr(&run(&args));
+    assert!(err.contains("traj.csv covers t = 0 .. 10 s"), "{err}");
+}
