@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::model::rise::ControllerParams;
 use crate::model::robot::RobotParams;
-use crate::model::scenario::Scenario;
+use crate::model::scenario::{Desired, Scenario};
 use crate::model::trajectory::with_base_dir;
 use crate::model::uncertainty::Uncertainty;
 use crate::pso::PsoSettings;
@@ -86,7 +86,12 @@ impl Config {
                 if !out.ends_with("\n\n") {
                     out.push('\n');
                 }
-                if let Some(c) = comment(&section) {
+                let c = match (section.as_str(), &self.scenario.desired) {
+                    ("scenario.desired", Desired::Sums { .. }) => Some(DESIRED_SUMS),
+                    ("scenario.desired", Desired::Spline(_)) => Some(DESIRED_SPLINE),
+                    (s, _) => comment(s),
+                };
+                if let Some(c) = c {
                     out.push_str(&format!("# {c}\n"));
                 }
             } else if let Some((key, _)) = t.split_once(" = ") {
@@ -144,6 +149,15 @@ const UNCERTAINTY_EXAMPLE: &str = "
 # q0_offset = 0.05            # half-width [rad]; also qdot0_offset [rad/s]
 ";
 
+/// The comment above `[scenario.desired]` when it holds a sum of sinusoids per joint.
+const DESIRED_SUMS: &str =
+    "Desired trajectory q_d,j = sum over k of amplitude_jk sin(frequency_jk t + phase_jk), plus offset_j.";
+
+/// The comment above `[scenario.desired]` when it holds a spline (from a `file`).
+const DESIRED_SPLINE: &str = "Desired trajectory: per joint a C2 cubic spline with not-a-knot ends (the first two and the\n\
+     # last two intervals one cubic each) through the samples t, q1, q2, q3, as from file = \"x.csv\"\n\
+     # (header t,q1,q2,q3; t [s] strictly increasing from <= 0 to >= T; q [rad]).";
+
 /// The comment `to_commented_toml` puts above a section or key.
 fn comment(key: &str) -> Option<&'static str> {
     Some(match key {
@@ -164,10 +178,10 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario.desired" => "Desired trajectory q_d,j = amplitude_j sin(frequency_j t + phase_j).",
         "scenario.disturbance" => "Disturbance tau_d,j = amplitude_j sin(frequency_j t + phase_j), in M qdd + C qd + G + tau_d = tau.",
         "scenario.desired.amplitude" | "scenario.disturbance.amplitude" => "Amplitudes ([rad] for q_d, [N m] for tau_d).",
-        // Keys the default does not print: the other forms of q_d (README, "The configuration").
+        // Keys the default does not print: an offset, and the points a file's spline is written
+        // back as (a `file` key is never written; README, "The desired trajectory").
         "scenario.desired.offset" => "Added to q_d [rad] (with one sinusoid or a sum of sinusoids per joint).",
-        "scenario.desired.file" => "CSV of samples t,q1,q2,q3 [s, rad] (header t,q1,q2,q3; covering [0, T]), interpolated by a\n# not-a-knot cubic spline; relative to this file's folder; excludes every other key.",
-        "scenario.desired.t" => "Sample times [s] of a spline through q1, q2, q3 (what a file's samples are written back as).",
+        "scenario.desired.t" => "Sample times [s] (what a file's samples are written back as).",
         "scenario.desired.q1" | "scenario.desired.q2" | "scenario.desired.q3" => "Sampled q_d of one joint [rad] at the times t.",
         "scenario.desired.frequency" | "scenario.disturbance.frequency" => "Angular frequencies [rad/s].",
         "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
@@ -194,7 +208,6 @@ fn comment(key: &str) -> Option<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::scenario::Desired;
 
     #[test]
     fn commented_default_loads_back_unchanged() {

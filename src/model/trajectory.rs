@@ -683,6 +683,12 @@ mod tests {
             "offset": [0.5, -1.0, 0.0]}}}"#;
         assert_eq!(Config::parse_json(json).unwrap(), c);
         // Written back with its offset, it loads back the same.
+        let commented = c.to_commented_toml().unwrap();
+        assert!(
+            commented.contains("# Desired trajectory q_d,j = sum over k"),
+            "{commented}"
+        );
+        assert_eq!(Config::parse(&commented).unwrap(), c);
         let text = toml::to_string(&c).unwrap();
         assert!(text.contains("offset = [0.5, -1.0, 0.0]"), "{text}");
         assert_eq!(Config::parse(&text).unwrap(), c);
@@ -783,8 +789,10 @@ mod tests {
             serde_json::from_str::<Desired>(&json).unwrap(),
             c.scenario.desired
         );
-        // The commented TOML too.
-        assert_eq!(Config::parse(&c.to_commented_toml().unwrap()).unwrap(), c);
+        // The commented TOML too, which says what the points are.
+        let text = c.to_commented_toml().unwrap();
+        assert_eq!(Config::parse(&text).unwrap(), c);
+        assert!(text.contains("cubic spline with not-a-knot ends"), "{text}");
         // Inline points need all four keys and no sinusoid keys.
         assert!(
             Config::parse("[scenario.desired]\nt = [0, 1, 2, 3]\nq1 = [0, 1, 2, 3]\n").is_err()
