@@ -27,6 +27,13 @@ for start in zero trajectory; do
         echo
     done
 done
+echo "== continuous control, 50 N m limits, zero start: without and with anti-windup"
+printf '[controller]\ntorque_limit = [50.0, 50.0, 50.0]\n' > "$out/limit.toml"
+printf 'anti_windup = "conditional"\n' | cat "$out/limit.toml" - > "$out/limit-aw.toml"
+for c in limit limit-aw; do
+    "$bin" evaluate --backend cpu --config "$out/$c.toml" --metrics --gains 25.32,16.7,29.3
+done
+echo
 echo "== the tv_tau weight on the 1 ms arm, zero start: 5 runs per weight"
 "$bin" --quiet study --backend cpu --config configs/real-arm-1ms.toml --runs 5 --seed 1 \
     --sweep tv_tau=0,1e-5,3e-5,1e-4,3e-4,1e-3 --out "$out/tradeoff"
