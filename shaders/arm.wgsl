@@ -32,6 +32,8 @@ struct ArmCounts {
 // `noise_table` in src/eval/gpu/tables.rs from the closed loop's realization.
 @group(0) @binding(10) var<storage, read> noise: array<vec4<real>>;
 
+// The control law (model::controller::Kind::shader_index): 0 RISE, 1 PD, 2 SMC, 3 SMC-sat.
+override KIND: u32 = 0u;
 override LIMITED: bool = false;
 override ANTI_WINDUP: bool = false;
 override SAMPLED: bool = false;
@@ -66,13 +68,41 @@ fn unless_winding3(rate: J3, tau: J3) -> J3 {
               unless_winding(rate.z, tau.z, l.z));
 }
 
+// A stateless law's torque from the (measured) errors (StaticLaw::torque), its gains in the
+// slots of `g`: PD (Kp, Kd), SMC (λ, k, η), SMC-sat (λ, k, η, φ).
+fn sat(x: lane) -> lane {
+    return select(select(x, lane(ONE), x > lane(ONE)), lane(-ONE), x < lane(-ONE));
+}
+
+fn static_torque(g: GainLanes, e1: J3, e1_dot: J3) -> J3 {
+    if (KIND == 1u) {
+        return add(scale(g.ks, e1), scale(g.beta1, e1_dot));
+    }
+    let s = add(e1_dot, scale(g.ks, e1));
+    if (KIND == 2u) {
+        return J3(g.beta1 * s.x + times_sgn(g.alpha2, s.x), g.beta1 * s.y + times_sgn(g.alpha2, s.y),
+                  g.beta1 * s.z + times_sgn(g.alpha2, s.z));
+    }
+    let inv_phi = lane(ONE) / g.alpha1;
+    return J3(g.beta1 * s.x + g.alpha2 * sat(s.x * inv_phi), g.beta1 * s.y + g.alpha2 * sat(s.y * inv_phi),
+              g.beta1 * s.z + g.alpha2 * sat(s.z * inv_phi));
+}
+
 // closed_loop_rhs with the real arm: continuous control clamped where limited
-// (closed_loop_rhs_limited), or a held torque, its deviation `held` at this stage (held_rhs).
-fn arm_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
+// (closed_loop_rhs_limited), a stateless law (static_rhs), or a held torque, its deviation
+// `held` at this stage (held_rhs).
+fn arm_rhs(law: RiseLaw, g: GainLanes, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
            tau_nom: vec3<real>, held: J3, x: Stage) -> Rate {
     var tau = held;
     var nu = j3(vec3<real>(ZERO));
-    if (!SAMPLED) {
+    if (!SAMPLED && KIND != 0u) {
+        let absolute = static_torque(g, x.e1, x.e1_dot);
+        tau = sub_ref(absolute, tau_nom);
+        if (LIMITED) {
+            tau = applied_dev(tau, absolute, tau_nom);
+        }
+    }
+    if (!SAMPLED && KIND == 0u) {
         let e2 = add(x.e1_dot, scale(law.alpha1, x.e1));
         tau = torque(law, e2, x.mu);
         nu = nu_dot(law, e2);
@@ -90,18 +120,18 @@ fn arm_rhs(law: RiseLaw, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
 
 // rk4_step with arm_rhs: τ_nom at the stage times for the limits, and the held torque's
 // deviation, which changes by −Δτ_nom within the step.
-fn arm_rk4_step(law: RiseLaw, r: StepReference, tau_nom0: vec3<real>, held: J3, x: Stage,
-                h: real, sixth: vec2<real>) -> Increment {
+fn arm_rk4_step(law: RiseLaw, g: GainLanes, r: StepReference, tau_nom0: vec3<real>, held: J3,
+                x: Stage, h: real, sixth: vec2<real>) -> Increment {
     let hh = HALF * h;
     let tau_nom_h = tau_nom0 + r.dtau_nom_h;
     let held_h = sub_ref(held, r.dtau_nom_h);
-    let k1 = arm_rhs(law, r.trig0, r.qd_dot0, r.qd_ddot0, tau_nom0, held, x);
+    let k1 = arm_rhs(law, g, r.trig0, r.qd_dot0, r.qd_ddot0, tau_nom0, held, x);
     let x2 = stage(x, increment(hh, k1, r.de2, r.dd2, r.dtau_nom_h), r.qd_doth);
-    let k2 = arm_rhs(law, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x2);
+    let k2 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x2);
     let x3 = stage(x, increment(hh, k2, r.de3, r.dd3, r.dtau_nom_h), r.qd_doth);
-    let k3 = arm_rhs(law, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x3);
+    let k3 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x3);
     let x4 = stage(x, increment(h, k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
-    let k4 = arm_rhs(law, r.trig1, r.qd_dot1, r.qd_ddot1, r.tau_nom1,
+    let k4 = arm_rhs(law, g, r.trig1, r.qd_dot1, r.qd_ddot1, r.tau_nom1,
                      sub_ref(held, r.dtau_nom_1), x4);
     let k = Rate(
         rk4_sum3(k1.e1_dot, k2.e1_dot, k3.e1_dot, k4.e1_dot),
@@ -118,13 +148,23 @@ struct Sampled { held: J3, mu: Acc }
 // sample_law at controller sample k (time t, τ_nom(t) = tau_nom): the controller measures
 // e1 − n_q and ė1 − n_q̇ (q + n_q, q̇ + n_q̇), holds τ_k = (ks+1)(e2_k − e2_0) + ν_k (clamped
 // where limited) and integrates ν.
-fn sample_at(law: RiseLaw, e1: J3, e1_dot: J3, mu: Acc, tau_nom: vec3<real>, k: u32) -> Sampled {
+fn sample_at(law: RiseLaw, g: GainLanes, e1: J3, e1_dot: J3, mu: Acc, tau_nom: vec3<real>,
+             k: u32) -> Sampled {
     var e1m = e1;
     var e1_dot_m = e1_dot;
     if (NOISY) {
         let b = noise_base + 2u * k;
         e1m = sub_ref(e1, noise[b].xyz);
         e1_dot_m = sub_ref(e1_dot, noise[b + 1u].xyz);
+    }
+    if (KIND != 0u) {
+        // A stateless law (sample_static): the held torque, ν untouched.
+        let absolute = static_torque(g, e1m, e1_dot_m);
+        var held = sub_ref(absolute, tau_nom);
+        if (LIMITED) {
+            held = applied_dev(held, absolute, tau_nom);
+        }
+        return Sampled(held, mu);
     }
     let e2 = add(e1_dot_m, scale(law.alpha1, e1m));
     let dev = torque(law, e2, mu.x);
@@ -183,14 +223,18 @@ fn arm_load(l: Lanes, g: GainLanes) -> ArmLoop {
             e1m = sub_ref(e1m, noise[noise_base].xyz);
             e1_dot_m = sub_ref(e1_dot_m, noise[noise_base + 1u].xyz);
         }
-        let e2_0 = add(e1_dot_m, scale(g.alpha1, e1m));
+        // (A stateless law has no e2(0); ν stays 0.)
+        var e2_0 = add(e1_dot_m, scale(g.alpha1, e1m));
+        if (KIND != 0u) {
+            e2_0 = zero3;
+        }
         let tau_nom0 = plant.gc3_tau0.yzw;
         // ν(0) = 0.
         var mu = Acc(sub_ref(scale(-(g.ks + ONE), e2_0), tau_nom0), zero3);
         var held = zero3;
         if (SAMPLED) {
             let law = RiseLaw(g.ks + ONE, g.alpha1, g.alpha2, g.beta1, e2_0);
-            let s = sample_at(law, e1.x, e1_dot.x, mu, tau_nom0, 0u);
+            let s = sample_at(law, g, e1.x, e1_dot.x, mu, tau_nom0, 0u);
             held = s.held;
             mu = s.mu;
         }
@@ -254,11 +298,12 @@ fn max3(v: J3) -> lane {
 // advance() with the real arm: the step (held torque or limited law), a sample at t_{i+1}
 // when one is due, the divergence test, the MRSE term, and the metric sums at t_{i+1}
 // (global step i → i + 1).
-fn arm_advance(law: RiseLaw, a: ArmLoop, r: StepReference, tau_nom0: vec3<real>, i: u32) -> ArmLoop {
+fn arm_advance(law: RiseLaw, g: GainLanes, a: ArmLoop, r: StepReference, tau_nom0: vec3<real>,
+               i: u32) -> ArmLoop {
     let h = params.dt_bound_inv_n.x;
     let s = a.s;
     let x = Stage(ref_sub(r.qd_dot0, s.e1_dot.x), s.e1.x, s.e1_dot.x, s.mu.x);
-    let d = arm_rk4_step(law, r, tau_nom0, a.held, x, h, params.sixth.xy);
+    let d = arm_rk4_step(law, g, r, tau_nom0, a.held, x, h, params.sixth.xy);
     let e1 = accumulate(s.e1, d.e1);
     let e1_dot = accumulate(s.e1_dot, d.e1_dot);
     var mu = accumulate(s.mu, d.mu);
@@ -266,7 +311,7 @@ fn arm_advance(law: RiseLaw, a: ArmLoop, r: StepReference, tau_nom0: vec3<real>,
     var held = sub_ref(a.held, r.dtau_nom_1);
     if (SAMPLED) {
         if ((i + 1u) % arm_counts.sample_steps == 0u) {
-            let sm = sample_at(law, e1.x, e1_dot.x, mu, r.tau_nom1,
+            let sm = sample_at(law, g, e1.x, e1_dot.x, mu, r.tau_nom1,
                                (i + 1u) / arm_counts.sample_steps);
             held = sm.held;
             mu = sm.mu;
@@ -280,7 +325,14 @@ fn arm_advance(law: RiseLaw, a: ArmLoop, r: StepReference, tau_nom0: vec3<real>,
     let t = s.sum + y;
     // τ(t_{i+1}) − τ_nom(t_{i+1}): the held torque, or the law at the new state.
     var dev = held;
-    if (!SAMPLED) {
+    if (!SAMPLED && KIND != 0u) {
+        let absolute = static_torque(g, e1.x, e1_dot.x);
+        dev = sub_ref(absolute, r.tau_nom1);
+        if (LIMITED) {
+            dev = applied_dev(dev, absolute, r.tau_nom1);
+        }
+    }
+    if (!SAMPLED && KIND == 0u) {
         dev = torque(law, add(e1_dot.x, scale(law.alpha1, e1.x)), mu.x);
         if (LIMITED) {
             dev = applied_dev(dev, ref_add(r.tau_nom1, dev), r.tau_nom1);
@@ -347,9 +399,9 @@ fn closed_loop_arm(@builtin(workgroup_id) wid: vec3<u32>,
         let r = step_reference(n0 + k, node);
         node = r.node1;
         let i = segment.step0 + k;
-        a = arm_advance(law_a, a, r, tau_nom0, i);
+        a = arm_advance(law_a, ga, a, r, tau_nom0, i);
         if (GROUPS > 1u) {
-            b = arm_advance(law_b, b, r, tau_nom0, i);
+            b = arm_advance(law_b, gb, b, r, tau_nom0, i);
         }
         tau_nom0 = r.tau_nom1;
     }

@@ -119,6 +119,28 @@ impl Config {
         Ok(out)
     }
 
+    /// The search box of `controller.kind`: `[pso]` lower/upper are RISE's; for another kind
+    /// they become its `[controller.<kind>]` box (or its default), and must then have been left
+    /// at RISE's default. Every command that tunes calls this once on its configuration.
+    pub fn resolve_controller_box(&mut self) -> Result<()> {
+        let kind = self.controller.kind;
+        if kind.is_rise() {
+            return Ok(());
+        }
+        let rise = PsoSettings::default();
+        if self.pso.lower != rise.lower || self.pso.upper != rise.upper {
+            return Err(Error::config(format!(
+                "with controller.kind = \"{kind}\" the search box is [controller.{kind}] lower and upper ({}), not [pso]'s",
+                kind.gain_names().join(", ")
+            )));
+        }
+        self.controller.validate()?;
+        let (lower, upper) = self.controller.kind_box();
+        self.pso.lower = lower;
+        self.pso.upper = upper;
+        Ok(())
+    }
+
     /// The validated closed loop this configuration describes (the nominal plant).
     pub fn closed_loop(&self) -> Result<ClosedLoop> {
         ClosedLoop::new(&self.robot, &self.scenario, &self.controller)?.with_cost(self.cost)

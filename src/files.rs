@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::model::controller::Kind;
 use crate::model::rise::Gains;
 
 /// Writes `contents` to `path` through a temporary file in the same directory and a rename, so
@@ -42,9 +43,53 @@ pub fn prepare_dir(dir: &Path) -> Result<PathBuf> {
 
 /// Reads a gains CSV file with header `ks,beta1,alpha2`.
 pub fn read_gains_file(path: &Path) -> Result<Vec<Gains>> {
+    read_gains_file_of(path, Kind::Rise)
+}
+
+/// Reads a gains CSV file of a controller kind: its header names the kind's gains (`kp,kd`
+/// for PD; RISE's is `ks,beta1,alpha2`, with `,alpha1` when α1 is in the file).
+pub fn read_gains_file_of(path: &Path, kind: Kind) -> Result<Vec<Gains>> {
     let text =
         std::fs::read_to_string(path).map_err(|e| Error::io("cannot read gains file", path, e))?;
-    parse_gains_csv(&text).map_err(|m| Error::input(format!("{}: {m}", path.display())))
+    let parsed = match kind {
+        Kind::Rise => parse_gains_csv(&text),
+        k => parse_kind_csv(&text, k),
+    };
+    parsed.map_err(|m| Error::input(format!("{}: {m}", path.display())))
+}
+
+/// Gains CSV text of a kind other than RISE: its names as the header, one gain set a line.
+fn parse_kind_csv(text: &str, kind: Kind) -> std::result::Result<Vec<Gains>, String> {
+    let names = kind.gain_names().join(",");
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let header: Vec<String> = match lines.next() {
+        Some((_, h)) => h.split(',').map(|c| c.trim().to_string()).collect(),
+        None => return Err(format!("empty file (expected header {names})")),
+    };
+    if header != kind.gain_names() {
+        return Err(format!(
+            "line 1: expected header {names} ({} gains), got '{}'",
+            kind.name(),
+            header.join(",")
+        ));
+    }
+    let gains = lines
+        .map(|(i, l)| {
+            let v = l
+                .split(',')
+                .map(|c| c.trim().parse::<f64>())
+                .collect::<std::result::Result<Vec<_>, _>>()
+                .map_err(|_| format!("line {}: not numbers: '{l}'", i + 1))?;
+            kind.gains(&v).map_err(|m| format!("line {}: {m}", i + 1))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    if gains.is_empty() {
+        return Err("no gain sets after the header".into());
+    }
+    Ok(gains)
 }
 
 /// Parses gains CSV text: a header `ks,beta1,alpha2` (or `ks,beta1,alpha2,alpha1`) and one

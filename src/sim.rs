@@ -21,6 +21,7 @@
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
+use crate::model::controller::StaticLaw;
 use crate::model::cost::{Cost, Metrics};
 use crate::model::real::{each, Lanes, Real, LANES};
 use crate::model::rise::{errors, AntiWindup, ControllerParams, Gains, RiseLaw};
@@ -106,6 +107,7 @@ impl ClosedLoop {
         self.controller.torque_limit.is_none()
             && self.controller.sample_period.is_none()
             && self.cost.is_mrse()
+            && self.controller.kind.is_rise()
     }
 }
 
@@ -264,6 +266,59 @@ pub fn sample_law<T: Real>(
         x[6 + j] = nu[j] + ts * rate[j];
     }
     applied
+}
+
+/// The closed loop under a stateless law (PD, SMC, SMC-sat; `model::controller`): τ from e1
+/// and ė1, clamped where limited; ν stays 0.
+#[inline(always)]
+pub fn static_rhs<T: Real>(
+    plant: &Plant,
+    law: &StaticLaw<T>,
+    limit: Option<&[T; 3]>,
+    r: &Ref<T>,
+    x: &State<T>,
+) -> State<T> {
+    let (q, qdot, _) = split(x);
+    let tau = static_torque(law, limit, r, &q, &qdot);
+    let qddot = forward_dynamics(plant, &q, &qdot, &tau, &r.tau_d);
+    let z = T::splat(0.0);
+    [
+        qdot[0], qdot[1], qdot[2], qddot[0], qddot[1], qddot[2], z, z, z,
+    ]
+}
+
+/// The torque a stateless law gives at (q, q̇) against the reference, clamped where limited.
+#[inline(always)]
+pub fn static_torque<T: Real>(
+    law: &StaticLaw<T>,
+    limit: Option<&[T; 3]>,
+    r: &Ref<T>,
+    q: &[T; 3],
+    qdot: &[T; 3],
+) -> [T; 3] {
+    let e1: [T; 3] = each(|j| r.qd[j] - q[j]);
+    let e1_dot: [T; 3] = each(|j| r.qd_dot[j] - qdot[j]);
+    let tau = law.torque(&e1, &e1_dot);
+    match limit {
+        Some(l) => each(|j| tau[j].clamp_abs(l[j])),
+        None => tau,
+    }
+}
+
+/// One sample of a stateless law under zero-order hold: the torque it holds until the next
+/// sample, from q + n_q and q̇ + n_q̇.
+#[inline(always)]
+pub fn sample_static<T: Real>(
+    law: &StaticLaw<T>,
+    limit: Option<&[T; 3]>,
+    r: &Ref<T>,
+    n: &[T; 6],
+    x: &State<T>,
+) -> [T; 3] {
+    let (q, qdot, _) = split(x);
+    let qm: [T; 3] = each(|j| q[j] + n[j]);
+    let qdot_m: [T; 3] = each(|j| qdot[j] + n[3 + j]);
+    static_torque(law, limit, r, &qm, &qdot_m)
 }
 
 /// One classic RK4 step of size h from t of ẋ = `rhs`(r, x) (r0 = reference at t, rh at
@@ -458,6 +513,9 @@ fn simulate_group_body(
         }
     };
     let with_metrics = out.metrics.is_some() || !cl.cost.is_mrse();
+    // PD or sliding mode instead of RISE.
+    let static_kind = cl.controller.kind.static_kind();
+    let mut slaw = [StaticLaw::<Lanes>::default(); BLOCKS];
 
     let (q0, qdot0) = cl.scenario.initial_state();
     let r0 = cl.scenario.reference(0.0);
@@ -507,16 +565,28 @@ fn simulate_group_body(
             alpha1,
             e2_0,
         );
-        if sample_steps.is_some() {
-            held[b] = sample_law(
-                &law[b],
-                limit.as_ref(),
-                anti_windup,
-                ts,
-                &ref0_lanes,
-                &n0,
-                &mut x[b],
+        if let Some(k) = static_kind {
+            slaw[b] = StaticLaw::new(
+                k,
+                lane(&|g| g.ks, b),
+                lane(&|g| g.beta1, b),
+                lane(&|g| g.alpha2, b),
+                lane(&|g| g.alpha1.unwrap_or(1.0), b),
             );
+        }
+        if sample_steps.is_some() {
+            held[b] = match static_kind {
+                Some(_) => sample_static(&slaw[b], limit.as_ref(), &ref0_lanes, &n0, &x[b]),
+                None => sample_law(
+                    &law[b],
+                    limit.as_ref(),
+                    anti_windup,
+                    ts,
+                    &ref0_lanes,
+                    &n0,
+                    &mut x[b],
+                ),
+            };
         }
     }
     // 1.0 while a lane is alive, 0.0 once it diverged.
@@ -544,6 +614,14 @@ fn simulate_group_body(
                 continue;
             }
             let mut xn = match (sample_steps, &limit) {
+                (None, _) if static_kind.is_some() => rk4_with(
+                    |r, x| static_rhs(&cl.plant, &slaw[b], limit.as_ref(), r, x),
+                    &ref0,
+                    &refh,
+                    &ref1,
+                    &x[b],
+                    hl,
+                ),
                 (Some(_), _) => rk4_with(
                     |r, x| held_rhs(&cl.plant, &held[b], r, x),
                     &ref0,
@@ -563,21 +641,23 @@ fn simulate_group_body(
                 (None, None) => rk4_step(&cl.plant, &law[b], &ref0, &refh, &ref1, &x[b], hl),
             };
             if let Some(k) = sample_k {
-                held[b] = sample_law(
-                    &law[b],
-                    limit.as_ref(),
-                    anti_windup,
-                    ts,
-                    &ref1,
-                    &noise_at(k as usize),
-                    &mut xn,
-                );
+                let n = noise_at(k as usize);
+                held[b] = match static_kind {
+                    Some(_) => sample_static(&slaw[b], limit.as_ref(), &ref1, &n, &xn),
+                    None => {
+                        sample_law(&law[b], limit.as_ref(), anti_windup, ts, &ref1, &n, &mut xn)
+                    }
+                };
             }
             let norm = tracking_error_norm(&ref1, &xn);
             let tau = if with_metrics || (b == 0 && observe.is_some()) {
-                match sample_steps {
-                    Some(_) => held[b],
-                    None => applied_torque(&law[b], limit.as_ref(), &ref1, &xn),
+                match (sample_steps, static_kind) {
+                    (Some(_), _) => held[b],
+                    (None, Some(_)) => {
+                        let (q, qdot, _) = split(&xn);
+                        static_torque(&slaw[b], limit.as_ref(), &ref1, &q, &qdot)
+                    }
+                    (None, None) => applied_torque(&law[b], limit.as_ref(), &ref1, &xn),
                 }
             } else {
                 [Lanes::splat(0.0); 3]
@@ -700,13 +780,40 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, Metric
         &q0,
         &qdot0,
     );
-    // τ(0) = (ks+1)(e2(0) − e2(0)) + ν(0) = 0, continuous or sampled.
+    // RISE: τ(0) = (ks+1)(e2(0) − e2(0)) + ν(0) = 0, continuous or sampled. A stateless law
+    // acts on the (measured) error at once.
+    let tau0 = match cl.controller.kind.static_kind() {
+        None => [0.0; 3],
+        Some(k) => {
+            let law = StaticLaw::new(
+                k,
+                gains.ks,
+                gains.beta1,
+                gains.alpha2,
+                gains.alpha1.unwrap_or(1.0),
+            );
+            let n = match (&cl.noise, cl.sample_steps()) {
+                (Some(n), Some(_)) => n[0],
+                _ => [0.0; 6],
+            };
+            let x0: State<f64> = [
+                q0[0], q0[1], q0[2], qdot0[0], qdot0[1], qdot0[2], 0.0, 0.0, 0.0,
+            ];
+            sample_static(
+                &law,
+                cl.controller.torque_limit.as_ref(),
+                &Ref::at(&cl.scenario, 0.0),
+                &n,
+                &x0,
+            )
+        }
+    };
     samples.push(Sample {
         t: 0.0,
         q: q0,
         qd: r0.qd,
         e1: err0.e1,
-        tau: [0.0; 3],
+        tau: tau0,
     });
     let lane0 = |a: &[Lanes; 3]| [a[0].0[0], a[1].0[0], a[2].0[0]];
     let mut record = |t: f64, x: &State<Lanes>, tau: &[Lanes; 3], r: &Ref<Lanes>| {

@@ -18,6 +18,7 @@ use pyo3::types::PyDict;
 
 use rise_pso::config::Config;
 use rise_pso::error::Error;
+use rise_pso::model::controller::Kind;
 use rise_pso::model::cost::Metrics;
 use rise_pso::model::rise::Gains;
 use rise_pso::report::to_json;
@@ -46,7 +47,12 @@ pub(crate) fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py
 
 /// Gain sets from an array-like of shape (P, 3) or (P, 4) (α1 in the 4th column), or of shape
 /// (3,) / (4,) with `row`: real numbers of any dtype and memory order, every one finite.
-fn gains_from(py: Python<'_>, obj: &Bound<'_, PyAny>, row: bool) -> PyResult<Vec<Gains>> {
+fn gains_from(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    row: bool,
+    controller: Kind,
+) -> PyResult<Vec<Gains>> {
     let bad = |m: String| to_py(Error::input(m));
     let np = py.import("numpy")?;
     let arr = np
@@ -62,23 +68,29 @@ fn gains_from(py: Python<'_>, obj: &Bound<'_, PyAny>, row: bool) -> PyResult<Vec
     }
     let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
     let shown = arr.getattr("shape")?.str()?.to_string();
-    let want = if row {
-        "(3,) or (4,)"
-    } else {
-        "(P, 3) or (P, 4)"
+    let n = controller.dim();
+    let want = match (row, controller) {
+        (true, Kind::Rise) => "(3,) or (4,)".to_string(),
+        (false, Kind::Rise) => "(P, 3) or (P, 4)".to_string(),
+        (true, _) => format!("({n},)"),
+        (false, _) => format!("(P, {n})"),
+    };
+    let names = match controller {
+        Kind::Rise => "ks, beta1, alpha2[, alpha1]".to_string(),
+        k => k.gain_names().join(", "),
     };
     let (p, d) = match (row, shape.as_slice()) {
         (false, &[p, d]) => (p, d),
         (true, &[d]) => (1, d),
         _ => {
             return Err(bad(format!(
-                "gains must have shape {want} (ks, beta1, alpha2[, alpha1]), got {shown}"
+                "gains must have shape {want} ({names}), got {shown}"
             )))
         }
     };
-    if d != 3 && d != 4 {
+    if !(d == n || (controller == Kind::Rise && d == 4)) {
         return Err(bad(format!(
-            "gains must have shape {want} (ks, beta1, alpha2[, alpha1]), got {shown}"
+            "gains must have shape {want} ({names}), got {shown}"
         )));
     }
     if p == 0 {
@@ -91,7 +103,7 @@ fn gains_from(py: Python<'_>, obj: &Bound<'_, PyAny>, row: bool) -> PyResult<Vec
     flat.chunks_exact(d)
         .enumerate()
         .map(|(i, g)| {
-            Gains::checked(g).map_err(|m| {
+            controller.gains(g).map_err(|m| {
                 if row {
                     bad(m)
                 } else {
@@ -203,7 +215,7 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let g = gains_from(py, gains, false)?;
+        let g = gains_from(py, gains, false, self.config.controller.kind)?;
         let costs = self.run(py, |ev| ev.evaluate(&g))?;
         Ok(PyArray1::from_vec(py, costs))
     }
@@ -215,7 +227,7 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let g = gains_from(py, gains, false)?;
+        let g = gains_from(py, gains, false, self.config.controller.kind)?;
         let p = g.len();
         let each = self.run(py, |ev| ev.evaluate_each(&g))?;
         let m = self.plants;
@@ -230,7 +242,7 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let g = gains_from(py, gains, false)?;
+        let g = gains_from(py, gains, false, self.config.controller.kind)?;
         let p = g.len();
         let all = self.run(py, |ev| ev.evaluate_metrics(&g))?;
         let m = self.plants;
@@ -255,7 +267,7 @@ impl PyEvaluator {
         gains: &Bound<'py, PyAny>,
         plant: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let g = gains_from(py, gains, true)?[0];
+        let g = gains_from(py, gains, true, self.config.controller.kind)?[0];
         let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
         let cl: ClosedLoop = py
             .detach(|| rise_pso::cli::simulate::closed_loop(&self.config, plant))

@@ -96,6 +96,7 @@ impl Settings<'_, '_> {
             config: path,
             start: parsed("start", self.start.clone(), str::parse)?,
             alpha1: self.alpha1,
+            controller: None,
             horizon: self.horizon,
             dt: self.dt,
             uncertainty: self.uncertainty.clone(),

@@ -8,6 +8,7 @@ use clap::{Args, ValueEnum};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
+use crate::model::controller::Kind;
 use crate::model::scenario::Start;
 use crate::model::uncertainty::{Aggregate, Uncertainty};
 use crate::pso::{self, PsoSettings};
@@ -51,6 +52,10 @@ pub struct ScenarioArgs {
     /// The scalar a of α1 = a·I.
     #[arg(long, allow_negative_numbers = true)]
     pub alpha1: Option<f64>,
+    /// The control law: rise (the paper's), pd, smc or smc-sat (sliding mode with a boundary
+    /// layer); its gains and search box as the README's "Controllers" says.
+    #[arg(long, value_name = "KIND")]
+    pub controller: Option<Kind>,
     /// Horizon T [s].
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub horizon: Option<f64>,
@@ -167,6 +172,9 @@ impl ScenarioArgs {
         if let Some(v) = self.alpha1 {
             c.controller.alpha1 = v;
         }
+        if let Some(k) = self.controller {
+            c.controller.kind = k;
+        }
         if let Some(v) = self.horizon {
             c.scenario.horizon = v;
         }
@@ -182,6 +190,7 @@ impl ScenarioArgs {
                 None => return Err(needs_uncertainty("--aggregate")),
             }
         }
+        c.resolve_controller_box()?;
         Ok(c)
     }
 }
@@ -242,6 +251,19 @@ impl PsoArgs {
             4
         } else {
             3
+        }
+    }
+
+    /// The dimension the bounds must have for the controller `kind`: RISE's [`PsoArgs::dim`],
+    /// another kind's gain count (`--tune-alpha1` is RISE's alone).
+    pub fn dim_for(&self, kind: Kind) -> Result<usize> {
+        match kind {
+            Kind::Rise => Ok(self.dim()),
+            _ if self.tune_alpha1 => Err(Error::config(format!(
+                "--tune-alpha1 tunes RISE's alpha1; {kind} has no alpha1 (its gains: {})",
+                kind.gain_names().join(", ")
+            ))),
+            _ => Ok(kind.dim()),
         }
     }
 }

@@ -7,8 +7,8 @@ use clap::Args;
 use super::args::{needs_uncertainty, BackendArgs, ScenarioArgs};
 use super::make_evaluator;
 use crate::error::{Error, Result};
-use crate::files::read_gains_file;
-use crate::model::rise::Gains;
+use crate::files::read_gains_file_of;
+use crate::model::controller::GainValues;
 use crate::report::{self, print_stdout};
 
 /// The flags of `rise-pso evaluate`.
@@ -20,7 +20,7 @@ pub struct EvaluateArgs {
     backend: BackendArgs,
     /// A gain set KS,BETA1,ALPHA2 (repeatable).
     #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Vec<Gains>,
+    gains: Vec<GainValues>,
     /// CSV file with header ks,beta1,alpha2.
     #[arg(long, value_name = "FILE", conflicts_with = "gains")]
     gains_file: Option<PathBuf>,
@@ -40,13 +40,17 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let ensemble = cfg.ensemble()?;
     let gains = match &a.gains_file {
-        Some(path) => read_gains_file(path)?,
+        Some(path) => read_gains_file_of(path, cfg.controller.kind)?,
         None if a.gains.is_empty() => {
             return Err(Error::input(
                 "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
             ))
         }
-        None => a.gains.clone(),
+        None => a
+            .gains
+            .iter()
+            .map(|g| g.of(cfg.controller.kind))
+            .collect::<Result<Vec<_>>>()?,
     };
     let robust = cfg.uncertainty.is_some();
     if a.per_plant && !robust {
@@ -56,20 +60,28 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
     let aggregate = ensemble.aggregate;
     let mut ev = make_evaluator(&a.backend, ensemble)?;
     let alpha1 = cfg.controller.alpha1;
+    let kind = cfg.controller.kind;
     // The column of the fitness: the MRSE, or the weighted cost of `[cost]`.
     let what = if cfg.cost.is_mrse() { "mrse" } else { "cost" };
     let out = if a.metrics {
         let metrics = ev.evaluate_metrics(&gains)?;
         let costs: Option<Vec<f64>> =
             (!cfg.cost.is_mrse()).then(|| metrics.iter().map(|x| cfg.cost.of(x)).collect());
-        report::evaluate::metrics_csv(&gains, alpha1, m, &metrics, costs.as_deref())
+        report::evaluate::metrics_csv(&gains, kind, alpha1, m, &metrics, costs.as_deref())
     } else if a.per_plant {
         let each = ev.evaluate_each(&gains)?;
-        report::evaluate::per_plant_csv(&gains, alpha1, m, what, &each)
+        report::evaluate::per_plant_csv(&gains, kind, alpha1, m, what, &each)
     } else {
         // Nominal: the MRSE; robust: the aggregate over the M plants, named by its rule.
         let fitness = ev.evaluate(&gains)?;
-        report::evaluate::csv(&gains, alpha1, robust.then_some(aggregate), what, &fitness)
+        report::evaluate::csv(
+            &gains,
+            kind,
+            alpha1,
+            robust.then_some(aggregate),
+            what,
+            &fitness,
+        )
     };
     print_stdout(&out)
 }

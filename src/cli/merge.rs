@@ -56,7 +56,9 @@ pub fn exec(a: MergeArgs) -> Result<()> {
             index_list(&c.missing)
         )));
     }
+    let kind = c.kind;
     let mut summary = summarize(c.results)?;
+    summary.controller = (!kind.is_rise()).then_some(kind);
     if !c.missing.is_empty() {
         summary.of = Some(c.of);
         summary.missing = Some(c.missing);

@@ -47,7 +47,7 @@ pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
         ));
     }
     a.pso.apply(&mut cfg.pso)?;
-    cfg.pso.validate(a.pso.dim())?;
+    cfg.pso.validate(a.pso.dim_for(cfg.controller.kind)?)?;
     check_runs(a.runs, a.pso.seed)?;
     let test_set = Uncertainty::load(&a.test)?;
     let train = cfg.ensemble()?;

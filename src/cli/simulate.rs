@@ -8,7 +8,7 @@ use super::args::{needs_uncertainty, ScenarioArgs};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{prepare_dir, write_atomic};
-use crate::model::rise::Gains;
+use crate::model::controller::GainValues;
 use crate::report::evaluate::metrics_line;
 use crate::report::simulate::trajectory_csv;
 use crate::report::{num, print_stdout};
@@ -19,9 +19,9 @@ use crate::sim::{simulate_recorded, ClosedLoop};
 pub struct SimulateArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// The gain set KS,BETA1,ALPHA2.
+    /// The gain set KS,BETA1,ALPHA2 (another controller's: its gains, see --controller).
     #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
-    gains: Gains,
+    gains: GainValues,
     /// Write DIR/trajectory.csv instead of printing it.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -58,7 +58,8 @@ pub fn exec(a: SimulateArgs) -> Result<()> {
     let cfg = a.scenario.load_config()?;
     let cl = closed_loop(&cfg, a.plant)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let (samples, metrics) = simulate_recorded(&cl, &a.gains);
+    let gains = a.gains.of(cfg.controller.kind)?;
+    let (samples, metrics) = simulate_recorded(&cl, &gains);
     let csv = trajectory_csv(&samples);
     eprintln!("rise-pso: mrse = {}", num(metrics.mrse));
     if !cl.is_paper_loop() {

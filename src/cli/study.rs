@@ -75,6 +75,7 @@ pub fn run(
     stop: &dyn Fn(&str) -> Result<()>,
     quiet: bool,
 ) -> Result<Studied> {
+    a.pso.dim_for(base.controller.kind)?;
     a.pso.apply(&mut base.pso)?;
     let axes = parse_sweeps(&a.sweep)?;
     let points = sweep_points(&base, &axes)?;
@@ -278,7 +279,9 @@ fn study_point(ctx: &Ctx, cfg: &Config, out: Option<&Path>) -> Result<Summary> {
         })?;
         bar.finish_and_clear();
     }
-    let summary = summarize(results)?;
+    let mut summary = summarize(results)?;
+    let kind = cfg.controller.kind;
+    summary.controller = (!kind.is_rise()).then_some(kind);
     if let Some(dir) = &out {
         report::study::write_outputs(dir, &summary)?;
     }

@@ -66,7 +66,7 @@ pub fn run(
     quiet: bool,
 ) -> Result<Tuned> {
     a.pso.apply(&mut cfg.pso)?;
-    cfg.pso.validate(a.pso.dim())?;
+    cfg.pso.validate(a.pso.dim_for(cfg.controller.kind)?)?;
     let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
     // With an f32 backend: the f64 reference, which checks would-be bests (--verify-best)
     // and gives the tuned gains' reference cost.
@@ -110,14 +110,23 @@ impl Tuned {
     /// `tune --format json`'s content.
     pub fn report(&self) -> TuneReport<'_> {
         let (g, r, cfg) = (&self.gains, &self.result, &self.cfg);
+        let kind = cfg.controller.kind;
         TuneReport {
             seed: self.seed,
             backend: self.backend,
             start: cfg.scenario.start,
             alpha1: g.alpha1_or(cfg.controller.alpha1),
-            ks: g.ks,
-            beta1: g.beta1,
-            alpha2: g.alpha2,
+            controller: (!kind.is_rise()).then_some(kind),
+            ks: kind.is_rise().then_some(g.ks),
+            beta1: kind.is_rise().then_some(g.beta1),
+            alpha2: kind.is_rise().then_some(g.alpha2),
+            gains: (!kind.is_rise()).then(|| {
+                kind.gain_names()
+                    .iter()
+                    .copied()
+                    .zip(kind.values(g))
+                    .collect()
+            }),
             best_cost: r.best_cost,
             best_cost_f64: self.best_cost_f64,
             metrics: self.metrics.as_deref(),

@@ -10,7 +10,7 @@ use crate::model::real::LANES;
 use crate::model::rise::Gains;
 use crate::sim::{simulate_group_into, ClosedLoop, Outputs, GROUP};
 
-/// The f64 reference backend: [`simulate_group`] on groups of up to [`GROUP`] gain sets,
+/// The f64 reference backend: [`crate::sim::simulate_group`] on groups of up to [`GROUP`] gain sets,
 /// spread over a thread pool of its own. Its results are the same bits whatever the thread
 /// count.
 pub struct CpuEvaluator {

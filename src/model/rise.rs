@@ -9,9 +9,11 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::controller::{check_box, Kind, KindBox};
 use crate::model::real::{each, Real};
 
-/// The three gains the PSO tunes (Table 3's columns).
+/// The three gains the PSO tunes (Table 3's columns). The other controllers
+/// (`model::controller`) keep their gain vector in the same four slots, in order.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct Gains {
     /// ks of eq. (8): the proportional gain on e2 is ks + 1.
@@ -49,9 +51,11 @@ impl Gains {
     /// The paper's published gains (Table 3).
     pub const PAPER: Gains = Gains::new(25.32, 16.7, 29.3);
 
-    /// (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
+    /// (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1); for the other controllers their
+    /// gain vector in these slots (`model::controller`), two to four values (a missing third
+    /// is 0).
     pub fn from_slice(x: &[f64]) -> Gains {
-        let g = Gains::new(x[0], x[1], x[2]);
+        let g = Gains::new(x[0], x[1], x.get(2).copied().unwrap_or(0.0));
         match x.get(3) {
             Some(a) => g.with_alpha1(*a),
             None => g,
@@ -63,9 +67,9 @@ impl Gains {
     /// A gain set from (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1), refused as `--gains`
     /// refuses its text: unless three or four values, each a finite number.
     pub fn checked(x: &[f64]) -> std::result::Result<Gains, String> {
-        if x.len() != 3 && x.len() != 4 {
+        if x.len() < 2 || x.len() > 4 {
             return Err(format!(
-                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1), got {} value(s)",
+                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1; two to four for the other controllers), got {} value(s)",
                 x.len()
             ));
         }
@@ -92,9 +96,9 @@ impl FromStr for Gains {
     /// number.
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-        if parts.len() != 3 && parts.len() != 4 {
+        if parts.len() < 2 || parts.len() > 4 {
             return Err(format!(
-                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1), got {} value(s) in '{s}'",
+                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1; two to four for the other controllers), got {} value(s) in '{s}'",
                 parts.len()
             ));
         }
@@ -131,6 +135,18 @@ pub struct ControllerParams {
     /// the law is evaluated continuously, at every RK4 stage (the paper's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_period: Option<f64>,
+    /// The control law: `rise` (the paper's), `pd`, `smc` or `smc-sat` (`model::controller`).
+    #[serde(skip_serializing_if = "Kind::is_rise")]
+    pub kind: Kind,
+    /// PD's search box (Kp, Kd); absent: [`Kind::default_box`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pd: Option<KindBox>,
+    /// SMC's search box (λ, k, η).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smc: Option<KindBox>,
+    /// SMC-sat's search box (λ, k, η, φ).
+    #[serde(rename = "smc-sat", skip_serializing_if = "Option::is_none")]
+    pub smc_sat: Option<KindBox>,
 }
 
 /// What ν does on a joint whose torque is clamped by `torque_limit`.
@@ -158,6 +174,10 @@ impl Default for ControllerParams {
             torque_limit: None,
             anti_windup: AntiWindup::None,
             sample_period: None,
+            kind: Kind::Rise,
+            pd: None,
+            smc: None,
+            smc_sat: None,
         }
     }
 }
@@ -200,7 +220,31 @@ impl ControllerParams {
                 )));
             }
         }
+        for (kind, b) in [
+            (Kind::Pd, &self.pd),
+            (Kind::Smc, &self.smc),
+            (Kind::SmcSat, &self.smc_sat),
+        ] {
+            if let Some(b) = b {
+                check_box(kind, b)?;
+            }
+        }
         Ok(())
+    }
+
+    /// The search box of the controller's kind: its `[controller.<kind>]` table, or the
+    /// kind's default (RISE's is `[pso]`'s and is not asked here).
+    pub fn kind_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let given = match self.kind {
+            Kind::Rise => None,
+            Kind::Pd => self.pd.as_ref(),
+            Kind::Smc => self.smc.as_ref(),
+            Kind::SmcSat => self.smc_sat.as_ref(),
+        };
+        match given {
+            Some(b) => (b.lower.clone(), b.upper.clone()),
+            None => self.kind.default_box(),
+        }
     }
 }
 
@@ -282,7 +326,8 @@ mod tests {
             " 1.5, 2e1 ,3".parse::<Gains>().unwrap(),
             Gains::new(1.5, 20.0, 3.0)
         );
-        assert!("1,2".parse::<Gains>().is_err());
+        assert!("1".parse::<Gains>().is_err());
+        assert_eq!("1,2".parse::<Gains>().unwrap(), Gains::new(1.0, 2.0, 0.0));
         assert_eq!(
             "1,2,3,4".parse::<Gains>().unwrap(),
             Gains::new(1.0, 2.0, 3.0).with_alpha1(4.0)

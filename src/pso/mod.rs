@@ -549,10 +549,11 @@ pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
     x.chunks_exact(dim).map(Gains::from_slice).collect()
 }
 
-/// The search is over (ks, beta1, alpha2), or over (ks, beta1, alpha2, alpha1).
+/// The search is over (ks, beta1, alpha2), or over (ks, beta1, alpha2, alpha1); another
+/// controller's gains are two to four (`model::controller`).
 pub fn check_gain_dim(settings: &PsoSettings) -> Result<usize> {
     match settings.dim() {
-        d @ (3 | 4) => Ok(d),
+        d @ 2..=4 => Ok(d),
         d => Err(Error::config(format!(
             "the bounds need 3 values (ks, beta1, alpha2), or 4 with --tune-alpha1, got {d}"
         ))),

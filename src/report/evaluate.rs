@@ -1,25 +1,33 @@
 //! `evaluate`: the MRSE (or cost, or metrics) of gain sets as CSV.
 
 use super::num;
+use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::uncertainty::Aggregate;
 
-/// The gain columns of the rows, each with a trailing comma: ks, beta1, alpha2, and alpha1
-/// (a gain set's own, else the controller's) when some gain set has its own.
+/// The gain columns of the rows, each with a trailing comma: the kind's gains (RISE: ks,
+/// beta1, alpha2, and alpha1 (a gain set's own, else the controller's) when some gain set has
+/// its own).
 struct Rows {
+    kind: Kind,
     alpha1: Option<f64>,
 }
 
 impl Rows {
-    fn new(gains: &[Gains], alpha1: f64) -> Rows {
+    fn new(gains: &[Gains], kind: Kind, alpha1: f64) -> Rows {
         Rows {
-            alpha1: gains.iter().any(|g| g.alpha1.is_some()).then_some(alpha1),
+            kind,
+            alpha1: (kind.is_rise() && gains.iter().any(|g| g.alpha1.is_some())).then_some(alpha1),
         }
     }
 
     fn header(&self) -> String {
-        let mut out = String::from("ks,beta1,alpha2,");
+        let mut out = String::new();
+        for n in self.kind.gain_names() {
+            out.push_str(n);
+            out.push(',');
+        }
         if self.alpha1.is_some() {
             out.push_str("alpha1,");
         }
@@ -31,7 +39,13 @@ impl Rows {
             Some(a1) => format!("{},", num(g.alpha1_or(a1))),
             None => String::new(),
         };
-        format!("{},{},{},{a1}", num(g.ks), num(g.beta1), num(g.alpha2))
+        let v: Vec<f64> = match self.kind {
+            Kind::Rise => vec![g.ks, g.beta1, g.alpha2],
+            k => k.values(g),
+        };
+        let mut out: String = v.iter().map(|x| format!("{},", num(*x))).collect();
+        out.push_str(&a1);
+        out
     }
 }
 
@@ -40,12 +54,13 @@ impl Rows {
 /// column named by the rule). `alpha1` is the controller's, for gain sets without their own.
 pub fn csv(
     gains: &[Gains],
+    kind: Kind,
     alpha1: f64,
     aggregate: Option<Aggregate>,
     what: &str,
     fitness: &[f64],
 ) -> String {
-    let rows = Rows::new(gains, alpha1);
+    let rows = Rows::new(gains, kind, alpha1);
     let mut out = rows.header();
     match aggregate {
         Some(aggregate) => out.push_str(&format!("{aggregate}_{what}\n")),
@@ -61,12 +76,13 @@ pub fn csv(
 /// k at i·plants + k.
 pub fn per_plant_csv(
     gains: &[Gains],
+    kind: Kind,
     alpha1: f64,
     plants: usize,
     what: &str,
     each: &[f64],
 ) -> String {
-    let rows = Rows::new(gains, alpha1);
+    let rows = Rows::new(gains, kind, alpha1);
     let mut out = rows.header();
     out.push_str(&format!("plant,{what}\n"));
     for (g, costs) in gains.iter().zip(each.chunks_exact(plants)) {
@@ -82,12 +98,13 @@ pub fn per_plant_csv(
 /// plant k at i·plants + k.
 pub fn metrics_csv(
     gains: &[Gains],
+    kind: Kind,
     alpha1: f64,
     plants: usize,
     metrics: &[Metrics],
     costs: Option<&[f64]>,
 ) -> String {
-    let rows = Rows::new(gains, alpha1);
+    let rows = Rows::new(gains, kind, alpha1);
     let mut out = rows.header();
     if plants > 1 {
         out.push_str("plant,");

@@ -11,6 +11,7 @@ use super::{json_line, num};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
+use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::study::{RunResult, Summary};
 
@@ -58,6 +59,9 @@ fn finite_opt(x: f64) -> Option<f64> {
 
 /// A study's summary as text: one row per run, the statistics, the per-iteration quantiles.
 pub fn summary_text(s: &Summary) -> String {
+    if let Some(kind) = s.controller {
+        return summary_text_of(s, kind);
+    }
     // With an f32 backend, each run's best gains on the f64 reference too.
     let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
     let mut t = format!(
@@ -86,6 +90,44 @@ pub fn summary_text(s: &Summary) -> String {
             k
         ));
     }
+    t.push_str(&summary_tail(s));
+    t
+}
+
+/// [`summary_text`] of another controller than RISE: its gains under their names.
+fn summary_text_of(s: &Summary, kind: Kind) -> String {
+    let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
+    let mut t = format!("{:>6} {:>8}", "run", "seed");
+    for n in kind.gain_names() {
+        t.push_str(&format!(" {n:>10}"));
+    }
+    t.push_str(&format!(
+        " {:>14} {:>8}{}\n",
+        "best cost",
+        "1% iter",
+        if checked { "  f64 reference" } else { "" }
+    ));
+    for (r, k) in s.results.iter().zip(&s.iterations_to_1pct) {
+        t.push_str(&format!("{:>6} {:>8}", r.run, r.seed));
+        for v in &r.best {
+            t.push_str(&format!(" {v:>10.4}"));
+        }
+        let f64_cost = r
+            .best_cost_f64
+            .map_or(String::new(), |c| format!(" {:>14}", opt(finite_opt(c))));
+        t.push_str(&format!(
+            " {:>14} {:>8}{f64_cost}\n",
+            opt(finite_opt(r.best_cost)),
+            k
+        ));
+    }
+    t.push_str(&summary_tail(s));
+    t
+}
+
+/// The statistics, the best run's metrics and the per-iteration quantiles.
+fn summary_tail(s: &Summary) -> String {
+    let mut t = String::new();
     t.push_str(&format!(
         "\n{} runs ({} diverged): best {}, median {}, mean {}, worst {}, std {}\n",
         s.runs,

@@ -1,11 +1,14 @@
 //! `tune`: the best gains, cost and history, as text or JSON.
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
 
 use super::evaluate::metrics_line;
 use super::{alpha1_label, f64_check_line, num};
 use crate::config::Config;
 use crate::eval::Ensemble;
+use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::scenario::Start;
@@ -22,12 +25,21 @@ pub struct TuneReport<'a> {
     pub start: Start,
     /// The scalar a of α1 = a·I: the controller's, or the tuned one.
     pub alpha1: f64,
-    /// Best ks found.
-    pub ks: f64,
-    /// Best β1 found.
-    pub beta1: f64,
-    /// Best α2 found.
-    pub alpha2: f64,
+    /// The controller's kind, when it is not the paper's RISE.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<Kind>,
+    /// Best ks found (RISE).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ks: Option<f64>,
+    /// Best β1 found (RISE).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beta1: Option<f64>,
+    /// Best α2 found (RISE).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alpha2: Option<f64>,
+    /// Another controller's best gains, by name (`model::controller`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gains: Option<BTreeMap<&'static str, f64>>,
     /// The best fitness (MRSE, eq. 10, or the ensemble's aggregate) on the backend.
     pub best_cost: f64,
     /// With an f32 backend: the best gains' cost on the f64 CPU reference.
@@ -89,13 +101,31 @@ pub fn text(
     } else {
         what.to_string()
     };
-    let mut s = format!(
-        "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
-        backend, seed, cfg.scenario.start, alpha1_label(cfg),
-        num(g.ks), num(g.beta1), num(g.alpha2),
-        g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
-        num(r.best_cost)
-    );
+    let kind = cfg.controller.kind;
+    let mut s = if kind.is_rise() {
+        format!(
+            "backend {}, seed {}, start {}, alpha1 {}\nbest gains: ks = {}, beta1 = {}, alpha2 = {}{}\nbest cost ({cost}): {}\n",
+            backend, seed, cfg.scenario.start, alpha1_label(cfg),
+            num(g.ks), num(g.beta1), num(g.alpha2),
+            g.alpha1.map_or(String::new(), |a1| format!(", alpha1 = {}", num(a1))),
+            num(r.best_cost)
+        )
+    } else {
+        let named: Vec<String> = kind
+            .gain_names()
+            .iter()
+            .zip(kind.values(g))
+            .map(|(n, v)| format!("{n} = {}", num(v)))
+            .collect();
+        format!(
+            "backend {}, seed {}, start {}, controller {kind}\nbest gains: {}\nbest cost ({cost}): {}\n",
+            backend,
+            seed,
+            cfg.scenario.start,
+            named.join(", "),
+            num(r.best_cost)
+        )
+    };
     if let Some(c) = best_cost_f64 {
         s.push_str(&f64_check_line(r.best_cost, c));
     }

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::{f64_reference, Evaluator};
+use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
 
@@ -241,6 +242,9 @@ pub struct Summary {
     pub q90_history: Vec<Option<f64>>,
     /// Every run, by index.
     pub results: Vec<RunResult>,
+    /// The controller, when it is not the paper's RISE: it names the gains of `results`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<Kind>,
 }
 
 /// The q-quantile (linear interpolation) of ascending values; +∞ where it touches a +∞.
@@ -323,6 +327,7 @@ pub fn summarize(mut results: Vec<RunResult>) -> Result<Summary> {
         q10_history,
         q90_history,
         results,
+        controller: None,
     })
 }
 

@@ -9,6 +9,7 @@ use serde::Deserialize;
 
 use super::{read_runs, RunResult, RUNS_FILE, STUDY_FILE};
 use crate::error::{Error, Result};
+use crate::model::controller::Kind;
 
 /// Which runs this process does: index ≡ shard (mod of).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -196,6 +197,25 @@ pub struct StudyHead {
     pub fingerprint: String,
     /// R, the study's run count.
     pub runs: usize,
+    /// Its settings, of which a merge reads the controller's kind.
+    #[serde(default)]
+    pub settings: HeadSettings,
+}
+
+/// The part of a study's settings a merge reads.
+#[derive(Clone, Debug, Default, Deserialize)]
+pub struct HeadSettings {
+    /// `[controller]`.
+    #[serde(default)]
+    pub controller: HeadController,
+}
+
+/// The part of `[controller]` a merge reads.
+#[derive(Clone, Debug, Default, Deserialize)]
+pub struct HeadController {
+    /// The control law (RISE in a record that does not say).
+    #[serde(default)]
+    pub kind: Kind,
 }
 
 /// The runs of one study gathered from its folders (see [`collect`]).
@@ -207,6 +227,8 @@ pub struct Collected {
     pub of: usize,
     /// The indices in 0..R with no finished run.
     pub missing: Vec<usize>,
+    /// The study's controller.
+    pub kind: Kind,
 }
 
 /// The study folders at and under `path`: `path` itself when it holds `study.json` or
@@ -330,6 +352,9 @@ pub fn collect(paths: &[PathBuf]) -> Result<Collected> {
             results.push(r);
         }
     }
+    let kind = head
+        .as_ref()
+        .map_or(Kind::Rise, |(_, h)| h.settings.controller.kind);
     let of = head.map_or(0, |(_, h)| h.runs);
     let missing = (0..of).filter(|i| !seen.contains_key(i)).collect();
     results.sort_by_key(|r| r.run);
@@ -337,6 +362,7 @@ pub fn collect(paths: &[PathBuf]) -> Result<Collected> {
         results,
         of,
         missing,
+        kind,
     })
 }
 

@@ -203,6 +203,7 @@ impl GpuEvaluator {
                 "closed_loop_arm",
                 &[
                     ("WORKGROUP_SIZE", f64::from(wg)),
+                    ("KIND", f64::from(c.kind.shader_index())),
                     ("LIMITED", flag(c.torque_limit.is_some())),
                     (
                         "ANTI_WINDUP",
