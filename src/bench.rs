@@ -7,6 +7,7 @@ use crate::config::Config;
 use crate::error::Result;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Ensemble, Evaluator};
+use crate::model::controller::Kind;
 use crate::model::noise::Noise;
 use crate::model::rise::AntiWindup;
 use crate::model::rise::Gains;
@@ -134,6 +135,13 @@ pub fn real_arm_variants(base: &Config) -> Vec<(&'static str, Config, bool)> {
             }),
             false,
         ),
+        ("pd", with(&|c| c.controller.kind = Kind::Pd), false),
+        ("smc", with(&|c| c.controller.kind = Kind::Smc), false),
+        (
+            "smc-sat",
+            with(&|c| c.controller.kind = Kind::SmcSat),
+            false,
+        ),
         (
             "all, tv_tau in the cost",
             with(&|c| {
@@ -166,4 +174,21 @@ pub fn time_variant(
         t0.elapsed().as_secs_f64(),
         m.iter().filter(|m| !m.finite()).count(),
     ))
+}
+
+/// `n` gain sets of `kind` for the benchmark, from the same stream as [`bench_gains`]: RISE's
+/// are `bench_gains`; the others' are uniform in a box where none diverges (so that every
+/// particle-step is work): PD Kp ∈ [50, 300], Kd ∈ [10, 60]; SMC λ ∈ [1, 10], k ∈ [10, 40],
+/// η ∈ [1, 20]; SMC-sat the same and φ ∈ [0.01, 0.5].
+pub fn bench_gains_of(kind: Kind, n: usize, seed: u64) -> Vec<Gains> {
+    let (lower, upper): (Vec<f64>, Vec<f64>) = match kind {
+        Kind::Rise => return bench_gains(n, seed),
+        Kind::Pd => (vec![50.0, 10.0], vec![300.0, 60.0]),
+        Kind::Smc => (vec![1.0, 10.0, 1.0], vec![10.0, 40.0, 20.0]),
+        Kind::SmcSat => (vec![1.0, 10.0, 1.0, 0.01], vec![10.0, 40.0, 20.0, 0.5]),
+    };
+    pso::uniform_in_box(&lower, &upper, n, seed)
+        .chunks_exact(kind.dim())
+        .map(Gains::from_slice)
+        .collect()
 }

@@ -9,6 +9,7 @@ use common::*;
 use nalgebra::{Matrix3, Vector3};
 use rise_pso::config::Config;
 use rise_pso::eval::cpu::CpuEvaluator;
+use rise_pso::model::controller::Kind;
 use rise_pso::model::cost::{Cost, Metrics};
 use rise_pso::model::scenario::Start;
 use rise_pso::sim::{self, ClosedLoop};
@@ -94,6 +95,25 @@ struct Setup {
     anti_windup: bool,
     /// Steps per controller sample (None: continuous).
     sample_steps: Option<usize>,
+    /// A stateless law and its gains instead of RISE.
+    law: Option<(Kind, [f64; 4])>,
+}
+
+/// The PD and sliding-mode laws as the issue writes them, joint by joint: PD τ = Kp e1 + Kd ė1;
+/// SMC s = ė1 + λ e1, τ = k s + η sgn(s); SMC-sat τ = k s + η sat(s/φ), sat = clamp to ±1.
+fn static_law(kind: Kind, g: &[f64; 4], e1: f64, e1_dot: f64) -> f64 {
+    match kind {
+        Kind::Pd => g[0] * e1 + g[1] * e1_dot,
+        Kind::Smc => {
+            let s = e1_dot + g[0] * e1;
+            g[1] * s + g[2] * sgn(s)
+        }
+        Kind::SmcSat => {
+            let s = e1_dot + g[0] * e1;
+            g[1] * s + g[2] * (s / g[3]).clamp(-1.0, 1.0)
+        }
+        Kind::Rise => unreachable!("RISE is not a stateless law"),
+    }
 }
 
 /// Everything of one scalar run: the metrics and τ(t_i), i = 1..N.
@@ -128,6 +148,19 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
         let (qd, qd_dot, _) = reference(t);
         std::array::from_fn(|j| (qd_dot[j] - (w[j] + n[3 + j])) + a1 * (qd[j] - (q[j] + n[j])))
     };
+    // τ of a stateless law at a measured state at t.
+    let static_tau = |t: f64, q: &[f64; 3], w: &[f64; 3], n: [f64; 6]| -> Option<[f64; 3]> {
+        let (kind, g) = s.law?;
+        let (qd, qd_dot, _) = reference(t);
+        Some(std::array::from_fn(|j| {
+            clamp(static_law(
+                kind,
+                &g,
+                qd[j] - (q[j] + n[j]),
+                qd_dot[j] - (w[j] + n[3 + j]),
+            ))
+        }))
+    };
     let e2_0 = e2_of(
         0.0,
         &q,
@@ -141,6 +174,9 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
     let mut nu = [0.0; 3];
     // A sample: the held torque, and ν integrated.
     let sample = |t: f64, q: &[f64; 3], w: &[f64; 3], nu: &mut [f64; 3], k: usize| {
+        if let Some(held) = static_tau(t, q, w, nz(k)) {
+            return held;
+        }
         let e2 = e2_of(t, q, w, nz(k));
         let ts = h * s.sample_steps.unwrap() as f64;
         let mut held = [0.0; 3];
@@ -164,7 +200,9 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
         let (_, _, tau_d) = reference(t);
         let mut tau = *held;
         let mut rate = [0.0; 3];
-        if s.sample_steps.is_none() {
+        if let (None, Some(law)) = (s.sample_steps, static_tau(t, &q, &w, [0.0; 6])) {
+            tau = law;
+        } else if s.sample_steps.is_none() {
             let e2 = e2_of(t, &q, &w, [0.0; 6]);
             for j in 0..3 {
                 let law = ks1 * (e2[j] - e2_0[j]) + nu[j];
@@ -214,9 +252,10 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
         }
         let (qd, _, _) = reference(t1);
         let e = (0..3).map(|j| (qd[j] - q[j]).powi(2)).sum::<f64>().sqrt();
-        let tau: [f64; 3] = match s.sample_steps {
-            Some(_) => held,
-            None => {
+        let tau: [f64; 3] = match (s.sample_steps, static_tau(t1, &q, &w, [0.0; 6])) {
+            (Some(_), _) => held,
+            (None, Some(law)) => law,
+            (None, None) => {
                 let e2 = e2_of(t1, &q, &w, [0.0; 6]);
                 std::array::from_fn(|j| clamp(ks1 * (e2[j] - e2_0[j]) + nu[j]))
             }
@@ -257,6 +296,9 @@ fn settings_toml(s: Setup) -> String {
     if let Some(m) = s.sample_steps {
         t.push_str(&format!("sample_period = {:?}\n", m as f64 * 1e-3));
     }
+    if let Some((kind, _)) = s.law {
+        t.push_str(&format!("kind = \"{kind}\"\n"));
+    }
     t
 }
 
@@ -285,6 +327,7 @@ fn saturated_runs_match_a_scalar_loop() {
                 limit: Some(50.0),
                 anti_windup,
                 sample_steps: None,
+                law: None,
             };
             let cl = closed_loop(&settings_toml(s));
             let free = closed_loop(&settings_toml(Setup {
@@ -331,6 +374,7 @@ fn sampled_controller_matches_a_hand_stepped_discrete_loop() {
                 limit,
                 anti_windup: limit.is_some(),
                 sample_steps: Some(sample_steps),
+                law: None,
             };
             let mut toml = settings_toml(s);
             if with_noise {
@@ -371,6 +415,64 @@ fn sampled_controller_matches_a_hand_stepped_discrete_loop() {
                     }
                 }
                 assert_close(&what, &got, &want.metrics, 1e-8);
+            }
+        }
+    }
+}
+
+/// PD, SMC and SMC-sat against the scalar loop: continuous, torque-limited, and sampled at
+/// 1 kHz with limits and noise; τ(t_i) step by step for the first 50 steps to 1e-10 (the
+/// boundary layer's k/φ, up to 600, amplifies the last bits of the state), then the whole
+/// run's metrics.
+#[test]
+fn each_controller_matches_a_scalar_loop() {
+    let noise = "[scenario.noise]\nq = [1e-3, 2e-3, 1e-3]\nqdot = [1e-2, 1e-2, 2e-2]\nseed = 5\n";
+    let laws: [(Kind, [[f64; 4]; 2]); 3] = [
+        (Kind::Pd, [[150.0, 30.0, 0.0, 0.0], [400.0, 20.0, 0.0, 0.0]]),
+        (Kind::Smc, [[5.0, 30.0, 10.0, 0.0], [10.0, 20.0, 5.0, 0.0]]),
+        (
+            Kind::SmcSat,
+            [[5.0, 30.0, 10.0, 0.05], [10.0, 20.0, 5.0, 0.5]],
+        ),
+    ];
+    for (kind, sets) in laws {
+        for (limit, sample_steps, with_noise) in [
+            (None, None, false),
+            (Some(50.0), None, false),
+            (Some(50.0), Some(1), true),
+        ] {
+            for start in Start::ALL {
+                for g in sets {
+                    let s = Setup {
+                        start,
+                        limit,
+                        anti_windup: false,
+                        sample_steps,
+                        law: Some((kind, g)),
+                    };
+                    let mut toml = settings_toml(s);
+                    if with_noise {
+                        toml.push_str(noise);
+                    }
+                    let cl = closed_loop(&toml);
+                    let gains = kind.gains(&g[..kind.dim()]).unwrap();
+                    let what = format!("{kind} {start} {g:?} limit {limit:?} Ts {sample_steps:?}");
+                    let want =
+                        scalar_run(&Arm::of(&cl), Gains::default(), 5.0, s, cl.noise.as_deref());
+                    let (samples, got) = sim::simulate_recorded(&cl, &gains);
+                    for (i, (sample, hand)) in samples[1..=50].iter().zip(&want.tau).enumerate() {
+                        for (j, (a, b)) in sample.tau.iter().zip(hand).enumerate() {
+                            assert!(
+                                (a - b).abs() <= 1e-10 * b.abs().max(1.0),
+                                "{what}: τ{j}(t_{}) = {a}, by hand {b}",
+                                i + 1
+                            );
+                        }
+                    }
+                    eprintln!("{what}: {got:?}");
+                    assert!(got.finite(), "{what}");
+                    assert_close(&what, &got, &want.metrics, 1e-8);
+                }
             }
         }
     }
@@ -527,5 +629,141 @@ fn bad_real_arm_settings_are_refused_at_once() {
             assert!(!err.contains("panicked"), "{toml}: {err}");
             assert!(t.elapsed().as_secs_f64() < 5.0, "{toml}: slow refusal");
         }
+    }
+}
+
+/// `tune --controller KIND` searches the kind's own box in its own dimension, and reports the
+/// gains by name.
+#[test]
+fn each_controller_tunes_in_its_own_box() {
+    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+        let v = run_json(&[
+            "tune",
+            "--controller",
+            kind.name(),
+            "--backend",
+            "cpu",
+            "--horizon",
+            "1",
+            "--particles",
+            "10",
+            "--iterations",
+            "6",
+            "--format",
+            "json",
+        ]);
+        assert_eq!(v["controller"], kind.name());
+        assert!(v.get("ks").is_none(), "{v}");
+        let (lo, hi) = kind.default_box();
+        let g = v["gains"].as_object().unwrap();
+        assert_eq!(g.len(), kind.dim());
+        for (k, name) in kind.gain_names().iter().enumerate() {
+            let x = g[*name].as_f64().unwrap();
+            assert!((lo[k]..=hi[k]).contains(&x), "{kind} {name} = {x}");
+        }
+        assert_eq!(v["settings"]["pso"]["lower"], serde_json::json!(lo));
+        assert!(v["best_cost"].as_f64().unwrap() < 1.5, "{v}");
+        // The text names the gains too.
+        let o = run(&[
+            "tune",
+            "--controller",
+            kind.name(),
+            "--backend",
+            "cpu",
+            "--horizon",
+            "1",
+            "--particles",
+            "10",
+            "--iterations",
+            "6",
+            "--quiet",
+        ]);
+        let text = stdout(&o);
+        assert!(text.contains(&format!("controller {kind}")), "{text}");
+        assert!(
+            text.contains(&format!("{} = ", kind.gain_names()[1])),
+            "{text}"
+        );
+    }
+}
+
+/// Bad controller settings: one line, a non-zero exit, before any work.
+#[test]
+fn bad_controller_settings_are_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let wrong_len = file("a.toml", "[controller]\nkind = \"pd\"\n[controller.pd]\nlower = [0.0, 0.0, 0.0]\nupper = [1.0, 1.0, 1.0]\n");
+    let phi_lo = file("b.toml", "[controller]\nkind = \"smc-sat\"\n[controller.smc-sat]\nlower = [0.0, 0.0, 0.0, 0.0]\nupper = [1.0, 1.0, 1.0, 1.0]\n");
+    let pso_box = file(
+        "c.toml",
+        "[controller]\nkind = \"pd\"\n[pso]\nlower = [1.0, 1.0, 1.0]\n",
+    );
+    let unknown = file("d.toml", "[controller]\nkind = \"lqr\"\n");
+    let header = file("e.csv", "ks,beta1,alpha2\n1,2,3\n");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["evaluate", "--controller", "lqr", "--gains", "1,1"],
+            "lqr",
+        ),
+        (
+            vec!["evaluate", "--config", &unknown, "--gains", "1,1"],
+            "lqr",
+        ),
+        (
+            vec!["evaluate", "--controller", "pd", "--gains", "1,2,3"],
+            "pd takes 2 gains",
+        ),
+        (
+            vec!["evaluate", "--controller", "smc", "--gains", "1,2"],
+            "smc takes 3 gains",
+        ),
+        (
+            vec!["evaluate", "--controller", "smc-sat", "--gains", "1,2,3,0"],
+            "phi",
+        ),
+        (
+            vec!["simulate", "--controller", "smc-sat", "--gains", "1,2,3,-1"],
+            "phi",
+        ),
+        (
+            vec!["evaluate", "--controller", "pd", "--gains-file", &header],
+            "kp,kd",
+        ),
+        (vec!["tune", "--config", &wrong_len], "controller.pd"),
+        (vec!["tune", "--config", &phi_lo], "phi"),
+        (vec!["tune", "--config", &pso_box], "[controller.pd]"),
+        (
+            vec!["tune", "--controller", "smc", "--tune-alpha1"],
+            "alpha1",
+        ),
+        (
+            vec![
+                "study",
+                "--controller",
+                "pd",
+                "--tune-alpha1",
+                "--runs",
+                "2",
+            ],
+            "alpha1",
+        ),
+    ];
+    for (args, want) in cases {
+        let mut all = args.clone();
+        if args[0] != "simulate" {
+            all.extend(["--backend", "cpu"]);
+        }
+        let t = std::time::Instant::now();
+        let o = run(&all);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{args:?}: accepted");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(t.elapsed().as_secs_f64() < 5.0, "{args:?}: slow refusal");
     }
 }

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rise_pso::config::Config;
 use rise_pso::eval::cpu::CpuEvaluator;
 use rise_pso::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
+use rise_pso::model::controller::Kind;
 use rise_pso::model::rise::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
@@ -92,7 +93,7 @@ fn gains_as_uploaded(gains: &[Gains]) -> Vec<Gains> {
             ks: r(g.ks),
             beta1: r(g.beta1),
             alpha2: r(g.alpha2),
-            ..*g
+            alpha1: g.alpha1.map(r),
         })
         .collect()
 }
@@ -142,6 +143,48 @@ fn compare(cpu: &[f64], gpu: &[f64], gains: &[Gains], what: &str) -> Comparison 
     }
 }
 
+/// The runs whose CPU cost stays within `limit` (relative) when every gain moves up by one
+/// ulp, with their CPU and GPU costs; says how many were ill-conditioned.
+fn well_conditioned(
+    cl: &ClosedLoop,
+    cpu: Vec<f64>,
+    got: Vec<f64>,
+    gains: &[Gains],
+    limit: f64,
+    what: &str,
+) -> (Vec<f64>, Vec<f64>, Vec<Gains>) {
+    let up = |x: f64| f64::from_bits(x.to_bits() + 1);
+    let nudged: Vec<Gains> = gains
+        .iter()
+        .map(|g| Gains {
+            ks: up(g.ks),
+            beta1: up(g.beta1),
+            alpha2: up(g.alpha2),
+            alpha1: g.alpha1.map(up),
+        })
+        .collect();
+    let moved = CpuEvaluator::new(cl.clone(), None)
+        .unwrap()
+        .evaluate(&nudged)
+        .unwrap();
+    let keep: Vec<usize> = (0..gains.len())
+        .filter(|&i| {
+            let (a, b) = (cpu[i], moved[i]);
+            a.is_infinite() && b.is_infinite() || ((a - b) / a).abs() <= limit
+        })
+        .collect();
+    eprintln!(
+        "{what}: {} of {} runs ill-conditioned (a one-ulp change of the gains moves the cost by more than {limit:e}); their values are not compared",
+        gains.len() - keep.len(),
+        gains.len()
+    );
+    (
+        keep.iter().map(|&i| cpu[i]).collect(),
+        keep.iter().map(|&i| got[i]).collect(),
+        keep.iter().map(|&i| gains[i]).collect(),
+    )
+}
+
 /// Tolerances on the relative difference over the runs with MRSE < 1.
 struct Tolerance {
     worst: f64,
@@ -154,6 +197,10 @@ struct Tolerance {
     input_rounding_factor: Option<f64>,
     /// Most runs per closed loop that one side calls diverged and the other failed but finite.
     verdict_flips: usize,
+    /// If set: runs whose CPU cost moves by more than this (relative) when every gain moves by
+    /// one ulp are ill-conditioned (a bang-bang limit cycle: a sampled high-gain law in its
+    /// torque limits), and only their verdicts are compared.
+    ill_conditioned: Option<f64>,
 }
 
 /// Most verdict flips among the paper's failed runs (chaotic whirls) per closed loop.
@@ -181,10 +228,22 @@ fn check_precision(precision: Precision, tol: Tolerance) {
 /// Every closed loop of `loops` on 300 random gain sets, diverging ones included: the
 /// shader's fitness against the CPU reference's.
 fn check_precision_on(precision: Precision, tol: Tolerance, loops: &[(String, ClosedLoop)]) {
+    check_gains_on(precision, tol, loops, &random_gains(2024, 300), 20);
+}
+
+/// [`check_precision_on`] with these gain sets, of which at least `min_diverged` must
+/// diverge over all the loops.
+fn check_gains_on(
+    precision: Precision,
+    tol: Tolerance,
+    loops: &[(String, ClosedLoop)],
+    gains: &[Gains],
+    min_diverged: usize,
+) {
     if !gpu_available(precision) {
         return;
     }
-    let gains = random_gains(2024, 300);
+    let gains = gains.to_vec();
     let mut total_diverged = 0;
     for (name, cl) in loops {
         {
@@ -195,6 +254,10 @@ fn check_precision_on(precision: Precision, tol: Tolerance, loops: &[(String, Cl
             let mut g = gpu(cl, precision);
             let got = g.evaluate(&gains).unwrap();
             let what = format!("{} {name}", precision.name());
+            let (cpu, got, gains) = match tol.ill_conditioned {
+                None => (cpu, got, gains.clone()),
+                Some(limit) => well_conditioned(cl, cpu, got, &gains, limit, &what),
+            };
             let c = compare(&cpu, &got, &gains, &what);
             let mut worst_allowed = tol.worst;
             if let Some(factor) = tol.input_rounding_factor {
@@ -246,7 +309,7 @@ fn check_precision_on(precision: Precision, tol: Tolerance, loops: &[(String, Cl
         }
     }
     assert!(
-        total_diverged >= 20,
+        total_diverged >= min_diverged,
         "the sample must include diverging runs"
     );
 }
@@ -265,6 +328,7 @@ fn f32_shader_matches_cpu_reference() {
             median: 2e-4,
             input_rounding_factor: Some(3.0),
             verdict_flips: VERDICT_FLIPS,
+            ill_conditioned: None,
         },
     );
 }
@@ -279,6 +343,7 @@ fn f64_shader_matches_cpu_reference() {
             median: 1e-12,
             input_rounding_factor: None,
             verdict_flips: VERDICT_FLIPS,
+            ill_conditioned: None,
         },
     );
 }
@@ -323,6 +388,7 @@ fn real_arm_f64_shader_matches_cpu_reference() {
             median: 1e-12,
             input_rounding_factor: None,
             verdict_flips: ARM_VERDICT_FLIPS,
+            ill_conditioned: None,
         },
         &arm_loops(),
     );
@@ -338,9 +404,72 @@ fn real_arm_f32_shader_matches_cpu_reference() {
             median: 2e-4,
             input_rounding_factor: Some(3.0),
             verdict_flips: ARM_VERDICT_FLIPS,
+            ill_conditioned: None,
         },
         &arm_loops(),
     );
+}
+
+/// PD, SMC and SMC-sat: 300 gain sets uniform in each kind's default box, continuous and at
+/// 1 kHz with limits and noise, both starts; the shader against the CPU reference.
+fn controller_loops(kind: Kind) -> (Vec<(String, ClosedLoop)>, Vec<Gains>) {
+    let noise = "[scenario.noise]\nq = [1e-3, 1e-3, 1e-3]\nqdot = [1e-2, 1e-2, 1e-2]\nseed = 4\n";
+    let mut loops = Vec::new();
+    for start in Start::ALL {
+        for (name, extra) in [
+            ("continuous", String::new()),
+            (
+                "sampled",
+                format!("torque_limit = [50.0, 40.0, 30.0]\nsample_period = 0.001\n{noise}"),
+            ),
+        ] {
+            let text = format!(
+                "[scenario]\nstart = \"{}\"\n[controller]\nkind = \"{kind}\"\n{extra}",
+                start.name()
+            );
+            let cl = Config::parse(&text).unwrap().closed_loop().unwrap();
+            loops.push((format!("{kind} {name} {start}"), cl));
+        }
+    }
+    let (lo, hi) = kind.default_box();
+    let x = rise_pso::pso::uniform_in_box(&lo, &hi, 300, 31);
+    let gains = x
+        .chunks_exact(kind.dim())
+        .map(|g| kind.gains(g).unwrap())
+        .collect();
+    (loops, gains)
+}
+
+#[test]
+fn controllers_f64_shader_matches_cpu_reference() {
+    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+        let (loops, gains) = controller_loops(kind);
+        let tol = Tolerance {
+            worst: 1e-7,
+            p95: 1e-9,
+            median: 1e-12,
+            input_rounding_factor: None,
+            verdict_flips: ARM_VERDICT_FLIPS,
+            ill_conditioned: Some(1e-9),
+        };
+        check_gains_on(Precision::F64, tol, &loops, &gains, 0);
+    }
+}
+
+#[test]
+fn controllers_f32_shader_matches_cpu_reference() {
+    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+        let (loops, gains) = controller_loops(kind);
+        let tol = Tolerance {
+            worst: 5e-3,
+            p95: 5e-3,
+            median: 2e-4,
+            input_rounding_factor: Some(3.0),
+            verdict_flips: ARM_VERDICT_FLIPS,
+            ill_conditioned: None,
+        };
+        check_gains_on(Precision::F32, tol, &loops, &gains, 0);
+    }
 }
 
 /// The metrics, computed on the device, against the CPU's: every metric of every run that

@@ -4,9 +4,12 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, ScenarioArgs};
 use super::make_evaluator;
-use crate::bench::{bench_gains, check, real_arm_variants, time_batches, time_variant};
+use crate::bench::{
+    bench_gains, bench_gains_of, check, real_arm_variants, time_batches, time_variant,
+};
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::model::controller::Kind;
 use crate::model::rise::Gains;
 use crate::model::scenario::{Start, MAX_STEPS};
 use crate::report::bench::{BenchReport, RealArmTiming};
@@ -34,9 +37,10 @@ pub struct BenchArgs {
     /// Also compare a sample of 64 gain sets with the CPU reference.
     #[arg(long)]
     check: bool,
-    /// Also time the real arm's features against the paper's closed loop in the same run
-    /// (metrics, torque limit, anti-windup, sampled control at Ts = dt, sensor noise, all),
-    /// interleaved --repeat times; the fastest of each is reported.
+    /// Also time the real arm's features and the other controllers (PD, SMC, SMC-sat) against
+    /// the paper's closed loop in the same run (metrics, torque limit, anti-windup, sampled
+    /// control at Ts = dt, sensor noise, all), interleaved --repeat times; the fastest of each
+    /// is reported.
     #[arg(long)]
     real_arm: bool,
     #[arg(long, value_enum, default_value_t = Format::Text)]
@@ -120,10 +124,18 @@ fn time_real_arm(a: &BenchArgs, cfg: &Config, gains: &[Gains]) -> Result<Vec<Rea
     for (_, c, _) in &variants {
         evs.push(make_evaluator(&a.backend, c.ensemble()?)?);
     }
+    // Each kind its own gain sets (RISE's are `gains`).
+    let kind_gains: Vec<Vec<Gains>> = variants
+        .iter()
+        .map(|(_, c, _)| match c.controller.kind {
+            Kind::Rise => gains.to_vec(),
+            k => bench_gains_of(k, gains.len(), a.seed),
+        })
+        .collect();
     let mut best = vec![(f64::INFINITY, 0); variants.len()];
     for _ in 0..a.repeat {
         for (k, ((_, _, metrics), ev)) in variants.iter().zip(evs.iter_mut()).enumerate() {
-            let (t, diverged) = time_variant(ev.as_mut(), gains, *metrics)?;
+            let (t, diverged) = time_variant(ev.as_mut(), &kind_gains[k], *metrics)?;
             if t < best[k].0 {
                 best[k] = (t, diverged);
             }
