@@ -157,7 +157,7 @@ impl PyEvaluator {
 #[pymethods]
 impl PyEvaluator {
     #[new]
-    #[pyo3(signature = (config=None, *, start=None, alpha1=None, horizon=None, dt=None,
+    #[pyo3(signature = (config=None, *, start=None, alpha1=None, controller=None, horizon=None, dt=None,
         uncertainty=None, aggregate=None, backend="auto", precision="f32", adapter=None,
         threads=None))]
     #[allow(clippy::too_many_arguments)]
@@ -166,6 +166,7 @@ impl PyEvaluator {
         config: Option<&Bound<'_, PyAny>>,
         start: Option<String>,
         alpha1: Option<f64>,
+        controller: Option<String>,
         horizon: Option<f64>,
         dt: Option<f64>,
         uncertainty: Option<PathBuf>,
@@ -179,6 +180,7 @@ impl PyEvaluator {
             config,
             start,
             alpha1,
+            controller,
             horizon,
             dt,
             uncertainty,
@@ -347,7 +349,7 @@ fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// backend and every setting. Keyword arguments are the CLI's flags (config as in Evaluator).
 /// Ctrl-C stops it between iterations with KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (config=None, *, start=None, alpha1=None, horizon=None, dt=None,
+#[pyo3(signature = (config=None, *, start=None, alpha1=None, controller=None, horizon=None, dt=None,
     uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
     vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
     stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
@@ -358,6 +360,7 @@ fn tune<'py>(
     config: Option<&Bound<'py, PyAny>>,
     start: Option<String>,
     alpha1: Option<f64>,
+    controller: Option<String>,
     horizon: Option<f64>,
     dt: Option<f64>,
     uncertainty: Option<PathBuf>,
@@ -386,6 +389,7 @@ fn tune<'py>(
         config,
         start,
         alpha1,
+        controller,
         horizon,
         dt,
         uncertainty,
@@ -425,7 +429,7 @@ fn tune<'py>(
 /// (with `out`, the finished waves stay in out/runs.jsonl).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, runs, runs_per_batch=None, out=None, resume=false,
-    shard=None, sweep=None, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    shard=None, sweep=None, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
     topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
     stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
@@ -442,6 +446,7 @@ fn study<'py>(
     sweep: Option<&Bound<'py, PyAny>>,
     start: Option<String>,
     alpha1: Option<f64>,
+    controller: Option<String>,
     horizon: Option<f64>,
     dt: Option<f64>,
     uncertainty: Option<PathBuf>,
@@ -470,6 +475,7 @@ fn study<'py>(
         config,
         start,
         alpha1,
+        controller,
         horizon,
         dt,
         uncertainty,
@@ -532,6 +538,7 @@ fn paper<'py>(
         config: None,
         start: None,
         alpha1: None,
+        controller: None,
         horizon: None,
         dt: None,
         uncertainty: None,

@@ -209,3 +209,16 @@ def test_a_cost_with_chattering_weighs_the_metrics():
     gains = [[25.32, 16.7, 29.3], [10.0, 3.0, 5.0]]
     m = ev.metrics(gains)
     assert ev.evaluate(gains).tolist() == (m["mrse"] + 1e-4 * m["tv_tau"])[:, 0].tolist()
+
+
+def test_other_controllers_take_their_own_gains():
+    gains = [[150.0, 30.0], [400.0, 20.0]]
+    ev = rise_pso.Evaluator(controller="pd", backend="cpu", horizon=1.0)
+    rows = cli_csv("evaluate", "--controller", "pd", "--horizon", "1", "--backend", "cpu",
+                   "--gains", "150,30", "--gains", "400,20")
+    assert ev.evaluate(gains).tolist() == [r["mrse"] for r in rows]
+    assert ev.settings["controller"]["kind"] == "pd"
+    with pytest.raises(ValueError, match="pd"):
+        ev.evaluate([[1.0, 2.0, 3.0]])
+    best = rise_pso.tune(controller="smc-sat", particles=8, iterations=4, horizon=1.0, backend="cpu")
+    assert sorted(best["gains"]) == ["eta", "k", "lambda", "phi"]
