@@ -67,16 +67,18 @@ pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
     let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
     let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
     let bar = progress(quiet, 1, "robust comparison");
+    // The paper's gains are RISE's: a reference for RISE alone.
+    let paper = Gains {
+        alpha1: Some(cfg.controller.alpha1),
+        ..Gains::PAPER
+    };
     let methods = crate::robust::compare(
         &cfg.pso,
         &seeds,
-        Some((
-            "paper's gains",
-            Gains {
-                alpha1: Some(cfg.controller.alpha1),
-                ..Gains::PAPER
-            },
-        )),
+        cfg.controller
+            .kind
+            .is_rise()
+            .then_some(("paper's gains", paper)),
         crate::robust::Evaluators {
             nominal: ev_nominal.as_mut(),
             train: ev_train.as_mut(),

@@ -45,6 +45,10 @@ pub fn print_stdout(s: &str) -> Result<()> {
 
 /// "tuned in [LO, HI]" when α1 is a fourth tuned gain, else the controller's α1.
 pub fn alpha1_label(cfg: &Config) -> String {
+    let kind = cfg.controller.kind;
+    if !kind.is_rise() {
+        return format!("unused (controller {kind})");
+    }
     if cfg.pso.lower.len() == 4 {
         format!(
             "tuned in [{}, {}]",

@@ -9,6 +9,7 @@ use super::{alpha1_label, json_line, num};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
+use crate::model::controller::Kind;
 use crate::model::uncertainty::Uncertainty;
 use crate::robust::{Method, TestedGains};
 
@@ -93,12 +94,13 @@ pub fn text(rep: &RobustReport) -> String {
     t
 }
 
-/// heldout.csv: one row per method, run and held-out plant; `dim` gains per row.
-pub fn heldout_csv(methods: &[Method], dim: usize) -> String {
-    let mut csv = String::from(if dim == 4 {
-        "method,seed,ks,beta1,alpha2,alpha1,plant,mrse\n"
-    } else {
-        "method,seed,ks,beta1,alpha2,plant,mrse\n"
+/// heldout.csv: one row per method, run and held-out plant; `dim` gains per row, named as
+/// `kind` names them.
+pub fn heldout_csv(methods: &[Method], dim: usize, kind: Kind) -> String {
+    let mut csv = String::from(match (kind, dim) {
+        (Kind::Rise, 4) => "method,seed,ks,beta1,alpha2,alpha1,plant,mrse\n".to_string(),
+        (Kind::Rise, _) => "method,seed,ks,beta1,alpha2,plant,mrse\n".to_string(),
+        (k, _) => format!("method,seed,{},plant,mrse\n", k.gain_names().join(",")),
     });
     for m in methods {
         for r in &m.runs {
@@ -122,7 +124,7 @@ pub fn heldout_csv(methods: &[Method], dim: usize) -> String {
 pub fn write_outputs(dir: &Path, rep: &RobustReport, text: &str) -> Result<()> {
     let cfg = rep.settings;
     let methods = rep.methods;
-    let csv = heldout_csv(methods, cfg.pso.lower.len());
+    let csv = heldout_csv(methods, cfg.pso.lower.len(), cfg.controller.kind);
     write_atomic(&dir.join("heldout.csv"), csv.as_bytes())?;
     write_atomic(&dir.join("robust.json"), json_line(rep)?.as_bytes())?;
     write_atomic(&dir.join("robust.txt"), text.as_bytes())?;
