@@ -218,7 +218,7 @@ def test_other_controllers_take_their_own_gains():
                    "--gains", "150,30", "--gains", "400,20")
     assert ev.evaluate(gains).tolist() == [r["mrse"] for r in rows]
     assert ev.settings["controller"]["kind"] == "pd"
-    with pytest.raises(ValueError, match="pd"):
+    with pytest.raises(ValueError, match=r"\(P, 2\) \(kp, kd\)"):
         ev.evaluate([[1.0, 2.0, 3.0]])
     best = rise_pso.tune(controller="smc-sat", particles=8, iterations=4, horizon=1.0, backend="cpu")
     assert sorted(best["gains"]) == ["eta", "k", "lambda", "phi"]
