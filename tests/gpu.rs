@@ -687,6 +687,65 @@ fn chunks_and_split_horizons_agree() {
     );
 }
 
+/// The real-arm kernel over chunks, dispatches and table refills: the same bits as in one
+/// piece, fitness and metrics, for every feature (sampled with noise, limits, anti-windup, the
+/// cost) and every controller, f32 and f64, one and four loops per invocation.
+#[test]
+fn real_arm_chunks_and_split_horizons_agree() {
+    for precision in [Precision::F32, Precision::F64] {
+        if !gpu_available(precision) {
+            return;
+        }
+        for kind in Kind::ALL {
+            let text = format!(
+                "[scenario]\nhorizon = 3.0\n[controller]\nkind = \"{kind}\"\n\
+                 torque_limit = [50.0, 40.0, 30.0]\nanti_windup = \"conditional\"\n\
+                 sample_period = 0.002\n[cost]\ntv_tau = 1e-5\n[scenario.noise]\n\
+                 q = [1e-3, 1e-3, 1e-3]\nqdot = [1e-2, 1e-2, 1e-2]\nseed = 3\n"
+            );
+            let cl = Config::parse(&text).unwrap().closed_loop().unwrap();
+            let (lo, hi) = kind.default_box();
+            let gains: Vec<Gains> = rise_pso::pso::uniform_in_box(&lo, &hi, 300, 5)
+                .chunks_exact(kind.dim())
+                .map(|g| kind.gains(g).unwrap())
+                .collect();
+            for loops in [1, 4] {
+                let opts = GpuOptions {
+                    precision,
+                    loops_per_invocation: Some(loops),
+                    ..GpuOptions::default()
+                };
+                let mut whole = GpuEvaluator::new(cl.clone(), opts.clone()).unwrap();
+                let mut split = GpuEvaluator::new(
+                    cl.clone(),
+                    GpuOptions {
+                        max_chunk: Some(77),
+                        work_per_dispatch: 77 * 333,
+                        max_table_steps: Some(500),
+                        ..opts
+                    },
+                )
+                .unwrap();
+                let what = format!("{} {kind} {loops} loops", precision.name());
+                let (a, b) = (
+                    whole.evaluate(&gains).unwrap(),
+                    split.evaluate(&gains).unwrap(),
+                );
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{what}: fitness");
+                let (ma, mb) = (
+                    whole.evaluate_metrics(&gains).unwrap(),
+                    split.evaluate_metrics(&gains).unwrap(),
+                );
+                for (x, y) in ma.iter().zip(&mb) {
+                    assert_eq!(bits(&x.values()), bits(&y.values()), "{what}: metrics");
+                }
+                assert!(a.iter().any(|c| c.is_finite()), "{what}");
+            }
+        }
+    }
+}
+
 /// Five million gain sets in one call (a short horizon keeps it quick on a software adapter).
 #[test]
 fn five_million_gain_sets() {
