@@ -97,11 +97,11 @@ pub fn text(rep: &RobustReport) -> String {
 /// heldout.csv: one row per method, run and held-out plant; `dim` gains per row, named as
 /// `kind` names them.
 pub fn heldout_csv(methods: &[Method], dim: usize, kind: Kind) -> String {
-    let mut csv = String::from(match (kind, dim) {
+    let mut csv = match (kind, dim) {
         (Kind::Rise, 4) => "method,seed,ks,beta1,alpha2,alpha1,plant,mrse\n".to_string(),
         (Kind::Rise, _) => "method,seed,ks,beta1,alpha2,plant,mrse\n".to_string(),
         (k, _) => format!("method,seed,{},plant,mrse\n", k.gain_names().join(",")),
-    });
+    };
     for m in methods {
         for r in &m.runs {
             let seed = r.seed.map_or(String::new(), |s| s.to_string());
