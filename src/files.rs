@@ -115,7 +115,7 @@ pub fn parse_gains_csv(text: &str) -> std::result::Result<Vec<Gains>, String> {
             let g = l
                 .parse::<Gains>()
                 .map_err(|m| format!("line {}: {m}", i + 1))?;
-            if g.alpha1.is_some() != with_alpha1 {
+            if l.split(',').count() != header.len() {
                 return Err(format!(
                     "line {}: {} values, but the header has {}",
                     i + 1,
