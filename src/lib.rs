@@ -25,8 +25,9 @@
 //!   wgpu backend [`eval::gpu::GpuEvaluator`];
 //! - [`pso`]: the swarm of Section IV (eq. 9), ask/tell, and [`pso::tune`], which drives an
 //!   evaluator;
-//! - [`study`], [`robust`], [`bench`](mod@bench): many seeded runs in one batch, nominal against robust
-//!   tuning on held-out plants, and the throughput benchmark;
+//! - [`study`], [`robust`], [`compare`], [`bench`](mod@bench): many seeded runs in one batch,
+//!   nominal against robust tuning on held-out plants, the controllers against each other, and
+//!   the throughput benchmark;
 //! - [`config`], [`files`], [`signals`], [`error`]: the TOML configuration, the files read and
 //!   written, stopping on SIGTERM/SIGINT, and the error type.
 //!
@@ -78,6 +79,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod compare;
 pub mod config;
 pub mod error;
 pub mod eval;

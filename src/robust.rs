@@ -61,7 +61,7 @@ pub struct MethodSummary {
 }
 
 /// The median of `v` (+∞ counts as the largest); NaN-free inputs.
-fn median(v: &mut [f64]) -> f64 {
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
