@@ -429,3 +429,163 @@ pub fn fig_tradeoff(stem: &Path, title: &str, points: &[TradeoffPoint]) -> Resul
             .map_err(|e| fail(what, e))?;
     })
 }
+
+/// One controller's recorded run in the torque figure.
+pub struct TorqueSeries<'a> {
+    /// The legend's text.
+    pub label: String,
+    /// The run, t_i = i·dt from 0.
+    pub samples: &'a [Sample],
+}
+
+/// τ_j(t) against time over [0, `window`], one panel per joint, one line per series (each
+/// controller's best tuned gains; the first drawn on top): a smooth law is a line, a
+/// chattering one a band.
+pub fn fig_torque(stem: &Path, title: &str, series: &[TorqueSeries], window: f64) -> Result<()> {
+    let what = "the torque figure";
+    let window = window.max(1e-9);
+    render!(stem, TALL, what, |root| {
+        let (top, body) = root.split_vertically(40);
+        top.titled(title, ("sans-serif", 24))
+            .map_err(|e| fail(what, e))?;
+        let cells = body.split_evenly((3, 1));
+        for j in 0..3 {
+            let (lo, hi) = range(series.iter().flat_map(|s| {
+                s.samples
+                    .iter()
+                    .take_while(|p| p.t <= window)
+                    .map(move |p| p.tau[j])
+            }));
+            let mut chart = ChartBuilder::on(&cells[j])
+                .margin(10)
+                .margin_right(24)
+                .x_label_area_size(40)
+                .y_label_area_size(80)
+                .build_cartesian_2d(0f64..window, lo..hi)
+                .map_err(|e| fail(what, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(format!("τ{} [N·m]", j + 1))
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 17))
+                .draw()
+                .map_err(|e| fail(what, e))?;
+            // The first series (RISE) last, on top. One pixel wide: plotters joins wide lines
+            // with mitres, which spike far out of the panel where a chattering torque turns.
+            for (i, s) in series.iter().enumerate().rev() {
+                let c = COLORS[i % COLORS.len()];
+                chart
+                    .draw_series(LineSeries::new(
+                        s.samples
+                            .iter()
+                            .take_while(|p| p.t <= window)
+                            .map(|p| (p.t, p.tau[j])),
+                        c.stroke_width(1),
+                    ))
+                    .map_err(|e| fail(what, e))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                    });
+            }
+            if j == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .label_font(("sans-serif", 15))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| fail(what, e))?;
+            }
+        }
+    })
+}
+
+/// One controller's runs in the MRSE–chattering figure.
+pub struct MarkerSeries {
+    /// The legend's text.
+    pub label: String,
+    /// (tv_tau [N m/s], MRSE \[rad\]) per run; non-finite ones (diverged) are left out.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// MRSE against tv_tau (the chattering index), both on log scales, one marker per run, one
+/// marker shape and colour per series (controller).
+pub fn fig_mrse_tv(stem: &Path, title: &str, series: &[MarkerSeries]) -> Result<()> {
+    let what = "the MRSE-chattering figure";
+    let ok = |&(x, y): &(f64, f64)| x.is_finite() && x > 0.0 && y.is_finite() && y > 0.0;
+    let all = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter().copied().filter(ok))
+    };
+    let (x0, x1) = log_range(all().map(|p| p.0));
+    let (y0, y1) = log_range(all().map(|p| p.1));
+    render!(stem, SIZE, what, |root| {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(16)
+            .margin_right(30)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| fail(what, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("tv_tau: total variation of the torque per second [N m/s] (log scale)")
+            .y_desc("MRSE on the nominal arm [rad] (log scale)")
+            .label_style(("sans-serif", 18))
+            .axis_desc_style(("sans-serif", 20))
+            .x_label_formatter(&|x| format!("{:.1e}", 10f64.powf(*x)))
+            .y_label_formatter(&|y| format!("{:.1e}", 10f64.powf(*y)))
+            .draw()
+            .map_err(|e| fail(what, e))?;
+        for (i, s) in series.iter().enumerate() {
+            let c = COLORS[i % COLORS.len()];
+            let xy: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(ok)
+                .map(|(x, y)| (x.log10(), y.log10()))
+                .collect();
+            let style = c.stroke_width(2);
+            match i % 4 {
+                0 => chart
+                    .draw_series(xy.iter().map(|&p| Circle::new(p, 7, c.filled())))
+                    .map_err(|e| fail(what, e))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Circle::new((x + 12, y), 7, c.filled())),
+                1 => chart
+                    .draw_series(xy.iter().map(|&p| TriangleMarker::new(p, 9, style)))
+                    .map_err(|e| fail(what, e))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| TriangleMarker::new((x + 12, y), 9, style)),
+                2 => chart
+                    .draw_series(xy.iter().map(|&p| Cross::new(p, 7, style)))
+                    .map_err(|e| fail(what, e))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Cross::new((x + 12, y), 7, style)),
+                _ => chart
+                    .draw_series(
+                        xy.iter().map(|&p| {
+                            EmptyElement::at(p) + Rectangle::new([(-6, -6), (6, 6)], style)
+                        }),
+                    )
+                    .map_err(|e| fail(what, e))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Rectangle::new([(x + 6, y - 6), (x + 18, y + 6)], style)),
+            };
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 18))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| fail(what, e))?;
+    })
+}

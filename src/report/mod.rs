@@ -9,6 +9,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 
 pub mod bench;
+pub mod compare;
 pub mod devices;
 pub mod evaluate;
 pub mod figures;
