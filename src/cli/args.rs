@@ -96,7 +96,7 @@ pub struct BackendArgs {
 }
 
 /// The PSO flags, over the config's `[pso]` section (Table 2), and the seed.
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct PsoArgs {
     /// Swarm size.
     #[arg(long, allow_negative_numbers = true)]

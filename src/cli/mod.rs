@@ -14,6 +14,7 @@ use crate::eval::{Ensemble, Evaluator};
 
 pub mod args;
 pub mod bench;
+pub mod compare;
 pub mod config;
 pub mod devices;
 pub mod evaluate;
@@ -80,6 +81,9 @@ enum Command {
     /// Tune on the nominal arm and on an uncertainty set (--uncertainty) with the same seeds,
     /// then evaluate both, plant by plant, on held-out plants (--test).
     Robust(robust::RobustArgs),
+    /// Tune RISE, SMC-sat, SMC and PD alike (same seeds, PSO, arm and task, each in its own
+    /// box) and compare their tracking and chattering.
+    Compare(compare::CompareArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -133,6 +137,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Study(a) => study::exec(a, q),
         Command::Merge(a) => merge::exec(a),
         Command::Robust(a) => robust::exec(a, q),
+        Command::Compare(a) => compare::exec(a, q),
     }
 }
 
