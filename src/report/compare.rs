@@ -439,8 +439,8 @@ pub fn write_outputs(
     figures::fig_mrse_tv(
         &dir.join("fig-mrse-tv"),
         &format!(
-            "Tracking against chattering: each run's best gains, {} runs per controller ({arm}, start {})",
-            rep.runs, s.scenario.start
+            "MRSE against tv_tau of each run's best gains ({arm}, start {})",
+            s.scenario.start
         ),
         &markers,
     )

@@ -523,6 +523,8 @@ pub fn fig_mrse_tv(stem: &Path, title: &str, series: &[MarkerSeries]) -> Result<
     };
     let (x0, x1) = log_range(all().map(|p| p.0));
     let (y0, y1) = log_range(all().map(|p| p.1));
+    // Room at the top for the legend, above every marker.
+    let y1 = y1 + 0.3 * (y1 - y0).max(0.1);
     render!(stem, SIZE, what, |root| {
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 22))
