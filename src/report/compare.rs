@@ -417,7 +417,7 @@ pub fn write_outputs(
     figures::fig_torque(
         &dir.join("fig-torque"),
         &format!(
-            "τ(t) of each controller's best tuned gains, first {} s ({arm}, start {})",
+            "τ(t) of each controller's best gains, first {} s ({arm}, start {})",
             num(window),
             s.scenario.start
         ),
