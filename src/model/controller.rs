@@ -73,8 +73,10 @@ impl Kind {
 
     /// The default search box, with why:
     /// - PD: Kp ∈ [0, 1000], Kd ∈ [0, 100]: RISE's gains at the paper's box corner amount to
-    ///   (ks+1)·α1 ≈ 155 on e1 and ks+1 = 31 on ė1; the box reaches well beyond, so that
-    ///   its corner is not what decides;
+    ///   (ks+1)·α1 ≈ 155 on e1 and ks+1 = 31 on ė1, and the box reaches well beyond both. On the
+    ///   ideal arm PD still gains from more Kp (tuned on the MRSE alone the runs end at Kp =
+    ///   870–1000, docs/controllers.md), as RISE does at its corner: the box stands for what the
+    ///   hardware takes;
     /// - SMC: λ ∈ [0, 30] (as RISE's α1 bounds), k ∈ [0, 50] (RISE's ks + 1 at most 31),
     ///   η ∈ [0, 30] (RISE's β1);
     /// - SMC-sat: the same, and φ ∈ [0.001, 1] rad/s (a boundary layer from 1 mrad/s, below
