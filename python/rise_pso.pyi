@@ -140,6 +140,40 @@ def study(
     """Runs seeds seed..seed+runs-1: what `rise-pso study --format json` prints (a summary dict,
     or with `sweep` a list of {point, summary})."""
 
+def compare(
+    config: ConfigLike = None,
+    *,
+    controllers: str = "rise,smc-sat,smc,pd",
+    runs: Optional[int] = None,
+    test: Optional[PathLike] = None,
+    out: Optional[PathLike] = None,
+    start: Optional[str] = None,
+    alpha1: Optional[float] = None,
+    horizon: Optional[float] = None,
+    dt: Optional[float] = None,
+    uncertainty: Optional[PathLike] = None,
+    aggregate: Optional[str] = None,
+    particles: Optional[int] = None,
+    iterations: Optional[int] = None,
+    vmax: Optional[float] = None,
+    seed: Optional[int] = None,
+    topology: Optional[str] = None,
+    neighbors: Optional[int] = None,
+    inertia_end: Optional[float] = None,
+    boundary: Optional[str] = None,
+    stall_iterations: Optional[int] = None,
+    stall_tolerance: Optional[float] = None,
+    verify_best: bool = False,
+    tune_alpha1: bool = False,
+    alpha1_bounds: Sequence[float] = (0.1, 30.0),
+    backend: str = "auto",
+    precision: str = "f32",
+    adapter: Optional[str] = None,
+    threads: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Every controller tuned alike and compared: `rise-pso compare --format json` as a dict
+    (runs 10 and seed 7 unless given)."""
+
 def paper(
     seed: int = 7,
     *,

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use rise_pso::cli::args::{Format, PsoArgs};
-use rise_pso::cli::{paper, study, tune};
+use rise_pso::cli::{compare, paper, study, tune};
 use rise_pso::error::Error;
 use rise_pso::files::prepare_dir;
 use rise_pso::pso::{Boundary, Topology};
@@ -171,6 +171,35 @@ pub(crate) fn study<'py>(
     let json = interruptible(py, |stop| {
         study::run(&args, cfg, &|_kept| stop(), true)?.json()
     })?;
+    json_loads(py, &json)
+}
+
+/// What `compare` takes beyond the scenario and PSO settings.
+pub(crate) struct Compare<'a, 'py> {
+    pub controllers: String,
+    pub runs: &'a Bound<'py, PyAny>,
+    pub test: Option<PathBuf>,
+    pub out: Option<PathBuf>,
+}
+
+pub(crate) fn compare<'py>(
+    py: Python<'py>,
+    s: Settings<'_, 'py>,
+    p: Pso<'_, 'py>,
+    c: Compare<'_, 'py>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (cfg, scenario, backend) = s.resolve(py)?;
+    let args = compare::CompareArgs {
+        scenario,
+        backend,
+        pso: p.args()?,
+        controllers: c.controllers,
+        runs: size("runs", c.runs)?,
+        test: c.test,
+        out: c.out,
+        format: Format::Json,
+    };
+    let json = interruptible(py, |stop| compare::run(&args, cfg, stop, true)?.json())?;
     json_loads(py, &json)
 }
 

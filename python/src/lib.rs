@@ -27,7 +27,7 @@ use rise_pso::sim::{simulate_recorded, ClosedLoop};
 mod commands;
 mod settings;
 
-use commands::{Pso, Study};
+use commands::{Compare, Pso, Study};
 use settings::Settings;
 
 /// A library error as the Python exception the module documents.
@@ -516,6 +516,92 @@ fn study<'py>(
     commands::study(py, s, p, st)
 }
 
+/// Every controller tuned alike and compared (as `rise-pso compare --format json`): a dict
+/// with each kind's runs (gains by name, cost, metrics on the nominal arm and, with `test`, on
+/// the held-out plants) and summaries. `controllers`: a comma-separated list of rise, smc-sat,
+/// smc, pd; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
+#[pyfunction]
+#[pyo3(signature = (config=None, *, controllers="rise,smc-sat,smc,pd".to_string(), runs=None,
+    test=None, out=None, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    aggregate=None, particles=None, iterations=None, vmax=None, seed=None, topology=None,
+    neighbors=None, inertia_end=None, boundary=None, stall_iterations=None, stall_tolerance=None,
+    verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0], backend="auto",
+    precision="f32", adapter=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn compare<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    controllers: String,
+    runs: Option<&Bound<'py, PyAny>>,
+    test: Option<PathBuf>,
+    out: Option<PathBuf>,
+    start: Option<String>,
+    alpha1: Option<f64>,
+    horizon: Option<f64>,
+    dt: Option<f64>,
+    uncertainty: Option<PathBuf>,
+    aggregate: Option<String>,
+    particles: Option<&Bound<'py, PyAny>>,
+    iterations: Option<&Bound<'py, PyAny>>,
+    vmax: Option<f64>,
+    seed: Option<&Bound<'py, PyAny>>,
+    topology: Option<String>,
+    neighbors: Option<&Bound<'py, PyAny>>,
+    inertia_end: Option<f64>,
+    boundary: Option<String>,
+    stall_iterations: Option<&Bound<'py, PyAny>>,
+    stall_tolerance: Option<f64>,
+    verify_best: bool,
+    tune_alpha1: bool,
+    alpha1_bounds: Vec<f64>,
+    backend: &str,
+    precision: &str,
+    adapter: Option<String>,
+    threads: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = Settings {
+        config,
+        start,
+        alpha1,
+        controller: None,
+        horizon,
+        dt,
+        uncertainty,
+        aggregate,
+        backend,
+        precision,
+        adapter,
+        threads,
+    };
+    // The CLI's defaults: --seed 7, --runs 10.
+    let seven = 7u64.into_pyobject(py)?.into_any();
+    let ten = 10u64.into_pyobject(py)?.into_any();
+    let p = Pso {
+        particles,
+        iterations,
+        lower: None,
+        upper: None,
+        vmax,
+        seed: seed.unwrap_or(&seven),
+        topology,
+        neighbors,
+        inertia_end,
+        boundary,
+        stall_iterations,
+        stall_tolerance,
+        verify_best,
+        tune_alpha1,
+        alpha1_bounds,
+    };
+    let c = Compare {
+        controllers,
+        runs: runs.unwrap_or(&ten),
+        test,
+        out,
+    };
+    commands::compare(py, s, p, c)
+}
+
 /// The paper's Tables 2 and 3 for both initial states and the sensitivity table, as
 /// `rise-pso paper --format json` prints it: a dict with rows, sensitivity, the backend and
 /// the settings. `out`: also write the CLI's files (paper.json, table3.csv, the figures...)
@@ -561,5 +647,6 @@ fn rise_pso_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(study, m)?)?;
     m.add_function(wrap_pyfunction!(paper, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
     Ok(())
 }

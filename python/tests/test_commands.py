@@ -219,3 +219,18 @@ if os.environ.get("RISE_PSO_REQUIRE_GPU") == "1":
 
     def test_gpu_is_required_and_found():
         assert rise_pso.devices()
+
+
+def test_compare_equals_cli(tmp_path):
+    kw = dict(controllers="rise,pd", runs=2, seed=3, **SMALL)
+    got = rise_pso.compare(backend="cpu", **kw)
+    want = cli_json("compare", "--backend", "cpu", "--controllers", "rise,pd", "--runs", "2",
+                    "--seed", "3", *SMALL_FLAGS, "--format", "json")
+    assert got == want
+    # A dict config reaches every kind, as --config does.
+    cfg = {"controller": {"sample_period": 0.002}}
+    assert rise_pso.compare(cfg, backend="cpu", **kw) != got
+    out = tmp_path / "c"
+    rise_pso.compare(backend="cpu", out=out, **kw)
+    assert json.loads((out / "compare.json").read_text()) == want
+    refused(ValueError, rise_pso.compare, controllers="rise,lqr", backend="cpu")

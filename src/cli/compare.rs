@@ -93,10 +93,16 @@ fn kind_config(a: &CompareArgs, file: &Config, kind: Kind) -> Result<Config> {
     Ok(c)
 }
 
-/// Runs `compare`: refuses bad input before any work, tunes every kind (one study of `--runs`
+/// Runs `compare` on the configuration `file` (the --config file's, or one from elsewhere: the
+/// Python binding's dict), the flags of `a` over it: refuses bad input before any work, tunes every kind (one study of `--runs`
 /// seeds each, one batch per iteration), evaluates the runs' best gains and, with `--out`,
 /// writes the files. `stop` is asked before every iteration. A progress bar unless `quiet`.
-pub fn run(a: &CompareArgs, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Result<Compared> {
+pub fn run(
+    a: &CompareArgs,
+    file: Config,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Compared> {
     if a.scenario.controller.is_some() {
         return Err(Error::config(
             "compare tunes the controllers of --controllers KINDS; --controller is for one kind (tune, study)",
@@ -109,10 +115,6 @@ pub fn run(a: &CompareArgs, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Resul
     }
     let kinds = parse_kinds(&a.controllers)?;
     check_runs(a.runs, a.pso.seed)?;
-    let file = match &a.scenario.config {
-        Some(path) => Config::load(path)?,
-        None => Config::default(),
-    };
     let configs = kinds
         .iter()
         .map(|&k| kind_config(a, &file, k))
@@ -244,7 +246,11 @@ impl Compared {
 
 /// Runs `compare` and prints its report.
 pub fn exec(a: CompareArgs, quiet: bool) -> Result<()> {
-    let c = run(&a, &pso::never, quiet)?;
+    let file = match &a.scenario.config {
+        Some(path) => Config::load(path)?,
+        None => Config::default(),
+    };
+    let c = run(&a, file, &pso::never, quiet)?;
     match a.format {
         Format::Json => print_stdout(&c.json()?),
         Format::Text => print_stdout(&c.text()),
