@@ -225,7 +225,7 @@ def test_compare_equals_cli(tmp_path):
     kw = dict(controllers="rise,pd", runs=2, seed=3, **SMALL)
     got = rise_pso.compare(backend="cpu", **kw)
     want = cli_json("compare", "--backend", "cpu", "--controllers", "rise,pd", "--runs", "2",
-                    "--seed", "3", *SMALL_FLAGS, "--format", "json")
+                    "--seed", "3", *SMALL_FLAGS)
     assert got == want
     # A dict config reaches every kind, as --config does.
     cfg = {"controller": {"sample_period": 0.002}}
