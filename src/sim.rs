@@ -518,7 +518,6 @@ fn simulate_group_body(
     let mut slaw = [StaticLaw::<Lanes>::default(); BLOCKS];
 
     let (q0, qdot0) = cl.scenario.initial_state();
-    let r0 = cl.scenario.reference(0.0);
     let default_alpha1 = cl.controller.alpha1;
     let x0: State<Lanes> = std::array::from_fn(|i| {
         Lanes::splat(if i < 3 {
@@ -530,11 +529,8 @@ fn simulate_group_body(
         })
     });
     // e2(0) from what the controller measures at t = 0: the true state, unless a sampled
-    // controller reads it with noise.
-    let n0 = match sample_steps {
-        Some(_) => noise_at(0),
-        None => [Lanes::splat(0.0); 6],
-    };
+    // controller reads it with noise (only a sampled controller has noise).
+    let n0 = noise_at(0);
     let q0_m: [Lanes; 3] = each(|j| Lanes::splat(q0[j]) + n0[j]);
     let qdot0_m: [Lanes; 3] = each(|j| Lanes::splat(qdot0[j]) + n0[3 + j]);
 
@@ -546,18 +542,7 @@ fn simulate_group_body(
     for b in 0..blocks {
         // α1 per lane: the controller's, or the gain set's own when it is tuned.
         let alpha1 = lane(&|g| g.alpha1_or(default_alpha1), b);
-        let e2_0 = if sample_steps.is_some() {
-            errors(alpha1, &ref0_lanes.qd, &ref0_lanes.qd_dot, &q0_m, &qdot0_m).e2
-        } else {
-            errors(
-                alpha1,
-                &r0.qd.map(Lanes::splat),
-                &r0.qd_dot.map(Lanes::splat),
-                &q0.map(Lanes::splat),
-                &qdot0.map(Lanes::splat),
-            )
-            .e2
-        };
+        let e2_0 = errors(alpha1, &ref0_lanes.qd, &ref0_lanes.qd_dot, &q0_m, &qdot0_m).e2;
         law[b] = RiseLaw::new(
             lane(&|g| g.ks, b),
             lane(&|g| g.beta1, b),

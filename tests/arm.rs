@@ -616,18 +616,11 @@ fn bad_real_arm_settings_are_refused_at_once() {
         let path = dir.path().join(format!("bad{i}.toml"));
         std::fs::write(&path, toml).unwrap();
         for cmd in ["evaluate", "tune"] {
-            let t = std::time::Instant::now();
             let mut args = vec![cmd, "--config", path.to_str().unwrap(), "--backend", "cpu"];
             if cmd == "evaluate" {
                 args.extend(["--gains", "1,1,1"]);
             }
-            let o = run(&args);
-            let err = stderr(&o);
-            assert!(!o.status.success(), "{toml}: accepted");
-            assert_eq!(err.trim().lines().count(), 1, "{toml}: {err}");
-            assert!(err.contains(want), "{toml}: {err}");
-            assert!(!err.contains("panicked"), "{toml}: {err}");
-            assert!(t.elapsed().as_secs_f64() < 5.0, "{toml}: slow refusal");
+            refused_at_once(&args, want, toml);
         }
     }
 }
@@ -757,13 +750,18 @@ fn bad_controller_settings_are_refused_at_once() {
         if args[0] != "simulate" {
             all.extend(["--backend", "cpu"]);
         }
-        let t = std::time::Instant::now();
-        let o = run(&all);
-        let err = stderr(&o);
-        assert!(!o.status.success(), "{args:?}: accepted");
-        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
-        assert!(err.contains(want), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
-        assert!(t.elapsed().as_secs_f64() < 5.0, "{args:?}: slow refusal");
+        refused_at_once(&all, want, &format!("{args:?}"));
     }
+}
+
+/// `args` must fail within 5 s with one stderr line that contains `want` and no panic.
+fn refused_at_once(args: &[&str], want: &str, what: &str) {
+    let t = std::time::Instant::now();
+    let o = run(args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{what}: accepted");
+    assert_eq!(err.trim().lines().count(), 1, "{what}: {err}");
+    assert!(err.contains(want), "{what}: {err}");
+    assert!(!err.contains("panicked"), "{what}: {err}");
+    assert!(t.elapsed().as_secs_f64() < 5.0, "{what}: slow refusal");
 }

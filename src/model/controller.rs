@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::model::real::{each, Real};
 use crate::model::rise::Gains;
+use crate::pso::PsoSettings;
 
 /// Which control law closes the loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -83,7 +84,10 @@ impl Kind {
     ///   the noise, to 1 rad/s, the trajectory's speed).
     pub fn default_box(self) -> (Vec<f64>, Vec<f64>) {
         match self {
-            Kind::Rise => (vec![0.0; 3], vec![30.0; 3]),
+            Kind::Rise => {
+                let p = PsoSettings::default();
+                (p.lower, p.upper)
+            }
             Kind::Pd => (vec![0.0, 0.0], vec![1000.0, 100.0]),
             Kind::Smc => (vec![0.0; 3], vec![30.0, 50.0, 30.0]),
             Kind::SmcSat => (vec![0.0, 0.0, 0.0, 0.001], vec![30.0, 50.0, 30.0, 1.0]),

@@ -9,7 +9,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::controller::{check_box, Kind, KindBox};
+use crate::model::controller::{check_box, GainValues, Kind, KindBox};
 use crate::model::real::{each, Real};
 
 /// The three gains the PSO tunes (Table 3's columns). The other controllers
@@ -63,23 +63,6 @@ impl Gains {
     }
 }
 
-impl Gains {
-    /// A gain set from (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1), refused as `--gains`
-    /// refuses its text: unless three or four values, each a finite number.
-    pub fn checked(x: &[f64]) -> std::result::Result<Gains, String> {
-        if x.len() < 2 || x.len() > 4 {
-            return Err(format!(
-                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1; two to four for the other controllers), got {} value(s)",
-                x.len()
-            ));
-        }
-        if let Some(v) = x.iter().find(|v| !v.is_finite()) {
-            return Err(format!("gains must be finite, got '{v}'"));
-        }
-        Ok(Gains::from_slice(x))
-    }
-}
-
 impl fmt::Display for Gains {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{},{},{}", self.ks, self.beta1, self.alpha2)?;
@@ -92,25 +75,16 @@ impl fmt::Display for Gains {
 
 impl FromStr for Gains {
     type Err = String;
-    /// Parses `KS,BETA1,ALPHA2` or `KS,BETA1,ALPHA2,ALPHA1`; every value must be a finite
-    /// number.
+    /// Parses `KS,BETA1,ALPHA2` or `KS,BETA1,ALPHA2,ALPHA1` (RISE's gains); every value must be
+    /// a finite number. The numbers are read by [`GainValues`], which the other controllers'
+    /// gains go through too.
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
-        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-        if parts.len() < 2 || parts.len() > 4 {
+        let v = s.parse::<GainValues>()?.0;
+        if v.len() != 3 && v.len() != 4 {
             return Err(format!(
-                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1; two to four for the other controllers), got {} value(s) in '{s}'",
-                parts.len()
+                "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1), got {} value(s) in '{s}'",
+                v.len()
             ));
-        }
-        let mut v = vec![0.0; parts.len()];
-        for (slot, p) in v.iter_mut().zip(&parts) {
-            let x: f64 = p
-                .parse()
-                .map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
-            if !x.is_finite() {
-                return Err(format!("gains must be finite, got '{p}' (in '{s}')"));
-            }
-            *slot = x;
         }
         Ok(Gains::from_slice(&v))
     }
@@ -326,8 +300,7 @@ mod tests {
             " 1.5, 2e1 ,3".parse::<Gains>().unwrap(),
             Gains::new(1.5, 20.0, 3.0)
         );
-        assert!("1".parse::<Gains>().is_err());
-        assert_eq!("1,2".parse::<Gains>().unwrap(), Gains::new(1.0, 2.0, 0.0));
+        assert!("1,2".parse::<Gains>().is_err());
         assert_eq!(
             "1,2,3,4".parse::<Gains>().unwrap(),
             Gains::new(1.0, 2.0, 3.0).with_alpha1(4.0)
