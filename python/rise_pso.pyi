@@ -37,7 +37,7 @@ class Evaluator:
         uncertainty: Optional[PathLike] = None,
         aggregate: Optional[str] = None,
         backend: str = "auto",
-        precision: str = "f32",
+        precision: str | None = None,
         adapter: Optional[str] = None,
         threads: Optional[int] = None,
     ) -> None: ...
@@ -95,7 +95,7 @@ def tune(
     tune_alpha1: bool = False,
     alpha1_bounds: Tuple[float, float] = (0.1, 30.0),
     backend: str = "auto",
-    precision: str = "f32",
+    precision: str | None = None,
     adapter: Optional[str] = None,
     threads: Optional[int] = None,
 ) -> Dict[str, Any]:
@@ -133,7 +133,7 @@ def study(
     tune_alpha1: bool = False,
     alpha1_bounds: Tuple[float, float] = (0.1, 30.0),
     backend: str = "auto",
-    precision: str = "f32",
+    precision: str | None = None,
     adapter: Optional[str] = None,
     threads: Optional[int] = None,
 ) -> Any:
@@ -167,7 +167,7 @@ def compare(
     tune_alpha1: bool = False,
     alpha1_bounds: Sequence[float] = (0.1, 30.0),
     backend: str = "auto",
-    precision: str = "f32",
+    precision: str | None = None,
     adapter: Optional[str] = None,
     threads: Optional[int] = None,
 ) -> Dict[str, Any]:
@@ -180,7 +180,7 @@ def paper(
     alpha1: Optional[float] = None,
     out: Optional[PathLike] = None,
     backend: str = "auto",
-    precision: str = "f32",
+    precision: str | None = None,
     adapter: Optional[str] = None,
     threads: Optional[int] = None,
 ) -> Dict[str, Any]:

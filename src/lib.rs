@@ -90,6 +90,7 @@ pub mod report;
 pub mod robust;
 pub mod signals;
 pub mod sim;
+pub mod sim_f32;
 pub mod study;
 
 pub use error::{Error, Result};

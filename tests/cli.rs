@@ -77,6 +77,9 @@ fn bad_input_is_one_line_and_nonzero() {
             "--gains".into(),
             "1,1,1".into(),
         ],
+        e(&["--gains", "1,1,1", "--precision", "f16"]),
+        e(&["--gains", "1,1,1", "--precision", "double"]),
+        t(&["--precision", "f16"]),
         t(&["--particles", "0"]),
         t(&["--particles", "99999999999"]),
         t(&["--particles", "-3"]),
@@ -573,4 +576,56 @@ fn a_trajectory_file_tracks_like_the_sinusoid_it_samples() {
     assert_refused(&args);
     let err = stderr(&run(&args));
     assert!(err.contains("traj.csv covers t = 0 .. 10 s"), "{err}");
+}
+
+/// `--backend cpu --precision f32`: the shader's arithmetic on the CPU, close to the f64
+/// reference; f64 stays the CPU's default; tune in f32 reports the f64 cost of its gains.
+#[test]
+fn cpu_precision_f32_runs_and_f64_stays_the_default() {
+    let gains = "10,12,14";
+    let eval = |extra: &[&str]| -> f64 {
+        let mut args = vec!["evaluate", "--backend", "cpu", "--gains", gains];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let out = stdout(&o);
+        let last = out.lines().last().unwrap();
+        last.rsplit(',').next().unwrap().parse().unwrap()
+    };
+    let f64_default = eval(&[]);
+    assert_eq!(f64_default, eval(&["--precision", "f64"]));
+    let f32_cost = eval(&["--precision", "f32"]);
+    assert_ne!(f32_cost, f64_default);
+    assert!(((f32_cost - f64_default) / f64_default).abs() < 1e-3);
+    let v = run_json(&[
+        "tune",
+        "--backend",
+        "cpu",
+        "--precision",
+        "f32",
+        "--particles",
+        "8",
+        "--iterations",
+        "3",
+        "--horizon",
+        "1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(v["precision"], "f32");
+    assert!(v["best_cost_f64"].as_f64().unwrap().is_finite());
+    let v = run_json(&[
+        "tune",
+        "--backend",
+        "cpu",
+        "--particles",
+        "8",
+        "--iterations",
+        "3",
+        "--horizon",
+        "1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(v["precision"], "f64");
 }

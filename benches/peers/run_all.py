@@ -9,11 +9,13 @@ Runs, on this machine, in this order:
   three rounds of, each after its own warm-up (each figure: the fastest of its three rounds,
   so that every side is timed in the same stretches of this shared machine's noise):
     rise-pso bench --backend cpu          2000 x 10000, f64 (--check in the first round)
+    rise-pso bench --backend cpu          20000 x 2000, f64 and f32 (the shader's arithmetic)
     rise-pso bench --backend gpu          20000 x 2000, f32 and f64 (if wgpu finds an adapter)
     jax_rise.py                           2000 x 10000 f64 and 20000 x 2000 f32, closed-form solve
   numpy_rise.py bench                     2000 x 1000, f64 (NumPy is slow: fewer steps, same per-step work)
   the paper's workload                    rise-pso tune --backend cpu (20 particles x 50 iterations x 10000 steps)
-  a scaling sweep                         rise-pso bench at 1e2 .. 1e6 particles x 100 steps, cpu and gpu f32
+  a scaling sweep                         rise-pso bench at 1e2 .. 1e6 particles x 100 steps, cpu f64,
+                                          cpu f32 and gpu f32
                                           (fastest of 3 each)
 and writes OUT/throughput.json, OUT/scaling.csv, OUT/scaling.png (with matplotlib) and a
 markdown summary on stdout. Every figure is particle-steps per second: one RK4 step of one
@@ -39,7 +41,10 @@ SHADER_FLOPS = {"f32": 1773, "f64": 2001}
 
 def flops_per_step(r):
     """The kernel's own operations per particle-step: the shader's for gpu, the reference's else."""
-    return SHADER_FLOPS[r["precision"]] if r["backend"] == "gpu" else FLOPS_PER_PARTICLE_STEP
+    # The CPU's f32 path is the shader's arithmetic, operation for operation (src/sim_f32).
+    if r["backend"] == "gpu" or r["precision"] == "f32":
+        return SHADER_FLOPS[r["precision"]]
+    return FLOPS_PER_PARTICLE_STEP
 
 
 def run_json(cmd):
@@ -58,7 +63,7 @@ def bench(backend, particles, steps, precision="f32", check=True, repeat=1):
     cmd = [BIN, "bench", "--backend", backend, "--particles", str(particles), "--steps", str(steps), "--format", "json"]
     if repeat > 1:
         cmd += ["--repeat", str(repeat)]
-    if backend == "gpu":
+    if backend == "gpu" or precision == "f32":
         cmd += ["--precision", precision]
     if check:
         cmd.append("--check")
@@ -77,7 +82,9 @@ def main():
     # Every side: the fastest of ROUNDS rounds, one timed run each after a warm-up. The rounds
     # interleave the sides, so that a slow stretch of this shared machine slows all of them
     # and does not decide a ratio.
-    jobs = [lambda first: bench("cpu", 2000, 10000 // q, check=first)]
+    jobs = [lambda first: bench("cpu", 2000, 10000 // q, "f64", check=first),
+            lambda first: bench("cpu", 20000 // q, 2000, "f64", check=False),
+            lambda first: bench("cpu", 20000 // q, 2000, "f32", check=first)]
     if adapters:
         jobs.append(lambda first: bench("gpu", 20000 // q, 2000, "f32", check=first))
         if f64:
@@ -105,7 +112,8 @@ def main():
     sweep = []
     for p in [100, 1000, 10000, 100000, 1000000]:
         # Fastest of 3: the small batches take well under a millisecond.
-        sweep.append(bench("cpu", p // q if p > 100 else p, 100, check=False, repeat=3))
+        sweep.append(bench("cpu", p // q if p > 100 else p, 100, "f64", check=False, repeat=3))
+        sweep.append(bench("cpu", p // q if p > 100 else p, 100, "f32", check=False, repeat=3))
         if adapters:
             sweep.append(bench("gpu", p // q if p > 100 else p, 100, "f32", check=False, repeat=3))
 

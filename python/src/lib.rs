@@ -123,7 +123,8 @@ fn gains_from(
 ///     start, alpha1, horizon, dt, uncertainty, aggregate: override the config as the CLI's
 ///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
 ///     backend: "auto" (a real GPU if one is found, else cpu), "cpu" or "gpu".
-///     precision: the GPU's "f32" (default) or "f64"; the CPU is always f64.
+///     precision: "f32" or "f64"; None: f32 on a GPU, f64 (the reference) on the CPU. On the
+///         CPU, "f32" runs the shader's arithmetic on 16 AVX-512 lanes, several times faster.
 ///     adapter: the GPU adapter whose name contains this (see devices()).
 ///     threads: CPU threads (default: every hardware thread).
 #[pyclass(module = "rise_pso", name = "Evaluator", frozen)]
@@ -158,7 +159,7 @@ impl PyEvaluator {
 impl PyEvaluator {
     #[new]
     #[pyo3(signature = (config=None, *, start=None, alpha1=None, controller=None, horizon=None, dt=None,
-        uncertainty=None, aggregate=None, backend="auto", precision="f32", adapter=None,
+        uncertainty=None, aggregate=None, backend="auto", precision=None, adapter=None,
         threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -172,7 +173,7 @@ impl PyEvaluator {
         uncertainty: Option<PathBuf>,
         aggregate: Option<String>,
         backend: &str,
-        precision: &str,
+        precision: Option<&str>,
         adapter: Option<String>,
         threads: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
@@ -353,7 +354,7 @@ fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
     vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
     stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
-    alpha1_bounds=vec![0.1, 30.0], backend="auto", precision="f32", adapter=None, threads=None))]
+    alpha1_bounds=vec![0.1, 30.0], backend="auto", precision=None, adapter=None, threads=None))]
 #[allow(clippy::too_many_arguments)]
 fn tune<'py>(
     py: Python<'py>,
@@ -381,7 +382,7 @@ fn tune<'py>(
     tune_alpha1: bool,
     alpha1_bounds: Vec<f64>,
     backend: &str,
-    precision: &str,
+    precision: Option<&str>,
     adapter: Option<String>,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -433,7 +434,7 @@ fn tune<'py>(
     aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
     topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
     stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
-    backend="auto", precision="f32", adapter=None, threads=None))]
+    backend="auto", precision=None, adapter=None, threads=None))]
 #[allow(clippy::too_many_arguments)]
 fn study<'py>(
     py: Python<'py>,
@@ -467,7 +468,7 @@ fn study<'py>(
     tune_alpha1: bool,
     alpha1_bounds: Vec<f64>,
     backend: &str,
-    precision: &str,
+    precision: Option<&str>,
     adapter: Option<String>,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -526,7 +527,7 @@ fn study<'py>(
     aggregate=None, particles=None, iterations=None, vmax=None, seed=None, topology=None,
     neighbors=None, inertia_end=None, boundary=None, stall_iterations=None, stall_tolerance=None,
     verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0], backend="auto",
-    precision="f32", adapter=None, threads=None))]
+    precision=None, adapter=None, threads=None))]
 #[allow(clippy::too_many_arguments)]
 fn compare<'py>(
     py: Python<'py>,
@@ -555,7 +556,7 @@ fn compare<'py>(
     tune_alpha1: bool,
     alpha1_bounds: Vec<f64>,
     backend: &str,
-    precision: &str,
+    precision: Option<&str>,
     adapter: Option<String>,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -607,7 +608,7 @@ fn compare<'py>(
 /// the settings. `out`: also write the CLI's files (paper.json, table3.csv, the figures...)
 /// into that folder.
 #[pyfunction]
-#[pyo3(signature = (seed=None, *, alpha1=None, out=None, backend="auto", precision="f32",
+#[pyo3(signature = (seed=None, *, alpha1=None, out=None, backend="auto", precision=None,
     adapter=None, threads=None))]
 #[allow(clippy::too_many_arguments)]
 fn paper<'py>(
@@ -616,7 +617,7 @@ fn paper<'py>(
     alpha1: Option<f64>,
     out: Option<PathBuf>,
     backend: &str,
-    precision: &str,
+    precision: Option<&str>,
     adapter: Option<String>,
     threads: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {

@@ -55,7 +55,7 @@ pub(crate) struct Settings<'a, 'py> {
     pub uncertainty: Option<PathBuf>,
     pub aggregate: Option<String>,
     pub backend: &'a str,
-    pub precision: &'a str,
+    pub precision: Option<&'a str>,
     pub adapter: Option<String>,
     pub threads: Option<&'a Bound<'py, PyAny>>,
 }
@@ -120,7 +120,10 @@ impl Settings<'_, '_> {
         let backend = BackendArgs {
             backend: value_enum::<Backend>("backend", self.backend)?,
             threads: self.threads.map(|t| size("threads", t)).transpose()?,
-            precision: value_enum::<Precision>("precision", self.precision)?,
+            precision: self
+                .precision
+                .map(|p| value_enum::<Precision>("precision", p))
+                .transpose()?,
             adapter: self.adapter.clone(),
             workgroup_size: GpuOptions::default().workgroup_size,
             loops_per_invocation: None,

@@ -71,6 +71,18 @@ pub struct ScenarioArgs {
     pub aggregate: Option<Aggregate>,
 }
 
+impl BackendArgs {
+    /// The precision a GPU evaluator runs: f32 unless --precision says otherwise.
+    pub fn gpu_precision(&self) -> Precision {
+        self.precision.unwrap_or(Precision::F32)
+    }
+    /// The precision a CPU evaluator runs: f64 (the reference) unless --precision says
+    /// otherwise.
+    pub fn cpu_precision(&self) -> Precision {
+        self.precision.unwrap_or(Precision::F64)
+    }
+}
+
 /// Which backend evaluates, on which device, and how the GPU kernel is shaped.
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
@@ -80,9 +92,13 @@ pub struct BackendArgs {
     /// CPU threads (default: every hardware thread).
     #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
-    /// GPU shader precision (f64 needs an adapter with SHADER_F64).
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
-    pub precision: Precision,
+    /// Arithmetic precision [default: f32 on a GPU, f64 on the CPU]. On the GPU, f64 needs an
+    /// adapter with SHADER_F64. On the CPU, f64 is the reference (`paper`'s table) and f32 the
+    /// shader's deviation form on 16 AVX-512 lanes: about 5× the f64 CPU's particle-steps/s,
+    /// the faster choice for large tunes and studies on a machine without a GPU (tune and
+    /// study give the f64 cost of their best gains; see --verify-best).
+    #[arg(long, value_enum)]
+    pub precision: Option<Precision>,
     /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,

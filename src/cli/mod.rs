@@ -175,7 +175,7 @@ impl<'a> Backends<'a> {
             None => {
                 let ctx = Arc::new(GpuContext::new(
                     b.adapter.as_deref(),
-                    b.precision == Precision::F64,
+                    b.gpu_precision() == Precision::F64,
                 )?);
                 *self.gpu.borrow_mut() = Some(ctx.clone());
                 ctx
@@ -185,7 +185,7 @@ impl<'a> Backends<'a> {
             ctx,
             cl,
             GpuOptions {
-                precision: b.precision,
+                precision: b.gpu_precision(),
                 adapter: b.adapter.clone(),
                 workgroup_size: b.workgroup_size,
                 loops_per_invocation: b.loops_per_invocation,
@@ -198,17 +198,21 @@ impl<'a> Backends<'a> {
     ///
     /// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
     /// adapter (lavapipe, llvmpipe) is no faster than the CPU backend, so `auto` then uses
-    /// `cpu`.
+    /// `cpu`, in f64 unless `--precision f32` is given.
     pub fn make(&self, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
         let b = self.args;
         let chosen = *self.chosen.borrow();
         match chosen.unwrap_or(b.backend) {
-            Backend::Cpu => Ok(Box::new(CpuEvaluator::with_ensemble(cl, b.threads)?)),
+            Backend::Cpu => Ok(Box::new(CpuEvaluator::with_precision(
+                cl,
+                b.threads,
+                b.cpu_precision(),
+            )?)),
             Backend::Gpu => Ok(Box::new(self.gpu(cl)?)),
             Backend::Auto => {
                 let found = list_adapters();
                 let real = found.iter().any(|a| a.device_type != "Cpu")
-                    && (b.precision == Precision::F32
+                    && (b.gpu_precision() == Precision::F32
                         || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
                 if real || b.adapter.is_some() {
                     match self.gpu(cl.clone()) {
@@ -220,7 +224,7 @@ impl<'a> Backends<'a> {
                         Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
                     }
                 }
-                let e = CpuEvaluator::with_ensemble(cl, b.threads)?;
+                let e = CpuEvaluator::with_precision(cl, b.threads, b.cpu_precision())?;
                 let why = if found.is_empty() {
                     "no GPU adapter found".to_string()
                 } else if real {

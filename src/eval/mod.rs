@@ -7,12 +7,61 @@
 
 pub mod cpu;
 pub mod gpu;
+pub(crate) mod tables;
 
 use crate::error::{Error, Result};
 use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::model::uncertainty::Aggregate;
 use crate::sim::ClosedLoop;
+
+use serde::Serialize;
+
+/// Floating-point width of a backend: the shader's `real`, or the CPU's numbers (f64 for the
+/// reference, f32 for the twin of the shader in [`crate::sim_f32`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// 32-bit: every GPU has it; on the CPU, the shader's deviation form on 16 (or 8) lanes.
+    F32,
+    /// 64-bit: needs SHADER_F64 on the adapter; on the CPU, the reference.
+    F64,
+}
+
+impl Precision {
+    /// `f32` or `f64`, as the CLI and the reports spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+    pub(crate) fn bytes(self) -> u64 {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+    /// f64 values as the shader's `real`, little-endian bytes.
+    pub(crate) fn pack(self, v: &[f64]) -> Vec<u8> {
+        match self {
+            Precision::F32 => {
+                let f: Vec<f32> = v.iter().map(|&x| x as f32).collect();
+                bytemuck::cast_slice(&f).to_vec()
+            }
+            Precision::F64 => bytemuck::cast_slice(v).to_vec(),
+        }
+    }
+    pub(crate) fn unpack(self, b: &[u8]) -> Vec<f64> {
+        match self {
+            Precision::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(b)
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+            Precision::F64 => bytemuck::pod_collect_to_vec::<u8, f64>(b),
+        }
+    }
+}
 
 /// The plants every gain set is evaluated on, and how their costs become one fitness.
 ///

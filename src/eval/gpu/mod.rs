@@ -26,8 +26,7 @@ mod tables;
 use std::sync::Arc;
 use std::time::Duration;
 
-use serde::Serialize;
-
+pub use crate::eval::Precision;
 pub use adapter::{list_adapters, AdapterSummary};
 pub use context::GpuContext;
 
@@ -36,51 +35,6 @@ use crate::eval::{Ensemble, Evaluator};
 use crate::model::cost::Metrics;
 use crate::model::rise::Gains;
 use crate::sim::ClosedLoop;
-
-/// Floating-point width of the shader.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    /// 32-bit: every GPU has it.
-    F32,
-    /// 64-bit: needs SHADER_F64 on the adapter.
-    F64,
-}
-
-impl Precision {
-    /// `f32` or `f64`, as the CLI and the reports spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::F64 => "f64",
-        }
-    }
-    fn bytes(self) -> u64 {
-        match self {
-            Precision::F32 => 4,
-            Precision::F64 => 8,
-        }
-    }
-    /// f64 values as the shader's `real`, little-endian bytes.
-    fn pack(self, v: &[f64]) -> Vec<u8> {
-        match self {
-            Precision::F32 => {
-                let f: Vec<f32> = v.iter().map(|&x| x as f32).collect();
-                bytemuck::cast_slice(&f).to_vec()
-            }
-            Precision::F64 => bytemuck::cast_slice(v).to_vec(),
-        }
-    }
-    fn unpack(self, b: &[u8]) -> Vec<f64> {
-        match self {
-            Precision::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(b)
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-            Precision::F64 => bytemuck::pod_collect_to_vec::<u8, f64>(b),
-        }
-    }
-}
 
 /// Floating-point operations of one particle-step of the shader (one RK4 step of the
 /// deviation form, the divergence test, the MRSE term and the stage defects derived from the
