@@ -112,6 +112,17 @@ def test_config_file_dict_and_overrides(tmp_path):
     assert rise_pso.Evaluator(tmp_path / "d.toml", backend="cpu").settings == default
 
 
+def test_cpu_f32_equals_cli_and_stays_near_f64(tmp_path):
+    # The CPU's f32 path (the shader's arithmetic): the CLI's bits, within f32 of the f64 default.
+    gains = [[10.0, 12.0, 14.0], [25.32, 16.7, 29.3], [3.0, 1.0, 0.5]]
+    ev = rise_pso.Evaluator(backend="cpu", precision="f32")
+    assert (ev.backend, ev.precision) == ("cpu", "f32")
+    got = ev.evaluate(np.array(gains))
+    assert got.tolist() == cli_mrse(tmp_path, gains, "--backend", "cpu", "--precision", "f32")
+    ref = rise_pso.Evaluator(backend="cpu").evaluate(np.array(gains))
+    assert np.all(np.abs(got - ref) <= 1e-3 * ref) and not np.array_equal(got, ref)
+
+
 def test_properties_and_devices():
     ev = rise_pso.Evaluator(backend="cpu", threads=1)
     assert (ev.backend, ev.precision, ev.plants) == ("cpu", "f64", 1)

@@ -7,7 +7,7 @@
 //! f64 and rounds to f32 exactly as the GPU backend uploads them; the same packed records,
 //! the same Kahan sums, the same f32 `sin_cos`. Function names and order follow the shader,
 //! so the two read side by side:
-//! - `lanes.rs`: the lane type ([`lanes::F32s`]) and the prelude's `sin_cos`;
+//! - `lanes.rs`: the lane types ([`lanes::Lane`]) and the prelude's `sin_cos`;
 //! - `kernel.rs`: closed_loop.wgsl (the paper's closed loop);
 //! - `arm.rs`: arm.wgsl (limits, anti-windup, sampling, noise, the other laws, the metrics).
 //!
