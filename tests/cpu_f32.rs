@@ -82,34 +82,10 @@ fn controllers_f32_cpu_match_cpu_reference() {
 #[test]
 fn metrics_match_cpu_reference() {
     let gains = random_gains(77, 120);
-    for (name, cl) in arm_loops().into_iter().chain(paper_loops()) {
-        let reference = CpuEvaluator::new(cl.clone(), None)
-            .unwrap()
-            .evaluate_metrics(&gains)
-            .unwrap();
+    let loops: Vec<_> = arm_loops().into_iter().chain(paper_loops()).collect();
+    check_metrics_with(&BACKEND, &loops, &gains, 1e-3, f64::INFINITY);
+    for (name, cl) in loops {
         let got = f32_cpu(&cl).evaluate_metrics(&gains).unwrap();
-        for (k, metric) in rise_pso::model::cost::Metrics::NAMES.iter().enumerate() {
-            let mut rel = Vec::new();
-            for (c, g) in reference.iter().zip(&got) {
-                let (cv, gv) = (c.values()[k], g.values()[k]);
-                assert!(!gv.is_nan(), "{name} {metric}: NaN");
-                if c.mrse < 1.0 {
-                    assert!(g.finite(), "{name}: the reference tracks, f32 diverged");
-                    rel.push(((gv - cv) / cv).abs());
-                }
-                if !g.finite() {
-                    assert!(g.values().iter().all(|v| v.is_infinite()), "{name}");
-                }
-            }
-            rel.sort_by(f64::total_cmp);
-            let median = rel[rel.len() / 2];
-            eprintln!(
-                "{name} {metric}: median {median:.2e}, worst {:.2e} over {} runs",
-                rel[rel.len() - 1],
-                rel.len()
-            );
-            assert!(rel.len() >= 20 && median <= 1e-3, "{name} {metric}");
-        }
         // The fitness the real-arm kernel gives is the metrics' cost, and for a paper loop the
         // paper kernel's MRSE.
         let fitness = f32_cpu(&cl).evaluate(&gains).unwrap();

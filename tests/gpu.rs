@@ -185,43 +185,17 @@ fn real_arm_metrics_match_cpu() {
         if !gpu_available(precision) {
             return;
         }
-        let gains = random_gains(77, 120);
-        for (name, cl) in arm_loops().into_iter().chain(paper_loops()) {
-            let cpu = CpuEvaluator::new(cl.clone(), None)
-                .unwrap()
-                .evaluate_metrics(&gains)
-                .unwrap();
-            let got = gpu(&cl, precision).evaluate_metrics(&gains).unwrap();
-            let what = format!("{} {name}", precision.name());
-            for (k, name) in rise_pso::model::cost::Metrics::NAMES.iter().enumerate() {
-                let mut rel = Vec::new();
-                for (c, g) in cpu.iter().zip(&got) {
-                    let (cv, gv) = (c.values()[k], g.values()[k]);
-                    assert!(!gv.is_nan(), "{what} {name}: NaN");
-                    if c.mrse < 1.0 {
-                        assert!(g.finite(), "{what}: cpu tracks, gpu diverged");
-                        rel.push(((gv - cv) / cv).abs());
-                    }
-                    if !c.finite() && g.finite() {
-                        assert!(g.mrse >= 1.0, "{what}: cpu diverged, gpu {}", g.mrse);
-                    }
-                    if !g.finite() {
-                        assert!(g.values().iter().all(|v| v.is_infinite()));
-                    }
-                }
-                rel.sort_by(f64::total_cmp);
-                let (median, worst) = (rel[rel.len() / 2], rel[rel.len() - 1]);
-                eprintln!(
-                    "{what} {name}: median {median:.2e}, worst {worst:.2e} over {} runs",
-                    rel.len()
-                );
-                assert!(rel.len() >= 20, "{what}");
-                match precision {
-                    Precision::F64 => assert!(median <= 1e-9 && worst <= 1e-6, "{what} {name}"),
-                    Precision::F32 => assert!(median <= 1e-3, "{what} {name}"),
-                }
-            }
-        }
+        let make = |cl: &ClosedLoop| -> Box<dyn Evaluator> { Box::new(gpu(cl, precision)) };
+        let b = Backend {
+            precision: precision.name(),
+            make: &make,
+        };
+        let loops: Vec<_> = arm_loops().into_iter().chain(paper_loops()).collect();
+        let (median, worst) = match precision {
+            Precision::F64 => (1e-9, 1e-6),
+            Precision::F32 => (1e-3, f64::INFINITY),
+        };
+        check_metrics_with(&b, &loops, &random_gains(77, 120), median, worst);
     }
 }
 

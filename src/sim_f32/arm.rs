@@ -248,14 +248,7 @@ pub(super) fn arm_start<L: Lane>(
 ) -> ArmLoop<L> {
     let zero = L::splat(ZERO);
     let zero3 = j3([ZERO; 3]);
-    let e1 = Acc {
-        x: j3([p.e1_0[0], p.e1_0[1], p.e1_0[2]]),
-        c: zero3,
-    };
-    let e1_dot = Acc {
-        x: j3([p.e1_dot_0[0], p.e1_dot_0[1], p.e1_dot_0[2]]),
-        c: zero3,
-    };
+    let (e1, e1_dot) = initial_errors(p);
     let mut e1m = e1.x;
     let mut e1_dot_m = e1_dot.x;
     if f.sampled && f.noisy {
@@ -295,15 +288,28 @@ pub(super) fn arm_start<L: Lane>(
         e2_0,
     };
     ArmLoop {
-        s,
         held,
-        tau_prev: zero3,
-        sq: zero,
-        sq_c: zero,
-        peak: zero,
-        tv: zero,
-        tv_c: zero,
-        max_e: zero,
+        ..ArmLoop::around(s)
+    }
+}
+
+impl<L: Lane> ArmLoop<L> {
+    /// `s` with no torque held and the metric sums at zero (the paper's kernel uses `s` alone).
+    #[inline(always)]
+    pub fn around(s: Loop<L>) -> ArmLoop<L> {
+        let zero = L::splat(ZERO);
+        let zero3 = j3([ZERO; 3]);
+        ArmLoop {
+            s,
+            held: zero3,
+            tau_prev: zero3,
+            sq: zero,
+            sq_c: zero,
+            peak: zero,
+            tv: zero,
+            tv_c: zero,
+            max_e: zero,
+        }
     }
 }
 

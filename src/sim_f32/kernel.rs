@@ -763,9 +763,9 @@ pub(super) struct GainLanes<L: Lane> {
     pub alpha1: L,
 }
 
-/// The lanes' loops at t = 0 (`load_loop` with segment.first = 1).
+/// e1(0) and ė1(0) in every lane, their compensations zero.
 #[inline(always)]
-pub(super) fn start_loop<L: Lane>(p: &PlantParams, g: &GainLanes<L>) -> Loop<L> {
+pub(super) fn initial_errors<L: Lane>(p: &PlantParams) -> (Acc<L>, Acc<L>) {
     let zero = j3([ZERO; 3]);
     let e1 = Acc {
         x: j3([p.e1_0[0], p.e1_0[1], p.e1_0[2]]),
@@ -775,6 +775,14 @@ pub(super) fn start_loop<L: Lane>(p: &PlantParams, g: &GainLanes<L>) -> Loop<L> 
         x: j3([p.e1_dot_0[0], p.e1_dot_0[1], p.e1_dot_0[2]]),
         c: zero,
     };
+    (e1, e1_dot)
+}
+
+/// The lanes' loops at t = 0 (`load_loop` with segment.first = 1).
+#[inline(always)]
+pub(super) fn start_loop<L: Lane>(p: &PlantParams, g: &GainLanes<L>) -> Loop<L> {
+    let zero = j3([ZERO; 3]);
+    let (e1, e1_dot) = initial_errors(p);
     let e2_0 = add(e1_dot.x, scale(g.alpha1, e1.x));
     let mu = Acc {
         x: sub_ref(scale(-(g.ks + ONE), e2_0), p.tau0()),

@@ -287,7 +287,7 @@ fn run_chunk_body<L: Lane>(
         let mut a = if step0 == 0 {
             match &setup.features {
                 Some(f) => arm_start(f, &t.plant, &g, noise),
-                None => arm_start_paper(&t.plant, &g),
+                None => ArmLoop::around(start_loop(&t.plant, &g)),
             }
         } else {
             ArmLoop::load(&out.state[here.clone()])
@@ -342,23 +342,6 @@ fn host_value(v: f32) -> f64 {
         v
     } else {
         f64::INFINITY
-    }
-}
-
-/// An ArmLoop whose real-arm fields are zero (the paper's kernel uses only `s`).
-fn arm_start_paper<L: Lane>(p: &PlantParams, g: &GainLanes<L>) -> ArmLoop<L> {
-    let zero = L::splat(0.0);
-    let zero3 = kernel::j3([0.0; 3]);
-    ArmLoop {
-        s: start_loop(p, g),
-        held: zero3,
-        tau_prev: zero3,
-        sq: zero,
-        sq_c: zero,
-        peak: zero,
-        tv: zero,
-        tv_c: zero,
-        max_e: zero,
     }
 }
 

@@ -333,3 +333,53 @@ pub fn controller_loops(kind: Kind) -> (Vec<(String, ClosedLoop)>, Vec<Gains>) {
         .collect();
     (loops, gains)
 }
+
+/// The metrics of `backend` against the f64 CPU reference's on every loop of `loops`: every
+/// metric of every run that tracks (MRSE < 1) within `median` relative at the median and
+/// `worst` at worst; a run the backend calls diverged is +∞ in every metric, and a run the
+/// reference calls diverged is one the backend diverges on or fails (MRSE >= 1). No NaN.
+pub fn check_metrics_with(
+    backend: &Backend,
+    loops: &[(String, ClosedLoop)],
+    gains: &[Gains],
+    median: f64,
+    worst: f64,
+) {
+    for (name, cl) in loops {
+        let cpu = CpuEvaluator::new(cl.clone(), None)
+            .unwrap()
+            .evaluate_metrics(gains)
+            .unwrap();
+        let got = (backend.make)(cl).evaluate_metrics(gains).unwrap();
+        let what = format!("{} {name}", backend.precision);
+        for (k, metric) in rise_pso::model::cost::Metrics::NAMES.iter().enumerate() {
+            let mut rel = Vec::new();
+            for (c, g) in cpu.iter().zip(&got) {
+                let (cv, gv) = (c.values()[k], g.values()[k]);
+                assert!(!gv.is_nan(), "{what} {metric}: NaN");
+                if c.mrse < 1.0 {
+                    assert!(g.finite(), "{what}: the reference tracks, this diverged");
+                    rel.push(((gv - cv) / cv).abs());
+                }
+                if !c.finite() && g.finite() {
+                    assert!(
+                        g.mrse >= 1.0,
+                        "{what}: the reference diverged, this {}",
+                        g.mrse
+                    );
+                }
+                if !g.finite() {
+                    assert!(g.values().iter().all(|v| v.is_infinite()), "{what}");
+                }
+            }
+            rel.sort_by(f64::total_cmp);
+            let (m, w) = (rel[rel.len() / 2], rel[rel.len() - 1]);
+            eprintln!(
+                "{what} {metric}: median {m:.2e}, worst {w:.2e} over {} runs",
+                rel.len()
+            );
+            assert!(rel.len() >= 20, "{what}");
+            assert!(m <= median && w <= worst, "{what} {metric}");
+        }
+    }
+}
