@@ -240,10 +240,10 @@ pub fn run_chunk_lanes(
     false
 }
 
-// The same code compiled for wider registers (no FMA is enabled: Rust would not contract a·b + c
-// anyway, and the shader's arithmetic has none).
+// The same code compiled for wider registers, each with the one feature its lane type needs and
+// run_chunk detects (Rust never contracts a·b + c into an FMA, and the shader has none).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
+#[target_feature(enable = "avx512f")]
 fn run_chunk_avx512(setup: &Setup, w: &Window, m: usize, gains: &[Gains], out: ChunkOut) {
     run_chunk_body::<L16>(setup, w, m, gains, out)
 }
