@@ -9,7 +9,6 @@ mod precision;
 use common::random_gains;
 use precision::*;
 
-use rise_pso::config::Config;
 use rise_pso::eval::cpu::CpuEvaluator;
 use rise_pso::eval::Precision;
 use rise_pso::model::controller::Kind;
@@ -24,10 +23,12 @@ fn f32_cpu(cl: &ClosedLoop) -> Box<dyn Evaluator> {
     )
 }
 
-const BACKEND: Backend = Backend {
-    precision: "f32 cpu",
-    make: &f32_cpu,
-};
+fn backend() -> Backend {
+    Backend {
+        precision: "f32 cpu",
+        make: Box::new(f32_cpu),
+    }
+}
 
 /// The tolerance tests/gpu.rs holds the f32 shader to.
 fn accepted(verdict_flips: usize) -> Tolerance {
@@ -50,7 +51,7 @@ const CPU_VERDICT_FLIPS: usize = 5;
 fn f32_cpu_matches_cpu_reference() {
     let loops = paper_loops();
     check_gains_with(
-        &BACKEND,
+        &backend(),
         accepted(CPU_VERDICT_FLIPS),
         &loops,
         &random_gains(2024, 300),
@@ -61,7 +62,7 @@ fn f32_cpu_matches_cpu_reference() {
 #[test]
 fn real_arm_f32_cpu_matches_cpu_reference() {
     check_gains_with(
-        &BACKEND,
+        &backend(),
         accepted(ARM_VERDICT_FLIPS),
         &arm_loops(),
         &random_gains(2024, 300),
@@ -73,7 +74,7 @@ fn real_arm_f32_cpu_matches_cpu_reference() {
 fn controllers_f32_cpu_match_cpu_reference() {
     for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
         let (loops, gains) = controller_loops(kind);
-        check_gains_with(&BACKEND, accepted(ARM_VERDICT_FLIPS), &loops, &gains, 0);
+        check_gains_with(&backend(), accepted(ARM_VERDICT_FLIPS), &loops, &gains, 0);
     }
 }
 
@@ -83,7 +84,7 @@ fn controllers_f32_cpu_match_cpu_reference() {
 fn metrics_match_cpu_reference() {
     let gains = random_gains(77, 120);
     let loops: Vec<_> = arm_loops().into_iter().chain(paper_loops()).collect();
-    check_metrics_with(&BACKEND, &loops, &gains, 1e-3, f64::INFINITY);
+    check_metrics_with(&backend(), &loops, &gains, 1e-3, f64::INFINITY);
     for (name, cl) in loops {
         let got = f32_cpu(&cl).evaluate_metrics(&gains).unwrap();
         // The fitness the real-arm kernel gives is the metrics' cost, and for a paper loop the
@@ -121,27 +122,13 @@ fn diverging_runs_are_infinite_in_both() {
     }
 }
 
-/// Nine plants: the nominal, one given and seven sampled ones (masses, lengths, inertias,
-/// payload, disturbance and initial state perturbed), the worst of them the fitness.
-fn uncertain(start: Start) -> Ensemble {
-    let text = "aggregate = \"worst\"\ninclude_nominal = true\n\
-        [[plant]]\nmass = [0.2, -0.2, 0.3]\nlength = [0.1, 0.0, -0.1]\npayload = 1.0\n\
-        [sample]\ncount = 7\nseed = 5\nmass = 0.3\nlength = 0.15\ninertia = 0.3\n\
-        payload = [0.0, 0.8]\ndisturbance_scale = [0.0, 3.0]\nq0_offset = 0.1\nqdot0_offset = 0.2\n";
-    let mut cfg = Config::default();
-    cfg.scenario.start = start;
-    cfg.scenario.horizon = 2.0;
-    cfg.uncertainty = Some(toml::from_str(text).unwrap());
-    cfg.ensemble().unwrap()
-}
-
 /// On an ensemble of perturbed plants, gain set by plant: the accepted tolerance plant by
 /// plant against the f64 reference, and the aggregate of the f32 costs.
 #[test]
 fn ensembles_match_cpu_reference_plant_by_plant() {
     let gains = random_gains(3, 200);
     for start in Start::ALL {
-        let e = uncertain(start);
+        let e = uncertain_plants(start, 1.0, 2.0);
         let m = e.plants();
         let mut f32_ev = CpuEvaluator::with_precision(e.clone(), None, Precision::F32).unwrap();
         let each = f32_ev.evaluate_each(&gains).unwrap();

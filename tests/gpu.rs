@@ -49,6 +49,14 @@ fn gpu(cl: &ClosedLoop, precision: Precision) -> GpuEvaluator {
     .unwrap()
 }
 
+/// The shader in `precision` as a backend under test.
+fn shader(precision: Precision) -> Backend {
+    Backend {
+        precision: precision.name(),
+        make: Box::new(move |cl| Box::new(gpu(cl, precision))),
+    }
+}
+
 /// [`check_gains_with`] on the shader in `precision`, unless no adapter has it.
 fn check_gains_on(
     precision: Precision,
@@ -60,12 +68,7 @@ fn check_gains_on(
     if !gpu_available(precision) {
         return;
     }
-    let make = |cl: &ClosedLoop| -> Box<dyn Evaluator> { Box::new(gpu(cl, precision)) };
-    let b = Backend {
-        precision: precision.name(),
-        make: &make,
-    };
-    check_gains_with(&b, tol, loops, gains, min_diverged);
+    check_gains_with(&shader(precision), tol, loops, gains, min_diverged);
 }
 
 fn check_precision(precision: Precision, tol: Tolerance) {
@@ -185,17 +188,18 @@ fn real_arm_metrics_match_cpu() {
         if !gpu_available(precision) {
             return;
         }
-        let make = |cl: &ClosedLoop| -> Box<dyn Evaluator> { Box::new(gpu(cl, precision)) };
-        let b = Backend {
-            precision: precision.name(),
-            make: &make,
-        };
         let loops: Vec<_> = arm_loops().into_iter().chain(paper_loops()).collect();
         let (median, worst) = match precision {
             Precision::F64 => (1e-9, 1e-6),
             Precision::F32 => (1e-3, f64::INFINITY),
         };
-        check_metrics_with(&b, &loops, &random_gains(77, 120), median, worst);
+        check_metrics_with(
+            &shader(precision),
+            &loops,
+            &random_gains(77, 120),
+            median,
+            worst,
+        );
     }
 }
 
@@ -696,26 +700,6 @@ fn per_gain_alpha1_matches_cpu() {
         );
         assert!(c.compared >= 50 && c.worst <= worst && c.median <= median);
     }
-}
-
-/// Nominal, listed and sampled plants: masses, lengths, inertias, payload, disturbance and
-/// initial offsets all perturbed.
-fn uncertain_plants(start: Start, alpha1: f64, horizon: f64) -> Ensemble {
-    uncertain_plants_bounded(start, alpha1, horizon, Scenario::default().divergence_bound)
-}
-
-fn uncertain_plants_bounded(start: Start, alpha1: f64, horizon: f64, bound: f64) -> Ensemble {
-    let text = "aggregate = \"worst\"\ninclude_nominal = true\n\
-        [[plant]]\nmass = [0.2, -0.2, 0.3]\nlength = [0.1, 0.0, -0.1]\npayload = 1.0\n\
-        [sample]\ncount = 7\nseed = 5\nmass = 0.3\nlength = 0.15\ninertia = 0.3\n\
-        payload = [0.0, 0.8]\ndisturbance_scale = [0.0, 3.0]\nq0_offset = 0.1\nqdot0_offset = 0.2\n";
-    let mut cfg = Config::default();
-    cfg.scenario.start = start;
-    cfg.scenario.horizon = horizon;
-    cfg.scenario.divergence_bound = bound;
-    cfg.controller.alpha1 = alpha1;
-    cfg.uncertainty = Some(toml::from_str(text).unwrap());
-    cfg.ensemble().unwrap()
 }
 
 fn gpu_on(e: &Ensemble, opts: GpuOptions) -> GpuEvaluator {

@@ -137,12 +137,12 @@ impl Evaluator for CpuEvaluator {
     }
     fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>> {
         if let Some(path) = &mut self.f32 {
-            if !path.setup.has_metrics() {
-                let (e, max) = (&self.ensemble, self.max_table_steps);
-                path.metrics
-                    .get_or_insert_with(|| Box::new(F32Path::new(e, true, max)));
+            if !path.setup.has_metrics() && path.metrics.is_none() {
+                let twin = F32Path::new(&self.ensemble, true, self.max_table_steps);
+                path.metrics = Some(Box::new(twin));
             }
-            let path = self.f32.as_ref().expect("set above");
+        }
+        if let Some(path) = &self.f32 {
             let path = path.metrics.as_deref().unwrap_or(path);
             let (_, metrics) = self.each_f32(path, gains, true);
             return Ok(metrics);
@@ -209,7 +209,11 @@ impl CpuEvaluator {
         let threads = self.pool.current_num_threads();
         let chunk = chunk_size(p, m, threads, sim_f32::lanes(), F32_GROUP);
         let setup = &path.setup;
-        let mut state: Vec<LoopState> = Vec::new();
+        // The state between windows, when there is more than one.
+        let mut state: Vec<LoopState> = match setup.windows().nth(1) {
+            Some(_) => vec![[0.0; sim_f32::STATE_REALS]; p * m],
+            None => Vec::new(),
+        };
         for (step0, _) in setup.windows() {
             let fresh;
             let w = match &path.cached {
@@ -219,9 +223,6 @@ impl CpuEvaluator {
                     &fresh
                 }
             };
-            if step0 + w.len < self.ensemble.steps() && state.is_empty() {
-                state = vec![[0.0; sim_f32::STATE_REALS]; p * m];
-            }
             // One work item per plant and chunk of its gain sets.
             let per_plant = p.div_ceil(chunk);
             let items: Vec<_> = pieces(&mut fitness, p, chunk, m)

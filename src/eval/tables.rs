@@ -22,6 +22,24 @@ pub(crate) const PLANT_VEC4: usize = 5;
 /// Largest τ_nom table: with many plants the table covers fewer steps.
 pub(crate) const TAU_NOM_BUDGET: u64 = 64 << 20;
 
+/// Steps one window of tables covers: the horizon, at most [`TABLE_STEPS`], so few that every
+/// plant's τ_nom records (in `p`) fit in `cap_bytes`, and at most `max` (0 when not even one step
+/// fits).
+pub(crate) fn window_steps(
+    ensemble: &Ensemble,
+    p: Precision,
+    cap_bytes: u64,
+    max: Option<u64>,
+) -> u64 {
+    let per_step = ensemble.plants() as u64 * TAU_NOM_RECORD as u64 * (4 * p.bytes());
+    ensemble
+        .first()
+        .steps()
+        .min(TABLE_STEPS)
+        .min((cap_bytes / per_step).saturating_sub(1))
+        .min(max.unwrap_or(u64::MAX))
+}
+
 /// τ_nom(t) = M(q_d) q̈_d + C(q_d, q̇_d) q̇_d + G(q_d) + τ_d: the plant's inverse dynamics on
 /// the reference (what ν learns), in f64.
 fn tau_nom(cl: &ClosedLoop, t: f64) -> [f64; 3] {

@@ -18,7 +18,7 @@ mod arm;
 mod kernel;
 pub mod lanes;
 
-use crate::eval::tables::{self, RECORD, TABLE_STEPS, TAU_NOM_BUDGET, TAU_NOM_RECORD};
+use crate::eval::tables::{self, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
 use crate::eval::{Ensemble, Precision};
 use crate::model::cost::Metrics;
 use crate::model::rise::{AntiWindup, Gains};
@@ -123,12 +123,7 @@ impl Setup {
             })
             .collect();
         // The GPU's window: every plant's τ_nom records over the same steps, within a budget.
-        let per_step = ensemble.plants() as u64 * TAU_NOM_RECORD as u64 * 16;
-        let window = cl
-            .steps()
-            .min(TABLE_STEPS)
-            .min((TAU_NOM_BUDGET / per_step).saturating_sub(1))
-            .max(1);
+        let window = tables::window_steps(ensemble, Precision::F32, TAU_NOM_BUDGET, None).max(1);
         Setup {
             params,
             plants,
@@ -196,18 +191,8 @@ pub struct ChunkOut<'a> {
 /// window starts at step 0, else from `out.state`; results at the horizon's end, else the
 /// state.
 pub fn run_chunk(setup: &Setup, w: &Window, m: usize, gains: &[Gains], out: ChunkOut) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the feature was detected above.
-            return unsafe { run_chunk_avx512(setup, w, m, gains, out) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the feature was detected above.
-            return unsafe { run_chunk_avx2(setup, w, m, gains, out) };
-        }
-    }
-    run_chunk_body::<L1>(setup, w, m, gains, out)
+    // lanes() is a width this CPU has, so this runs.
+    run_chunk_lanes(lanes(), setup, w, m, gains, out);
 }
 
 /// [`run_chunk`] on lanes of `width` loops: 16 (AVX-512), 8 (AVX2) or 1; false where this CPU
@@ -293,23 +278,18 @@ fn run_chunk_body<L: Lane>(
             ArmLoop::load(&out.state[here.clone()])
         };
         let law = rise_law(&g, &a.s);
-        let mut node = node_at(&t, 0);
-        let mut tau_nom0 = tau_nom_at(&t, 0);
-        let half = L::splat(kernel::HALF);
-        for k in 0..steps as usize {
-            if !L::any(a.s.alive.gt(half)) {
-                break;
-            }
-            let r = step_reference(&t, k, &node);
-            node = r.node1;
-            match &setup.features {
-                None => a.s = advance(&t, &law, &a.s, &r),
-                Some(f) => {
-                    let i = (step0 as usize) + k;
-                    a = arm_advance(f, &t, noise, &law, &g, &a, &r, tau_nom0, i);
-                }
-            }
-            tau_nom0 = r.tau_nom1;
+        // The kernel is chosen once per lane vector, not per step.
+        let run = Steps {
+            t: &t,
+            law: &law,
+            gains: &g,
+            noise,
+            step0: step0 as usize,
+            steps: steps as usize,
+        };
+        match &setup.features {
+            None => run.run(&mut a, None),
+            Some(f) => run.run(&mut a, Some(f)),
         }
         if !last {
             a.store(&mut out.state[here]);
@@ -330,6 +310,45 @@ fn run_chunk_body<L: Lane>(
                 let m = Metrics::from_values(v.map(|x| host_value(x.get(l))));
                 ms[i] = if m.finite() { m } else { Metrics::DIVERGED };
             }
+        }
+    }
+}
+
+/// A lane vector's steps through one window, by the paper's kernel or the real arm's.
+struct Steps<'a, L: Lane> {
+    t: &'a Inputs<'a>,
+    law: &'a kernel::RiseLaw<L>,
+    gains: &'a GainLanes<L>,
+    noise: &'a [[f32; 8]],
+    /// The window's first global step, and its steps.
+    step0: usize,
+    steps: usize,
+}
+
+impl<L: Lane> Steps<'_, L> {
+    /// The window's steps from record 0, `advance` or (with `arm`) `arm_advance`, until every
+    /// lane has left the bound. (No closure: one would be compiled without the caller's
+    /// target features.)
+    #[inline(always)]
+    fn run(&self, a: &mut ArmLoop<L>, arm: Option<&Features>) {
+        let t = self.t;
+        let mut node = node_at(t, 0);
+        let mut tau_nom0 = tau_nom_at(t, 0);
+        let half = L::splat(kernel::HALF);
+        for k in 0..self.steps {
+            if !L::any(a.s.alive.gt(half)) {
+                break;
+            }
+            let r = step_reference(t, k, &node);
+            node = r.node1;
+            match arm {
+                None => a.s = advance(t, self.law, &a.s, &r),
+                Some(f) => {
+                    let i = self.step0 + k;
+                    *a = arm_advance(f, t, self.noise, self.law, self.gains, a, &r, tau_nom0, i);
+                }
+            }
+            tau_nom0 = r.tau_nom1;
         }
     }
 }

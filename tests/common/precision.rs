@@ -11,12 +11,15 @@ use rise_pso::model::rise::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
 use rise_pso::sim::ClosedLoop;
-use rise_pso::{Evaluator, Gains};
+use rise_pso::{Ensemble, Evaluator, Gains};
+
+/// Makes a backend's evaluator for one closed loop.
+pub type MakeEvaluator = Box<dyn Fn(&ClosedLoop) -> Box<dyn Evaluator>>;
 
 /// A backend under test: its precision's name and how it is made for a closed loop.
-pub struct Backend<'a> {
+pub struct Backend {
     pub precision: &'static str,
-    pub make: &'a dyn Fn(&ClosedLoop) -> Box<dyn Evaluator>,
+    pub make: MakeEvaluator,
 }
 
 pub fn closed_loop(start: Start, alpha1: f64, horizon: f64) -> ClosedLoop {
@@ -382,4 +385,24 @@ pub fn check_metrics_with(
             assert!(m <= median && w <= worst, "{what} {metric}");
         }
     }
+}
+
+/// Nominal, listed and sampled plants: masses, lengths, inertias, payload, disturbance and
+/// initial offsets all perturbed (nine plants, the worst the fitness).
+pub fn uncertain_plants(start: Start, alpha1: f64, horizon: f64) -> Ensemble {
+    uncertain_plants_bounded(start, alpha1, horizon, Scenario::default().divergence_bound)
+}
+
+pub fn uncertain_plants_bounded(start: Start, alpha1: f64, horizon: f64, bound: f64) -> Ensemble {
+    let text = "aggregate = \"worst\"\ninclude_nominal = true\n\
+        [[plant]]\nmass = [0.2, -0.2, 0.3]\nlength = [0.1, 0.0, -0.1]\npayload = 1.0\n\
+        [sample]\ncount = 7\nseed = 5\nmass = 0.3\nlength = 0.15\ninertia = 0.3\n\
+        payload = [0.0, 0.8]\ndisturbance_scale = [0.0, 3.0]\nq0_offset = 0.1\nqdot0_offset = 0.2\n";
+    let mut cfg = Config::default();
+    cfg.scenario.start = start;
+    cfg.scenario.horizon = horizon;
+    cfg.scenario.divergence_bound = bound;
+    cfg.controller.alpha1 = alpha1;
+    cfg.uncertainty = Some(toml::from_str(text).unwrap());
+    cfg.ensemble().unwrap()
 }

@@ -3,7 +3,7 @@
 
 use super::{GpuEvaluator, Precision};
 use crate::error::{Error, Result};
-use crate::eval::tables::{records, RECORD, TABLE_STEPS, TAU_NOM_BUDGET, TAU_NOM_RECORD};
+use crate::eval::tables::{records, window_steps, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
 use crate::eval::Ensemble;
 
 pub(super) use crate::eval::tables::{
@@ -29,14 +29,8 @@ pub(super) fn table_steps(
     max_table_steps: Option<u64>,
 ) -> Result<u64> {
     let m = ensemble.plants();
-    let tau_nom_cap = TAU_NOM_BUDGET.min(limits.max_storage_buffer_binding_size);
-    let per_step = tau_nom_bytes_per_step(m, p);
-    let table_steps = ensemble
-        .first()
-        .steps()
-        .min(TABLE_STEPS)
-        .min((tau_nom_cap / per_step).saturating_sub(1))
-        .min(max_table_steps.unwrap_or(u64::MAX));
+    let cap = TAU_NOM_BUDGET.min(limits.max_storage_buffer_binding_size);
+    let table_steps = window_steps(ensemble, p, cap, max_table_steps);
     if table_steps == 0 {
         return Err(Error::config(format!(
             "{m} plants are too many for this adapter's storage buffers"
