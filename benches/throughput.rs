@@ -5,12 +5,18 @@
 //! lavapipe). Criterion reports elements/s, one element being a particle-step: one RK4 step
 //! of one closed loop, fitness included. The scenario is `rise-pso bench`'s: start on the
 //! trajectory, alpha1 = 1, so no gain set of the box diverges.
+//!
+//! The `kernel` group is the one to compare before and after a change to a kernel or its
+//! loop: every backend (CPU f64, CPU f32, GPU f32 and f64 where an adapter has them) on the
+//! same batch, one thread for the CPU so that the loop itself is timed. Criterion keeps the
+//! last run under `target/criterion/` and reports the change against it:
+//! `cargo bench --bench throughput -- kernel` on the old tree, then on the new one.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rise_pso::bench::bench_gains;
 use rise_pso::eval::cpu::CpuEvaluator;
 use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
-use rise_pso::model::rise::ControllerParams;
+use rise_pso::model::controller::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
 use rise_pso::model::uncertainty::{Aggregate, Perturbation};
@@ -52,9 +58,16 @@ fn ensemble(steps: u64, plants: usize) -> Ensemble {
 type Make = fn(Ensemble) -> Option<Box<dyn Evaluator>>;
 
 fn backends() -> Vec<(&'static str, Make)> {
-    let mut v: Vec<(&'static str, Make)> = vec![("cpu-f64", |e| {
-        Some(Box::new(CpuEvaluator::with_ensemble(e, None).ok()?))
-    })];
+    let mut v: Vec<(&'static str, Make)> = vec![
+        ("cpu-f64", |e| {
+            Some(Box::new(CpuEvaluator::with_ensemble(e, None).ok()?))
+        }),
+        ("cpu-f32", |e| {
+            Some(Box::new(
+                CpuEvaluator::with_precision(e, None, Precision::F32).ok()?,
+            ))
+        }),
+    ];
     let adapters = list_adapters();
     if !adapters.is_empty() {
         v.push(("gpu-f32", |e| {
@@ -126,5 +139,39 @@ fn plants(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, particles, steps, plants);
+/// Every backend on one batch (2,000 gain sets × 2,000 steps); the CPU on one thread.
+fn kernel(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kernel");
+    g.sample_size(10);
+    let (particles, steps) = (2_000, 2_000);
+    let gains = bench_gains(particles, 1);
+    let mut cases: Vec<(&str, Box<dyn Evaluator>)> = vec![
+        (
+            "cpu-f64-1t",
+            Box::new(CpuEvaluator::with_ensemble(ensemble(steps, 1), Some(1)).unwrap()),
+        ),
+        (
+            "cpu-f32-1t",
+            Box::new(
+                CpuEvaluator::with_precision(ensemble(steps, 1), Some(1), Precision::F32).unwrap(),
+            ),
+        ),
+    ];
+    for (name, make) in backends().into_iter().filter(|(n, _)| n.starts_with("gpu")) {
+        if let Some(ev) = make(ensemble(steps, 1)) {
+            cases.push((name, ev));
+        }
+    }
+    for (name, mut ev) in cases {
+        ev.prepare(particles).unwrap();
+        g.throughput(Throughput::Elements(particles as u64 * steps));
+        g.bench_function(
+            BenchmarkId::new(name, format!("{particles}x{steps}")),
+            |b| b.iter(|| ev.evaluate(&gains).unwrap()),
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kernel, particles, steps, plants);
 criterion_main!(benches);

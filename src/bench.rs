@@ -7,10 +7,10 @@ use crate::config::Config;
 use crate::error::Result;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Ensemble, Evaluator};
+use crate::model::controller::AntiWindup;
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::noise::Noise;
-use crate::model::rise::AntiWindup;
-use crate::model::rise::Gains;
 use crate::pso::{self, PsoSettings};
 
 /// `n` gain sets uniform in the paper's box [0, 30]^3 from a ChaCha8 stream: the same on every

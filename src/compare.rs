@@ -11,13 +11,14 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
-use crate::pso::{positions_to_gains, PsoSettings};
+use crate::pso::PsoSettings;
 use crate::robust::median;
 use crate::sim::{simulate_recorded, Sample};
 use crate::study::{run_waves, Waves};
+use crate::tune::positions_to_gains;
 
 /// The order `compare` tunes in when no list is given: RISE first, then its rivals from the
 /// smoothest to the plainest.
@@ -239,7 +240,7 @@ pub fn tune_kind(
     threads: Option<usize>,
     stop: &dyn Fn() -> Result<()>,
 ) -> Result<Vec<KindRun>> {
-    let dim = crate::pso::check_gain_dim(settings)?;
+    let dim = crate::tune::check_gain_dim(settings)?;
     let runs: Vec<(usize, u64)> = seeds.iter().copied().enumerate().collect();
     let waves = Waves {
         per_batch: runs.len().max(1),

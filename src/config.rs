@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
+use crate::model::controller::ControllerParams;
 use crate::model::cost::Cost;
-use crate::model::rise::ControllerParams;
 use crate::model::robot::RobotParams;
 use crate::model::scenario::{Desired, Scenario};
 use crate::model::trajectory::with_base_dir;

@@ -4,8 +4,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
-use crate::model::rise::Gains;
 
 /// Writes `contents` to `path` through a temporary file in the same directory and a rename, so
 /// a reader never sees a half-written file.

@@ -23,8 +23,8 @@
 //! - [`sim`]: the closed loop integrated by RK4, and its MRSE (eq. 10), in f64;
 //! - [`eval`]: the [`Evaluator`] seam, with the CPU reference [`eval::cpu::CpuEvaluator`] and the
 //!   wgpu backend [`eval::gpu::GpuEvaluator`];
-//! - [`pso`]: the swarm of Section IV (eq. 9), ask/tell, and [`pso::tune`], which drives an
-//!   evaluator;
+//! - [`pso`]: the swarm of Section IV (eq. 9), ask/tell: a pure optimizer of positions and
+//!   costs; [`tune`] drives it with an evaluator;
 //! - [`study`], [`robust`], [`compare`], [`bench`](mod@bench): many seeded runs in one batch,
 //!   nominal against robust tuning on held-out plants, the controllers against each other, and
 //!   the throughput benchmark;
@@ -39,7 +39,7 @@
 //! ```
 //! use rise_pso::config::Config;
 //! use rise_pso::eval::cpu::CpuEvaluator;
-//! use rise_pso::{pso, Evaluator, Gains};
+//! use rise_pso::{tune, Evaluator, Gains};
 //!
 //! # fn main() -> rise_pso::Result<()> {
 //! let mut cfg = Config::default(); // Table 1, Section V, Table 2
@@ -60,7 +60,7 @@
 //! // A PSO of 10 particles and 5 iterations (Table 2 has 20 and 50): one batch per iteration.
 //! cfg.pso.particles = 10;
 //! cfg.pso.iterations = 5;
-//! let r = pso::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
+//! let r = tune::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
 //! let best = Gains::from_slice(&r.best);
 //! println!("best (ks, beta1, alpha2) = ({best}), MRSE {:.4e}", r.best_cost);
 //!
@@ -92,7 +92,8 @@ pub mod signals;
 pub mod sim;
 pub mod sim_f32;
 pub mod study;
+pub mod tune;
 
 pub use error::{Error, Result};
 pub use eval::{Ensemble, Evaluator};
-pub use model::rise::Gains;
+pub use model::controller::Gains;

@@ -6,10 +6,11 @@ use serde::Serialize;
 
 use crate::error::Result;
 use crate::eval::Evaluator;
-use crate::model::rise::Gains;
+use crate::model::controller::Gains;
 use crate::pso::never;
-use crate::pso::{positions_to_gains, PsoSettings};
+use crate::pso::PsoSettings;
 use crate::study::{run_waves, Waves};
+use crate::tune::positions_to_gains;
 
 /// One tuned (or given) gain set on the test plants.
 #[derive(Clone, Debug, Serialize)]
@@ -126,7 +127,7 @@ pub fn compare(
     ev: Evaluators,
     train_name: &str,
 ) -> Result<Vec<Method>> {
-    let dim = crate::pso::check_gain_dim(settings)?;
+    let dim = crate::tune::check_gain_dim(settings)?;
     let runs: Vec<(usize, u64)> = seeds.iter().copied().enumerate().collect();
     let mut methods = Vec::new();
     let tune = |evaluator: &mut dyn Evaluator| -> Result<Vec<(u64, Vec<f64>, f64)>> {

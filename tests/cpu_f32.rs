@@ -243,7 +243,7 @@ fn f32_cpu_has_the_f64_reference() {
     let ev = f32_cpu(&cl);
     assert_eq!((ev.backend(), ev.precision()), ("cpu", "f32"));
     let gains: Vec<Gains> = random_gains(1, 10);
-    let r = rise_pso::eval::f64_reference_costs(ev.as_ref(), &gains, None)
+    let r = rise_pso::eval::cpu::f64_reference_costs(ev.as_ref(), &gains, None)
         .unwrap()
         .expect("an f32 evaluator has an f64 reference");
     let direct = CpuEvaluator::new(cl.clone(), None)
@@ -253,7 +253,7 @@ fn f32_cpu_has_the_f64_reference() {
     assert_eq!(r, direct);
     let f64_ev = CpuEvaluator::new(cl, None).unwrap();
     assert_eq!(f64_ev.precision(), "f64");
-    assert!(rise_pso::eval::f64_reference(&f64_ev, None)
+    assert!(rise_pso::eval::cpu::f64_reference(&f64_ev, None)
         .unwrap()
         .is_none());
 }

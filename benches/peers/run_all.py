@@ -34,7 +34,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.path.join(ROOT, "target", "release", "rise-pso")
 PEERS = os.path.join(ROOT, "benches", "peers")
 ROUNDS = 3  # timed rounds per figure (fastest kept); numpy_rise.py runs once
-FLOPS_PER_PARTICLE_STEP = 1504  # src/sim.rs, counted by the test flops_per_particle_step
+FLOPS_PER_PARTICLE_STEP = 1504  # src/sim/mod.rs, counted by the test flops_per_particle_step
 # The shader's deviation form, counted in its IR by tests/shader_flops.rs (src/eval/gpu/mod.rs).
 SHADER_FLOPS = {"f32": 1773, "f64": 2001}
 

@@ -18,9 +18,9 @@ use pyo3::types::PyDict;
 
 use rise_pso::config::Config;
 use rise_pso::error::Error;
+use rise_pso::model::controller::Gains;
 use rise_pso::model::controller::Kind;
 use rise_pso::model::cost::Metrics;
-use rise_pso::model::rise::Gains;
 use rise_pso::report::to_json;
 use rise_pso::sim::{simulate_recorded, ClosedLoop};
 
@@ -124,7 +124,7 @@ fn gains_from(
 ///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
 ///     backend: "auto" (a real GPU if one is found, else cpu), "cpu" or "gpu".
 ///     precision: "f32" or "f64"; None: f32 on a GPU, f64 (the reference) on the CPU. On the
-///         CPU, "f32" runs the shader's arithmetic on 16 AVX-512 lanes, several times faster.
+///         CPU, "f32" runs the shader's arithmetic natively on 16 (AVX-512) or 8 (AVX2) lanes.
 ///     adapter: the GPU adapter whose name contains this (see devices()).
 ///     threads: CPU threads (default: every hardware thread).
 #[pyclass(module = "rise_pso", name = "Evaluator", frozen)]

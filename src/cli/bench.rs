@@ -9,8 +9,8 @@ use crate::bench::{
 };
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
-use crate::model::rise::Gains;
 use crate::model::scenario::{Start, MAX_STEPS};
 use crate::report::bench::{BenchReport, RealArmTiming};
 use crate::report::{self, json_line, print_stdout};

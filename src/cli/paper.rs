@@ -9,11 +9,12 @@ use super::args::{BackendArgs, Format};
 use super::{progress, Backends};
 use crate::config::Config;
 use crate::error::Result;
-use crate::eval::{f64_reference_costs, Ensemble};
+use crate::eval::cpu::f64_reference_costs;
+use crate::eval::Ensemble;
 use crate::files::prepare_dir;
-use crate::model::rise::Gains;
+use crate::model::controller::Gains;
 use crate::model::scenario::Start;
-use crate::pso::{self, PsoResult};
+use crate::pso::PsoResult;
 use crate::report::paper::{PaperReport, PaperRow, SensitivityRow};
 use crate::report::{self, json_line, num, print_stdout};
 use crate::sim::simulate_recorded;
@@ -58,7 +59,7 @@ fn paper_row(
         num(cfg.controller.alpha1)
     );
     let bar = progress(quiet, cfg.pso.iterations as u64, &label);
-    let r: PsoResult = pso::tune_until(&cfg.pso, seed, ev.as_mut(), None, stop, |k, _| {
+    let r: PsoResult = crate::tune::tune_until(&cfg.pso, seed, ev.as_mut(), None, stop, |k, _| {
         bar.set_position(k as u64)
     })?;
     bar.finish_and_clear();

@@ -10,7 +10,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::files::prepare_dir;
-use crate::model::rise::Gains;
+use crate::model::controller::Gains;
 use crate::model::uncertainty::Uncertainty;
 use crate::report::robust::RobustReport;
 use crate::report::{self, json_line, print_stdout};

@@ -382,7 +382,7 @@ fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<Swe
         points = next;
     }
     for (_, c) in &points {
-        pso::check_gain_dim(&c.pso)?;
+        crate::tune::check_gain_dim(&c.pso)?;
         c.pso.validate(c.pso.dim())?;
         c.ensemble()?;
     }

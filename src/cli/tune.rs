@@ -6,10 +6,11 @@ use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use super::{make_evaluator, progress};
 use crate::config::Config;
 use crate::error::Result;
-use crate::eval::{f64_reference, Ensemble, Evaluator};
+use crate::eval::cpu::f64_reference;
+use crate::eval::{Ensemble, Evaluator};
+use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
-use crate::pso::{self, PsoResult};
+use crate::pso::PsoResult;
 use crate::report::tune::{BestChecks, TuneReport};
 use crate::report::{self, json_line, print_stdout};
 
@@ -58,7 +59,7 @@ pub struct Tuned {
 
 /// Runs `tune` on `cfg` (what `a.scenario` describes, or a configuration from elsewhere):
 /// `a.pso` over its PSO settings, `a.backend`'s evaluator; `stop` is asked before every
-/// iteration (see [`pso::tune_until`]). A progress bar unless `quiet`.
+/// iteration (see [`crate::tune::tune_until`]). A progress bar unless `quiet`.
 pub fn run(
     a: &TuneArgs,
     mut cfg: Config,
@@ -72,7 +73,7 @@ pub fn run(
     // and gives the tuned gains' reference cost.
     let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = pso::tune_until(
+    let r = crate::tune::tune_until(
         &cfg.pso,
         a.pso.seed,
         ev.as_mut(),

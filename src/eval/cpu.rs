@@ -4,10 +4,11 @@
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::eval::{gain_major, Ensemble, Evaluator, Precision};
+use crate::eval::{Ensemble, Evaluator, Precision};
+use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::model::real::LANES;
-use crate::model::rise::Gains;
+use crate::sim::batch::gain_major;
 use crate::sim::{simulate_group_into, ClosedLoop, Outputs, GROUP};
 use crate::sim_f32::{self, ChunkOut, LoopState, Setup, Window};
 
@@ -291,4 +292,29 @@ pub fn cpu_name() -> String {
                 .map(|s| s.trim().to_string())
         })
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// With an f32 evaluator, the f64 CPU reference on the same plants (same aggregate); `None`
+/// when `ev` computes in f64 already. f32 costs differ from f64 by up to about 1 % near the
+/// optimum, and a swarm keeps its luckiest evaluation (docs/accuracy.md, "What f32 means for a PSO"), so tuned
+/// gains are also given, or checked, as the reference computes them.
+pub fn f64_reference(ev: &dyn Evaluator, threads: Option<usize>) -> Result<Option<CpuEvaluator>> {
+    if ev.precision() != "f32" {
+        return Ok(None);
+    }
+    Ok(Some(CpuEvaluator::with_ensemble(
+        ev.ensemble().clone(),
+        threads,
+    )?))
+}
+
+/// The fitness of `gains` on [`f64_reference`], if `ev` has one.
+pub fn f64_reference_costs(
+    ev: &dyn Evaluator,
+    gains: &[Gains],
+    threads: Option<usize>,
+) -> Result<Option<Vec<f64>>> {
+    f64_reference(ev, threads)?
+        .map(|mut cpu| cpu.evaluate(gains))
+        .transpose()
 }

@@ -1,6 +1,6 @@
 //! What is simulated: plain data and pure f64 functions.
 //!
-//! [`robot`] is the arm of Section II (Table 1, eqs. 1–3), [`rise`] the controller of
+//! [`robot`] is the arm of Section II (Table 1, eqs. 1–3) behind the [`dynamics`] seam, [`rise`] the controller of
 //! Section III (eqs. 5–8), [`controller`] the other laws (PD, sliding mode), [`scenario`] the task of Section V (q_d, τ_d, initial state, horizon,
 //! step), [`trajectory`] and [`spline`] the forms q_d may take, [`noise`] the sensor noise of a
 //! sampled controller, [`cost`] the metrics of a run and the fitness made of them,
@@ -9,6 +9,7 @@
 
 pub mod controller;
 pub mod cost;
+pub mod dynamics;
 pub mod noise;
 pub mod real;
 pub mod rise;

@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::dynamics::Dynamics;
 use crate::model::real::Real;
 
 /// Table 1 of the paper plus gravity. Index 0 is joint 1.
@@ -266,6 +267,20 @@ pub fn forward_dynamics<T: Real>(
         tau[2] - cq[2] - g[2] - tau_d[2],
     ];
     solve_inertia(&m, &b)
+}
+
+impl Dynamics<3> for Plant {
+    /// The closed form of Section II ([`forward_dynamics`]).
+    #[inline(always)]
+    fn forward_dynamics<T: Real>(
+        &self,
+        q: &[T; 3],
+        qdot: &[T; 3],
+        tau: &[T; 3],
+        tau_d: &[T; 3],
+    ) -> [T; 3] {
+        forward_dynamics(self, q, qdot, tau, tau_d)
+    }
 }
 
 /// M(q) as a matrix (for analysis and tests; the simulator uses [`inertia`]).

@@ -6,83 +6,14 @@
 //! ([`Desired`]). The defaults are the paper's q_d = [sin t, cos t, sin(t + π/3)] and
 //! τ_d = [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t].
 
-use std::f64::consts::FRAC_PI_2;
-use std::f64::consts::FRAC_PI_3;
 use std::fmt;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-pub use super::trajectory::Desired;
+pub use super::trajectory::{Desired, Sinusoids};
 use crate::error::{Error, Result};
 use crate::model::noise::Noise;
-
-/// One sinusoid per joint: `amplitude[j] · sin(frequency[j] · t + phase[j])`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Sinusoids {
-    /// Amplitude per joint: \[rad\] for q_d, [N m] for τ_d.
-    pub amplitude: [f64; 3],
-    /// Angular frequency [rad/s].
-    pub frequency: [f64; 3],
-    /// Phase \[rad\].
-    pub phase: [f64; 3],
-}
-
-impl Sinusoids {
-    /// The paper's desired trajectory: [sin t, cos t, sin(t + π/3)].
-    pub fn paper_trajectory() -> Sinusoids {
-        Sinusoids {
-            amplitude: [1.0, 1.0, 1.0],
-            frequency: [1.0, 1.0, 1.0],
-            phase: [0.0, FRAC_PI_2, FRAC_PI_3],
-        }
-    }
-
-    /// The paper's disturbance: [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t].
-    pub fn paper_disturbance() -> Sinusoids {
-        Sinusoids {
-            amplitude: [0.2, 0.1, 0.1],
-            frequency: [2.0, 2.0, 1.0],
-            phase: [0.0, FRAC_PI_2, 0.0],
-        }
-    }
-
-    /// Value and time derivative at t.
-    #[inline]
-    pub fn eval(&self, t: f64) -> ([f64; 3], [f64; 3]) {
-        let mut v = [0.0; 3];
-        let mut dv = [0.0; 3];
-        for j in 0..3 {
-            let (s, c) = (self.frequency[j] * t + self.phase[j]).sin_cos();
-            v[j] = self.amplitude[j] * s;
-            dv[j] = self.amplitude[j] * self.frequency[j] * c;
-        }
-        (v, dv)
-    }
-
-    /// Second time derivative at t.
-    pub fn second_derivative(&self, t: f64) -> [f64; 3] {
-        std::array::from_fn(|j| {
-            let w = self.frequency[j];
-            -self.amplitude[j] * w * w * (w * t + self.phase[j]).sin()
-        })
-    }
-
-    pub(crate) fn validate(&self, name: &str) -> Result<()> {
-        let all = self
-            .amplitude
-            .iter()
-            .chain(&self.frequency)
-            .chain(&self.phase);
-        if all.into_iter().any(|x| !x.is_finite()) {
-            return Err(Error::config(format!(
-                "{name}: every number must be finite"
-            )));
-        }
-        Ok(())
-    }
-}
 
 /// The initial state of the arm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]

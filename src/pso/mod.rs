@@ -14,8 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::eval::Evaluator;
-use crate::model::rise::Gains;
+use crate::model::controller::{RISE_LOWER, RISE_UPPER};
 
 /// Largest swarm accepted (its state is a few vectors of `particles × dim` f64).
 pub const MAX_PARTICLES: usize = 10_000_000;
@@ -100,8 +99,8 @@ impl Default for PsoSettings {
             c1: 1.4962,
             c2: 1.4962,
             vmax: 3.0,
-            lower: vec![0.0; 3],
-            upper: vec![30.0; 3],
+            lower: RISE_LOWER.to_vec(),
+            upper: RISE_UPPER.to_vec(),
             topology: Topology::Gbest,
             neighbors: 1,
             inertia_end: None,
@@ -542,58 +541,6 @@ pub fn minimize_until(
         on_iteration(swarm.history().len(), swarm.best().1);
     }
     Ok(swarm.into_result())
-}
-
-/// Positions (`n × dim`, dim 3 = (ks, beta1, alpha2), 4 = with alpha1) as gain sets.
-pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
-    x.chunks_exact(dim).map(Gains::from_slice).collect()
-}
-
-/// The search is over (ks, beta1, alpha2), or over (ks, beta1, alpha2, alpha1); another
-/// controller's gains are two to four (`model::controller`).
-pub fn check_gain_dim(settings: &PsoSettings) -> Result<usize> {
-    match settings.dim() {
-        d @ 2..=4 => Ok(d),
-        d => Err(Error::config(format!(
-            "the bounds need 3 values (ks, beta1, alpha2), or 4 with --tune-alpha1, got {d}"
-        ))),
-    }
-}
-
-/// Tunes the gains (three, or four with alpha1) with an evaluator: one batched call per iteration.
-/// With `verifier` (and `settings.verify_best`), positions that would become the best are
-/// re-evaluated by it first (see [`minimize_verified`]).
-pub fn tune(
-    settings: &PsoSettings,
-    seed: u64,
-    evaluator: &mut dyn Evaluator,
-    verifier: Option<&mut dyn Evaluator>,
-    on_iteration: impl FnMut(usize, f64),
-) -> Result<PsoResult> {
-    tune_until(settings, seed, evaluator, verifier, &never, on_iteration)
-}
-
-/// [`tune`] with a stop check asked before every iteration (see [`minimize_until`]).
-pub fn tune_until(
-    settings: &PsoSettings,
-    seed: u64,
-    evaluator: &mut dyn Evaluator,
-    verifier: Option<&mut dyn Evaluator>,
-    stop: &dyn Fn() -> Result<()>,
-    on_iteration: impl FnMut(usize, f64),
-) -> Result<PsoResult> {
-    let dim = check_gain_dim(settings)?;
-    let mut check = verifier
-        .filter(|_| settings.verify_best)
-        .map(|v| move |x: &[f64]| v.evaluate(&positions_to_gains(x, dim)));
-    minimize_until(
-        settings,
-        seed,
-        |x| evaluator.evaluate(&positions_to_gains(x, dim)),
-        check.as_mut().map(|c| c as Verify),
-        stop,
-        on_iteration,
-    )
 }
 
 #[cfg(test)]

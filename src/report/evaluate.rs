@@ -1,9 +1,9 @@
 //! `evaluate`: the MRSE (or cost, or metrics) of gain sets as CSV.
 
 use super::num;
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
 use crate::model::uncertainty::Aggregate;
 
 /// The gain columns of the rows, each with a trailing comma: the kind's gains (RISE: ks,

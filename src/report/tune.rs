@@ -8,9 +8,9 @@ use super::evaluate::metrics_line;
 use super::{alpha1_label, f64_check_line, num};
 use crate::config::Config;
 use crate::eval::Ensemble;
+use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
 use crate::model::scenario::Start;
 use crate::pso::{PsoResult, StopReason};
 

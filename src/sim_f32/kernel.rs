@@ -42,7 +42,7 @@ pub(super) struct PlantParams {
 }
 
 impl PlantParams {
-    /// From one plant's 20 reals of `eval::tables::plant_params`, rounded to f32.
+    /// From one plant's 20 reals of `sim::tables::plant_params`, rounded to f32.
     pub fn from_record(r: &[f64]) -> PlantParams {
         let v = |i: usize| -> [f32; 4] { std::array::from_fn(|j| r[4 * i + j] as f32) };
         PlantParams {
@@ -58,7 +58,7 @@ impl PlantParams {
     }
 }
 
-pub(super) use crate::eval::tables::{RECORD, TAU_NOM_RECORD};
+pub(super) use crate::sim::tables::{RECORD, TAU_NOM_RECORD};
 
 /// What one invocation reads: its plant, the reference table (from step `table_step0`) and
 /// its plant's τ_nom records over the same steps.
@@ -555,7 +555,7 @@ pub(super) fn nu_dot<L: Lane>(law: &RiseLaw<L>, e2: J3<L>) -> J3<L> {
     }
 }
 
-// ---- sim.rs -----------------------------------------------------------------------------
+// ---- sim/step.rs ---------------------------------------------------------------------------
 
 /// x = [q, q̇, ν] at an RK4 stage, as (e1, ė1, μ) plus q̇ itself.
 #[derive(Clone, Copy)]
@@ -734,7 +734,7 @@ fn within<L: Lane>(x: J3<L>, b: L) -> L::Mask {
     x.x.abs().le(b) & x.y.abs().le(b) & x.z.abs().le(b)
 }
 
-/// The divergence test of sim.rs, on q, q̇ and ν.
+/// The divergence test of `sim::group`, on q, q̇ and ν.
 #[inline(always)]
 pub(super) fn within_bound<L: Lane>(q: J3<L>, qdot: J3<L>, nu: J3<L>, bound: f32) -> L::Mask {
     let b = L::splat(bound);

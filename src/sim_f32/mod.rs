@@ -2,8 +2,8 @@
 //! `shaders/arm.wgsl`) written again in Rust, on 16 lanes of AVX-512 (8 of AVX2; chosen at run
 //! time, as the f64 path is).
 //!
-//! It is the deviation form of the shader, not sim.rs in f32: e1, ė1 and μ are carried as
-//! deviations from the reference, whose tables (`crate::eval::tables`) the host computes in
+//! It is the deviation form of the shader, not `crate::sim` in f32: e1, ė1 and μ are carried as
+//! deviations from the reference, whose tables (`crate::sim::tables`) the host computes in
 //! f64 and rounds to f32 exactly as the GPU backend uploads them; the same packed records,
 //! the same Kahan sums, the same f32 `sin_cos`. Function names and order follow the shader,
 //! so the two read side by side:
@@ -18,10 +18,10 @@ mod arm;
 mod kernel;
 pub mod lanes;
 
-use crate::eval::tables::{self, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
-use crate::eval::{Ensemble, Precision};
+use crate::model::controller::{AntiWindup, Gains};
 use crate::model::cost::Metrics;
-use crate::model::rise::{AntiWindup, Gains};
+use crate::sim::batch::{Ensemble, Precision};
+use crate::sim::tables::{self, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
 use arm::{arm_advance, arm_results, arm_start, ArmLoop, Features};
 use kernel::{
     advance, fitness, node_at, rise_law, start_loop, step_reference, tau_nom_at, GainLanes, Inputs,

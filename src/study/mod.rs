@@ -11,10 +11,12 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::eval::{f64_reference, Evaluator};
+use crate::eval::cpu::f64_reference;
+use crate::eval::Evaluator;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::pso::{check_gain_dim, positions_to_gains, PsoSettings, Swarm};
+use crate::pso::{PsoSettings, Swarm};
+use crate::tune::{check_gain_dim, positions_to_gains};
 
 mod shards;
 pub use shards::{

@@ -6,8 +6,8 @@
 
 use rise_pso::config::Config;
 use rise_pso::eval::cpu::CpuEvaluator;
+use rise_pso::model::controller::ControllerParams;
 use rise_pso::model::controller::Kind;
-use rise_pso::model::rise::ControllerParams;
 use rise_pso::model::robot::RobotParams;
 use rise_pso::model::scenario::{Scenario, Start};
 use rise_pso::sim::ClosedLoop;

@@ -6,9 +6,9 @@ use super::buffers::{read_back, METRICS};
 use super::context::GpuContext;
 use super::{GpuEvaluator, Precision};
 use crate::error::{Error, Result};
-use crate::eval::gain_major;
+use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
+use crate::sim::batch::gain_major;
 
 /// `wg` invocations per workgroup, if the adapter allows it.
 pub(super) fn workgroup_size(ctx: &GpuContext, wg: u32) -> Result<u32> {

@@ -33,7 +33,7 @@ pub use context::GpuContext;
 use crate::error::{Error, Result};
 use crate::eval::{Ensemble, Evaluator};
 use crate::model::cost::Metrics;
-use crate::model::rise::Gains;
+use crate::model::controller::Gains;
 use crate::sim::ClosedLoop;
 
 /// Floating-point operations of one particle-step of the shader (one RK4 step of the
@@ -161,7 +161,7 @@ impl GpuEvaluator {
                     ("LIMITED", flag(c.torque_limit.is_some())),
                     (
                         "ANTI_WINDUP",
-                        flag(c.anti_windup == crate::model::rise::AntiWindup::Conditional),
+                        flag(c.anti_windup == crate::model::controller::AntiWindup::Conditional),
                     ),
                     ("SAMPLED", flag(c.sample_period.is_some())),
                     ("NOISY", flag(ensemble.first().noise.is_some())),

@@ -1,14 +1,12 @@
 //! The shader's tables on the device: how many steps they hold, their sizes, and their refill.
-//! What is in them is computed, in f64, by `crate::eval::tables`.
+//! What is in them is computed, in f64, by `crate::sim::tables`.
 
 use super::{GpuEvaluator, Precision};
 use crate::error::{Error, Result};
-use crate::eval::tables::{records, window_steps, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
 use crate::eval::Ensemble;
+use crate::sim::tables::{records, window_steps, RECORD, TAU_NOM_BUDGET, TAU_NOM_RECORD};
 
-pub(super) use crate::eval::tables::{
-    arm_params, noise_samples, noise_table, params, plant_params,
-};
+pub(super) use crate::sim::tables::{arm_params, noise_samples, noise_table, params, plant_params};
 
 /// Bytes per step of the reference table.
 pub(super) fn table_bytes_per_step(p: Precision) -> u64 {

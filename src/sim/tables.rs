@@ -7,8 +7,8 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::eval::{Ensemble, Precision};
 use crate::model::robot::{coriolis_times_qdot, gravity, inertia_matrix, Trig};
+use crate::sim::batch::{Ensemble, Precision};
 use crate::sim::ClosedLoop;
 
 /// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
@@ -165,7 +165,7 @@ pub(crate) fn records(ensemble: &Ensemble, step0: u64, table_steps: u64) -> (Vec
     let sc = &ensemble.first().scenario;
     let h = sc.dt;
     let records = table_steps as usize + 1;
-    // The same time expressions as sim.rs: t_n = n·dt and t_n + dt/2; each quantity is
+    // The same time expressions as `sim::group`: t_n = n·dt and t_n + dt/2; each quantity is
     // evaluated once per node, the record of step n also reads node n + 1.
     let nodes: Vec<f64> = (step0..=step0 + table_steps + 1)
         .map(|n| n as f64 * h)

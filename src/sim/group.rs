@@ -1,0 +1,456 @@
+//! The batched loop: up to [`GROUP`] gain sets integrated side by side on [`Lanes`], for any
+//! [`Dynamics`] of N joints and any law, and reduced to their fitness and metrics.
+//!
+//! The law (RISE or a stateless one), the limit (none or clamped) and the control (continuous
+//! or sampled) are chosen once per group and compiled into a specialised copy of one body,
+//! `run_body`, for AVX-512, AVX2 or baseline x86-64, picked at run time. Rust never contracts a·b + c into an FMA, so every
+//! path gives the same bits.
+
+use crate::model::controller::Gains;
+use crate::model::controller::{StaticKind, StaticLaw};
+use crate::model::cost::{Cost, Metrics};
+use crate::model::dynamics::Dynamics;
+use crate::model::real::{Lanes, Real, LANES};
+use crate::model::rise::{errors, RiseLaw};
+
+use super::step::{
+    applied_torque, l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, Clamped, Held, Law,
+    Limit, Live, Ref, State, Unlimited,
+};
+
+/// Lane vectors integrated in lockstep; the reference, the same for all of them, is computed
+/// once per stage time for the whole group.
+pub const BLOCKS: usize = 8;
+/// Gain sets per group.
+pub const GROUP: usize = BLOCKS * LANES;
+
+/// Everything the batched loop needs but the gains, as plain data: what a closed loop of any
+/// model hands to [`simulate_problem`].
+pub struct Problem<'a, D, const N: usize> {
+    /// The arm.
+    pub dynamics: &'a D,
+    /// q_d, q̇_d and τ_d at time t.
+    pub reference: &'a dyn Fn(f64) -> Ref<f64, N>,
+    /// Initial q.
+    pub q0: [f64; N],
+    /// Initial q̇.
+    pub qdot0: [f64; N],
+    /// The controller's α1 scalar, for gain sets that do not carry their own.
+    pub alpha1: f64,
+    /// A stateless law (PD, SMC, SMC-sat) instead of RISE.
+    pub static_kind: Option<StaticKind>,
+    /// Per-joint torque limits.
+    pub limit: Option<[f64; N]>,
+    /// Conditional anti-windup on clamped joints.
+    pub anti_windup: bool,
+    /// Steps per controller sample; None for continuous control.
+    pub sample_steps: Option<u64>,
+    /// The sample period Ts \[s\] (0 for continuous control).
+    pub ts: f64,
+    /// The measurement noise of sample k: 2N values from 2N·k, n_q then n_q̇.
+    pub noise: Option<&'a [f64]>,
+    /// RK4 steps, each one sample of the MRSE.
+    pub steps: u64,
+    /// The step dt \[s\].
+    pub dt: f64,
+    /// The horizon T \[s\].
+    pub horizon: f64,
+    /// A run is diverged once a state component exceeds this in magnitude.
+    pub divergence_bound: f64,
+    /// What a run is scored by.
+    pub cost: &'a Cost,
+}
+
+/// What an observer sees after each step: t_i, then block 0's state, the torque its arm
+/// receives at t_i and the reference (lane 0 is the first gain set).
+pub type Observer<'a, const N: usize> =
+    dyn FnMut(f64, &State<Lanes, N>, &[Lanes; N], &Ref<Lanes, N>) + 'a;
+
+/// Where the batched loop writes its results: the fitness of each gain set (the MRSE, or the
+/// `[cost]`'s weighted sum), its metrics, or both; +∞ for a diverged run.
+pub struct Outputs<'a> {
+    /// One fitness per gain set.
+    pub fitness: Option<&'a mut [f64]>,
+    /// One set of metrics per gain set.
+    pub metrics: Option<&'a mut [Metrics]>,
+}
+
+/// The running sums of the metrics of one lane vector (see `model::cost`).
+#[derive(Clone, Copy)]
+struct MetricSums<const N: usize> {
+    /// Σ ‖τ(t_i)‖².
+    tau_sq: Lanes,
+    /// max |τ_j(t_i)|.
+    peak: Lanes,
+    /// Σ ‖τ(t_{i+1}) − τ(t_i)‖₁.
+    tv: Lanes,
+    /// max ‖e1(t_i)‖.
+    max_e: Lanes,
+    /// τ(t_i) of the last sample.
+    tau_prev: [Lanes; N],
+}
+
+/// Integrates up to [`GROUP`] gain sets of `p` side by side into `out`.
+pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
+    p: &Problem<D, N>,
+    gains: &[Gains],
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+) {
+    let n_gains = gains.len();
+    assert!(n_gains <= GROUP && n_gains > 0);
+    assert!(out.fitness.as_ref().is_none_or(|f| f.len() == n_gains));
+    assert!(out.metrics.as_ref().is_none_or(|m| m.len() == n_gains));
+    let blocks = n_gains.div_ceil(LANES);
+    // Lanes past the last gain set repeat it; their results are dropped.
+    let lane = |f: &dyn Fn(&Gains) -> f64, b: usize| {
+        Lanes(std::array::from_fn(|l| {
+            f(&gains[(b * LANES + l).min(n_gains - 1)])
+        }))
+    };
+    let limit = p.limit.map(|l| Clamped {
+        limit: l.map(Lanes::splat),
+        anti_windup: p.anti_windup,
+    });
+    // Every loop but the paper's runs the clamped law: an infinite limit clamps nothing
+    // (clamp(τ, −∞, ∞) = τ, NaN included) and anti-windup needs a limit, so the bits are those
+    // of an unlimited law, and the kernel is compiled in five copies, not eight.
+    let free = Clamped {
+        limit: [Lanes::splat(f64::INFINITY); N],
+        anti_windup: false,
+    };
+    match p.static_kind {
+        None => {
+            // e2(0) from what the controller measures at t = 0: the true state, unless a
+            // sampled controller reads it with noise.
+            let (n_q, n_qdot) = noise_at(p, 0);
+            let r0 = (p.reference)(0.0).splat::<Lanes>();
+            let mut q0_m = [Lanes::default(); N];
+            let mut qdot0_m = [Lanes::default(); N];
+            for j in 0..N {
+                q0_m[j] = Lanes::splat(p.q0[j]) + n_q[j];
+                qdot0_m[j] = Lanes::splat(p.qdot0[j]) + n_qdot[j];
+            }
+            let mut laws = [RiseLaw::<Lanes, N>::default(); BLOCKS];
+            for (b, law) in laws.iter_mut().enumerate().take(blocks) {
+                // α1 per lane: the controller's, or the gain set's own when it is tuned.
+                let alpha1 = lane(&|g| g.alpha1_or(p.alpha1), b);
+                let e2_0 = errors(alpha1, &r0.qd, &r0.qd_dot, &q0_m, &qdot0_m).e2;
+                *law = RiseLaw::new(
+                    lane(&|g| g.ks, b),
+                    lane(&|g| g.beta1, b),
+                    lane(&|g| g.alpha2, b),
+                    alpha1,
+                    e2_0,
+                );
+            }
+            match (limit, p.sample_steps) {
+                // The paper's loop: its own copy, with nothing clamped.
+                (None, None) => run::<_, N, _, _, false>(p, blocks, &laws, Unlimited, out, observe),
+                (l, None) => {
+                    run::<_, N, _, _, false>(p, blocks, &laws, l.unwrap_or(free), out, observe)
+                }
+                (l, Some(_)) => {
+                    run::<_, N, _, _, true>(p, blocks, &laws, l.unwrap_or(free), out, observe)
+                }
+            }
+        }
+        Some(k) => {
+            let mut laws = [StaticLaw::<Lanes>::default(); BLOCKS];
+            for (b, law) in laws.iter_mut().enumerate().take(blocks) {
+                *law = StaticLaw::new(
+                    k,
+                    lane(&|g| g.ks, b),
+                    lane(&|g| g.beta1, b),
+                    lane(&|g| g.alpha2, b),
+                    lane(&|g| g.alpha1.unwrap_or(1.0), b),
+                );
+            }
+            let l = limit.unwrap_or(free);
+            match p.sample_steps {
+                None => run::<_, N, _, _, false>(p, blocks, &laws, l, out, observe),
+                Some(_) => run::<_, N, _, _, true>(p, blocks, &laws, l, out, observe),
+            }
+        }
+    }
+}
+
+/// n_q and n_q̇ of sample k in every lane (0 without noise).
+#[inline(always)]
+fn noise_at<D, const N: usize>(p: &Problem<D, N>, k: usize) -> ([Lanes; N], [Lanes; N]) {
+    let mut n_q = [Lanes::splat(0.0); N];
+    let mut n_qdot = [Lanes::splat(0.0); N];
+    if let Some(n) = p.noise {
+        for j in 0..N {
+            n_q[j] = Lanes::splat(n[2 * N * k + j]);
+            n_qdot[j] = Lanes::splat(n[2 * N * k + N + j]);
+        }
+    }
+    (n_q, n_qdot)
+}
+
+/// [`run_body`] for the widest registers this CPU has.
+fn run<
+    D: Dynamics<N>,
+    const N: usize,
+    C: Law<Lanes, N>,
+    L: Limit<Lanes, N>,
+    const SAMPLED: bool,
+>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[C; BLOCKS],
+    limit: L,
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe {
+                run_avx512::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+            };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe {
+                run_avx2::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+            };
+        }
+    }
+    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn run_avx512<
+    D: Dynamics<N>,
+    const N: usize,
+    C: Law<Lanes, N>,
+    L: Limit<Lanes, N>,
+    const SAMPLED: bool,
+>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[C; BLOCKS],
+    limit: L,
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+) {
+    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2<
+    D: Dynamics<N>,
+    const N: usize,
+    C: Law<Lanes, N>,
+    L: Limit<Lanes, N>,
+    const SAMPLED: bool,
+>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[C; BLOCKS],
+    limit: L,
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+) {
+    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+}
+
+/// The loop itself, written once: every step of every live lane vector, its MRSE term, its
+/// metrics, divergence, and the results.
+#[inline(always)]
+fn run_body<
+    D: Dynamics<N>,
+    const N: usize,
+    C: Law<Lanes, N>,
+    L: Limit<Lanes, N>,
+    const SAMPLED: bool,
+>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[C; BLOCKS],
+    limit: L,
+    mut out: Outputs,
+    mut observe: Option<&mut Observer<N>>,
+) {
+    let n_gains = out
+        .fitness
+        .as_ref()
+        .map(|f| f.len())
+        .or(out.metrics.as_ref().map(|m| m.len()))
+        .unwrap_or(0);
+    let with_metrics = out.metrics.is_some() || !p.cost.is_mrse();
+    // Whether a zero-order-hold controller holds τ between samples (`p.sample_steps`).
+    let sampled = SAMPLED;
+    let ts = Lanes::splat(p.ts);
+    let zero = Lanes::splat(0.0);
+    let x0 = State {
+        q: p.q0.map(Lanes::splat),
+        qdot: p.qdot0.map(Lanes::splat),
+        nu: [zero; N],
+    };
+    let mut x = [x0; BLOCKS];
+    // The torque a sampled controller holds.
+    let mut held = [[zero; N]; BLOCKS];
+    let mut ref0 = (p.reference)(0.0).splat::<Lanes>();
+    if sampled {
+        let (n_q, n_qdot) = noise_at(p, 0);
+        for b in 0..blocks {
+            held[b] = sample(&laws[b], &limit, ts, &ref0, &n_q, &n_qdot, &mut x[b]);
+        }
+    }
+    // 1.0 while a lane is alive, 0.0 once it diverged.
+    let mut alive = [Lanes::splat(1.0); BLOCKS];
+    let mut live_blocks = blocks;
+    let mut sum = [zero; BLOCKS];
+    let mut sums = [MetricSums {
+        tau_sq: zero,
+        peak: zero,
+        tv: zero,
+        max_e: zero,
+        tau_prev: [zero; N],
+    }; BLOCKS];
+
+    let n = p.steps;
+    let h = p.dt;
+    let hl = Lanes::splat(h);
+    let bound = p.divergence_bound;
+    for i in 0..n {
+        let t0 = i as f64 * h;
+        let t1 = (i + 1) as f64 * h;
+        let refh = (p.reference)(t0 + 0.5 * h).splat::<Lanes>();
+        let ref1 = (p.reference)(t1).splat::<Lanes>();
+        // A sampled controller samples again at t_{i+1}: sample k.
+        let sample_k = p
+            .sample_steps
+            .filter(|m| (i + 1) % m == 0)
+            .map(|m| (i + 1) / m);
+        for b in 0..blocks {
+            if alive[b] == zero {
+                continue;
+            }
+            let mut xn = if sampled {
+                let f = Held {
+                    dynamics: p.dynamics,
+                    tau: &held[b],
+                };
+                rk4(&f, &ref0, &refh, &ref1, &x[b], hl)
+            } else {
+                let f = Live {
+                    dynamics: p.dynamics,
+                    law: &laws[b],
+                    limit: &limit,
+                };
+                rk4(&f, &ref0, &refh, &ref1, &x[b], hl)
+            };
+            if let Some(k) = sample_k {
+                let (n_q, n_qdot) = noise_at(p, k as usize);
+                held[b] = sample(&laws[b], &limit, ts, &ref1, &n_q, &n_qdot, &mut xn);
+            }
+            let norm = tracking_error_norm(&ref1, &xn);
+            let tau = if with_metrics || (b == 0 && observe.is_some()) {
+                if sampled {
+                    held[b]
+                } else {
+                    applied_torque(&laws[b], &limit, &ref1, &xn)
+                }
+            } else {
+                [zero; N]
+            };
+            if with_metrics {
+                let m = &mut sums[b];
+                m.tau_sq = m.tau_sq + sum_sq(&tau);
+                m.peak = m.peak.max_of(max_abs(&tau));
+                if i > 0 {
+                    m.tv = m.tv + l1_diff(&tau, &m.tau_prev);
+                }
+                m.tau_prev = tau;
+                m.max_e = m.max_e.max_of(norm);
+            }
+            let mut died = false;
+            for l in 0..LANES {
+                let mut ok = true;
+                for j in 0..N {
+                    ok &= xn.q[j].0[l].abs() <= bound;
+                    ok &= xn.qdot[j].0[l].abs() <= bound;
+                    ok &= xn.nu[j].0[l].abs() <= bound;
+                }
+                if alive[b].0[l] == 1.0 && !ok {
+                    alive[b].0[l] = 0.0;
+                    died = true;
+                }
+                if alive[b].0[l] == 1.0 {
+                    sum[b].0[l] += norm.0[l];
+                }
+            }
+            x[b] = xn;
+            if b == 0 && alive[0].0[0] == 1.0 {
+                if let Some(obs) = observe.as_deref_mut() {
+                    obs(t1, &x[0], &tau, &ref1);
+                }
+            }
+            if died {
+                // Park dead lanes at x(0): finite, and never counted again.
+                for l in 0..LANES {
+                    if alive[b].0[l] == 0.0 {
+                        for j in 0..N {
+                            x[b].q[j].0[l] = x0.q[j].0[l];
+                            x[b].qdot[j].0[l] = x0.qdot[j].0[l];
+                            x[b].nu[j].0[l] = x0.nu[j].0[l];
+                        }
+                    }
+                }
+                if alive[b] == zero {
+                    live_blocks -= 1;
+                }
+            }
+        }
+        if live_blocks == 0 {
+            break;
+        }
+        ref0 = ref1;
+    }
+    let inv_t = 1.0 / p.horizon;
+    for k in 0..n_gains {
+        let (b, l) = (k / LANES, k % LANES);
+        let v = sum[b].0[l] / n as f64;
+        let ok = alive[b].0[l] == 1.0 && v.is_finite();
+        let metrics = if !ok {
+            Metrics::DIVERGED
+        } else if with_metrics {
+            let m = &sums[b];
+            Metrics {
+                mrse: v,
+                rms_tau: (m.tau_sq.0[l] / n as f64).sqrt(),
+                peak_tau: m.peak.0[l],
+                tv_tau: m.tv.0[l] * inv_t,
+                max_e: m.max_e.0[l],
+            }
+        } else {
+            Metrics {
+                mrse: v,
+                ..Metrics::DIVERGED
+            }
+        };
+        if let Some(f) = out.fitness.as_deref_mut() {
+            f[k] = if !ok {
+                f64::INFINITY
+            } else if with_metrics {
+                p.cost.of(&metrics)
+            } else {
+                v
+            };
+        }
+        if let Some(m) = out.metrics.as_deref_mut() {
+            m[k] = metrics;
+        }
+    }
+}
