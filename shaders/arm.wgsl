@@ -1,10 +1,10 @@
 // The real arm: torque limits (with conditional anti-windup), a sampled zero-order-hold
 // controller that measures with sensor noise, and the metrics of model/cost.rs, all in
-// registers. Appended after closed_loop.wgsl, whose functions it uses; its entry point
-// `closed_loop_arm` is the kernel for every closed loop that is not the paper's (the paper's
-// `closed_loop` stays as it is, bit for bit).
+// registers. It imports the modules of closed_loop.wgsl, whose functions it uses; its entry
+// point `closed_loop_arm` is the kernel for every closed loop that is not the paper's (the
+// paper's `closed_loop` stays as it is, bit for bit).
 //
-// The twin of sim.rs's closed_loop_rhs_limited, held_rhs, applied_torque and sample_law, in
+// The twin of sim/step.rs's Live (limited), Held, applied_torque and sample, in
 // the deviation form of closed_loop.wgsl: a torque is carried as its deviation from τ_nom(t),
 // the reference's inverse dynamics, and only a clamped one is formed from the absolute value
 // (τ = τ_nom + deviation). With a sampled controller μ = ν − (ks+1) e2(0) − τ_nom(t) as in
@@ -13,6 +13,18 @@
 //
 // Which features are on is fixed per pipeline by the override constants below, so a
 // dispatch has no divergent branch; the numbers (limits, Ts, weights) come in `arm`.
+
+#import prelude
+#import lanes
+#import records
+#import reference
+#import j3
+#import planar3r
+#import deviation
+#import rise
+#import rk4
+#import state
+#import dispatch
 
 struct ArmParams {
     limit_ts: vec4<real>, // torque limits L1, L2, L3 [N m], sample period Ts [s]

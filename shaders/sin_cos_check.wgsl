@@ -1,4 +1,6 @@
 // sin_cos of the precision prelude (on lanes1.wgsl's lane) over an array: lets the host test the trigonometry (f32 and f64).
+#import prelude
+#import lanes
 @group(0) @binding(0) var<storage, read> xs: array<real>;
 @group(0) @binding(1) var<storage, read_write> out: array<vec2<real>>;
 

@@ -7,18 +7,13 @@
 use naga::valid::{Capabilities, ModuleInfo, ValidationFlags, Validator};
 use naga::{BinaryOperator, Block, Expression, Function, Handle, MathFunction, Module, Statement};
 use naga::{ScalarKind, TypeInner};
+use rise_pso::eval::gpu::shader::assemble;
 use rise_pso::eval::gpu::{SHADER_F32_FLOPS_PER_PARTICLE_STEP, SHADER_F64_FLOPS_PER_PARTICLE_STEP};
 
-const F32: &str = include_str!("../shaders/prelude_f32.wgsl");
-const F64: &str = include_str!("../shaders/prelude_f64.wgsl");
-/// One closed loop per invocation: every `lane` is one real, so every operation counts once.
-const LANES1: &str = include_str!("../shaders/lanes1.wgsl");
-
-fn module(prelude: &str) -> (Module, ModuleInfo) {
-    let src = format!(
-        "{prelude}\n{LANES1}\n{}",
-        include_str!("../shaders/closed_loop.wgsl")
-    );
+/// The paper's kernel with one closed loop per invocation (no LANES4): every `lane` is one
+/// real, so every operation counts once. `F64` selects the f64 prelude.
+fn module(defines: &[&str]) -> (Module, ModuleInfo) {
+    let src = assemble("closed_loop", defines).expect("the kernel assembles");
     let module = naga::front::wgsl::parse_str(&src).expect("the shader parses");
     let info = Validator::new(ValidationFlags::all(), Capabilities::all())
         .validate(&module)
@@ -133,7 +128,7 @@ fn flops(m: &Module, info: &ModuleInfo, f: Handle<Function>) -> u64 {
 
 #[test]
 fn the_counter_counts_what_a_hand_count_gives() {
-    let (m, info) = module(F32);
+    let (m, info) = module(&[]);
     // solve_inertia: six 2×2 cofactors (2 products, 1 difference: 18), the determinant
     // (3 products, 2 sums, 1 division: 6), three rows (3 products, 2 sums, 1 product: 18).
     assert_eq!(flops(&m, &info, function(&m, "solve_inertia")), 42);
@@ -145,17 +140,17 @@ fn the_counter_counts_what_a_hand_count_gives() {
     // f64 sin_cos: the same k, reduction and r² (9), sine r + r·r²·p(r²) with p of eight
     // terms (3 + 14), cosine 1 + r²·p(r²) with p of nine terms (2 + 16), the quadrant (3);
     // the CPU's sin_cos is the same 47 and 2 sign products.
-    let (m, info) = module(F64);
+    let (m, info) = module(&["F64"]);
     assert_eq!(flops(&m, &info, function(&m, "sin_cos")), 47);
 }
 
 #[test]
 fn shader_flops_per_particle_step() {
-    for (name, prelude, want) in [
-        ("f32", F32, SHADER_F32_FLOPS_PER_PARTICLE_STEP),
-        ("f64", F64, SHADER_F64_FLOPS_PER_PARTICLE_STEP),
+    for (name, defines, want) in [
+        ("f32", &[][..], SHADER_F32_FLOPS_PER_PARTICLE_STEP),
+        ("f64", &["F64"][..], SHADER_F64_FLOPS_PER_PARTICLE_STEP),
     ] {
-        let (m, info) = module(prelude);
+        let (m, info) = module(defines);
         let count = |f: &str| flops(&m, &info, function(&m, f));
         // advance (one RK4 step, the divergence test, the MRSE term) and step_reference (the
         // reference's stage defects it derives): with one loop per invocation, both are per

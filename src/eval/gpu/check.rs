@@ -4,7 +4,6 @@
 use wgpu::util::DeviceExt;
 
 use super::buffers::read_back;
-use super::context::{lanes, SIN_COS_CHECK};
 use super::GpuEvaluator;
 use crate::error::Result;
 
@@ -16,7 +15,7 @@ impl GpuEvaluator {
     pub fn sin_cos(&self, xs: &[f64]) -> Result<Vec<(f64, f64)>> {
         let p = self.opts.precision;
         let ctx = &self.ctx;
-        let (pipeline, bgl) = ctx.pipeline(p, &[lanes(1), SIN_COS_CHECK], "sin_cos_check", &[])?;
+        let (pipeline, bgl) = ctx.pipeline(p, "sin_cos_check", &[], "sin_cos_check", &[])?;
         let n = xs.len().max(1) as u64;
         let (input, output, staging, bg) = ctx.scoped("allocating GPU buffers", || {
             let input = ctx

@@ -1,4 +1,5 @@
-//! The device and queue, opened once, the shader's parts and the pipelines compiled from them.
+//! The device and queue, opened once, and the pipelines compiled on them from the kernels that
+//! `shader` assembles.
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -6,35 +7,9 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use super::adapter::{self, AdapterSummary};
+use super::shader;
 use super::Precision;
 use crate::error::{Error, Result};
-
-/// The shader's lane files: one closed loop per invocation, or four.
-const LANES1: &str = include_str!("../../../shaders/lanes1.wgsl");
-const LANES2: &str = include_str!("../../../shaders/lanes2.wgsl");
-/// The closed-loop kernel, after a prelude and a lane file.
-pub(super) const CLOSED_LOOP: &str = include_str!("../../../shaders/closed_loop.wgsl");
-/// The real-arm kernel, after the closed-loop kernel whose functions it uses.
-pub(super) const ARM: &str = include_str!("../../../shaders/arm.wgsl");
-/// The `sin_cos` check kernel, after a prelude and lanes1.
-pub(super) const SIN_COS_CHECK: &str = include_str!("../../../shaders/sin_cos_check.wgsl");
-
-/// The lane file for 1 or 4 closed loops per invocation.
-pub(super) fn lanes(loops_per_invocation: u32) -> &'static str {
-    if loops_per_invocation == 4 {
-        LANES2
-    } else {
-        LANES1
-    }
-}
-
-/// The shader's `real` and its functions, first in every module.
-pub(super) fn prelude(p: Precision) -> &'static str {
-    match p {
-        Precision::F32 => include_str!("../../../shaders/prelude_f32.wgsl"),
-        Precision::F64 => include_str!("../../../shaders/prelude_f64.wgsl"),
-    }
-}
 
 /// A wgpu error or message on one line.
 pub(super) fn one_line(s: impl std::fmt::Display) -> String {
@@ -155,14 +130,16 @@ impl GpuContext {
     pub(super) fn pipeline(
         &self,
         precision: Precision,
-        parts: &[&str],
+        root: &str,
+        defines: &[&str],
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
-        let source = std::iter::once(prelude(precision))
-            .chain(parts.iter().copied())
-            .collect::<Vec<_>>()
-            .join("\n");
+        let mut defines = defines.to_vec();
+        if precision == Precision::F64 {
+            defines.push("F64");
+        }
+        let source = shader::assemble(root, &defines)?;
         let key = format!("{entry}/{constants:?}\n{source}");
         let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(hit) = cache.get(&key) {

@@ -20,6 +20,7 @@ mod adapter;
 mod buffers;
 mod check;
 mod context;
+pub mod shader;
 mod dispatch;
 mod tables;
 
@@ -32,8 +33,8 @@ pub use context::GpuContext;
 
 use crate::error::{Error, Result};
 use crate::eval::{Ensemble, Evaluator};
-use crate::model::cost::Metrics;
 use crate::model::controller::Gains;
+use crate::model::cost::Metrics;
 use crate::sim::ClosedLoop;
 
 /// Floating-point operations of one particle-step of the shader (one RK4 step of the
@@ -147,13 +148,18 @@ impl GpuEvaluator {
         // The kernel's shape, and the pipeline compiled for it.
         let wg = dispatch::workgroup_size(&ctx, opts.workgroup_size)?;
         let loops_per_invocation = dispatch::loops_per_invocation(&ctx, opts.loops_per_invocation)?;
-        let lanes = context::lanes(loops_per_invocation);
+        let lanes: &[&str] = if loops_per_invocation == 4 {
+            &["LANES4"]
+        } else {
+            &[]
+        };
         let (pipeline, bgl) = if arm {
             let c = &ensemble.first().controller;
             let flag = |b: bool| f64::from(u8::from(b));
             ctx.pipeline(
                 p,
-                &[lanes, context::CLOSED_LOOP, context::ARM],
+                "arm",
+                lanes,
                 "closed_loop_arm",
                 &[
                     ("WORKGROUP_SIZE", f64::from(wg)),
@@ -170,7 +176,8 @@ impl GpuEvaluator {
         } else {
             ctx.pipeline(
                 p,
-                &[lanes, context::CLOSED_LOOP],
+                "closed_loop",
+                lanes,
                 "closed_loop",
                 &[("WORKGROUP_SIZE", f64::from(wg))],
             )?
