@@ -56,6 +56,12 @@ train="$root/configs/uncertainty-train.toml"
 heldout="$tmp/heldout.toml"
 printf '[sample]\ncount = 3\nseed = 77\nmass = 0.2\npayload = [0.0, 0.5]\n' >"$heldout"
 printf 'ks,beta1,alpha2\n1,2,3\n30,30,30\n20,5,10\n' >"$tmp/gains.csv"
+real="$root/configs/real-arm-1ms.toml"
+# Continuous control with limits (no anti-windup) and a cost with effort and chattering.
+limited="$tmp/limited.toml"
+printf '[controller]\ntorque_limit = [40.0, 30.0, 20.0]\n[cost]\nrms_tau = 1e-4\ntv_tau = 1e-5\n' >"$limited"
+# Random gain sets across and beyond the boxes (diverging ones included).
+awk 'BEGIN { srand(11); print "ks,beta1,alpha2"; for (i = 0; i < 40; i++) printf "%.6g,%.6g,%.6g\n", 40*rand(), 40*rand(), 40*rand() }' >"$tmp/random.csv"
 
 cases=0
 # run NAME ARGS...: runs both binaries with ARGS in a fresh directory $tmp/SIDE/NAME (so
@@ -127,6 +133,33 @@ run simulate simulate --gains 10,10,10 --horizon 0.5
 run simulate-out simulate --gains 10,10,10 --horizon 0.5 --out out
 run simulate-plant simulate --gains 10,10,10 --horizon 0.5 --uncertainty "$heldout" --plant 2
 
+# The real arm and the other controllers: limits, anti-windup, sampled control with noise,
+# metrics and a weighted cost, each kind continuous and sampled.
+run real-evaluate evaluate --backend cpu --config "$real" --gains-file "$tmp/random.csv" --horizon 1 --metrics
+run real-limited evaluate --backend cpu --config "$limited" --gains-file "$tmp/random.csv" --horizon 1 --metrics
+run real-simulate simulate --config "$real" --gains 10,10,10 --horizon 0.5
+run real-tune tune --backend cpu --config "$real" --format json "${small[@]}"
+for kind in pd smc smc-sat; do
+    run "kind-$kind" tune --backend cpu --controller "$kind" --format json "${small[@]}"
+    run "kind-$kind-real" tune --backend cpu --controller "$kind" --config "$real" --format json "${small[@]}"
+    run "kind-$kind-limited" tune --backend cpu --controller "$kind" --config "$limited" --format json "${small[@]}"
+    run "kind-$kind-simulate" simulate --controller "$kind" --config "$real" --gains 20,5,1 --horizon 0.5
+done
+run compare compare --backend cpu --runs 2 --particles 6 --iterations 3 --horizon 0.5 --out out
+run compare-real compare --backend cpu --config "$real" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --format json
+
+# The CPU's f32 path, and the shaders on the software adapter (lavapipe) in f32 and f64 where
+# wgpu finds one: the same gain sets, the paper's loop and the real arm.
+for prec in f32 f64; do
+    for be in cpu gpu; do
+        [ "$be/$prec" = cpu/f64 ] && continue
+        run "$be-$prec-evaluate" evaluate --backend "$be" --precision "$prec" --gains-file "$tmp/random.csv" --horizon 1
+        run "$be-$prec-real" evaluate --backend "$be" --precision "$prec" --config "$real" --gains-file "$tmp/random.csv" --horizon 1 --metrics
+        run "$be-$prec-tune" tune --backend "$be" --precision "$prec" --format json "${small[@]}"
+        run "$be-$prec-kind" tune --backend "$be" --precision "$prec" --controller smc-sat --config "$limited" --format json "${small[@]}"
+    done
+done
+
 # config, robust, bench (its timings dropped), devices.
 run config config --print-default
 run robust robust --backend cpu --uncertainty "$train" --aggregate mean+1std --test "$heldout" \
@@ -156,7 +189,7 @@ run no-subcommand
 # Help and version.
 run help --help
 run version --version
-for sub in evaluate simulate tune paper config devices bench study merge robust help; do
+for sub in evaluate simulate tune paper config devices bench study merge robust compare help; do
     run "help-$sub" "$sub" --help
 done
 run help-short tune -h
