@@ -51,7 +51,8 @@ fn check_file(name: &str) -> (usize, usize) {
     (checked, whirls)
 }
 
-/// The eight gain sets of shared/reference/mrse_reference.json (copied into tests/data).
+/// The eight gain sets of tests/data/mrse_reference.json: f64 values computed outside this
+/// project by an independent implementation (NumPy, classic RK4; the file's `about`).
 #[test]
 fn shared_reference_values() {
     // Every value of the shared file agrees, diverged runs included.
