@@ -94,10 +94,9 @@ pub struct BackendArgs {
     pub threads: Option<usize>,
     /// Arithmetic precision [default: f32 on a GPU, f64 on the CPU]. On the GPU, f64 needs an
     /// adapter with SHADER_F64. On the CPU, f64 is the reference (`paper`'s table) and f32 the
-    /// shader's deviation form on 16 AVX-512 lanes (8 with AVX2), 5.8× the f64 CPU's
-    /// particle-steps/s on the development machine: the faster choice for large tunes and
-    /// studies on a machine without a GPU (tune and study also give the f64 cost of their best
-    /// gains; see --verify-best).
+    /// shader's deviation form compiled natively on 16 AVX-512 lanes (8 with AVX2), for large
+    /// tunes and studies on a machine without a GPU (tune and study also give the f64 cost of
+    /// their best gains; see --verify-best).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
     /// Use the GPU adapter whose name contains NAME (see `rise-pso devices`).
