@@ -26,6 +26,7 @@
 #import state
 #import dispatch
 
+// ArmParams and ArmCounts: mirrored field for field by the Pod types of src/sim/records.rs.
 struct ArmParams {
     limit_ts: vec4<real>, // torque limits L1, L2, L3 [N m], sample period Ts [s]
     cost: vec4<real>,     // weights of mrse, rms_tau, tv_tau; 1/T

@@ -1,6 +1,6 @@
 // Module `records` (assembled by src/eval/gpu/shader.rs). The records and bindings every
-// closed-loop kernel reads: Params, PlantParams and Segment (mirrored by the host in
-// src/eval/gpu/buffers.rs and src/sim/tables.rs), the tables, state and fitness.
+// closed-loop kernel reads: Params, PlantParams and Segment (mirrored field for field by the
+// Pod types of src/sim/records.rs), the tables, state and fitness.
 
 struct Params {
     dt_bound_inv_n: vec4<real>, // dt, divergence bound, 1/N, unused

@@ -50,7 +50,10 @@ fn assembled_kernels_give_the_pinned_bits() {
                 .iter()
                 .map(|s| (format!("paper-{p}-{l}-{s}.csv"), vec!["--start", *s]))
                 .collect();
-            cases.push((format!("arm-{p}-{l}.csv"), vec!["--config", real, "--metrics"]));
+            cases.push((
+                format!("arm-{p}-{l}.csv"),
+                vec!["--config", real, "--metrics"],
+            ));
             for (file, extra) in cases {
                 let args: Vec<&str> = base.iter().copied().chain(extra).collect();
                 let out = common::run(&args);

@@ -19,6 +19,7 @@
 
 pub mod batch;
 pub mod group;
+pub mod records;
 pub mod step;
 pub(crate) mod tables;
 

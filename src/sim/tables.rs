@@ -9,6 +9,7 @@ use rayon::prelude::*;
 
 use crate::model::robot::{coriolis_times_qdot, gravity, inertia_matrix, Trig};
 use crate::sim::batch::{Ensemble, Precision};
+use crate::sim::records::{ArmParams, Params, PlantParams};
 use crate::sim::ClosedLoop;
 
 /// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
@@ -17,8 +18,6 @@ pub(crate) const TABLE_STEPS: u64 = 16_384;
 pub(crate) const RECORD: usize = 10;
 /// vec4 per plant and step in the τ_nom table (`TAU_NOM_RECORD` in the shader).
 pub(crate) const TAU_NOM_RECORD: usize = 3;
-/// vec4 per plant in the plants buffer (`PlantParams` in the shader).
-pub(crate) const PLANT_VEC4: usize = 5;
 /// Largest τ_nom table: with many plants the table covers fewer steps.
 pub(crate) const TAU_NOM_BUDGET: u64 = 64 << 20;
 
@@ -54,82 +53,58 @@ fn tau_nom(cl: &ClosedLoop, t: f64) -> [f64; 3] {
 
 /// `Params` (see the shader): the step, the divergence bound, 1/N and dt/6 in two parts, the
 /// nearest `real` and what that rounding leaves off.
-pub(crate) fn params(ensemble: &Ensemble, p: Precision) -> [f64; 8] {
+pub(crate) fn params(ensemble: &Ensemble, p: Precision) -> Params {
     let cl = ensemble.first();
     let sixth = cl.scenario.dt / 6.0;
     let sixth_hi = match p {
         Precision::F32 => f64::from(sixth as f32),
         Precision::F64 => sixth,
     };
-    [
-        cl.scenario.dt,
-        cl.scenario.divergence_bound,
-        1.0 / cl.steps() as f64,
-        0.0,
-        sixth_hi,
-        sixth - sixth_hi,
-        0.0,
-        0.0,
-    ]
+    Params {
+        dt_bound_inv_n: [
+            cl.scenario.dt,
+            cl.scenario.divergence_bound,
+            1.0 / cl.steps() as f64,
+            0.0,
+        ],
+        sixth: [sixth_hi, sixth - sixth_hi, 0.0, 0.0],
+    }
 }
 
 /// `PlantParams` (see the shader) of every plant: the arm's parameters, τ_nom(0) and the
 /// initial errors.
-pub(crate) fn plant_params(ensemble: &Ensemble) -> Vec<f64> {
-    let plant_params: Vec<f64> = ensemble
+pub(crate) fn plant_params(ensemble: &Ensemble) -> Vec<PlantParams> {
+    ensemble
         .loops
         .iter()
-        .flat_map(|cl| {
+        .map(|cl| {
             let pl = &cl.plant;
             let (q0, qdot0) = cl.scenario.initial_state();
             let r0 = cl.scenario.reference(0.0);
             let e1_0: [f64; 3] = std::array::from_fn(|j| r0.qd[j] - q0[j]);
             let e1_dot_0: [f64; 3] = std::array::from_fn(|j| r0.qd_dot[j] - qdot0[j]);
             let tau0 = tau_nom(cl, 0.0);
-            [
-                pl.d[0],
-                pl.d[1],
-                pl.d[2],
-                pl.d[3], //
-                pl.d[4],
-                pl.d[5],
-                pl.gc[0],
-                pl.gc[1], //
-                pl.gc[2],
-                tau0[0],
-                tau0[1],
-                tau0[2], //
-                e1_0[0],
-                e1_0[1],
-                e1_0[2],
-                0.0, //
-                e1_dot_0[0],
-                e1_dot_0[1],
-                e1_dot_0[2],
-                0.0,
-            ]
+            PlantParams {
+                d1234: [pl.d[0], pl.d[1], pl.d[2], pl.d[3]],
+                d56_gc12: [pl.d[4], pl.d[5], pl.gc[0], pl.gc[1]],
+                gc3_tau0: [pl.gc[2], tau0[0], tau0[1], tau0[2]],
+                e1_0: [e1_0[0], e1_0[1], e1_0[2], 0.0],
+                e1_dot_0: [e1_dot_0[0], e1_dot_0[1], e1_dot_0[2], 0.0],
+            }
         })
-        .collect();
-    debug_assert_eq!(plant_params.len(), ensemble.plants() * PLANT_VEC4 * 4);
-    plant_params
+        .collect()
 }
 
 /// The real arm's `ArmParams` (see `shaders/arm.wgsl`): the torque limits (0 where there are
 /// none: unused), the sample period, the cost's weights and 1/T.
-pub(crate) fn arm_params(ensemble: &Ensemble) -> [f64; 8] {
+pub(crate) fn arm_params(ensemble: &Ensemble) -> ArmParams {
     let cl = ensemble.first();
     let l = cl.controller.torque_limit.unwrap_or([0.0; 3]);
     let c = &cl.cost;
-    [
-        l[0],
-        l[1],
-        l[2],
-        cl.controller.sample_period.unwrap_or(0.0),
-        c.mrse,
-        c.rms_tau,
-        c.tv_tau,
-        1.0 / cl.scenario.horizon,
-    ]
+    ArmParams {
+        limit_ts: [l[0], l[1], l[2], cl.controller.sample_period.unwrap_or(0.0)],
+        cost: [c.mrse, c.rms_tau, c.tv_tau, 1.0 / cl.scenario.horizon],
+    }
 }
 
 /// Noise records per plant: one per controller sample, N/(Ts/dt) + 1 (none without noise).

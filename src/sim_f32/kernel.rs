@@ -12,6 +12,7 @@
 //! (`table`, `tau_nom_table`, `plants`, `noise`), rounded from the same f64 values.
 
 use super::lanes::{select, sin_cos, Lane};
+use crate::sim::records;
 
 pub(super) const ZERO: f32 = 0.0;
 pub(super) const HALF: f32 = 0.5;
@@ -42,15 +43,15 @@ pub(super) struct PlantParams {
 }
 
 impl PlantParams {
-    /// From one plant's 20 reals of `sim::tables::plant_params`, rounded to f32.
-    pub fn from_record(r: &[f64]) -> PlantParams {
-        let v = |i: usize| -> [f32; 4] { std::array::from_fn(|j| r[4 * i + j] as f32) };
+    /// From one plant's record (`sim::tables::plant_params`), rounded to f32.
+    pub fn from_record(r: &records::PlantParams) -> PlantParams {
+        let v = |x: [f64; 4]| x.map(|x| x as f32);
         PlantParams {
-            d1234: v(0),
-            d56_gc12: v(1),
-            gc3_tau0: v(2),
-            e1_0: v(3),
-            e1_dot_0: v(4),
+            d1234: v(r.d1234),
+            d56_gc12: v(r.d56_gc12),
+            gc3_tau0: v(r.gc3_tau0),
+            e1_0: v(r.e1_0),
+            e1_dot_0: v(r.e1_dot_0),
         }
     }
     pub fn tau0(&self) -> V3 {

@@ -84,17 +84,17 @@ impl Setup {
         let cl = ensemble.first();
         let p = tables::params(ensemble, Precision::F32);
         let params = Params {
-            h: p[0] as f32,
-            bound: p[1] as f32,
-            inv_n: p[2] as f32,
-            sixth: [p[4] as f32, p[5] as f32],
+            h: p.dt_bound_inv_n[0] as f32,
+            bound: p.dt_bound_inv_n[1] as f32,
+            inv_n: p.dt_bound_inv_n[2] as f32,
+            sixth: [p.sixth[0] as f32, p.sixth[1] as f32],
         };
         let plants = tables::plant_params(ensemble)
-            .chunks_exact(20)
+            .iter()
             .map(PlantParams::from_record)
             .collect();
         let features = (with_metrics || !cl.is_paper_loop()).then(|| {
-            let a = tables::arm_params(ensemble).map(|x| x as f32);
+            let a = tables::arm_params(ensemble);
             let c = &cl.controller;
             Features {
                 kind: c.kind.shader_index(),
@@ -102,8 +102,8 @@ impl Setup {
                 anti_windup: c.anti_windup == AntiWindup::Conditional,
                 sampled: c.sample_period.is_some(),
                 noisy: cl.noise.is_some(),
-                limit_ts: [a[0], a[1], a[2], a[3]],
-                cost: [a[4], a[5], a[6], a[7]],
+                limit_ts: a.limit_ts.map(|x| x as f32),
+                cost: a.cost.map(|x| x as f32),
                 sample_steps: cl.sample_steps().unwrap_or(1) as usize,
             }
         });

@@ -1,6 +1,7 @@
 //! The evaluator's buffers: those made once (`Fixed`), those a chunk of gain sets needs
 //! (`Buffers`, grown when a chunk needs more room), and the read-back through a staging buffer.
 
+use crate::sim::records::{reals, ArmCounts, Params, PlantParams, Segment};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -57,13 +58,13 @@ impl ArmFixed {
             };
             let params = init(
                 "arm",
-                &p.pack(&tables::arm_params(ensemble)),
+                &p.pack(reals(&[tables::arm_params(ensemble)])),
                 wgpu::BufferUsages::UNIFORM,
             );
             let noise = init("noise", &p.pack(&noise), wgpu::BufferUsages::STORAGE);
             let counts = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("arm_counts"),
-                size: 16,
+                size: std::mem::size_of::<ArmCounts>() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
@@ -99,8 +100,8 @@ impl Fixed {
     pub(super) fn new(
         ctx: &GpuContext,
         p: Precision,
-        params: &[f64],
-        plant_params: &[f64],
+        params: &Params,
+        plant_params: &[PlantParams],
         table_steps: u64,
         m: usize,
     ) -> Result<Fixed> {
@@ -109,19 +110,19 @@ impl Fixed {
                 .device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some("params"),
-                    contents: &p.pack(params),
+                    contents: &p.pack(reals(std::slice::from_ref(params))),
                     usage: wgpu::BufferUsages::UNIFORM,
                 });
             let plants = ctx
                 .device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some("plants"),
-                    contents: &p.pack(plant_params),
+                    contents: &p.pack(reals(plant_params)),
                     usage: wgpu::BufferUsages::STORAGE,
                 });
             let segment = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("segment"),
-                size: 32,
+                size: std::mem::size_of::<Segment>() as u64,
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::sim::batch::gain_major;
+use crate::sim::records::{ArmCounts, Segment};
 
 /// `wg` invocations per workgroup, if the adapter allows it.
 pub(super) fn workgroup_size(ctx: &GpuContext, wg: u32) -> Result<u32> {
@@ -97,10 +98,15 @@ impl GpuEvaluator {
         self.ctx.queue.write_buffer(&b.gains, 0, &p.pack(&flat));
         if let Some(a) = &self.fixed.arm {
             let sample_steps = self.ensemble.first().sample_steps().unwrap_or(1);
-            let counts: [u32; 4] = [sample_steps as u32, a.noise_samples as u32, loops as u32, 0];
+            let counts = ArmCounts {
+                sample_steps: sample_steps as u32,
+                noise_samples: a.noise_samples as u32,
+                total_loops: loops as u32,
+                unused: 0,
+            };
             self.ctx
                 .queue
-                .write_buffer(&a.counts, 0, bytemuck::cast_slice(&counts));
+                .write_buffer(&a.counts, 0, bytemuck::bytes_of(&counts));
         }
         // What comes back: the fitness, and the metrics after it when asked.
         let reals = if metrics.is_some() {
@@ -121,19 +127,19 @@ impl GpuEvaluator {
                 self.fill_table(step0)?;
             }
             let last = step0 + steps == n;
-            let seg: [u32; 8] = [
-                step0 as u32,
-                steps as u32,
-                u32::from(step0 == 0),
-                u32::from(last),
-                count as u32,
-                self.table_step0.unwrap_or(0) as u32,
+            let seg = Segment {
+                step0: step0 as u32,
+                steps: steps as u32,
+                first: u32::from(step0 == 0),
+                last: u32::from(last),
+                gain_count: count as u32,
+                table_step0: self.table_step0.unwrap_or(0) as u32,
                 groups_per_plant,
-                (self.table_steps + 1) as u32,
-            ];
+                table_len: (self.table_steps + 1) as u32,
+            };
             self.ctx
                 .queue
-                .write_buffer(&self.fixed.segment, 0, bytemuck::cast_slice(&seg));
+                .write_buffer(&self.fixed.segment, 0, bytemuck::bytes_of(&seg));
             let Some(b) = self.buffers.as_ref() else {
                 return Err(Error::device("buffers missing"));
             };

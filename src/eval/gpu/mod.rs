@@ -20,8 +20,8 @@ mod adapter;
 mod buffers;
 mod check;
 mod context;
-pub mod shader;
 mod dispatch;
+pub mod shader;
 mod tables;
 
 use std::sync::Arc;

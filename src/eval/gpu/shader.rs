@@ -18,8 +18,14 @@ use crate::error::{Error, Result};
 /// Every module, by name.
 pub const MODULES: &[(&str, &str)] = &[
     ("prelude", include_str!("../../../shaders/prelude.wgsl")),
-    ("prelude_f32", include_str!("../../../shaders/prelude_f32.wgsl")),
-    ("prelude_f64", include_str!("../../../shaders/prelude_f64.wgsl")),
+    (
+        "prelude_f32",
+        include_str!("../../../shaders/prelude_f32.wgsl"),
+    ),
+    (
+        "prelude_f64",
+        include_str!("../../../shaders/prelude_f64.wgsl"),
+    ),
     ("lanes", include_str!("../../../shaders/lanes.wgsl")),
     ("lanes1", include_str!("../../../shaders/lanes1.wgsl")),
     ("lanes2", include_str!("../../../shaders/lanes2.wgsl")),
@@ -32,7 +38,10 @@ pub const MODULES: &[(&str, &str)] = &[
     ("rk4", include_str!("../../../shaders/rk4.wgsl")),
     ("state", include_str!("../../../shaders/state.wgsl")),
     ("dispatch", include_str!("../../../shaders/dispatch.wgsl")),
-    ("closed_loop", include_str!("../../../shaders/closed_loop.wgsl")),
+    (
+        "closed_loop",
+        include_str!("../../../shaders/closed_loop.wgsl"),
+    ),
     ("arm", include_str!("../../../shaders/arm.wgsl")),
     (
         "sin_cos_check",
