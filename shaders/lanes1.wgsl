@@ -1,5 +1,5 @@
-// One closed loop per invocation (GPUs): a lane is one real, one group of lanes. Prepended to
-// closed_loop.wgsl.
+// One closed loop per invocation (GPUs): a lane is one real, one group of lanes. The `lanes`
+// module takes it without LANES4.
 alias lane = real;
 alias lane_bool = bool;
 const LANES: u32 = 1u;

@@ -1,6 +1,6 @@
 // Four closed loops per invocation (CPU adapters such as lavapipe): two groups, stepped one
 // after the other, of two lanes each, a lane being a vec2<real> with one component per loop.
-// Prepended to closed_loop.wgsl. (Measured on lavapipe: four separate loops give fewer
+// The `lanes` module takes it with LANES4. (On lavapipe, four separate loops give fewer
 // particle-steps/s, and so do four lanes in one vec4, which spill more registers.)
 alias lane = vec2<real>;
 alias lane_bool = vec2<bool>;

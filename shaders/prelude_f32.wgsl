@@ -1,5 +1,5 @@
-// Precision prelude for f32: every GPU has it. Prepended to closed_loop.wgsl (sin_cos works
-// on the `lane` of the lane file).
+// Precision prelude for f32: every GPU has it. The `prelude` module takes it without F64
+// (sin_cos works on the `lane` of the lane file).
 alias real = f32;
 
 const ZERO: real = 0.0;

@@ -1,5 +1,5 @@
-// Precision prelude for f64 (needs SHADER_F64). Prepended to closed_loop.wgsl (sin_cos works
-// on the `lane` of the lane file).
+// Precision prelude for f64 (needs SHADER_F64). The `prelude` module takes it with F64
+// (sin_cos works on the `lane` of the lane file).
 //
 // Vulkan's built-in sin/cos are 32-bit only (on lavapipe they silently return NaN for f64), so
 // sin_cos is computed here: Cody–Waite reduction x = k·π/2 + r with π/2 split in three parts

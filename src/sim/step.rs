@@ -5,7 +5,7 @@
 //! or not; continuous or sampled) is one [`Live`] or [`Held`] right-hand side integrated by
 //! the same [`rk4`]. Nothing here is a closure: a closure is not always inlined into the
 //! vectorized kernel, and one that is not is compiled without the kernel's target features
-//! (that cost the f64 loop 2.5× once).
+//! (docs/performance.md has what that once cost).
 
 use crate::model::controller::StaticLaw;
 use crate::model::dynamics::Dynamics;
