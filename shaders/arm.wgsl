@@ -101,9 +101,9 @@ fn static_torque(g: GainLanes, e1: J3, e1_dot: J3) -> J3 {
               g.beta1 * s.z + g.alpha2 * sat(s.z * inv_phi));
 }
 
-// closed_loop_rhs with the real arm: continuous control clamped where limited
-// (closed_loop_rhs_limited), a stateless law (static_rhs), or a held torque, its deviation
-// `held` at this stage (held_rhs).
+// closed_loop_rhs with the real arm: continuous control clamped where limited (sim/step.rs's
+// Live with Clamped), a stateless law (Live with a StaticLaw), or a held torque, its deviation
+// `held` at this stage (Held).
 fn arm_rhs(law: RiseLaw, g: GainLanes, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
            tau_nom: vec3<real>, held: J3, x: Stage) -> Rate {
     var tau = held;
@@ -158,7 +158,7 @@ fn arm_rk4_step(law: RiseLaw, g: GainLanes, r: StepReference, tau_nom0: vec3<rea
 // What a sample leaves: the held torque's deviation and μ after ν += Ts·ν̇_k.
 struct Sampled { held: J3, mu: Acc }
 
-// sample_law at controller sample k (time t, τ_nom(t) = tau_nom): the controller measures
+// sim/step.rs's sample at controller sample k (time t, τ_nom(t) = tau_nom): the controller measures
 // e1 − n_q and ė1 − n_q̇ (q + n_q, q̇ + n_q̇), holds τ_k = (ks+1)(e2_k − e2_0) + ν_k (clamped
 // where limited) and integrates ν.
 fn sample_at(law: RiseLaw, g: GainLanes, e1: J3, e1_dot: J3, mu: Acc, tau_nom: vec3<real>,

@@ -179,7 +179,7 @@ struct Sampled<L: Lane> {
     mu: Acc<L>,
 }
 
-/// sample_law at controller sample k; `noise` is the plant's (n_q, n_q̇) at that sample.
+/// `sim::step::sample` at controller sample k; `noise` is the plant's (n_q, n_q̇) at that sample.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn sample_at<L: Lane>(
