@@ -261,7 +261,7 @@ pub fn tune_kind(
     };
     let test = match ev.test {
         Some(e) => {
-            let m = e.ensemble().plants();
+            let m = e.plants();
             let all = e.evaluate_metrics(&gains)?;
             Some(all.chunks_exact(m).map(<[Metrics]>::to_vec).collect())
         }

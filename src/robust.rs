@@ -152,7 +152,7 @@ pub fn compare(
             let gains = positions_to_gains(&positions, dim);
             let nominal = ev.nominal.evaluate(&gains)?;
             let test = ev.test.evaluate_each(&gains)?;
-            let m = ev.test.ensemble().plants();
+            let m = ev.test.plants();
             let runs: Vec<TestedGains> = runs
                 .into_iter()
                 .enumerate()

@@ -203,7 +203,7 @@ impl PyEvaluator {
             backend: ev.backend(),
             device: ev.device(),
             precision: ev.precision(),
-            plants: ev.ensemble().plants(),
+            plants: ev.plants(),
             inner: Mutex::new(ev),
             config: cfg,
         })

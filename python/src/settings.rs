@@ -95,6 +95,8 @@ impl Settings<'_, '_> {
         };
         let scenario = ScenarioArgs {
             config: path,
+            urdf: None,
+            tip: None,
             start: parsed("start", self.start.clone(), str::parse)?,
             alpha1: self.alpha1,
             controller: parsed("controller", self.controller.clone(), str::parse)?,

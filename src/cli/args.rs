@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
+use crate::config::urdf::{load_setup, Setup};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
@@ -46,6 +47,13 @@ pub struct ScenarioArgs {
     /// TOML configuration (robot, scenario, controller, pso); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// A robot from its URDF file instead of the paper's arm (over the config's robot.urdf).
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// The link the URDF robot's chain ends at (over robot.tip; optional when the moving
+    /// joints form one chain).
+    #[arg(long, value_name = "LINK")]
+    pub tip: Option<String>,
     /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
     #[arg(long)]
     pub start: Option<Start>,
@@ -172,11 +180,23 @@ pub fn needs_uncertainty(flag: &str) -> Error {
 impl ScenarioArgs {
     /// The configuration: the --config file (or the paper's defaults) with the flags over it.
     pub fn load_config(&self) -> Result<Config> {
-        let c = match &self.config {
-            Some(path) => Config::load(path)?,
-            None => Config::default(),
-        };
-        self.over(c)
+        match self.load_setup()? {
+            Setup::Paper(c) => Ok(*c),
+            Setup::Urdf(_) => Err(Error::config(
+                "this command does not take a URDF robot yet (evaluate, simulate, tune and robot do)",
+            )),
+        }
+    }
+
+    /// The paper's arm or a URDF robot (--urdf, or robot.urdf in the config), the flags
+    /// applied.
+    pub fn load_setup(&self) -> Result<Setup> {
+        load_setup(
+            self.config.as_deref(),
+            self.urdf.as_deref(),
+            self.tip.as_deref(),
+            |c| self.over(c),
+        )
     }
 
     /// The flags over the configuration `c` (the `config` path aside): what `load_config`

@@ -180,7 +180,7 @@ pub fn run(
                 tune.precision(),
                 tune.device(),
                 tune.describe(),
-                tune.ensemble().plants(),
+                tune.plants(),
             )
         });
         let summary = summarize(&runs)?;

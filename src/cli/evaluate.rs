@@ -5,8 +5,10 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::args::{needs_uncertainty, BackendArgs, ScenarioArgs};
-use super::make_evaluator;
+use super::{chain_evaluator, make_evaluator};
+use crate::config::urdf::{Setup, UrdfConfig};
 use crate::error::{Error, Result};
+use crate::eval::Evaluator;
 use crate::files::read_gains_file_of;
 use crate::model::controller::GainValues;
 use crate::report::{self, print_stdout};
@@ -34,10 +36,48 @@ pub struct EvaluateArgs {
     metrics: bool,
 }
 
+/// `evaluate` of a URDF robot: the same columns, on the CPU reference.
+fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
+    let kind = u.closed_loop.controller.kind;
+    let alpha1 = u.closed_loop.controller.alpha1;
+    let gains = match &a.gains_file {
+        Some(path) => read_gains_file_of(path, kind)?,
+        None if a.gains.is_empty() => {
+            return Err(Error::input(
+                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
+            ))
+        }
+        None => a
+            .gains
+            .iter()
+            .map(|g| g.of(kind))
+            .collect::<Result<Vec<_>>>()?,
+    };
+    if a.per_plant {
+        return Err(needs_uncertainty("--per-plant"));
+    }
+    let mut ev = chain_evaluator(&a.backend, u.closed_loop.clone())?;
+    let cost = u.closed_loop.cost;
+    let what = if cost.is_mrse() { "mrse" } else { "cost" };
+    let out = if a.metrics {
+        let metrics = ev.evaluate_metrics(&gains)?;
+        let costs: Option<Vec<f64>> =
+            (!cost.is_mrse()).then(|| metrics.iter().map(|x| cost.of(x)).collect());
+        report::evaluate::metrics_csv(&gains, kind, alpha1, 1, &metrics, costs.as_deref())
+    } else {
+        let fitness = ev.evaluate(&gains)?;
+        report::evaluate::csv(&gains, kind, alpha1, None, what, &fitness)
+    };
+    print_stdout(&out)
+}
+
 /// Prints `ks,beta1,alpha2,mrse` (eq. 10) for every gain set given, one CSV row each (per
 /// plant with `--per-plant`).
 pub fn exec(a: EvaluateArgs) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
+    let cfg = match a.scenario.load_setup()? {
+        Setup::Paper(c) => *c,
+        Setup::Urdf(u) => return exec_urdf(&a, &u),
+    };
     let ensemble = cfg.ensemble()?;
     let gains = match &a.gains_file {
         Some(path) => read_gains_file_of(path, cfg.controller.kind)?,

@@ -20,6 +20,7 @@ pub mod devices;
 pub mod evaluate;
 pub mod merge;
 pub mod paper;
+pub mod robot;
 pub mod robust;
 pub mod simulate;
 pub mod study;
@@ -81,6 +82,9 @@ enum Command {
     /// Tune on the nominal arm and on an uncertainty set (--uncertainty) with the same seeds,
     /// then evaluate both, plant by plant, on held-out plants (--test).
     Robust(robust::RobustArgs),
+    /// Show what is read from a URDF file (--urdf): the chain, its masses and limits, and
+    /// with --states its dynamics M(q), h(q, q̇) and q̈.
+    Robot(robot::RobotArgs),
     /// Tune RISE, SMC-sat, SMC and PD alike (same seeds, PSO, arm and task, each in its own
     /// box) and compare their tracking and chattering.
     Compare(compare::CompareArgs),
@@ -138,12 +142,32 @@ fn run(cli: Cli) -> Result<()> {
         Command::Merge(a) => merge::exec(a),
         Command::Robust(a) => robust::exec(a, q),
         Command::Compare(a) => compare::exec(a, q),
+        Command::Robot(a) => robot::exec(a),
     }
 }
 
 /// One evaluator of the backend `b` asks for (see [`Backends::make`]).
 pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
     Backends::new(b).make(cl)
+}
+
+/// The evaluator of a URDF robot: the f64 CPU reference. `--backend gpu` and `--precision
+/// f32` are refused (no silent fallback); `auto` is the CPU, the one backend this model has.
+pub fn chain_evaluator(
+    b: &BackendArgs,
+    cl: crate::sim::chain::ChainLoop,
+) -> Result<crate::eval::chain::ChainEvaluator> {
+    if b.backend == Backend::Gpu {
+        return Err(crate::Error::config(
+            "--backend gpu: a URDF robot runs on the CPU reference only, for now (use --backend cpu)",
+        ));
+    }
+    if b.precision == Some(Precision::F32) {
+        return Err(crate::Error::config(
+            "--precision f32: a URDF robot runs in f64 only, for now",
+        ));
+    }
+    crate::eval::chain::ChainEvaluator::new(cl, b.threads)
 }
 
 /// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's

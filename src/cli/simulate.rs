@@ -5,13 +5,15 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::args::{needs_uncertainty, ScenarioArgs};
+use crate::config::urdf::Setup;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::controller::GainValues;
 use crate::report::evaluate::metrics_line;
-use crate::report::simulate::trajectory_csv;
+use crate::report::simulate::{chain_trajectory_csv, trajectory_csv};
 use crate::report::{num, print_stdout};
+use crate::sim::chain::ChainLoop;
 use crate::sim::{simulate_recorded, ClosedLoop};
 
 /// The flags of `rise-pso simulate`.
@@ -52,10 +54,30 @@ pub fn closed_loop(cfg: &Config, plant: Option<usize>) -> Result<ClosedLoop> {
     })
 }
 
+/// `simulate` of a URDF robot: columns t, q1..qN, qd1..qdN, e1_1..e1_N, tau1..tauN.
+fn exec_urdf(a: &SimulateArgs, cl: &ChainLoop) -> Result<()> {
+    if a.plant.is_some() {
+        return Err(needs_uncertainty("--plant"));
+    }
+    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+    let gains = a.gains.of(cl.controller.kind)?;
+    let (samples, metrics) = cl.simulate_recorded(&gains)?;
+    let csv = chain_trajectory_csv(cl.joints(), &samples);
+    eprintln!("rise-pso: mrse = {}", num(metrics.mrse));
+    eprintln!("rise-pso: {}", metrics_line(&metrics));
+    match out_dir {
+        Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
+        None => print_stdout(&csv),
+    }
+}
+
 /// Simulates one gain set ([`crate::sim::simulate_recorded`]) and prints or writes its
 /// trajectory as CSV.
 pub fn exec(a: SimulateArgs) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
+    let cfg = match a.scenario.load_setup()? {
+        Setup::Paper(c) => *c,
+        Setup::Urdf(u) => return exec_urdf(&a, &u.closed_loop),
+    };
     let cl = closed_loop(&cfg, a.plant)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let gains = a.gains.of(cfg.controller.kind)?;

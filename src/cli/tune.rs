@@ -3,7 +3,8 @@
 use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
-use super::{make_evaluator, progress};
+use super::{chain_evaluator, make_evaluator, progress};
+use crate::config::urdf::{Setup, UrdfConfig};
 use crate::config::Config;
 use crate::error::Result;
 use crate::eval::cpu::f64_reference;
@@ -11,7 +12,7 @@ use crate::eval::{Ensemble, Evaluator};
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::pso::PsoResult;
-use crate::report::tune::{BestChecks, TuneReport};
+use crate::report::tune::{BestChecks, RobotSummary, TuneReport, UrdfTuneReport};
 use crate::report::{self, json_line, print_stdout};
 
 // Public fields, so that the Python binding builds the same flags; each documents itself as
@@ -68,7 +69,8 @@ pub fn run(
 ) -> Result<Tuned> {
     a.pso.apply(&mut cfg.pso)?;
     cfg.pso.validate(a.pso.dim_for(cfg.controller.kind)?)?;
-    let mut ev = make_evaluator(&a.backend, cfg.ensemble()?)?;
+    let ensemble = cfg.ensemble()?;
+    let mut ev = make_evaluator(&a.backend, ensemble.clone())?;
     // With an f32 backend: the f64 reference, which checks would-be bests (--verify-best)
     // and gives the tuned gains' reference cost.
     let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
@@ -102,7 +104,7 @@ pub fn run(
         precision: ev.precision(),
         device: ev.device(),
         describe: ev.describe(),
-        ensemble: ev.ensemble().clone(),
+        ensemble,
         cfg,
     })
 }
@@ -163,9 +165,85 @@ impl Tuned {
     }
 }
 
+/// `tune` of a URDF robot on the CPU reference: the same PSO, the report with the robot's
+/// name, file, tip and joints in place of the paper arm's settings.
+fn exec_urdf(a: &TuneArgs, u: UrdfConfig, quiet: bool) -> Result<()> {
+    let mut cfg = u.base;
+    let kind = cfg.controller.kind;
+    a.pso.apply(&mut cfg.pso)?;
+    cfg.pso.validate(a.pso.dim_for(kind)?)?;
+    let cl = u.closed_loop;
+    let stiff = kind
+        .is_rise()
+        .then(|| cl.stiffness_warning(Some(cfg.pso.upper[0])))
+        .flatten();
+    if let Some(w) = &stiff {
+        eprintln!("rise-pso: warning: {w}");
+    }
+    let mut ev = chain_evaluator(&a.backend, cl)?;
+    let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
+    let r = crate::tune::tune_until(
+        &cfg.pso,
+        a.pso.seed,
+        &mut ev,
+        None,
+        &crate::pso::never,
+        |k, _| bar.set_position(k as u64),
+    )?;
+    bar.finish_and_clear();
+    let first_diverged = r.history.first().is_some_and(|c| !c.is_finite());
+    let warning = match (first_diverged, stiff) {
+        (false, _) => None,
+        (true, Some(w)) => Some(format!("every gain set of the first iteration diverged: {w}")),
+        (true, None) => Some(
+            "every gain set of the first iteration diverged (fitness inf): try robot.armature, a smaller dt or a smaller box"
+                .to_string(),
+        ),
+    };
+    if let Some(w) = &warning {
+        eprintln!("rise-pso: warning: {w}");
+    }
+    let g = Gains::from_slice(&r.best);
+    let metrics = if r.best_cost.is_finite() {
+        Some(ev.evaluate_metrics(std::slice::from_ref(&g))?[0])
+    } else {
+        None
+    };
+    let cl = ev.closed_loop();
+    let report = UrdfTuneReport {
+        seed: a.pso.seed,
+        backend: ev.backend(),
+        precision: ev.precision(),
+        device: ev.device(),
+        robot: RobotSummary::of(&u.urdf, cl),
+        controller: kind,
+        alpha1: g.alpha1_or(cl.controller.alpha1),
+        gains: kind
+            .gain_names()
+            .iter()
+            .copied()
+            .zip(kind.values(&g))
+            .collect(),
+        best_cost: r.best_cost,
+        metrics,
+        evaluations: r.evaluations,
+        stop: r.stop,
+        history: &r.history,
+        warning,
+        version: env!("CARGO_PKG_VERSION"),
+    };
+    match a.format {
+        Format::Json => print_stdout(&json_line(&report)?),
+        Format::Text => print_stdout(&report.text(&ev.describe())),
+    }
+}
+
 /// Runs `tune` and prints its report.
 pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
-    let cfg = a.scenario.load_config()?;
+    let cfg = match a.scenario.load_setup()? {
+        Setup::Paper(c) => *c,
+        Setup::Urdf(u) => return exec_urdf(&a, *u, quiet),
+    };
     let t = run(&a, cfg, &crate::pso::never, quiet)?;
     match a.format {
         Format::Json => print_stdout(&t.json()?),

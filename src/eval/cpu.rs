@@ -123,8 +123,8 @@ impl Evaluator for CpuEvaluator {
             None => "f64",
         }
     }
-    fn ensemble(&self) -> &Ensemble {
-        &self.ensemble
+    fn ensemble(&self) -> Option<&Ensemble> {
+        Some(&self.ensemble)
     }
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         if let Some(path) = &self.f32 {
@@ -299,13 +299,12 @@ pub fn cpu_name() -> String {
 /// optimum, and a swarm keeps its luckiest evaluation (docs/accuracy.md, "What f32 means for a PSO"), so tuned
 /// gains are also given, or checked, as the reference computes them.
 pub fn f64_reference(ev: &dyn Evaluator, threads: Option<usize>) -> Result<Option<CpuEvaluator>> {
-    if ev.precision() != "f32" {
-        return Ok(None);
+    match ev.ensemble() {
+        Some(e) if ev.precision() == "f32" => {
+            Ok(Some(CpuEvaluator::with_ensemble(e.clone(), threads)?))
+        }
+        _ => Ok(None),
     }
-    Ok(Some(CpuEvaluator::with_ensemble(
-        ev.ensemble().clone(),
-        threads,
-    )?))
 }
 
 /// The fitness of `gains` on [`f64_reference`], if `ev` has one.

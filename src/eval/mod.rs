@@ -5,6 +5,7 @@
 //! [`gpu::GpuEvaluator`] runs the same closed loop as WGSL compute shaders. [`crate::pso`]
 //! drives one, and so can any other optimizer (`examples/own_optimizer.rs`).
 
+pub mod chain;
 pub mod cpu;
 pub mod gpu;
 
@@ -32,8 +33,16 @@ pub trait Evaluator: Send {
     fn loops_per_invocation(&self) -> Option<u32> {
         None
     }
-    /// The plants each gain set is evaluated on.
-    fn ensemble(&self) -> &Ensemble;
+    /// The paper arm's plants each gain set is evaluated on; None for a robot of another
+    /// model (a URDF chain).
+    fn ensemble(&self) -> Option<&Ensemble> {
+        None
+    }
+    /// How many plants each gain set is evaluated on (the entries per gain set of
+    /// [`Evaluator::evaluate_each`]).
+    fn plants(&self) -> usize {
+        self.ensemble().map_or(1, Ensemble::plants)
+    }
     /// Allocates what a batch of `n` gain sets needs, so that a timed call measures the
     /// evaluation alone.
     fn prepare(&mut self, _n: usize) -> Result<()> {
@@ -48,6 +57,9 @@ pub trait Evaluator: Send {
     /// The fitness of every gain set.
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let each = self.evaluate_each(gains)?;
-        Ok(self.ensemble().aggregate_each(&each))
+        Ok(match self.ensemble() {
+            Some(e) => e.aggregate_each(&each),
+            None => each,
+        })
     }
 }

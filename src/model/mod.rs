@@ -7,6 +7,7 @@
 //! [`uncertainty`] the perturbed plants a robust tuning is evaluated on, and [`real`] the
 //! number type (`f64` or SIMD lanes) the model is written in.
 
+pub mod chain;
 pub mod controller;
 pub mod cost;
 pub mod dynamics;
@@ -18,3 +19,4 @@ pub mod scenario;
 pub mod spline;
 pub mod trajectory;
 pub mod uncertainty;
+pub mod urdf;

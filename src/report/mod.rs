@@ -14,6 +14,7 @@ pub mod devices;
 pub mod evaluate;
 pub mod figures;
 pub mod paper;
+pub mod robot;
 pub mod robust;
 pub mod simulate;
 pub mod study;

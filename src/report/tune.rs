@@ -140,3 +140,74 @@ pub fn text(
     }
     s
 }
+
+pub use super::robot::RobotSummary;
+
+/// `tune --format json` of a URDF robot.
+#[derive(Serialize)]
+pub struct UrdfTuneReport<'a> {
+    /// Seed of the PSO's random stream.
+    pub seed: u64,
+    /// `cpu`.
+    pub backend: &'a str,
+    /// `f64`.
+    pub precision: &'a str,
+    /// The CPU.
+    pub device: String,
+    /// The robot as read.
+    pub robot: RobotSummary,
+    /// The controller's kind.
+    pub controller: Kind,
+    /// The scalar a of α1 = a·I: the controller's, or the tuned one.
+    pub alpha1: f64,
+    /// The best gains, by name.
+    pub gains: BTreeMap<&'static str, f64>,
+    /// Their fitness; +∞ when every evaluation diverged.
+    pub best_cost: f64,
+    /// Their metrics (None when every evaluation diverged).
+    pub metrics: Option<Metrics>,
+    /// Gain sets evaluated.
+    pub evaluations: usize,
+    /// Why the run stopped.
+    pub stop: StopReason,
+    /// Best cost after each iteration.
+    pub history: &'a [f64],
+    /// Why the runs diverged, when the first iteration's all did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
+    /// rise-pso's version.
+    pub version: &'static str,
+}
+
+impl UrdfTuneReport<'_> {
+    /// As text.
+    pub fn text(&self, describe: &str) -> String {
+        let named: Vec<String> = self
+            .controller
+            .gain_names()
+            .iter()
+            .map(|n| format!("{n} = {}", num(self.gains[n])))
+            .collect();
+        let mut s = format!(
+            "robot '{}' ({} joints, {}), backend {describe}, seed {}, controller {}\nbest gains: {}\nbest cost: {}\n",
+            self.robot.name,
+            self.robot.joints.len(),
+            self.robot.urdf,
+            self.seed,
+            self.controller,
+            named.join(", "),
+            num(self.best_cost)
+        );
+        if let Some(m) = &self.metrics {
+            s.push_str(&format!("best gains: {}\n", metrics_line(m)));
+        }
+        if let Some(w) = &self.warning {
+            s.push_str(&format!("warning: {w}\n"));
+        }
+        s.push_str("history (best cost after each iteration):\n");
+        for (k, h) in self.history.iter().enumerate() {
+            s.push_str(&format!("{:>6} {}\n", k + 1, num(*h)));
+        }
+        s
+    }
+}

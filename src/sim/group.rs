@@ -14,8 +14,8 @@ use crate::model::real::{Lanes, Real, LANES};
 use crate::model::rise::{errors, RiseLaw};
 
 use super::step::{
-    applied_torque, l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, Clamped, Held, Law,
-    Limit, Live, Ref, State, Unlimited,
+    applied_torque, l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, AnyLaw, Clamped,
+    Held, Law, Limit, Live, Ref, State, Unlimited,
 };
 
 /// Lane vectors integrated in lockstep; the reference, the same for all of them, is computed
@@ -102,12 +102,6 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
     assert!(out.fitness.as_ref().is_none_or(|f| f.len() == n_gains));
     assert!(out.metrics.as_ref().is_none_or(|m| m.len() == n_gains));
     let blocks = n_gains.div_ceil(LANES);
-    // Lanes past the last gain set repeat it; their results are dropped.
-    let lane = |f: &dyn Fn(&Gains) -> f64, b: usize| {
-        Lanes(std::array::from_fn(|l| {
-            f(&gains[(b * LANES + l).min(n_gains - 1)])
-        }))
-    };
     let limit = p.limit.map(|l| Clamped {
         limit: l.map(Lanes::splat),
         anti_windup: p.anti_windup,
@@ -121,29 +115,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
     };
     match p.static_kind {
         None => {
-            // e2(0) from what the controller measures at t = 0: the true state, unless a
-            // sampled controller reads it with noise.
-            let (n_q, n_qdot) = noise_at(p, 0);
-            let r0 = (p.reference)(0.0).splat::<Lanes>();
-            let mut q0_m = [Lanes::default(); N];
-            let mut qdot0_m = [Lanes::default(); N];
-            for j in 0..N {
-                q0_m[j] = Lanes::splat(p.q0[j]) + n_q[j];
-                qdot0_m[j] = Lanes::splat(p.qdot0[j]) + n_qdot[j];
-            }
-            let mut laws = [RiseLaw::<Lanes, N>::default(); BLOCKS];
-            for (b, law) in laws.iter_mut().enumerate().take(blocks) {
-                // α1 per lane: the controller's, or the gain set's own when it is tuned.
-                let alpha1 = lane(&|g| g.alpha1_or(p.alpha1), b);
-                let e2_0 = errors(alpha1, &r0.qd, &r0.qd_dot, &q0_m, &qdot0_m).e2;
-                *law = RiseLaw::new(
-                    lane(&|g| g.ks, b),
-                    lane(&|g| g.beta1, b),
-                    lane(&|g| g.alpha2, b),
-                    alpha1,
-                    e2_0,
-                );
-            }
+            let laws = rise_laws(p, gains);
             match (limit, p.sample_steps) {
                 // The paper's loop: its own copy, with nothing clamped.
                 (None, None) => run::<_, N, _, _, false>(p, blocks, &laws, Unlimited, out, observe),
@@ -156,16 +128,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
             }
         }
         Some(k) => {
-            let mut laws = [StaticLaw::<Lanes>::default(); BLOCKS];
-            for (b, law) in laws.iter_mut().enumerate().take(blocks) {
-                *law = StaticLaw::new(
-                    k,
-                    lane(&|g| g.ks, b),
-                    lane(&|g| g.beta1, b),
-                    lane(&|g| g.alpha2, b),
-                    lane(&|g| g.alpha1.unwrap_or(1.0), b),
-                );
-            }
+            let laws = static_laws(k, gains);
             let l = limit.unwrap_or(free);
             match p.sample_steps {
                 None => run::<_, N, _, _, false>(p, blocks, &laws, l, out, observe),
@@ -173,6 +136,146 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
             }
         }
     }
+}
+
+/// [`simulate_problem`] compiled once per joint count rather than once per law, limit and
+/// control: the law is an [`AnyLaw`] chosen per call, every limit is clamped (an infinite one
+/// is the identity, bit for bit) and sampling is a run-time flag. For dynamics whose q̈ costs
+/// far more than the law (a URDF chain), which would otherwise compile into many large copies.
+pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
+    p: &Problem<D, N>,
+    gains: &[Gains],
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+) {
+    let n_gains = gains.len();
+    assert!(n_gains <= GROUP && n_gains > 0);
+    assert!(out.fitness.as_ref().is_none_or(|f| f.len() == n_gains));
+    assert!(out.metrics.as_ref().is_none_or(|m| m.len() == n_gains));
+    let blocks = n_gains.div_ceil(LANES);
+    let limit = Clamped {
+        limit: match p.limit {
+            Some(l) => l.map(Lanes::splat),
+            None => [Lanes::splat(f64::INFINITY); N],
+        },
+        anti_windup: p.anti_windup && p.limit.is_some(),
+    };
+    let mut laws = [AnyLaw::Static(StaticLaw::<Lanes>::default()); BLOCKS];
+    match p.static_kind {
+        None => {
+            let rise = rise_laws(p, gains);
+            for b in 0..BLOCKS {
+                laws[b] = AnyLaw::Rise(rise[b]);
+            }
+        }
+        Some(k) => {
+            let st = static_laws(k, gains);
+            for b in 0..BLOCKS {
+                laws[b] = AnyLaw::Static(st[b]);
+            }
+        }
+    }
+    let sampled = p.sample_steps.is_some();
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe {
+                run_any_avx512::<D, N>(p, blocks, &laws, limit, out, observe, sampled)
+            };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the features were detected above.
+            return unsafe { run_any_avx2::<D, N>(p, blocks, &laws, limit, out, observe, sampled) };
+        }
+    }
+    run_body(p, blocks, &laws, limit, out, observe, sampled)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn run_any_avx512<D: Dynamics<N>, const N: usize>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[AnyLaw<Lanes, N>; BLOCKS],
+    limit: Clamped<Lanes, N>,
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+    sampled: bool,
+) {
+    run_body(p, blocks, laws, limit, out, observe, sampled)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_any_avx2<D: Dynamics<N>, const N: usize>(
+    p: &Problem<D, N>,
+    blocks: usize,
+    laws: &[AnyLaw<Lanes, N>; BLOCKS],
+    limit: Clamped<Lanes, N>,
+    out: Outputs,
+    observe: Option<&mut Observer<N>>,
+    sampled: bool,
+) {
+    run_body(p, blocks, laws, limit, out, observe, sampled)
+}
+
+/// RISE's law per lane vector: its gains, α1 (the controller's or the gain set's own) and
+/// e2(0) from what the controller measures at t = 0 (the true state, unless a sampled
+/// controller reads it with noise). Lanes past the last gain set repeat it.
+fn rise_laws<D, const N: usize>(p: &Problem<D, N>, gains: &[Gains]) -> [RiseLaw<Lanes, N>; BLOCKS] {
+    let n_gains = gains.len();
+    let blocks = n_gains.div_ceil(LANES);
+    let (n_q, n_qdot) = noise_at(p, 0);
+    let r0 = (p.reference)(0.0).splat::<Lanes>();
+    let mut q0_m = [Lanes::default(); N];
+    let mut qdot0_m = [Lanes::default(); N];
+    for j in 0..N {
+        q0_m[j] = Lanes::splat(p.q0[j]) + n_q[j];
+        qdot0_m[j] = Lanes::splat(p.qdot0[j]) + n_qdot[j];
+    }
+    let mut laws = [RiseLaw::<Lanes, N>::default(); BLOCKS];
+    for (b, law) in laws.iter_mut().enumerate().take(blocks) {
+        let alpha1 = lane(gains, &|g| g.alpha1_or(p.alpha1), b);
+        let e2_0 = errors(alpha1, &r0.qd, &r0.qd_dot, &q0_m, &qdot0_m).e2;
+        *law = RiseLaw::new(
+            lane(gains, &|g| g.ks, b),
+            lane(gains, &|g| g.beta1, b),
+            lane(gains, &|g| g.alpha2, b),
+            alpha1,
+            e2_0,
+        );
+    }
+    laws
+}
+
+/// A stateless law of `kind` per lane vector.
+fn static_laws(kind: StaticKind, gains: &[Gains]) -> [StaticLaw<Lanes>; BLOCKS] {
+    let blocks = gains.len().div_ceil(LANES);
+    let mut laws = [StaticLaw::<Lanes>::default(); BLOCKS];
+    for (b, law) in laws.iter_mut().enumerate().take(blocks) {
+        *law = StaticLaw::new(
+            kind,
+            lane(gains, &|g| g.ks, b),
+            lane(gains, &|g| g.beta1, b),
+            lane(gains, &|g| g.alpha2, b),
+            lane(gains, &|g| g.alpha1.unwrap_or(1.0), b),
+        );
+    }
+    laws
+}
+
+/// One value of each gain set of lane vector b; lanes past the last gain set repeat it (their
+/// results are dropped).
+fn lane(gains: &[Gains], f: &dyn Fn(&Gains) -> f64, b: usize) -> Lanes {
+    let n = gains.len();
+    Lanes(std::array::from_fn(|l| {
+        f(&gains[(b * LANES + l).min(n - 1)])
+    }))
 }
 
 /// n_q and n_q̇ of sample k in every lane (0 without noise).
@@ -223,7 +326,7 @@ fn run<
             };
         }
     }
-    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+    run_body(p, blocks, laws, limit, out, observe, SAMPLED)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -242,7 +345,7 @@ fn run_avx512<
     out: Outputs,
     observe: Option<&mut Observer<N>>,
 ) {
-    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+    run_body(p, blocks, laws, limit, out, observe, SAMPLED)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -261,25 +364,22 @@ fn run_avx2<
     out: Outputs,
     observe: Option<&mut Observer<N>>,
 ) {
-    run_body::<D, N, C, L, SAMPLED>(p, blocks, laws, limit, out, observe)
+    run_body(p, blocks, laws, limit, out, observe, SAMPLED)
 }
 
 /// The loop itself, written once: every step of every live lane vector, its MRSE term, its
 /// metrics, divergence, and the results.
 #[inline(always)]
-fn run_body<
-    D: Dynamics<N>,
-    const N: usize,
-    C: Law<Lanes, N>,
-    L: Limit<Lanes, N>,
-    const SAMPLED: bool,
->(
+fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>>(
     p: &Problem<D, N>,
     blocks: usize,
     laws: &[C; BLOCKS],
     limit: L,
     mut out: Outputs,
     mut observe: Option<&mut Observer<N>>,
+    // Whether a zero-order-hold controller holds τ between samples (`p.sample_steps`): a
+    // constant in every copy but `simulate_problem_any`'s.
+    sampled: bool,
 ) {
     let n_gains = out
         .fitness
@@ -288,8 +388,6 @@ fn run_body<
         .or(out.metrics.as_ref().map(|m| m.len()))
         .unwrap_or(0);
     let with_metrics = out.metrics.is_some() || !p.cost.is_mrse();
-    // Whether a zero-order-hold controller holds τ between samples (`p.sample_steps`).
-    let sampled = SAMPLED;
     let ts = Lanes::splat(p.ts);
     let zero = Lanes::splat(0.0);
     let x0 = State {

@@ -18,6 +18,7 @@
 //!   default) in magnitude or stops being finite: its integration stops and its fitness is +∞.
 
 pub mod batch;
+pub mod chain;
 pub mod group;
 pub mod records;
 pub mod step;

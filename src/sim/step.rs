@@ -99,6 +99,27 @@ impl<T: Real, const N: usize> Law<T, N> for StaticLaw<T> {
     }
 }
 
+/// RISE or a stateless law, chosen at run time (see `group::simulate_problem_any`): ν stays 0
+/// under a stateless law, whose ν̇ is 0.
+#[derive(Clone, Copy, Debug)]
+pub enum AnyLaw<T, const N: usize> {
+    /// RISE (eqs. 5–8).
+    Rise(RiseLaw<T, N>),
+    /// PD, SMC or SMC-sat.
+    Static(StaticLaw<T>),
+}
+
+impl<T: Real, const N: usize> Law<T, N> for AnyLaw<T, N> {
+    const STATEFUL: bool = true;
+    #[inline(always)]
+    fn command(&self, r: &Ref<T, N>, q: &[T; N], qdot: &[T; N], nu: &[T; N]) -> ([T; N], [T; N]) {
+        match self {
+            AnyLaw::Rise(l) => l.command(r, q, qdot, nu),
+            AnyLaw::Static(l) => Law::<T, N>::command(l, r, q, qdot, nu),
+        }
+    }
+}
+
 /// What the arm receives of a commanded torque, and what becomes of ν̇.
 pub trait Limit<T: Real, const N: usize>: Copy {
     /// (applied τ, ν̇) of a commanded (τ, ν̇).

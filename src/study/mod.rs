@@ -160,7 +160,7 @@ pub fn run_waves(
             .as_mut()
             .map(|r| r.evaluate(&best_gains))
             .transpose()?;
-        let m = evaluator.ensemble().plants();
+        let m = evaluator.plants();
         let metrics = evaluator.evaluate_metrics(&best_gains)?;
         for (k, (&(run, seed), r)) in wave.iter().zip(results).enumerate() {
             let metrics = r

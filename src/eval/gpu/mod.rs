@@ -263,8 +263,8 @@ impl Evaluator for GpuEvaluator {
     fn loops_per_invocation(&self) -> Option<u32> {
         Some(self.loops_per_invocation)
     }
-    fn ensemble(&self) -> &Ensemble {
-        &self.ensemble
+    fn ensemble(&self) -> Option<&Ensemble> {
+        Some(&self.ensemble)
     }
     fn prepare(&mut self, n: usize) -> Result<()> {
         self.ensure_capacity(n.min(self.chunk_cap))

@@ -1,0 +1,292 @@
+//! A configuration whose `[robot]` names a URDF file (or a command line with `--urdf`): the
+//! chain read from it, and the sections that mean the same as for the paper's arm.
+//!
+//! `[robot]` takes `urdf` (relative to the config file's folder), `tip`, `gravity` (9.81),
+//! `friction` (true: the URDF's `<dynamics damping friction>`), `armature` (a number or one
+//! per joint; 0) and `payload` (\[kg\] at the tip link's origin; 0). Lists of the other
+//! sections are N long: `[scenario.desired]` amplitude, frequency, phase and offset (absent:
+//! [`JointSinusoids::default_for`]), `[scenario.disturbance]` amplitude, frequency and phase
+//! (absent: none), `[controller] torque_limit` = `"urdf"` (the default: each joint's `<limit
+//! effort>`, none where it is absent or 0), `[]` (none) or N numbers. Everything else (`[scenario]` horizon, dt, start,
+//! divergence_bound; `[controller]` kind, alpha1, anti_windup, sample_period and the boxes;
+//! `[pso]`; `[cost]`) is read as for the paper's arm. Not yet for a URDF robot, and refused:
+//! `[uncertainty]`, `[scenario.noise]`, `[scenario.initial_offset]`.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::Config;
+use crate::error::{Error, Result};
+use crate::model::controller::AntiWindup;
+use crate::model::urdf::{self, UrdfOptions};
+use crate::sim::chain::{ChainController, ChainLoop, ChainTask, JointSinusoids};
+
+/// What a configuration describes: the paper's arm, or a robot from its URDF.
+#[derive(Debug)]
+pub enum Setup {
+    /// The paper's planar arm (or a perturbed one).
+    Paper(Box<Config>),
+    /// A robot from its URDF.
+    Urdf(Box<UrdfConfig>),
+}
+
+/// A URDF robot's configuration.
+#[derive(Clone, Debug)]
+pub struct UrdfConfig {
+    /// The URDF file read.
+    pub urdf: PathBuf,
+    /// How it was read.
+    pub options: UrdfOptions,
+    /// The closed loop: chain, task, controller, cost.
+    pub closed_loop: ChainLoop,
+    /// The sections read as for the paper's arm, with the flags applied (`pso`, the
+    /// controller's kind and boxes, the scenario's scalars, the cost).
+    pub base: Config,
+}
+
+/// `[robot]` of a URDF robot.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotSection {
+    urdf: Option<PathBuf>,
+    tip: Option<String>,
+    #[serde(default = "default_gravity")]
+    gravity: f64,
+    #[serde(default = "yes")]
+    friction: bool,
+    #[serde(default)]
+    armature: Numbers,
+    #[serde(default)]
+    payload: f64,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A number or a list of numbers.
+#[derive(Deserialize, Default)]
+#[serde(untagged)]
+enum Numbers {
+    #[default]
+    Absent,
+    One(f64),
+    Many(Vec<f64>),
+}
+
+/// `[scenario.desired]` or `[scenario.disturbance]` of a URDF robot: lists of N, each optional.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialJoints {
+    amplitude: Option<Vec<f64>>,
+    frequency: Option<Vec<f64>>,
+    phase: Option<Vec<f64>>,
+    offset: Option<Vec<f64>>,
+}
+
+/// `[controller] torque_limit` of a URDF robot.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum TorqueLimit {
+    Named(String),
+    List(Vec<f64>),
+}
+
+fn section<'a>(t: &'a mut toml::Table, key: &str) -> Option<&'a mut toml::Table> {
+    t.get_mut(key).and_then(|v| v.as_table_mut())
+}
+
+fn parse_value<T: for<'de> Deserialize<'de>>(v: toml::Value, what: &str) -> Result<T> {
+    v.try_into::<T>()
+        .map_err(|e| Error::config(format!("{what}: {}", e.message().trim().replace('\n', " "))))
+}
+
+/// The setup of `config` (a TOML file, or none: the defaults) with `urdf` and `tip` (the
+/// command line's `--urdf`, `--tip`) over it; `over` applies the other flags to the
+/// sections read as for the paper's arm.
+pub fn load_setup(
+    config: Option<&Path>,
+    urdf: Option<&Path>,
+    tip: Option<&str>,
+    over: impl FnOnce(Config) -> Result<Config>,
+) -> Result<Setup> {
+    let (text, dir) = match config {
+        Some(p) => (
+            std::fs::read_to_string(p).map_err(|e| Error::io("cannot read config", p, e))?,
+            p.parent().unwrap_or(Path::new("")).to_path_buf(),
+        ),
+        None => (String::new(), PathBuf::new()),
+    };
+    let named = |e: Error| match (config, e) {
+        (Some(p), Error::Config(m)) => Error::config(format!("{}: {m}", p.display())),
+        (_, e) => e,
+    };
+    let mut table: toml::Table = match toml::from_str(&text) {
+        Ok(t) => t,
+        // The paper's parser gives the error with its line.
+        Err(_) => {
+            return match config {
+                Some(p) => Config::load(p).map(|c| Setup::Paper(Box::new(c))),
+                None => Err(Error::config("the configuration is not TOML")),
+            }
+        }
+    };
+    let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
+    if urdf.is_none() && !in_file {
+        if tip.is_some() {
+            return Err(Error::config(
+                "--tip needs a URDF robot (--urdf FILE or robot.urdf)",
+            ));
+        }
+        let c = match config {
+            Some(p) => Config::load(p)?,
+            None => Config::default(),
+        };
+        return Ok(Setup::Paper(Box::new(over(c)?)));
+    }
+    load_urdf(table, &dir, urdf, tip, over)
+        .map(|c| Setup::Urdf(Box::new(c)))
+        .map_err(named)
+}
+
+fn load_urdf(
+    mut table: toml::Table,
+    dir: &Path,
+    urdf_flag: Option<&Path>,
+    tip_flag: Option<&str>,
+    over: impl FnOnce(Config) -> Result<Config>,
+) -> Result<UrdfConfig> {
+    let robot: RobotSection = parse_value(
+        table
+            .remove("robot")
+            .unwrap_or(toml::Value::Table(toml::Table::new())),
+        "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
+    )?;
+    let (mut desired, mut disturbance) = (None, None);
+    if let Some(s) = section(&mut table, "scenario") {
+        for key in ["initial_offset", "noise"] {
+            if s.contains_key(key) {
+                return Err(Error::config(format!(
+                    "scenario.{key} is not supported for a URDF robot yet"
+                )));
+            }
+        }
+        desired = s.remove("desired");
+        disturbance = s.remove("disturbance");
+    }
+    let limit = section(&mut table, "controller").and_then(|c| c.remove("torque_limit"));
+    if table.contains_key("uncertainty") {
+        return Err(Error::config(
+            "[uncertainty] (robust tuning) is not supported for a URDF robot yet",
+        ));
+    }
+    let base: Config = parse_value(toml::Value::Table(table), "configuration")?;
+    let base = over(base)?;
+    if base.uncertainty.is_some() {
+        return Err(Error::config(
+            "--uncertainty (robust tuning) is not supported for a URDF robot yet",
+        ));
+    }
+    let path = match (urdf_flag, &robot.urdf) {
+        (Some(p), _) => p.to_path_buf(),
+        (None, Some(p)) if p.is_relative() => dir.join(p),
+        (None, Some(p)) => p.clone(),
+        (None, None) => unreachable!("load_setup checked that there is a URDF"),
+    };
+    let options = UrdfOptions {
+        tip: tip_flag.map(str::to_string).or(robot.tip),
+        gravity: robot.gravity,
+        friction: robot.friction,
+        armature: match robot.armature {
+            Numbers::Absent => Vec::new(),
+            Numbers::One(a) => vec![a],
+            Numbers::Many(v) => v,
+        },
+        payload: robot.payload,
+    };
+    let model = urdf::load(&path, &options)?;
+    let n = model.joints();
+    let mut q_d = JointSinusoids::default_for(&model);
+    if let Some(v) = desired {
+        let p: PartialJoints = parse_value(v, "scenario.desired (lists of one value per joint)")?;
+        q_d = JointSinusoids {
+            amplitude: p.amplitude.unwrap_or(q_d.amplitude),
+            frequency: p.frequency.unwrap_or(q_d.frequency),
+            phase: p.phase.unwrap_or(q_d.phase),
+            offset: p.offset.unwrap_or(q_d.offset),
+        };
+    }
+    let tau_d = match disturbance {
+        None => None,
+        Some(v) => {
+            let p: PartialJoints =
+                parse_value(v, "scenario.disturbance (lists of one value per joint)")?;
+            if p.offset.is_some() {
+                return Err(Error::config("scenario.disturbance has no offset"));
+            }
+            Some(JointSinusoids {
+                amplitude: p.amplitude.unwrap_or(vec![0.0; n]),
+                frequency: p.frequency.unwrap_or(vec![1.0; n]),
+                phase: p.phase.unwrap_or(vec![0.0; n]),
+                offset: vec![0.0; n],
+            })
+        }
+    };
+    let torque_limit = match limit {
+        None => effort_limits(&model)?,
+        Some(v) => match parse_value::<TorqueLimit>(
+            v,
+            "controller.torque_limit (\"urdf\", [] or one limit per joint)",
+        )? {
+            TorqueLimit::Named(s) if s == "urdf" => effort_limits(&model)?,
+            TorqueLimit::Named(s) => {
+                return Err(Error::config(format!(
+                    "controller.torque_limit = \"{s}\": give \"urdf\", [] or one limit per joint"
+                )))
+            }
+            TorqueLimit::List(l) if l.is_empty() => None,
+            TorqueLimit::List(l) => Some(l),
+        },
+    };
+    let controller = ChainController {
+        kind: base.controller.kind,
+        alpha1: base.controller.alpha1,
+        torque_limit,
+        anti_windup: base.controller.anti_windup == AntiWindup::Conditional,
+        sample_period: base.controller.sample_period,
+    };
+    let task = ChainTask {
+        horizon: base.scenario.horizon,
+        dt: base.scenario.dt,
+        start: base.scenario.start,
+        desired: q_d,
+        disturbance: tau_d,
+        divergence_bound: base.scenario.divergence_bound,
+    };
+    let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
+    Ok(UrdfConfig {
+        urdf: path,
+        options,
+        closed_loop,
+        base,
+    })
+}
+
+/// Each joint's `<limit effort>`, ∞ where the URDF gives none or 0 (which URDF files write
+/// for "not given"); None if no joint has a limit.
+fn effort_limits(model: &crate::model::chain::ChainModel) -> Result<Option<Vec<f64>>> {
+    let l: Vec<f64> = model
+        .bodies
+        .iter()
+        .map(|b| match b.effort {
+            Some(e) if e > 0.0 => e,
+            _ => f64::INFINITY,
+        })
+        .collect();
+    Ok(l.iter().any(|x| x.is_finite()).then_some(l))
+}

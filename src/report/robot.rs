@@ -1,0 +1,149 @@
+//! `robot`: what was read from a URDF file, and its dynamics at given states.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::num;
+use crate::model::chain::JointKind;
+use crate::sim::chain::{ChainLoop, DynamicsAt};
+
+/// One joint as read.
+#[derive(Serialize)]
+pub struct JointSummary {
+    /// Its name in the URDF.
+    pub name: String,
+    /// `revolute` or `prismatic`.
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    /// The mass it moves (its body, with everything lumped into it) \[kg\].
+    pub mass: f64,
+    /// Its position limits, if any.
+    pub limits: Option<(f64, f64)>,
+    /// Its effort limit, if any.
+    pub effort: Option<f64>,
+    /// The torque limit the controller runs with (None: unlimited).
+    pub torque_limit: Option<f64>,
+    /// Armature, damping and friction.
+    pub armature: f64,
+    /// See `armature`.
+    pub damping: f64,
+    /// See `armature`.
+    pub friction: f64,
+}
+
+/// A URDF robot as read: file, names, chain.
+#[derive(Serialize)]
+pub struct RobotSummary {
+    /// The robot's name in the URDF.
+    pub name: String,
+    /// The file.
+    pub urdf: String,
+    /// The root link (fixed base) and the tip link.
+    pub root: String,
+    /// See `root`.
+    pub tip: String,
+    /// Gravity along −z of the root link [m/s²].
+    pub gravity: f64,
+    /// The moving joints, base to tip.
+    pub joints: Vec<JointSummary>,
+}
+
+impl RobotSummary {
+    /// The summary of `cl`'s chain, read from `urdf`.
+    pub fn of(urdf: &Path, cl: &ChainLoop) -> RobotSummary {
+        let m = &cl.model;
+        RobotSummary {
+            name: m.name.clone(),
+            urdf: urdf.display().to_string(),
+            root: m.root.clone(),
+            tip: m.tip.clone(),
+            gravity: m.gravity,
+            joints: m
+                .bodies
+                .iter()
+                .enumerate()
+                .map(|(j, b)| JointSummary {
+                    name: b.joint.clone(),
+                    kind: match b.kind {
+                        JointKind::Revolute => "revolute",
+                        JointKind::Prismatic => "prismatic",
+                    },
+                    mass: b.mass,
+                    limits: b.limits,
+                    effort: b.effort,
+                    torque_limit: cl
+                        .controller
+                        .torque_limit
+                        .as_ref()
+                        .map(|l| l[j])
+                        .filter(|l| l.is_finite()),
+                    armature: b.armature,
+                    damping: b.damping,
+                    friction: b.friction,
+                })
+                .collect(),
+        }
+    }
+
+    /// As text: one line for the robot, one per joint.
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "robot '{}' ({}): {} joints from '{}' to '{}', gravity {}\n",
+            self.name,
+            self.urdf,
+            self.joints.len(),
+            self.root,
+            self.tip,
+            num(self.gravity)
+        );
+        let opt = |x: Option<f64>| x.map_or("-".to_string(), num);
+        for (j, b) in self.joints.iter().enumerate() {
+            s.push_str(&format!(
+                "{:>3} {} ({}): mass {} kg, limits {}, effort {}, torque limit {}, armature {}, damping {}, friction {}\n",
+                j + 1,
+                b.name,
+                b.kind,
+                num(b.mass),
+                b.limits.map_or("-".to_string(), |(lo, hi)| format!("[{}, {}]", num(lo), num(hi))),
+                opt(b.effort),
+                opt(b.torque_limit),
+                num(b.armature),
+                num(b.damping),
+                num(b.friction)
+            ));
+        }
+        s
+    }
+}
+
+/// One state of `robot --states` and the dynamics there.
+#[derive(Serialize)]
+pub struct StateDynamics {
+    /// q.
+    pub q: Vec<f64>,
+    /// q̇.
+    pub qdot: Vec<f64>,
+    /// τ.
+    pub tau: Vec<f64>,
+    /// M(q) + diag(a), h(q, q̇), q̈.
+    #[serde(flatten)]
+    pub at: DynamicsAt,
+}
+
+/// `robot --format json`.
+#[derive(Serialize)]
+pub struct RobotReport {
+    /// Joints N.
+    pub n: usize,
+    /// Their names.
+    pub joints: Vec<String>,
+    /// The robot as read.
+    pub robot: RobotSummary,
+    /// With `--states`: the dynamics at each.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub states: Vec<StateDynamics>,
+    /// How stiff RISE's default box makes the loop at dt, if too stiff for RK4.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
+}

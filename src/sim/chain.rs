@@ -1,0 +1,480 @@
+//! The closed loop of a robot read from its URDF: a [`ChainModel`] of N joints, its task and
+//! its controller, run by the same batched loop as the paper's arm ([`super::group`]) with the
+//! chain's articulated-body dynamics ([`Chain`]) behind the `Dynamics` seam.
+//!
+//! The joint count is a run-time property of the file and a compile-time one of the loop:
+//! `with_capacity!` picks the loop compiled for a capacity N ≥ the chain's joints.
+
+use crate::error::{Error, Result};
+use crate::model::chain::{Chain, ChainModel, JointKind, MAX_JOINTS};
+use crate::model::controller::{Gains, Kind, RISE_UPPER};
+use crate::model::cost::{Cost, Metrics};
+use crate::model::scenario::{Start, MAX_STEPS};
+
+use super::group::{simulate_problem_any, Observer, Outputs, Problem, GROUP};
+use super::step::{applied_torque, Clamped, Ref, State};
+use crate::model::controller::StaticLaw;
+
+/// Runs `$body` with `$N` the capacity of the loop compiled for a chain of `$n` joints
+/// (1..=12): 3, 6, 7 or 12. A chain of fewer joints pads the rest ([`Chain`]); the results are
+/// the same bits at any capacity, because a padded joint adds exact zeros to every sum. Four
+/// capacities rather than twelve exact counts keep the build short: each is one copy of the
+/// kernel per instruction set.
+macro_rules! with_capacity {
+    ($n:expr, $N:ident => $body:expr) => {
+        match $n {
+            0..=3 => {
+                const $N: usize = 3;
+                $body
+            }
+            4..=6 => {
+                const $N: usize = 6;
+                $body
+            }
+            7 => {
+                const $N: usize = 7;
+                $body
+            }
+            _ => {
+                const $N: usize = MAX_JOINTS;
+                $body
+            }
+        }
+    };
+}
+
+/// One sinusoid per joint plus an offset: `offset_j + amplitude_j sin(frequency_j t + phase_j)`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSinusoids {
+    /// Amplitude per joint (\[rad\] or \[m\] for q_d, [N m] or \[N\] for τ_d).
+    pub amplitude: Vec<f64>,
+    /// Angular frequency per joint [rad/s].
+    pub frequency: Vec<f64>,
+    /// Phase per joint \[rad\].
+    pub phase: Vec<f64>,
+    /// Offset per joint.
+    pub offset: Vec<f64>,
+}
+
+impl JointSinusoids {
+    /// Value and time derivative of joint j at t.
+    #[inline]
+    fn eval(&self, j: usize, t: f64) -> (f64, f64) {
+        let (s, c) = (self.frequency[j] * t + self.phase[j]).sin_cos();
+        (
+            self.offset[j] + self.amplitude[j] * s,
+            self.amplitude[j] * self.frequency[j] * c,
+        )
+    }
+
+    /// The default desired trajectory of a chain: q_d,j = c_j + A_j sin t, inside the joint's
+    /// position limits (lo, hi): c = 0 and A = min(0.5, 0.4·min(hi, −lo)) when lo < 0 < hi,
+    /// else c = (lo + hi)/2 and A = min(0.5, 0.2·(hi − lo)); without limits c = 0 and A = 0.5
+    /// (0.05 for a prismatic joint).
+    pub fn default_for(model: &ChainModel) -> JointSinusoids {
+        let n = model.joints();
+        let mut s = JointSinusoids {
+            amplitude: vec![0.0; n],
+            frequency: vec![1.0; n],
+            phase: vec![0.0; n],
+            offset: vec![0.0; n],
+        };
+        for (j, b) in model.bodies.iter().enumerate() {
+            let cap: f64 = match b.kind {
+                JointKind::Revolute => 0.5,
+                JointKind::Prismatic => 0.05,
+            };
+            match b.limits {
+                Some((lo, hi)) if lo < 0.0 && 0.0 < hi => {
+                    s.amplitude[j] = cap.min(0.4 * hi.min(-lo));
+                }
+                Some((lo, hi)) if lo < hi => {
+                    s.offset[j] = 0.5 * (lo + hi);
+                    s.amplitude[j] = cap.min(0.2 * (hi - lo));
+                }
+                _ => s.amplitude[j] = cap,
+            }
+        }
+        s
+    }
+
+    /// Refuses lists that are not N long or numbers that are not finite.
+    pub fn validate(&self, name: &str, n: usize) -> Result<()> {
+        for (key, v) in [
+            ("amplitude", &self.amplitude),
+            ("frequency", &self.frequency),
+            ("phase", &self.phase),
+            ("offset", &self.offset),
+        ] {
+            if v.len() != n {
+                return Err(Error::config(format!(
+                    "{name}.{key} has {} values for a robot of {n} joints",
+                    v.len()
+                )));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(Error::config(format!(
+                    "{name}.{key}: every number must be finite"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a chain is asked to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainTask {
+    /// Horizon T \[s\].
+    pub horizon: f64,
+    /// RK4 step dt \[s\], also the MRSE's sampling period.
+    pub dt: f64,
+    /// q(0) = q̇(0) = 0, or on the trajectory.
+    pub start: Start,
+    /// q_d(t).
+    pub desired: JointSinusoids,
+    /// τ_d(t) (None: no disturbance).
+    pub disturbance: Option<JointSinusoids>,
+    /// A run is diverged once a state component exceeds this in magnitude.
+    pub divergence_bound: f64,
+}
+
+/// A chain's controller settings (the gains are tuned).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainController {
+    /// RISE, PD, SMC or SMC-sat.
+    pub kind: Kind,
+    /// The scalar a of α1 = a·I.
+    pub alpha1: f64,
+    /// Per-joint limits L: the arm receives clamp(τ, −L, L) (∞: that joint unlimited).
+    pub torque_limit: Option<Vec<f64>>,
+    /// Conditional anti-windup on clamped joints.
+    pub anti_windup: bool,
+    /// The sample period of a zero-order-hold controller (None: continuous).
+    pub sample_period: Option<f64>,
+}
+
+/// Everything a chain's closed loop needs but the gains, validated.
+#[derive(Clone, Debug)]
+pub struct ChainLoop {
+    /// The robot.
+    pub model: ChainModel,
+    /// The task.
+    pub task: ChainTask,
+    /// The controller.
+    pub controller: ChainController,
+    /// What a run is scored by.
+    pub cost: Cost,
+}
+
+impl ChainLoop {
+    /// Validates the parts against each other: the lists have N entries, the step divides the
+    /// horizon, a sample period is a whole number of steps.
+    pub fn new(
+        model: ChainModel,
+        task: ChainTask,
+        controller: ChainController,
+        cost: Cost,
+    ) -> Result<ChainLoop> {
+        model.validate()?;
+        let n = model.joints();
+        task.desired.validate("scenario.desired", n)?;
+        if let Some(d) = &task.disturbance {
+            d.validate("scenario.disturbance", n)?;
+        }
+        let (t, dt) = (task.horizon, task.dt);
+        if !(t.is_finite() && t > 0.0 && dt.is_finite() && dt > 0.0 && dt <= t) {
+            return Err(Error::config(format!(
+                "scenario.horizon ({t}) and scenario.dt ({dt}) must be finite, > 0, dt <= horizon"
+            )));
+        }
+        let steps = (t / dt).round();
+        if (steps * dt - t).abs() > 1e-9 * t || steps > MAX_STEPS as f64 {
+            return Err(Error::config(format!(
+                "scenario.horizon ({t}) must be a whole number of steps dt ({dt}), at most {MAX_STEPS}"
+            )));
+        }
+        if task.divergence_bound.is_nan() || task.divergence_bound <= 0.0 {
+            return Err(Error::config("scenario.divergence_bound must be > 0"));
+        }
+        if !controller.alpha1.is_finite() {
+            return Err(Error::config("controller.alpha1 must be finite"));
+        }
+        if let Some(l) = &controller.torque_limit {
+            if l.len() != n {
+                return Err(Error::config(format!(
+                    "controller.torque_limit has {} values for a robot of {n} joints",
+                    l.len()
+                )));
+            }
+            if l.iter().any(|x| x.is_nan() || *x <= 0.0) {
+                return Err(Error::config(format!(
+                    "controller.torque_limit: every limit must be > 0, got {l:?}"
+                )));
+            }
+        }
+        if controller.anti_windup && controller.torque_limit.is_none() {
+            return Err(Error::config(
+                "controller.anti_windup needs controller.torque_limit",
+            ));
+        }
+        if let Some(ts) = controller.sample_period {
+            let m = ts / dt;
+            if !(ts.is_finite() && m.round() >= 1.0 && (m - m.round()).abs() <= 1e-6 * m) || ts > t
+            {
+                return Err(Error::config(format!(
+                    "controller.sample_period ({ts}) must be a whole multiple of dt ({dt}) within the horizon"
+                )));
+            }
+        }
+        cost.validate()?;
+        Ok(ChainLoop {
+            model,
+            task,
+            controller,
+            cost,
+        })
+    }
+
+    /// Moving joints N.
+    pub fn joints(&self) -> usize {
+        self.model.joints()
+    }
+
+    /// RK4 steps of one run.
+    pub fn steps(&self) -> u64 {
+        (self.task.horizon / self.task.dt).round() as u64
+    }
+
+    fn sample_steps(&self) -> Option<u64> {
+        self.controller
+            .sample_period
+            .map(|ts| (ts / self.task.dt).round() as u64)
+    }
+
+    /// q_d, q̇_d and τ_d at t.
+    fn reference<const N: usize>(&self, t: f64) -> Ref<f64, N> {
+        let mut r = Ref {
+            qd: [0.0; N],
+            qd_dot: [0.0; N],
+            tau_d: [0.0; N],
+        };
+        for j in 0..self.joints() {
+            (r.qd[j], r.qd_dot[j]) = self.task.desired.eval(j, t);
+            if let Some(d) = &self.task.disturbance {
+                r.tau_d[j] = d.eval(j, t).0;
+            }
+        }
+        r
+    }
+
+    /// Integrates up to [`GROUP`] gain sets side by side (see [`simulate_problem`]).
+    fn group<const N: usize>(
+        &self,
+        chain: &Chain<N>,
+        gains: &[Gains],
+        out: Outputs,
+        observe: Option<&mut Observer<N>>,
+    ) {
+        let reference = |t: f64| self.reference::<N>(t);
+        let (q0, qdot0) = match self.task.start {
+            Start::Zero => ([0.0; N], [0.0; N]),
+            Start::Trajectory => {
+                let r = self.reference::<N>(0.0);
+                (r.qd, r.qd_dot)
+            }
+        };
+        let limit = self
+            .controller
+            .torque_limit
+            .as_ref()
+            .map(|l| std::array::from_fn(|j| l.get(j).copied().unwrap_or(f64::INFINITY)));
+        let problem = Problem {
+            dynamics: chain,
+            reference: &reference,
+            q0,
+            qdot0,
+            alpha1: self.controller.alpha1,
+            static_kind: self.controller.kind.static_kind(),
+            limit,
+            anti_windup: self.controller.anti_windup,
+            sample_steps: self.sample_steps(),
+            ts: self.controller.sample_period.unwrap_or(0.0),
+            noise: None,
+            steps: self.steps(),
+            dt: self.task.dt,
+            horizon: self.task.horizon,
+            divergence_bound: self.task.divergence_bound,
+            cost: &self.cost,
+        };
+        simulate_problem_any(&problem, gains, out, observe)
+    }
+
+    /// The fitness and metrics of `gains` (up to [`GROUP`] of them) into `out`.
+    pub fn simulate_group_into(&self, gains: &[Gains], out: Outputs) -> Result<()> {
+        with_capacity!(self.joints(), N => {
+            let chain = Chain::<N>::new(&self.model)?;
+            self.group(&chain, gains, out, None);
+        });
+        Ok(())
+    }
+
+    /// One gain set's trajectory: per step t, q, q_d, e1 = q_d − q and the applied τ (each N
+    /// long), and its metrics.
+    pub fn simulate_recorded(&self, gains: &Gains) -> Result<(Vec<ChainSample>, Metrics)> {
+        let mut samples = Vec::with_capacity(self.steps() as usize + 1);
+        let mut metrics = [Metrics::DIVERGED];
+        with_capacity!(self.joints(), N => {
+            let chain = Chain::<N>::new(&self.model)?;
+            let r0 = self.reference::<N>(0.0);
+            let q0 = match self.task.start {
+                Start::Zero => [0.0; N],
+                Start::Trajectory => r0.qd,
+            };
+            let tau0 = self.initial_torque::<N>(gains, &r0, &q0);
+            let n = self.joints();
+            samples.push(ChainSample {
+                t: 0.0,
+                q: q0[..n].to_vec(),
+                qd: r0.qd[..n].to_vec(),
+                e1: (0..n).map(|j| r0.qd[j] - q0[j]).collect(),
+                tau: tau0[..n].to_vec(),
+            });
+            let mut obs = |t: f64,
+                           x: &super::step::State<crate::model::real::Lanes, N>,
+                           tau: &[crate::model::real::Lanes; N],
+                           r: &Ref<crate::model::real::Lanes, N>| {
+                samples.push(ChainSample {
+                    t,
+                    q: (0..n).map(|j| x.q[j].0[0]).collect(),
+                    qd: (0..n).map(|j| r.qd[j].0[0]).collect(),
+                    e1: (0..n).map(|j| r.qd[j].0[0] - x.q[j].0[0]).collect(),
+                    tau: (0..n).map(|j| tau[j].0[0]).collect(),
+                });
+            };
+            self.group(
+                &chain,
+                std::slice::from_ref(gains),
+                Outputs {
+                    fitness: None,
+                    metrics: Some(&mut metrics),
+                },
+                Some(&mut obs),
+            );
+        });
+        Ok((samples, metrics[0]))
+    }
+
+    /// τ(0) as the arm receives it: 0 under RISE (τ = (ks+1)(e2 − e2(0)) + ν), a stateless
+    /// law's torque at the initial error otherwise.
+    fn initial_torque<const N: usize>(
+        &self,
+        g: &Gains,
+        r0: &Ref<f64, N>,
+        q0: &[f64; N],
+    ) -> [f64; N] {
+        let Some(k) = self.controller.kind.static_kind() else {
+            return [0.0; N];
+        };
+        let law = StaticLaw::new(k, g.ks, g.beta1, g.alpha2, g.alpha1.unwrap_or(1.0));
+        let x0 = State {
+            q: *q0,
+            qdot: if self.task.start == Start::Zero {
+                [0.0; N]
+            } else {
+                r0.qd_dot
+            },
+            nu: [0.0; N],
+        };
+        let limit = Clamped {
+            limit: match &self.controller.torque_limit {
+                Some(l) => std::array::from_fn(|j| l.get(j).copied().unwrap_or(f64::INFINITY)),
+                None => [f64::INFINITY; N],
+            },
+            anti_windup: false,
+        };
+        applied_torque(&law, &limit, r0, &x0)
+    }
+
+    /// M(q) + diag(a), h(q, q̇) and q̈ at one state (the `robot` command; the tests against
+    /// Pinocchio).
+    pub fn dynamics_at(&self, q: &[f64], qdot: &[f64], tau: &[f64]) -> Result<DynamicsAt> {
+        let n = self.joints();
+        for (what, v) in [("q", q), ("qdot", qdot), ("tau", tau)] {
+            if v.len() != n {
+                return Err(Error::input(format!(
+                    "{what} has {} values for a robot of {n} joints",
+                    v.len()
+                )));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(Error::input(format!("{what}: every number must be finite")));
+            }
+        }
+        Ok(with_capacity!(n, N => {
+            use crate::model::dynamics::Dynamics;
+            let chain = Chain::<N>::new(&self.model)?;
+            let pad = |v: &[f64]| -> [f64; N] { std::array::from_fn(|j| v.get(j).copied().unwrap_or(0.0)) };
+            let (q, qdot, tau) = (pad(q), pad(qdot), pad(tau));
+            let m = chain.mass_matrix(&q);
+            DynamicsAt {
+                mass_matrix: m[..n].iter().map(|r| r[..n].to_vec()).collect(),
+                bias: chain.bias(&q, &qdot)[..n].to_vec(),
+                qddot: chain.forward_dynamics(&q, &qdot, &tau, &[0.0; N])[..n].to_vec(),
+            }
+        }))
+    }
+
+    /// Whether the largest gains of RISE's default box make joint j's (ks+1)·ė1 term faster
+    /// than explicit RK4 is stable at dt, judged at q = 0: the rate (ks+1)/m_jj against
+    /// RK4's stability limit 2.78/dt on the negative real axis. Some(warning) naming the
+    /// stiffest joint and what to change.
+    pub fn stiffness_warning(&self, ks_max: Option<f64>) -> Option<String> {
+        let ks = ks_max.unwrap_or(RISE_UPPER[0]);
+        let n = self.joints();
+        let (j, d) = with_capacity!(n, N => {
+            let chain = Chain::<N>::new(&self.model).ok()?;
+            chain.smallest_diagonal(&[0.0; N])
+        });
+        let rate = (ks + 1.0) / d;
+        let limit = 2.785 / self.task.dt;
+        (rate > limit).then(|| {
+            format!(
+                "joint '{}' is stiff for RK4 at dt = {}: (ks+1)/M_jj = {:.3e} 1/s at ks = {ks} \
+                 exceeds RK4's limit 2.79/dt = {:.3e} (its M_jj is {:.3e}); expect diverged runs \
+                 (fitness inf): give robot.armature (e.g. 0.1), a smaller dt or a smaller box",
+                self.model.bodies[j].joint, self.task.dt, rate, limit, d
+            )
+        })
+    }
+}
+
+/// M(q) + diag(a), h(q, q̇) and q̈ at one state.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DynamicsAt {
+    /// M(q) + diag(a), row by row.
+    pub mass_matrix: Vec<Vec<f64>>,
+    /// h(q, q̇) = C(q, q̇) q̇ + g(q).
+    pub bias: Vec<f64>,
+    /// q̈ = (M + diag(a))⁻¹ (τ − h − b q̇ − f sgn q̇) by the articulated-body algorithm.
+    pub qddot: Vec<f64>,
+}
+
+/// One sample of a chain's recorded trajectory.
+#[derive(Clone, Debug)]
+pub struct ChainSample {
+    /// t \[s\].
+    pub t: f64,
+    /// q.
+    pub q: Vec<f64>,
+    /// q_d.
+    pub qd: Vec<f64>,
+    /// e1 = q_d − q.
+    pub e1: Vec<f64>,
+    /// The torque the arm receives.
+    pub tau: Vec<f64>,
+}
+
+/// Gain sets per batched group of a chain (as the paper's arm).
+pub const CHAIN_GROUP: usize = GROUP;
