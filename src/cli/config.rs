@@ -2,7 +2,12 @@
 
 use clap::Args;
 
+use std::path::{Path, PathBuf};
+
 use crate::config::Config;
+use crate::model::chain::ChainModel;
+use crate::model::urdf::UrdfOptions;
+use crate::sim::chain::JointSinusoids;
 use crate::error::{Error, Result};
 use crate::report::print_stdout;
 
@@ -12,6 +17,13 @@ pub struct ConfigArgs {
     /// Print the paper's defaults as TOML.
     #[arg(long)]
     print_default: bool,
+    /// With --print-default: a commented template for this URDF robot instead (its joints,
+    /// the limits read, lists of one value per joint).
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// The link the URDF robot's chain ends at.
+    #[arg(long, value_name = "LINK")]
+    tip: Option<String>,
 }
 
 /// Prints [`Config::default`](crate::config::Config::default) as commented TOML; without
@@ -22,8 +34,118 @@ pub fn exec(a: ConfigArgs) -> Result<()> {
             "nothing to do: use `rise-pso config --print-default`",
         ));
     }
+    if let Some(urdf) = &a.urdf {
+        let options = UrdfOptions {
+            tip: a.tip.clone(),
+            ..UrdfOptions::default()
+        };
+        let model = crate::model::urdf::load(urdf, &options)?;
+        return print_stdout(&urdf_template(urdf, &model));
+    }
+    if a.tip.is_some() {
+        return Err(Error::config("--tip needs --urdf FILE"));
+    }
     let text = Config::default()
         .to_commented_toml()
         .map_err(|e| Error::config(format!("cannot serialize defaults: {e}")))?;
     print_stdout(&text)
+}
+
+/// A list of numbers as TOML.
+fn list(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// The commented configuration of a URDF robot with every default written out.
+fn urdf_template(urdf: &Path, m: &ChainModel) -> String {
+    let n = m.joints();
+    let names: Vec<String> = m.joint_names();
+    let limits: Vec<String> = m
+        .bodies
+        .iter()
+        .map(|b| b.limits.map_or("none".to_string(), |(lo, hi)| format!("[{lo}, {hi}]")))
+        .collect();
+    let efforts: Vec<String> = m
+        .bodies
+        .iter()
+        .map(|b| match b.effort {
+            Some(e) if e > 0.0 => format!("{e}"),
+            _ => "none".to_string(),
+        })
+        .collect();
+    let q = JointSinusoids::default_for(m);
+    let c = crate::model::controller::ControllerParams::default();
+    format!(
+        "# rise-pso configuration for the robot '{name}' of {file}: {n} joints from '{root}' to\n\
+         # '{tip}'. Every key is optional (a missing key takes the value shown); each list has one\n\
+         # value per joint: {joints}.\n\
+         # [pso] and [cost] are as `rise-pso config --print-default` shows them.\n\
+         \n\
+         [robot]\n\
+         # The URDF file (relative to this file's folder) and the link its chain ends at.\n\
+         urdf = {file:?}\n\
+         tip = {tip:?}\n\
+         # Gravitational acceleration along -z of the root link [m/s^2].\n\
+         gravity = 9.81\n\
+         # Whether the URDF's <dynamics damping friction> are part of the plant.\n\
+         friction = true\n\
+         # Armature (rotor inertia through the gearbox) per joint [kg m^2; kg on a prismatic joint]:\n\
+         # one number or a list. URDF has none; without it a light wrist makes RISE too stiff for RK4.\n\
+         armature = 0.0\n\
+         # A point mass at the origin of the tip link [kg].\n\
+         payload = 0.0\n\
+         \n\
+         [scenario]\n\
+         # Horizon T [s].\n\
+         horizon = 10.0\n\
+         # RK4 step and MRSE sampling period [s]; T/dt must be a whole number.\n\
+         dt = 0.001\n\
+         # Initial state: \"zero\" (q = qdot = 0) or \"trajectory\" (on q_d).\n\
+         start = \"zero\"\n\
+         # A run diverges (fitness inf) once |q|, |qdot| or |nu| exceeds this.\n\
+         divergence_bound = 1000000.0\n\
+         \n\
+         # Desired trajectory q_d,j = offset_j + amplitude_j sin(frequency_j t + phase_j), inside the\n\
+         # joint limits read: {limits}.\n\
+         [scenario.desired]\n\
+         amplitude = {amp}\n\
+         frequency = {freq}\n\
+         phase = {phase}\n\
+         offset = {offset}\n\
+         \n\
+         # A disturbance tau_d,j = amplitude_j sin(frequency_j t + phase_j) (none unless given):\n\
+         # [scenario.disturbance]\n\
+         # amplitude = {zeros}\n\
+         # frequency = {ones}\n\
+         # phase = {zeros}\n\
+         \n\
+         [controller]\n\
+         # The control law: rise, pd, smc or smc-sat (gains shared by the joints).\n\
+         kind = \"rise\"\n\
+         # a in alpha1 = a I (eq. 6).\n\
+         alpha1 = {alpha1:?}\n\
+         # Per-joint torque limits: \"urdf\" (each joint's <limit effort>: {efforts}), [] for none,\n\
+         # or one limit per joint [N m; N].\n\
+         torque_limit = \"urdf\"\n\
+         # What nu does while a joint's torque is clamped: \"none\" or \"conditional\".\n\
+         anti_windup = \"none\"\n",
+        name = m.name,
+        file = std::fs::canonicalize(urdf)
+            .unwrap_or_else(|_| urdf.to_path_buf())
+            .display()
+            .to_string(),
+        root = m.root,
+        tip = m.tip,
+        joints = names.join(", "),
+        limits = limits.join(", "),
+        efforts = efforts.join(", "),
+        amp = list(&q.amplitude),
+        freq = list(&q.frequency),
+        phase = list(&q.phase),
+        offset = list(&q.offset),
+        zeros = list(&vec![0.0; n]),
+        ones = list(&vec![1.0; n]),
+        alpha1 = c.alpha1,
+    )
 }

@@ -570,17 +570,16 @@ impl<const N: usize> Chain<N> {
         self.inverse_dynamics(q, qdot, &[0.0; N], true)
     }
 
-    /// The smallest diagonal entry of M(q) + diag(a) and its joint: where a gain on e1's rate
-    /// makes the closed loop fastest.
-    pub fn smallest_diagonal(&self, q: &[f64; N]) -> (usize, f64) {
+    /// The smallest eigenvalue of M(q) + diag(a) and the joint that moves most in its
+    /// eigenvector: the stiffest direction a gain on the error's rate acts in.
+    pub fn lightest_mode(&self, q: &[f64; N]) -> (usize, f64) {
         let m = self.mass_matrix(q);
-        let mut k = 0;
-        for j in 1..self.n {
-            if m[j][j] < m[k][k] {
-                k = j;
-            }
-        }
-        (k, m[k][k])
+        let n = self.n;
+        let dm = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
+        let eig = dm.symmetric_eigen();
+        let k = eig.eigenvalues.imin();
+        let v = eig.eigenvectors.column(k);
+        (v.iamax(), eig.eigenvalues[k])
     }
 }
 

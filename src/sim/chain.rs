@@ -426,25 +426,26 @@ impl ChainLoop {
         }))
     }
 
-    /// Whether the largest gains of RISE's default box make joint j's (ks+1)·ė1 term faster
-    /// than explicit RK4 is stable at dt, judged at q = 0: the rate (ks+1)/m_jj against
-    /// RK4's stability limit 2.78/dt on the negative real axis. Some(warning) naming the
-    /// stiffest joint and what to change.
+    /// Whether the box's largest ks (RISE's default box without `ks_max`) makes the
+    /// (ks+1)·ė1 term faster than explicit RK4 is stable at dt, judged at q = 0: the rate
+    /// (ks+1)/λ_min of M + diag(a) against RK4's stability limit 2.785/dt on the negative real
+    /// axis. Some(warning) naming the joint that moves most in that mode, and what to change.
     pub fn stiffness_warning(&self, ks_max: Option<f64>) -> Option<String> {
         let ks = ks_max.unwrap_or(RISE_UPPER[0]);
         let n = self.joints();
         let (j, d) = with_capacity!(n, N => {
             let chain = Chain::<N>::new(&self.model).ok()?;
-            chain.smallest_diagonal(&[0.0; N])
+            chain.lightest_mode(&[0.0; N])
         });
         let rate = (ks + 1.0) / d;
         let limit = 2.785 / self.task.dt;
         (rate > limit).then(|| {
             format!(
-                "joint '{}' is stiff for RK4 at dt = {}: (ks+1)/M_jj = {:.3e} 1/s at ks = {ks} \
-                 exceeds RK4's limit 2.79/dt = {:.3e} (its M_jj is {:.3e}); expect diverged runs \
-                 (fitness inf): give robot.armature (e.g. 0.1), a smaller dt or a smaller box",
-                self.model.bodies[j].joint, self.task.dt, rate, limit, d
+                "joint '{}' is stiff for RK4 at dt = {}: (ks+1)/m = {:.3e} 1/s at ks = {ks}, with \
+                 m = {:.3e} the smallest eigenvalue of M + diag(armature), exceeds RK4's limit \
+                 2.79/dt = {:.3e}; expect diverged runs (fitness inf): give robot.armature (e.g. \
+                 0.1), a smaller dt or a smaller box",
+                self.model.bodies[j].joint, self.task.dt, rate, d, limit
             )
         })
     }
