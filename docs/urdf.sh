@@ -2,7 +2,7 @@
 # The numbers of docs/urdf.md: what rise-pso reads from the URDFs of example-robot-data (Panda,
 # UR5), RISE's stiffness warning without armature, and RISE tuned for each arm with an armature
 # of 0.1 on the CPU reference (shared gains, the URDF's effort limits, the default trajectory),
-# with the wall time of each tune. Needs the PyPI package example-robot-data in $PY's
+# with the wall time of each tune, and the particle-steps/s of each on one thread (bench). Needs the PyPI package example-robot-data in $PY's
 # environment (default python3), e.g.
 #   python3 -m venv /tmp/erd && /tmp/erd/bin/pip install example-robot-data
 #   PY=/tmp/erd/bin/python docs/urdf.sh
@@ -35,3 +35,16 @@ for arm in "panda:$panda:panda_hand" "ur5:$ur5:"; do
     end=$(date +%s.%N)
     python3 -c "import sys; a, b = map(float, sys.argv[1:]); print(f'wall time {b - a:.1f} s')" "$start" "$end"
 done
+echo "== particle-steps/s on one thread, 256 gain sets x 2000 steps, armature 0.1 (bench)"
+for arm in "panda:$panda:panda_hand" "ur5:$ur5:"; do
+    IFS=: read -r name urdf tip <<<"$arm"
+    tipflag=()
+    [ -z "$tip" ] || tipflag=(--tip "$tip")
+    echo -n "$name: "
+    "$bin" bench --backend cpu --threads 1 --config "$tmp/$name.toml" "${tipflag[@]}" \
+        --particles 256 --steps 2000
+done
+echo -n "paper arm as URDF (tests/data/urdf/paper_arm.urdf): "
+"$bin" bench --backend cpu --threads 1 --urdf tests/data/urdf/paper_arm.urdf --particles 256 --steps 2000
+echo -n "paper arm, closed form, same start and alpha1: "
+"$bin" bench --backend cpu --threads 1 --start zero --alpha1 5 --particles 256 --steps 2000

@@ -617,6 +617,14 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
             "not in the URDF",
         ),
         (vec!["robot"], "needs a URDF robot"),
+        (
+            vec!["bench", "--urdf", &urdf, "--check"],
+            "--check and --real-arm",
+        ),
+        (
+            vec!["bench", "--urdf", &urdf, "--particles", "0"],
+            "--particles",
+        ),
     ] {
         let o = common::run(&args);
         let e = common::stderr(&o);
@@ -701,4 +709,27 @@ fn the_default_trajectory_stays_inside_the_joint_limits() {
             "joint {j}: {c} ± {a} in [{lo}, {hi}]"
         );
     }
+}
+
+#[test]
+fn bench_times_a_urdf_robot_on_the_cpu_reference() {
+    let urdf = paper_urdf_path();
+    let r = common::run_json(&[
+        "bench",
+        "--urdf",
+        &urdf,
+        "--particles",
+        "24",
+        "--steps",
+        "200",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(r["precision"], "f64");
+    assert_eq!(r["backend"], "cpu");
+    assert_eq!(r["particles"], 24);
+    assert!(r["particle_steps_per_second"].as_f64().unwrap() > 0.0);
+    assert!(r["diverged"].as_u64().unwrap() < 24);
 }

@@ -183,7 +183,7 @@ impl ScenarioArgs {
         match self.load_setup()? {
             Setup::Paper(c) => Ok(*c),
             Setup::Urdf(_) => Err(Error::config(
-                "this command does not take a URDF robot yet (evaluate, simulate, tune and robot do)",
+                "this command does not take a URDF robot yet (evaluate, simulate, tune, bench and robot do)",
             )),
         }
     }

@@ -3,17 +3,20 @@
 use clap::Args;
 
 use super::args::{BackendArgs, Format, ScenarioArgs};
-use super::make_evaluator;
+use super::{chain_evaluator, make_evaluator};
 use crate::bench::{
     bench_gains, bench_gains_of, check, real_arm_variants, time_batches, time_variant,
 };
+use crate::config::urdf::{Setup, UrdfConfig};
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::eval::Evaluator;
 use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::scenario::{Start, MAX_STEPS};
 use crate::report::bench::{BenchReport, RealArmTiming};
 use crate::report::{self, json_line, print_stdout};
+use crate::sim::chain::ChainLoop;
 
 /// The flags of `rise-pso bench`.
 #[derive(Args, Debug)]
@@ -55,27 +58,17 @@ const MAX_BENCH_PARTICLES: usize = 100_000_000;
 pub fn exec(a: BenchArgs) -> Result<()> {
     // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
     // particle-step is work on every backend and peer.
-    let mut cfg = a.scenario.load_config()?;
+    let setup = a.scenario.load_setup()?;
+    check_sizes(&a)?;
+    let mut cfg = match setup {
+        Setup::Paper(c) => *c,
+        Setup::Urdf(u) => return exec_urdf(&a, *u),
+    };
     if a.scenario.start.is_none() && a.scenario.config.is_none() {
         cfg.scenario.start = Start::Trajectory;
     }
     if a.scenario.alpha1.is_none() && a.scenario.config.is_none() {
         cfg.controller.alpha1 = 1.0;
-    }
-    if a.particles == 0 || a.particles > MAX_BENCH_PARTICLES {
-        return Err(Error::config(format!(
-            "--particles must be in 1..={MAX_BENCH_PARTICLES}, got {}",
-            a.particles
-        )));
-    }
-    if a.steps == 0 || a.steps > MAX_STEPS {
-        return Err(Error::config(format!(
-            "--steps must be in 1..={MAX_STEPS}, got {}",
-            a.steps
-        )));
-    }
-    if a.repeat == 0 {
-        return Err(Error::config("--repeat must be at least 1"));
     }
     cfg.scenario.horizon = a.steps as f64 * cfg.scenario.dt;
     let ensemble = cfg.ensemble()?;
@@ -109,6 +102,66 @@ pub fn exec(a: BenchArgs) -> Result<()> {
         diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
         check,
         real_arm,
+    };
+    match a.format {
+        Format::Json => print_stdout(&json_line(&rep)?),
+        Format::Text => print_stdout(&report::bench::text(&rep)),
+    }
+}
+
+/// Refuses a batch, a step count or a repeat count out of range.
+fn check_sizes(a: &BenchArgs) -> Result<()> {
+    if a.particles == 0 || a.particles > MAX_BENCH_PARTICLES {
+        return Err(Error::config(format!(
+            "--particles must be in 1..={MAX_BENCH_PARTICLES}, got {}",
+            a.particles
+        )));
+    }
+    if a.steps == 0 || a.steps > MAX_STEPS {
+        return Err(Error::config(format!(
+            "--steps must be in 1..={MAX_STEPS}, got {}",
+            a.steps
+        )));
+    }
+    if a.repeat == 0 {
+        return Err(Error::config("--repeat must be at least 1"));
+    }
+    Ok(())
+}
+
+/// `bench` of a URDF robot on the CPU reference: the same batch of gain sets of the paper's box
+/// over `--steps` steps of the robot's task (its configuration's start, α1 and limits).
+fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
+    if a.check || a.real_arm {
+        return Err(Error::config(
+            "--check and --real-arm are for the paper's arm; a URDF robot has one backend yet",
+        ));
+    }
+    let mut cl = u.closed_loop;
+    cl.task.horizon = a.steps as f64 * cl.task.dt;
+    let cl = ChainLoop::new(cl.model, cl.task, cl.controller, cl.cost)?;
+    let (start, alpha1) = (cl.task.start, cl.controller.alpha1);
+    let gains = match cl.controller.kind {
+        Kind::Rise => bench_gains(a.particles, a.seed),
+        k => bench_gains_of(k, a.particles, a.seed),
+    };
+    let mut ev = chain_evaluator(&a.backend, cl)?;
+    let (best, mrse) = time_batches(&mut ev, &gains, a.repeat)?;
+    let rep = BenchReport {
+        backend: ev.backend(),
+        adapter: ev.device(),
+        precision: ev.precision(),
+        loops_per_invocation: None,
+        particles: a.particles,
+        steps: a.steps,
+        start,
+        alpha1,
+        seconds: best,
+        plants: 1,
+        particle_steps_per_second: a.particles as f64 * a.steps as f64 / best,
+        diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
+        check: None,
+        real_arm: None,
     };
     match a.format {
         Format::Json => print_stdout(&json_line(&rep)?),

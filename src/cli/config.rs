@@ -5,11 +5,11 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 
 use crate::config::Config;
+use crate::error::{Error, Result};
 use crate::model::chain::ChainModel;
 use crate::model::urdf::UrdfOptions;
-use crate::sim::chain::JointSinusoids;
-use crate::error::{Error, Result};
 use crate::report::print_stdout;
+use crate::sim::chain::JointSinusoids;
 
 /// The flags of `rise-pso config`.
 #[derive(Args, Debug)]
@@ -64,7 +64,10 @@ fn urdf_template(urdf: &Path, m: &ChainModel) -> String {
     let limits: Vec<String> = m
         .bodies
         .iter()
-        .map(|b| b.limits.map_or("none".to_string(), |(lo, hi)| format!("[{lo}, {hi}]")))
+        .map(|b| {
+            b.limits
+                .map_or("none".to_string(), |(lo, hi)| format!("[{lo}, {hi}]"))
+        })
         .collect();
     let efforts: Vec<String> = m
         .bodies
