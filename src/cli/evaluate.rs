@@ -10,7 +10,7 @@ use crate::config::urdf::{Setup, UrdfConfig};
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
 use crate::files::read_gains_file_of;
-use crate::model::controller::GainValues;
+use crate::model::controller::{GainValues, Gains, Kind};
 use crate::report::{self, print_stdout};
 
 /// The flags of `rise-pso evaluate`.
@@ -36,23 +36,22 @@ pub struct EvaluateArgs {
     metrics: bool,
 }
 
+/// The gain sets of `--gains` or `--gains-file`, as `kind`'s gains.
+fn gains_of(a: &EvaluateArgs, kind: Kind) -> Result<Vec<Gains>> {
+    match &a.gains_file {
+        Some(path) => read_gains_file_of(path, kind),
+        None if a.gains.is_empty() => Err(Error::input(
+            "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
+        )),
+        None => a.gains.iter().map(|g| g.of(kind)).collect(),
+    }
+}
+
 /// `evaluate` of a URDF robot: the same columns, on the CPU reference.
 fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
     let kind = u.closed_loop.controller.kind;
     let alpha1 = u.closed_loop.controller.alpha1;
-    let gains = match &a.gains_file {
-        Some(path) => read_gains_file_of(path, kind)?,
-        None if a.gains.is_empty() => {
-            return Err(Error::input(
-                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
-            ))
-        }
-        None => a
-            .gains
-            .iter()
-            .map(|g| g.of(kind))
-            .collect::<Result<Vec<_>>>()?,
-    };
+    let gains = gains_of(a, kind)?;
     if a.per_plant {
         return Err(needs_uncertainty("--per-plant"));
     }
@@ -79,19 +78,7 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
         Setup::Urdf(u) => return exec_urdf(&a, &u),
     };
     let ensemble = cfg.ensemble()?;
-    let gains = match &a.gains_file {
-        Some(path) => read_gains_file_of(path, cfg.controller.kind)?,
-        None if a.gains.is_empty() => {
-            return Err(Error::input(
-                "give --gains KS,B1,A2 (repeatable) or --gains-file FILE",
-            ))
-        }
-        None => a
-            .gains
-            .iter()
-            .map(|g| g.of(cfg.controller.kind))
-            .collect::<Result<Vec<_>>>()?,
-    };
+    let gains = gains_of(&a, cfg.controller.kind)?;
     let robust = cfg.uncertainty.is_some();
     if a.per_plant && !robust {
         return Err(needs_uncertainty("--per-plant"));

@@ -16,6 +16,7 @@ pub mod real;
 pub mod rise;
 pub mod robot;
 pub mod scenario;
+pub mod spatial;
 pub mod spline;
 pub mod trajectory;
 pub mod uncertainty;
