@@ -733,3 +733,47 @@ fn bench_times_a_urdf_robot_on_the_cpu_reference() {
     assert!(r["particle_steps_per_second"].as_f64().unwrap() > 0.0);
     assert!(r["diverged"].as_u64().unwrap() < 24);
 }
+
+#[test]
+fn the_urdf_template_loads_back_as_the_defaults() {
+    let urdf = paper_urdf_path();
+    let o = common::run(&[
+        "config",
+        "--print-default",
+        "--urdf",
+        &urdf,
+        "--tip",
+        "tool",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let text = common::stdout(&o);
+    assert!(text.contains("joint1, joint2, joint3"), "{text}");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("arm.toml");
+    std::fs::write(&cfg, &text).unwrap();
+    let c = cfg.to_str().unwrap();
+    let from_template = common::run(&["evaluate", "--config", c, "--gains", "10,1,5", "--metrics"]);
+    let defaults = common::run(&[
+        "evaluate",
+        "--urdf",
+        &urdf,
+        "--tip",
+        "tool",
+        "--gains",
+        "10,1,5",
+        "--metrics",
+    ]);
+    assert!(
+        from_template.status.success(),
+        "{}",
+        common::stderr(&from_template)
+    );
+    assert_eq!(common::stdout(&from_template), common::stdout(&defaults));
+    let e = common::stderr(&common::run(&[
+        "config",
+        "--print-default",
+        "--tip",
+        "tool",
+    ]));
+    assert!(e.contains("--tip needs --urdf"), "{e}");
+}
