@@ -22,13 +22,17 @@ class Evaluator:
     uncertainty set), on the CPU in f64 or on the GPU (wgpu) in f32/f64.
 
     config: a TOML file's path, or a dict with the TOML's sections and keys; keyword arguments
-    override it as the CLI's flags do. backend: "auto", "cpu" or "gpu".
+    override it as the CLI's flags do. urdf, tip: a robot from its URDF file (chain from the
+    root link to `tip`) instead of the paper's arm, on the CPU in f64. backend: "auto", "cpu"
+    or "gpu".
     """
 
     def __init__(
         self,
         config: ConfigLike = None,
         *,
+        urdf: Optional[PathLike] = None,
+        tip: Optional[str] = None,
         start: Optional[str] = None,
         alpha1: Optional[float] = None,
         controller: Optional[str] = None,
@@ -48,8 +52,8 @@ class Evaluator:
     def metrics(self, gains: GainsLike) -> Dict[str, npt.NDArray[np.float64]]:
         """mrse, rms_tau, peak_tau, tv_tau, max_e of each gain set on each plant: (P, M) each."""
     def simulate(self, gains: GainsLike, plant: Optional[int] = None) -> Dict[str, Any]:
-        """One run, recorded: arrays t (N+1,), q, q_d, e1, tau (N+1, 3), and the floats mrse,
-        rms_tau, peak_tau, tv_tau, max_e."""
+        """One run, recorded: arrays t (S+1,), q, q_d, e1, tau (S+1, N joints), and the floats
+        mrse, rms_tau, peak_tau, tv_tau, max_e."""
     @property
     def backend(self) -> str:
         """"cpu" or "gpu"."""
@@ -72,6 +76,8 @@ def devices() -> List[Dict[str, Any]]:
 def tune(
     config: ConfigLike = None,
     *,
+    urdf: Optional[PathLike] = None,
+    tip: Optional[str] = None,
     start: Optional[str] = None,
     alpha1: Optional[float] = None,
     controller: Optional[str] = None,
@@ -108,6 +114,8 @@ def study(
     runs_per_batch: int = 64,
     out: Optional[PathLike] = None,
     resume: bool = False,
+    urdf: Optional[PathLike] = None,
+    tip: Optional[str] = None,
     shard: Optional[str] = None,
     sweep: Optional[Mapping[str, Sequence[Any]]] = None,
     start: Optional[str] = None,
@@ -147,6 +155,8 @@ def compare(
     runs: Optional[int] = None,
     test: Optional[PathLike] = None,
     out: Optional[PathLike] = None,
+    urdf: Optional[PathLike] = None,
+    tip: Optional[str] = None,
     start: Optional[str] = None,
     alpha1: Optional[float] = None,
     horizon: Optional[float] = None,

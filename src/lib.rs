@@ -14,9 +14,12 @@
 //! squared tracking error, the MRSE of eq. (10), over the box [0, 30]³.
 //!
 //! Data flows one way: [`config::Config`] → [`sim::ClosedLoop`] (validated plain data) →
-//! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration. The command
-//! line ([`cli`], one module per subcommand) parses flags, calls the library and hands the
-//! results to [`report`], which prints and writes them.
+//! [`pso`] asks an [`eval::Evaluator`] for a whole swarm's fitness per iteration. The
+//! operations both front ends share ([`ops`]: tune, study, compare, paper, building an
+//! evaluator) take plain option structs; the command line ([`cli`], one module per
+//! subcommand) parses flags into them, calls the library and hands the results to [`report`],
+//! which prints and writes them; the Python binding builds the same options from keyword
+//! arguments.
 //!
 //! - [`model`]: the arm (Section II), the controller (Section III), the scenario (Section V)
 //!   and the perturbed plants of an uncertainty set, as plain data and pure functions;
@@ -78,6 +81,7 @@
 //! is a seeded random search in a few lines.
 
 pub mod bench;
+pub mod choice;
 pub mod cli;
 pub mod compare;
 pub mod config;
@@ -85,6 +89,7 @@ pub mod error;
 pub mod eval;
 pub mod files;
 pub mod model;
+pub mod ops;
 pub mod pso;
 pub mod report;
 pub mod robust;

@@ -569,6 +569,8 @@ fn every_urdf_command_on_the_paper_arm_equals_the_built_in_arm() {
 #[test]
 fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
     let urdf = paper_urdf_path();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = paper_task(dir.path());
     for (args, expect) in [
         (
             vec![
@@ -595,8 +597,22 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
             "f32",
         ),
         (
-            vec!["study", "--urdf", &urdf, "--runs", "2"],
+            vec!["compare", "--urdf", &urdf, "--runs", "2"],
             "does not take a URDF robot yet",
+        ),
+        (
+            vec!["compare", "--config", &cfg, "--runs", "2"],
+            "does not take a URDF robot yet",
+        ),
+        (
+            vec!["robust", "--urdf", &urdf, "--test", "x.toml"],
+            "does not take a URDF robot yet",
+        ),
+        (
+            vec![
+                "study", "--urdf", &urdf, "--runs", "2", "--sweep", "dt=0.001",
+            ],
+            "--sweep is not supported for a URDF robot",
         ),
         (
             vec!["evaluate", "--tip", "link3", "--gains", "1,1,1"],
@@ -776,4 +792,101 @@ fn the_urdf_template_loads_back_as_the_defaults() {
         "tool",
     ]));
     assert!(e.contains("--tip needs --urdf"), "{e}");
+}
+
+#[test]
+fn a_study_of_a_urdf_robot_resumes_shards_merges_and_equals_the_built_in_arm() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = paper_task(dir.path());
+    let small = [
+        "--runs",
+        "3",
+        "--particles",
+        "8",
+        "--iterations",
+        "3",
+        "--horizon",
+        "1",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+    ];
+    let with = |head: &[&str]| -> Vec<String> {
+        head.iter()
+            .chain(small.iter())
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let run = |args: &[String]| {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        common::run_json(&a)
+    };
+    // The same study on the URDF arm and on the built-in arm: the same costs (to the bits the
+    // two dynamics allow), run by run.
+    let urdf = run(&with(&["study", "--config", &cfg]));
+    let built_in = run(&with(&["study"]));
+    let costs = |s: &serde_json::Value| -> Vec<f64> {
+        s["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["best_cost"].as_f64().unwrap())
+            .collect()
+    };
+    let (c1, c2) = (costs(&urdf), costs(&built_in));
+    assert_eq!(c1.len(), 3);
+    for (a, b) in c1.iter().zip(&c2) {
+        assert!((a - b).abs() <= 1e-9 * b, "{a} vs {b}");
+    }
+    // Two shards into one folder, merged: the whole study's summary, bit for bit.
+    let out = dir.path().join("study");
+    let out_s = out.display().to_string();
+    for shard in ["0/2", "1/2"] {
+        let s = run(&with(&[
+            "study", "--config", &cfg, "--out", &out_s, "--shard", shard,
+        ]));
+        assert!(s["runs"].as_u64().unwrap() >= 1);
+    }
+    let record: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("shards/0-of-2/study.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(record["robot"]["joints"].as_array().unwrap().len(), 3);
+    let a = [
+        "merge",
+        &format!("{out_s}/shards/0-of-2"),
+        &format!("{out_s}/shards/1-of-2"),
+        "--format",
+        "json",
+    ];
+    let merged = common::run_json(&a);
+    assert_eq!(costs(&merged), c1);
+    // Resuming a finished study runs nothing and gives the same summary; the same folder with
+    // another robot setting (an armature) is refused, and nothing is changed.
+    let whole = dir.path().join("whole").display().to_string();
+    let first = run(&with(&["study", "--config", &cfg, "--out", &whole]));
+    let again = run(&with(&[
+        "study", "--config", &cfg, "--out", &whole, "--resume",
+    ]));
+    assert_eq!(first, again);
+    let heavier = dir.path().join("heavier.toml");
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("[robot]\n", "[robot]\narmature = 0.01\n");
+    std::fs::write(&heavier, text).unwrap();
+    let args: Vec<String> = with(&[
+        "study",
+        "--config",
+        &heavier.display().to_string(),
+        "--out",
+        &whole,
+        "--resume",
+    ]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = common::run(&a);
+    let e = common::stderr(&o);
+    assert!(!o.status.success());
+    assert!(e.contains("other settings"), "{e}");
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
 }

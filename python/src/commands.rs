@@ -1,21 +1,26 @@
-//! `tune`, `study` and `paper`: the CLI's commands, run by the library functions the CLI's
-//! `exec` calls, their report written by the CLI's JSON writer and parsed by `json.loads`.
+//! `tune`, `study`, `compare` and `paper`: the library's operations ([`rise_pso::ops`]), the
+//! ones the CLI's commands call, their report written by the CLI's JSON writer and parsed by
+//! `json.loads`.
 
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use rise_pso::cli::args::{Format, PsoArgs};
-use rise_pso::cli::{compare, paper, study, tune};
+use rise_pso::config::urdf::Setup;
 use rise_pso::error::Error;
 use rise_pso::files::prepare_dir;
+use rise_pso::ops::compare::CompareOptions;
+use rise_pso::ops::paper::{self, PaperOptions};
+use rise_pso::ops::study::{self, StudyOptions};
+use rise_pso::ops::tune::{self, TuneOptions};
+use rise_pso::ops::PsoOptions;
 use rise_pso::pso::{Boundary, Topology};
 
 use crate::settings::{seed, size, value_enum, Interrupt, Settings};
 use crate::{json_loads, to_py};
 
-/// The PSO keyword arguments as the CLI's PSO flags.
+/// The PSO keyword arguments, as the operations' PSO options.
 pub(crate) struct Pso<'a, 'py> {
     pub particles: Option<&'a Bound<'py, PyAny>>,
     pub iterations: Option<&'a Bound<'py, PyAny>>,
@@ -35,10 +40,10 @@ pub(crate) struct Pso<'a, 'py> {
 }
 
 impl Pso<'_, '_> {
-    fn args(&self) -> PyResult<PsoArgs> {
+    fn options(&self) -> PyResult<PsoOptions> {
         let opt_size =
             |name: &str, v: Option<&Bound<'_, PyAny>>| v.map(|v| size(name, v)).transpose();
-        Ok(PsoArgs {
+        Ok(PsoOptions {
             particles: opt_size("particles", self.particles)?,
             iterations: opt_size("iterations", self.iterations)?,
             lower: self.lower.clone(),
@@ -81,14 +86,16 @@ pub(crate) fn tune<'py>(
     s: Settings<'_, 'py>,
     p: Pso<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (cfg, scenario, backend) = s.resolve(py)?;
-    let args = tune::TuneArgs {
+    let (setup, scenario, backend) = s.resolve(py)?;
+    let o = TuneOptions {
         scenario,
         backend,
-        pso: p.args()?,
-        format: Format::Json,
+        pso: p.options()?,
     };
-    let json = interruptible(py, |stop| tune::run(&args, cfg, stop, true)?.json())?;
+    let json = interruptible(py, |stop| match setup {
+        Setup::Paper(cfg) => tune::run(&o, *cfg, stop, true)?.json(),
+        Setup::Urdf(u) => tune::run_urdf(&o, *u, stop, true)?.json(),
+    })?;
     json_loads(py, &json)
 }
 
@@ -150,26 +157,25 @@ pub(crate) fn study<'py>(
     p: Pso<'_, 'py>,
     st: Study<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (cfg, scenario, backend) = s.resolve(py)?;
+    let (setup, scenario, backend) = s.resolve(py)?;
     if st.resume && st.out.is_none() {
         return Err(to_py(Error::config(
             "resume needs out (the study's folder)",
         )));
     }
-    let args = study::StudyArgs {
+    let o = StudyOptions {
         scenario,
         backend,
-        pso: p.args()?,
+        pso: p.options()?,
         runs: size("runs", st.runs)?,
         runs_per_batch: size("runs_per_batch", st.runs_per_batch)?,
         out: st.out,
         resume: st.resume,
         shard: st.shard,
         sweep: sweep_specs(st.sweep)?,
-        format: Format::Json,
     };
     let json = interruptible(py, |stop| {
-        study::run(&args, cfg, &|_kept| stop(), true)?.json()
+        study::run_setup(&o, setup, &|_kept| stop(), true)?.json()
     })?;
     json_loads(py, &json)
 }
@@ -188,18 +194,19 @@ pub(crate) fn compare<'py>(
     p: Pso<'_, 'py>,
     c: Compare<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (cfg, scenario, backend) = s.resolve(py)?;
-    let args = compare::CompareArgs {
+    let (cfg, scenario, backend) = s.resolve_paper(py, "compare")?;
+    let o = CompareOptions {
         scenario,
         backend,
-        pso: p.args()?,
+        pso: p.options()?,
         controllers: c.controllers,
         runs: size("runs", c.runs)?,
         test: c.test,
         out: c.out,
-        format: Format::Json,
     };
-    let json = interruptible(py, |stop| compare::run(&args, cfg, stop, true)?.json())?;
+    let json = interruptible(py, |stop| {
+        rise_pso::ops::compare::run(&o, cfg, stop, true)?.json()
+    })?;
     json_loads(py, &json)
 }
 
@@ -210,18 +217,15 @@ pub(crate) fn paper<'py>(
     out: Option<PathBuf>,
     s: Settings<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (_, _, backend) = s.resolve(py)?;
-    let args = paper::PaperArgs {
+    let (_, _, backend) = s.resolve_paper(py, "paper")?;
+    let o = PaperOptions {
         seed: seed(seed_)?,
-        alpha1,
         backend,
-        format: Format::Json,
-        out,
     };
     let json = interruptible(py, |stop| {
-        let base = paper::base_config(args.alpha1)?;
-        let dir = args.out.as_deref().map(prepare_dir).transpose()?;
-        let p = paper::run(&args, base, stop, true)?;
+        let base = paper::base_config(alpha1)?;
+        let dir = out.as_deref().map(prepare_dir).transpose()?;
+        let p = paper::run(&o, base, stop, true)?;
         if let Some(dir) = dir {
             p.write(&dir)?;
         }

@@ -1,5 +1,6 @@
-//! Python arguments as the CLI's flag structs, so that the library turns them into a
-//! configuration and an evaluator exactly as it does for the command line.
+//! Python arguments as the library's operation options ([`rise_pso::ops::options`]), so that
+//! it turns them into a configuration and an evaluator exactly as it does for the command
+//! line.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -7,10 +8,11 @@ use std::sync::Mutex;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 
-use rise_pso::cli::args::{Backend, BackendArgs, ScenarioArgs};
-use rise_pso::config::Config;
+use rise_pso::choice::{parse_choice, Choice};
+use rise_pso::config::urdf::{setup_from_json, Setup};
 use rise_pso::error::Error;
-use rise_pso::eval::gpu::{GpuOptions, Precision};
+use rise_pso::eval::gpu::Precision;
+use rise_pso::ops::{Backend, BackendOptions, ScenarioOptions};
 
 use crate::to_py;
 
@@ -47,6 +49,8 @@ pub(crate) fn seed(v: &Bound<'_, PyAny>) -> PyResult<u64> {
 /// The scenario and backend arguments every entry point takes.
 pub(crate) struct Settings<'a, 'py> {
     pub config: Option<&'a Bound<'py, PyAny>>,
+    pub urdf: Option<PathBuf>,
+    pub tip: Option<String>,
     pub start: Option<String>,
     pub alpha1: Option<f64>,
     pub controller: Option<String>,
@@ -70,33 +74,25 @@ fn parsed<T>(
         .transpose()
 }
 
-pub(crate) fn value_enum<T: clap::ValueEnum>(name: &str, s: &str) -> PyResult<T> {
-    T::from_str(s, false).map_err(|_| {
-        let names: Vec<String> = T::value_variants()
-            .iter()
-            .filter_map(|v| v.to_possible_value().map(|p| format!("'{}'", p.get_name())))
-            .collect();
-        to_py(Error::config(format!(
-            "{name} '{s}' is not one of {}",
-            names.join(", ")
-        )))
-    })
+/// The value named `s` of a named setting, refused with the setting's name.
+pub(crate) fn value_enum<T: Choice>(name: &str, s: &str) -> PyResult<T> {
+    parse_choice::<T>(s).map_err(|m| to_py(Error::config(format!("{name} {m}"))))
 }
 
 impl Settings<'_, '_> {
-    /// The scenario flags, the configuration they make (config file or dict, then the
-    /// overrides), and the backend flags.
-    pub fn resolve(&self, py: Python<'_>) -> PyResult<(Config, ScenarioArgs, BackendArgs)> {
+    /// What is simulated (the config file or dict, a URDF robot, then the overrides), the
+    /// scenario options, and the backend options.
+    pub fn resolve(&self, py: Python<'_>) -> PyResult<(Setup, ScenarioOptions, BackendOptions)> {
         let (path, dict) = match self.config {
             None => (None, None),
             Some(c) if c.is_none() => (None, None),
             Some(c) if c.is_instance_of::<PyDict>() => (None, Some(c)),
             Some(c) => (Some(c.extract::<PathBuf>()?), None),
         };
-        let scenario = ScenarioArgs {
+        let scenario = ScenarioOptions {
             config: path,
-            urdf: None,
-            tip: None,
+            urdf: self.urdf.clone(),
+            tip: self.tip.clone(),
             start: parsed("start", self.start.clone(), str::parse)?,
             alpha1: self.alpha1,
             controller: parsed("controller", self.controller.clone(), str::parse)?,
@@ -105,21 +101,24 @@ impl Settings<'_, '_> {
             uncertainty: self.uncertainty.clone(),
             aggregate: parsed("aggregate", self.aggregate.clone(), str::parse)?,
         };
-        let cfg = match dict {
-            None => scenario.load_config(),
+        let setup = match dict {
+            None => scenario.load_setup(),
             Some(d) => {
                 let text: String = py
                     .import("json")?
                     .call_method1("dumps", (d,))
                     .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
                     .extract()?;
-                Config::parse_json(&text)
-                    .map_err(|m| Error::config(format!("config dict: {m}")))
-                    .and_then(|base| scenario.over(base))
+                setup_from_json(
+                    &text,
+                    scenario.urdf.as_deref(),
+                    scenario.tip.as_deref(),
+                    |base| scenario.over(base),
+                )
             }
         }
         .map_err(to_py)?;
-        let backend = BackendArgs {
+        let backend = BackendOptions {
             backend: value_enum::<Backend>("backend", self.backend)?,
             threads: self.threads.map(|t| size("threads", t)).transpose()?,
             precision: self
@@ -127,10 +126,25 @@ impl Settings<'_, '_> {
                 .map(|p| value_enum::<Precision>("precision", p))
                 .transpose()?,
             adapter: self.adapter.clone(),
-            workgroup_size: GpuOptions::default().workgroup_size,
-            loops_per_invocation: None,
+            ..BackendOptions::default()
         };
-        Ok((cfg, scenario, backend))
+        Ok((setup, scenario, backend))
+    }
+
+    /// As [`Settings::resolve`], for what takes the paper's arm only: a URDF robot is refused
+    /// in one line naming what does take one.
+    pub fn resolve_paper(
+        &self,
+        py: Python<'_>,
+        what: &str,
+    ) -> PyResult<(rise_pso::config::Config, ScenarioOptions, BackendOptions)> {
+        let (setup, scenario, backend) = self.resolve(py)?;
+        match setup {
+            Setup::Paper(c) => Ok((*c, scenario, backend)),
+            Setup::Urdf(_) => Err(to_py(Error::config(format!(
+                "{what} does not take a URDF robot yet (Evaluator, tune and study do)"
+            )))),
+        }
     }
 }
 

@@ -324,7 +324,7 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
 
     task: horizon T, dt, alpha1 (the a of alpha1 = a I, RISE only; default 5), gains (RISE:
     ks, beta1, alpha2 [, alpha1]; PD: kp, kd; SMC: lambda, k, eta; SMC-sat: lambda, k, eta,
-    phi), kind (rise, pd, smc, smc-sat), torque_limit (None or one L per joint: the arm
+    phi; with per_joint true, N values of each, gain by gain), kind (rise, pd, smc, smc-sat), torque_limit (None or one L per joint: the arm
     receives clamp(tau, -L, L)), anti_windup (conditional: nu_dot_j = 0 while |tau_j| > L_j
     and tau_j nu_dot_j > 0), desired {amplitude, frequency, phase, offset}, disturbance
     {amplitude, frequency, phase} or None, start (zero or trajectory), initial_offset
@@ -345,6 +345,12 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
     if kind not in KINDS:
         raise ValueError(f"unknown kind {kind}")
     g = [float(x) for x in task["gains"]]
+    if task.get("per_joint"):
+        # One value of each gain per joint, gain by gain: ks_1..ks_N, beta1_1..beta1_N, ...
+        # (PD: kp_1..kp_N, kd_1..kd_N); every formula below is then per joint (numpy arrays).
+        if len(g) % n != 0:
+            raise ValueError(f"per-joint gains: {len(g)} values for {n} joints")
+        g = [np.array(g[i * n:(i + 1) * n]) for i in range(len(g) // n)]
     # The gain set's four slots (ks, beta1, alpha2, alpha1) as src/model/controller.rs fills
     # them: a missing third is 0, a missing fourth takes the controller's alpha1 (RISE) or 1.0
     # (the stateless laws' phi slot).

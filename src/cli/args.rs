@@ -1,29 +1,40 @@
-//! The flag groups several commands share (scenario, backend, PSO, output format) and what
-//! turns them into a configuration.
+//! The flag groups several commands share (scenario, backend, PSO, output format), each turned
+//! into the operations' plain options ([`crate::ops::options`]) by its `options()`.
 
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use crate::config::urdf::{load_setup, Setup};
-use crate::config::Config;
-use crate::error::{Error, Result};
+use clap::builder::PossibleValue;
+
+use crate::choice::Choice;
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
 use crate::model::scenario::Start;
-use crate::model::uncertainty::{Aggregate, Uncertainty};
-use crate::pso::{self, PsoSettings};
+use crate::model::uncertainty::Aggregate;
+use crate::ops::options::{BackendOptions, PsoOptions, ScenarioOptions};
+use crate::pso;
 
-/// `--backend`: which [`Evaluator`](crate::eval::Evaluator) evaluates the closed loops.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Backend {
-    /// The GPU backend when an adapter is found, else cpu.
-    Auto,
-    /// The f64 reference simulator on every CPU thread.
-    Cpu,
-    /// WGSL compute shaders through wgpu.
-    Gpu,
+pub use crate::ops::options::Backend;
+
+// The library's named settings as clap's flag values, with their help.
+macro_rules! value_enum_of_choice {
+    ($($t:ty),*) => {$(
+        impl ValueEnum for $t {
+            fn value_variants<'a>() -> &'a [Self] {
+                <$t as Choice>::ALL
+            }
+            fn to_possible_value(&self) -> Option<PossibleValue> {
+                let v = PossibleValue::new(Choice::name(*self));
+                Some(match Choice::help(*self) {
+                    Some(h) => v.help(h),
+                    None => v,
+                })
+            }
+        }
+    )*};
 }
+value_enum_of_choice!(Backend, Precision, pso::Topology, pso::Boundary);
 
 /// `--format`: how a command prints its result.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -77,18 +88,6 @@ pub struct ScenarioArgs {
     /// The fitness over the plants: mean, worst or mean+Kstd (e.g. mean+2std).
     #[arg(long, value_name = "RULE")]
     pub aggregate: Option<Aggregate>,
-}
-
-impl BackendArgs {
-    /// The precision a GPU evaluator runs: f32 unless --precision says otherwise.
-    pub fn gpu_precision(&self) -> Precision {
-        self.precision.unwrap_or(Precision::F32)
-    }
-    /// The precision a CPU evaluator runs: f64 (the reference) unless --precision says
-    /// otherwise.
-    pub fn cpu_precision(&self) -> Precision {
-        self.precision.unwrap_or(Precision::F64)
-    }
 }
 
 /// Which backend evaluates, on which device, and how the GPU kernel is shaped.
@@ -170,152 +169,57 @@ pub struct PsoArgs {
     pub alpha1_bounds: Vec<f64>,
 }
 
-/// The error of a flag that only means something with an uncertainty set.
-pub fn needs_uncertainty(flag: &str) -> Error {
-    Error::config(format!(
-        "{flag} needs an uncertainty set (--uncertainty FILE or [uncertainty] in the config)"
-    ))
+impl ScenarioArgs {
+    /// The flags as the operations' options.
+    pub fn options(&self) -> ScenarioOptions {
+        ScenarioOptions {
+            config: self.config.clone(),
+            urdf: self.urdf.clone(),
+            tip: self.tip.clone(),
+            start: self.start,
+            alpha1: self.alpha1,
+            controller: self.controller,
+            horizon: self.horizon,
+            dt: self.dt,
+            uncertainty: self.uncertainty.clone(),
+            aggregate: self.aggregate,
+        }
+    }
 }
 
-impl ScenarioArgs {
-    /// The configuration: the --config file (or the paper's defaults) with the flags over it.
-    pub fn load_config(&self) -> Result<Config> {
-        match self.load_setup()? {
-            Setup::Paper(c) => Ok(*c),
-            Setup::Urdf(_) => Err(Error::config(
-                "this command does not take a URDF robot yet (evaluate, simulate, tune, bench and robot do)",
-            )),
+impl BackendArgs {
+    /// The flags as the operations' options.
+    pub fn options(&self) -> BackendOptions {
+        BackendOptions {
+            backend: self.backend,
+            threads: self.threads,
+            precision: self.precision,
+            adapter: self.adapter.clone(),
+            workgroup_size: self.workgroup_size,
+            loops_per_invocation: self.loops_per_invocation,
         }
-    }
-
-    /// The paper's arm or a URDF robot (--urdf, or robot.urdf in the config), the flags
-    /// applied.
-    pub fn load_setup(&self) -> Result<Setup> {
-        load_setup(
-            self.config.as_deref(),
-            self.urdf.as_deref(),
-            self.tip.as_deref(),
-            |c| self.over(c),
-        )
-    }
-
-    /// The flags over the configuration `c` (the `config` path aside): what `load_config`
-    /// applies to the file, for a configuration from elsewhere (the Python binding's dict).
-    pub fn over(&self, mut c: Config) -> Result<Config> {
-        if let Some(v) = self.start {
-            c.scenario.start = v;
-        }
-        if let Some(v) = self.alpha1 {
-            c.controller.alpha1 = v;
-        }
-        if let Some(k) = self.controller {
-            c.controller.kind = k;
-        }
-        if let Some(v) = self.horizon {
-            c.scenario.horizon = v;
-        }
-        if let Some(v) = self.dt {
-            c.scenario.dt = v;
-        }
-        if let Some(path) = &self.uncertainty {
-            c.uncertainty = Some(Uncertainty::load(path)?);
-        }
-        if let Some(a) = self.aggregate {
-            match &mut c.uncertainty {
-                Some(u) => u.aggregate = a,
-                None => return Err(needs_uncertainty("--aggregate")),
-            }
-        }
-        c.resolve_controller_box()?;
-        Ok(c)
     }
 }
 
 impl PsoArgs {
-    /// The flags over the config's PSO settings; refuses malformed --alpha1-bounds.
-    pub fn apply(&self, p: &mut PsoSettings) -> Result<()> {
-        if self.alpha1_bounds.len() != 2 {
-            return Err(Error::config("--alpha1-bounds takes two values LO,HI"));
-        }
-        if let Some(v) = self.particles {
-            p.particles = v;
-        }
-        if let Some(v) = self.iterations {
-            p.iterations = v;
-        }
-        if let Some(v) = &self.lower {
-            p.lower = v.clone();
-        }
-        if let Some(v) = &self.upper {
-            p.upper = v.clone();
-        }
-        if let Some(v) = self.vmax {
-            p.vmax = v;
-        }
-        if let Some(v) = self.topology {
-            p.topology = v;
-        }
-        if let Some(v) = self.neighbors {
-            p.neighbors = v;
-        }
-        if let Some(v) = self.inertia_end {
-            p.inertia_end = Some(v);
-        }
-        if let Some(v) = self.boundary {
-            p.boundary = v;
-        }
-        if let Some(v) = self.stall_iterations {
-            p.stall_iterations = Some(v);
-        }
-        if let Some(v) = self.stall_tolerance {
-            p.stall_tolerance = v;
-        }
-        if self.verify_best {
-            p.verify_best = true;
-        }
-        // alpha1 as a fourth dimension, unless the bounds already have four values.
-        if self.tune_alpha1 && p.lower.len() == 3 && p.upper.len() == 3 {
-            p.lower.push(self.alpha1_bounds[0]);
-            p.upper.push(self.alpha1_bounds[1]);
-        }
-        Ok(())
-    }
-
-    /// 4 with --tune-alpha1, else 3: the dimension the bounds must have.
-    pub fn dim(&self) -> usize {
-        if self.tune_alpha1 {
-            4
-        } else {
-            3
+    /// The flags as the operations' options.
+    pub fn options(&self) -> PsoOptions {
+        PsoOptions {
+            particles: self.particles,
+            iterations: self.iterations,
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            vmax: self.vmax,
+            seed: self.seed,
+            topology: self.topology,
+            neighbors: self.neighbors,
+            inertia_end: self.inertia_end,
+            boundary: self.boundary,
+            stall_iterations: self.stall_iterations,
+            stall_tolerance: self.stall_tolerance,
+            verify_best: self.verify_best,
+            tune_alpha1: self.tune_alpha1,
+            alpha1_bounds: self.alpha1_bounds.clone(),
         }
     }
-
-    /// The dimension the bounds must have for the controller `kind`: RISE's [`PsoArgs::dim`],
-    /// another kind's gain count (`--tune-alpha1` is RISE's alone).
-    pub fn dim_for(&self, kind: Kind) -> Result<usize> {
-        match kind {
-            Kind::Rise => Ok(self.dim()),
-            _ if self.tune_alpha1 => Err(Error::config(format!(
-                "--tune-alpha1 tunes RISE's alpha1; {kind} has no alpha1 (its gains: {})",
-                kind.gain_names().join(", ")
-            ))),
-            _ => Ok(kind.dim()),
-        }
-    }
-}
-
-/// Largest study accepted.
-pub const MAX_RUNS: usize = 10_000_000;
-
-/// Runs seeds S..S+R-1: R in 1..=MAX_RUNS and S + R - 1 within a u64.
-pub fn check_runs(runs: usize, seed: u64) -> Result<()> {
-    if runs == 0 || runs > MAX_RUNS {
-        return Err(Error::config(format!(
-            "--runs must be in 1..={MAX_RUNS}, got {runs}"
-        )));
-    }
-    if seed.checked_add(runs as u64 - 1).is_none() {
-        return Err(Error::config("seed + runs - 1 overflows a u64"));
-    }
-    Ok(())
 }

@@ -3,7 +3,6 @@
 use clap::Args;
 
 use super::args::{BackendArgs, Format, ScenarioArgs};
-use super::{chain_evaluator, make_evaluator};
 use crate::bench::{
     bench_gains, bench_gains_of, check, real_arm_variants, time_batches, time_variant,
 };
@@ -14,6 +13,7 @@ use crate::eval::Evaluator;
 use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::scenario::{Start, MAX_STEPS};
+use crate::ops::{chain_evaluator, make_evaluator};
 use crate::report::bench::{BenchReport, RealArmTiming};
 use crate::report::{self, json_line, print_stdout};
 use crate::sim::chain::ChainLoop;
@@ -58,7 +58,7 @@ const MAX_BENCH_PARTICLES: usize = 100_000_000;
 pub fn exec(a: BenchArgs) -> Result<()> {
     // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
     // particle-step is work on every backend and peer.
-    let setup = a.scenario.load_setup()?;
+    let setup = a.scenario.options().load_setup()?;
     check_sizes(&a)?;
     let mut cfg = match setup {
         Setup::Paper(c) => *c,
@@ -74,7 +74,7 @@ pub fn exec(a: BenchArgs) -> Result<()> {
     let ensemble = cfg.ensemble()?;
     let plants = ensemble.plants();
     let gains = bench_gains(a.particles, a.seed);
-    let mut ev = make_evaluator(&a.backend, ensemble.clone())?;
+    let mut ev = make_evaluator(&a.backend.options(), ensemble.clone())?;
     let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
     let check = if a.check {
         Some(check(ensemble, a.backend.threads, &gains, &mrse)?)
@@ -145,7 +145,7 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
         Kind::Rise => bench_gains(a.particles, a.seed),
         k => bench_gains_of(k, a.particles, a.seed),
     };
-    let mut ev = chain_evaluator(&a.backend, cl)?;
+    let mut ev = chain_evaluator(&a.backend.options(), cl)?;
     let (best, mrse) = time_batches(&mut ev, &gains, a.repeat)?;
     let rep = BenchReport {
         backend: ev.backend(),
@@ -175,7 +175,7 @@ fn time_real_arm(a: &BenchArgs, cfg: &Config, gains: &[Gains]) -> Result<Vec<Rea
     let variants = real_arm_variants(cfg);
     let mut evs = Vec::new();
     for (_, c, _) in &variants {
-        evs.push(make_evaluator(&a.backend, c.ensemble()?)?);
+        evs.push(make_evaluator(&a.backend.options(), c.ensemble()?)?);
     }
     // Each kind its own gain sets (RISE's are `gains`).
     let kind_gains: Vec<Vec<Gains>> = variants

@@ -4,13 +4,14 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::args::{needs_uncertainty, BackendArgs, ScenarioArgs};
-use super::{chain_evaluator, make_evaluator};
+use super::args::{BackendArgs, ScenarioArgs};
 use crate::config::urdf::{Setup, UrdfConfig};
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
 use crate::files::read_gains_file_of;
 use crate::model::controller::{GainValues, Gains, Kind};
+use crate::ops::options::needs_uncertainty;
+use crate::ops::{chain_evaluator, make_evaluator};
 use crate::report::{self, print_stdout};
 
 /// The flags of `rise-pso evaluate`.
@@ -55,7 +56,7 @@ fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
     if a.per_plant {
         return Err(needs_uncertainty("--per-plant"));
     }
-    let mut ev = chain_evaluator(&a.backend, u.closed_loop.clone())?;
+    let mut ev = chain_evaluator(&a.backend.options(), u.closed_loop.clone())?;
     let cost = u.closed_loop.cost;
     let what = if cost.is_mrse() { "mrse" } else { "cost" };
     let out = if a.metrics {
@@ -73,7 +74,7 @@ fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
 /// Prints `ks,beta1,alpha2,mrse` (eq. 10) for every gain set given, one CSV row each (per
 /// plant with `--per-plant`).
 pub fn exec(a: EvaluateArgs) -> Result<()> {
-    let cfg = match a.scenario.load_setup()? {
+    let cfg = match a.scenario.options().load_setup()? {
         Setup::Paper(c) => *c,
         Setup::Urdf(u) => return exec_urdf(&a, &u),
     };
@@ -85,7 +86,7 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
     }
     let m = ensemble.plants();
     let aggregate = ensemble.aggregate;
-    let mut ev = make_evaluator(&a.backend, ensemble)?;
+    let mut ev = make_evaluator(&a.backend.options(), ensemble)?;
     let alpha1 = cfg.controller.alpha1;
     let kind = cfg.controller.kind;
     // The column of the fitness: the MRSE, or the weighted cost of `[cost]`.

@@ -2,15 +2,9 @@
 //! result to [`crate::report`]. One module per subcommand, each with its flags and its `exec`;
 //! the flag groups they share are in [`args`].
 
-use std::cell::RefCell;
-use std::sync::Arc;
-
 use clap::{Parser, Subcommand};
 
 use crate::error::Result;
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
-use crate::eval::{Ensemble, Evaluator};
 
 pub mod args;
 pub mod bench;
@@ -26,7 +20,7 @@ pub mod simulate;
 pub mod study;
 pub mod tune;
 
-pub use args::{Backend, BackendArgs};
+pub use args::BackendArgs;
 
 /// The parsed command line: the global flags and one subcommand.
 #[derive(Parser, Debug)]
@@ -41,22 +35,6 @@ pub struct Cli {
     quiet: bool,
     #[command(subcommand)]
     command: Command,
-}
-
-/// A progress bar on stderr, or a hidden one with --quiet or when stderr is not a terminal.
-fn progress(quiet: bool, len: u64, what: &str) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if quiet || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{msg} [{bar:40}] {pos}/{len} {elapsed_precise} (eta {eta})",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_message(what.to_string());
-    bar
 }
 
 #[derive(Subcommand, Debug)]
@@ -143,126 +121,5 @@ fn run(cli: Cli) -> Result<()> {
         Command::Robust(a) => robust::exec(a, q),
         Command::Compare(a) => compare::exec(a, q),
         Command::Robot(a) => robot::exec(a),
-    }
-}
-
-/// One evaluator of the backend `b` asks for (see [`Backends::make`]).
-pub fn make_evaluator(b: &BackendArgs, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
-    Backends::new(b).make(cl)
-}
-
-/// The evaluator of a URDF robot: the f64 CPU reference. `--backend gpu` and `--precision
-/// f32` are refused (no silent fallback); `auto` is the CPU, the one backend this model has.
-pub fn chain_evaluator(
-    b: &BackendArgs,
-    cl: crate::sim::chain::ChainLoop,
-) -> Result<crate::eval::chain::ChainEvaluator> {
-    if b.backend == Backend::Gpu {
-        return Err(crate::Error::config(
-            "--backend gpu: a URDF robot runs on the CPU reference only, for now (use --backend cpu)",
-        ));
-    }
-    if b.precision == Some(Precision::F32) {
-        return Err(crate::Error::config(
-            "--precision f32: a URDF robot runs in f64 only, for now",
-        ));
-    }
-    crate::eval::chain::ChainEvaluator::new(cl, b.threads)
-}
-
-/// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's
-/// points): on the GPU all on one context, so the device is opened and the shader compiled
-/// once; `--backend auto` decides once and says so once.
-pub struct Backends<'a> {
-    args: &'a BackendArgs,
-    gpu: RefCell<Option<Arc<GpuContext>>>,
-    /// What `auto` chose, after the first evaluator.
-    chosen: RefCell<Option<Backend>>,
-}
-
-impl<'a> Backends<'a> {
-    /// No evaluator made yet: the GPU context is opened, and `auto` decided, by the first
-    /// [`Backends::make`].
-    pub fn new(args: &'a BackendArgs) -> Backends<'a> {
-        Backends {
-            args,
-            gpu: RefCell::new(None),
-            chosen: RefCell::new(None),
-        }
-    }
-
-    fn gpu(&self, cl: Ensemble) -> Result<GpuEvaluator> {
-        let b = self.args;
-        let shared = self.gpu.borrow().clone();
-        let ctx = match shared {
-            Some(ctx) => ctx,
-            None => {
-                let ctx = Arc::new(GpuContext::new(
-                    b.adapter.as_deref(),
-                    b.gpu_precision() == Precision::F64,
-                )?);
-                *self.gpu.borrow_mut() = Some(ctx.clone());
-                ctx
-            }
-        };
-        GpuEvaluator::on(
-            ctx,
-            cl,
-            GpuOptions {
-                precision: b.gpu_precision(),
-                adapter: b.adapter.clone(),
-                workgroup_size: b.workgroup_size,
-                loops_per_invocation: b.loops_per_invocation,
-                ..GpuOptions::default()
-            },
-        )
-    }
-
-    /// Builds the evaluator the `--backend` asks for, saying on stderr which one `auto` chose.
-    ///
-    /// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
-    /// adapter (lavapipe, llvmpipe) is no faster than the CPU backend, so `auto` then uses
-    /// `cpu`, in f64 unless `--precision f32` is given.
-    pub fn make(&self, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
-        let b = self.args;
-        let chosen = *self.chosen.borrow();
-        match chosen.unwrap_or(b.backend) {
-            Backend::Cpu => Ok(Box::new(CpuEvaluator::with_precision(
-                cl,
-                b.threads,
-                b.cpu_precision(),
-            )?)),
-            Backend::Gpu => Ok(Box::new(self.gpu(cl)?)),
-            Backend::Auto => {
-                let found = list_adapters();
-                let real = found.iter().any(|a| a.device_type != "Cpu")
-                    && (b.gpu_precision() == Precision::F32
-                        || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
-                if real || b.adapter.is_some() {
-                    match self.gpu(cl.clone()) {
-                        Ok(e) => {
-                            eprintln!("rise-pso: backend auto -> {}", e.describe());
-                            *self.chosen.borrow_mut() = Some(Backend::Gpu);
-                            return Ok(Box::new(e));
-                        }
-                        Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
-                    }
-                }
-                let e = CpuEvaluator::with_precision(cl, b.threads, b.cpu_precision())?;
-                let why = if found.is_empty() {
-                    "no GPU adapter found".to_string()
-                } else if real {
-                    "the GPU failed".to_string()
-                } else {
-                    format!(
-                        "only software adapters found ({}); --backend gpu uses them",
-                        found[0].name
-                    )
-                };
-                eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
-                *self.chosen.borrow_mut() = Some(Backend::Cpu);
-                Ok(Box::new(e))
-            }
-        }
     }
 }

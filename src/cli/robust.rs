@@ -4,14 +4,15 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::args::{check_runs, BackendArgs, Format, PsoArgs, ScenarioArgs};
-use super::{progress, Backends};
+use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::files::prepare_dir;
 use crate::model::controller::Gains;
 use crate::model::uncertainty::Uncertainty;
+use crate::ops::options::check_runs;
+use crate::ops::{progress, Backends};
 use crate::report::robust::RobustReport;
 use crate::report::{self, json_line, print_stdout};
 
@@ -40,14 +41,13 @@ pub struct RobustArgs {
 /// Tunes `--runs` seeds on the nominal arm and on the training set, evaluates both (and the
 /// paper's gains) on the `--test` plants ([`crate::robust::compare`]) and reports them.
 pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
-    let mut cfg = a.scenario.load_config()?;
+    let mut cfg = a.scenario.options().load_config()?;
     if cfg.uncertainty.is_none() {
         return Err(Error::config(
             "robust needs a training set: --uncertainty FILE or [uncertainty] in the config",
         ));
     }
-    a.pso.apply(&mut cfg.pso)?;
-    cfg.pso.validate(a.pso.dim_for(cfg.controller.kind)?)?;
+    a.pso.options().apply_checked(&mut cfg)?;
     check_runs(a.runs, a.pso.seed)?;
     let test_set = Uncertainty::load(&a.test)?;
     let train = cfg.ensemble()?;
@@ -60,7 +60,8 @@ pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let (train_plants, test_plants) = (train.plants(), test.plants());
     let aggregate = train.aggregate.to_string();
-    let backends = Backends::new(&a.backend);
+    let backend = a.backend.options();
+    let backends = Backends::new(&backend);
     let mut ev_nominal = backends.make(nominal)?;
     let mut ev_train = backends.make(train)?;
     let mut ev_test = backends.make(test)?;

@@ -4,17 +4,18 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::args::{needs_uncertainty, ScenarioArgs};
+use super::args::ScenarioArgs;
 use crate::config::urdf::Setup;
-use crate::config::Config;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::controller::GainValues;
+use crate::ops::options::needs_uncertainty;
+use crate::ops::simulate::closed_loop;
 use crate::report::evaluate::metrics_line;
 use crate::report::simulate::{chain_trajectory_csv, trajectory_csv};
 use crate::report::{num, print_stdout};
 use crate::sim::chain::ChainLoop;
-use crate::sim::{simulate_recorded, ClosedLoop};
+use crate::sim::simulate_recorded;
 
 /// The flags of `rise-pso simulate`.
 #[derive(Args, Debug)]
@@ -30,28 +31,6 @@ pub struct SimulateArgs {
     /// Simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
     #[arg(long, value_name = "K", allow_negative_numbers = true)]
     plant: Option<usize>,
-}
-
-/// The closed loop `simulate` records: the nominal arm of `cfg`, or plant `plant` (0-based) of
-/// its uncertainty set (`--plant K`).
-pub fn closed_loop(cfg: &Config, plant: Option<usize>) -> Result<ClosedLoop> {
-    Ok(match plant {
-        None => cfg.closed_loop()?,
-        Some(k) => {
-            if cfg.uncertainty.is_none() {
-                return Err(needs_uncertainty("--plant"));
-            }
-            let mut e = cfg.ensemble()?;
-            let m = e.plants();
-            if k >= m {
-                return Err(Error::config(format!(
-                    "--plant {k}: the uncertainty set has plants 0..{}",
-                    m - 1
-                )));
-            }
-            e.loops.swap_remove(k)
-        }
-    })
 }
 
 /// `simulate` of a URDF robot: columns t, q1..qN, qd1..qdN, e1_1..e1_N, tau1..tauN.
@@ -74,7 +53,7 @@ fn exec_urdf(a: &SimulateArgs, cl: &ChainLoop) -> Result<()> {
 /// Simulates one gain set ([`crate::sim::simulate_recorded`]) and prints or writes its
 /// trajectory as CSV.
 pub fn exec(a: SimulateArgs) -> Result<()> {
-    let cfg = match a.scenario.load_setup()? {
+    let cfg = match a.scenario.options().load_setup()? {
         Setup::Paper(c) => *c,
         Setup::Urdf(u) => return exec_urdf(&a, &u.closed_loop),
     };

@@ -154,6 +154,47 @@ pub fn load_setup(
         .map_err(named)
 }
 
+/// Whether the TOML file `config` names a URDF robot (`[robot] urdf`); false when it cannot
+/// be read or parsed (the caller's own loading then says why).
+pub fn names_a_urdf(config: &Path) -> bool {
+    std::fs::read_to_string(config)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+        .is_some_and(|mut t| section(&mut t, "robot").is_some_and(|r| r.contains_key("urdf")))
+}
+
+/// The setup of a configuration given as JSON (the Python binding's dict: the TOML's sections
+/// and keys), with `urdf` and `tip` over it, as [`load_setup`] does for a file; a relative
+/// robot.urdf is taken from the current directory.
+pub fn setup_from_json(
+    json: &str,
+    urdf: Option<&Path>,
+    tip: Option<&str>,
+    over: impl FnOnce(Config) -> Result<Config>,
+) -> Result<Setup> {
+    let bad = |m: String| Error::config(format!("config dict: {m}"));
+    let value: toml::Value = serde_json::from_str(json).map_err(|e| bad(e.to_string()))?;
+    let toml::Value::Table(mut table) = value else {
+        return Err(bad("not a dict of sections".to_string()));
+    };
+    let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
+    if urdf.is_none() && !in_file {
+        if tip.is_some() {
+            return Err(Error::config(
+                "tip needs a URDF robot (urdf= or robot.urdf)",
+            ));
+        }
+        let c = Config::parse_json(json).map_err(bad)?;
+        return Ok(Setup::Paper(Box::new(over(c)?)));
+    }
+    load_urdf(table, Path::new(""), urdf, tip, over)
+        .map(|c| Setup::Urdf(Box::new(c)))
+        .map_err(|e| match e {
+            Error::Config(m) => bad(m),
+            e => e,
+        })
+}
+
 fn load_urdf(
     mut table: toml::Table,
     dir: &Path,

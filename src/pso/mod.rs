@@ -13,6 +13,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::choice::Choice;
 use crate::error::{Error, Result};
 use crate::model::controller::{RISE_LOWER, RISE_UPPER};
 
@@ -63,20 +64,28 @@ pub struct PsoSettings {
 }
 
 /// Whose best a particle follows (the social term of eq. 13).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Topology {
-    // `help = None`: --help lists these values bare (tests/identical_outputs.sh compares it).
     /// The swarm's best (the paper's).
-    #[value(help = None::<&str>)]
     Gbest,
     /// The best of its `neighbors` on each side on a ring (lbest).
-    #[value(help = None::<&str>)]
     Ring,
 }
 
+// No help: --help lists these values bare.
+impl Choice for Topology {
+    const ALL: &'static [Self] = &[Topology::Gbest, Topology::Ring];
+    fn name(self) -> &'static str {
+        match self {
+            Topology::Gbest => "gbest",
+            Topology::Ring => "ring",
+        }
+    }
+}
+
 /// What a coordinate that leaves the search box does.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Boundary {
     /// Clamp to the bound (the paper's).
@@ -85,6 +94,24 @@ pub enum Boundary {
     Reflect,
     /// Redraw the coordinate uniformly in the box.
     Random,
+}
+
+impl Choice for Boundary {
+    const ALL: &'static [Self] = &[Boundary::Clamp, Boundary::Reflect, Boundary::Random];
+    fn name(self) -> &'static str {
+        match self {
+            Boundary::Clamp => "clamp",
+            Boundary::Reflect => "reflect",
+            Boundary::Random => "random",
+        }
+    }
+    fn help(self) -> Option<&'static str> {
+        Some(match self {
+            Boundary::Clamp => "Clamp to the bound (the paper's)",
+            Boundary::Reflect => "Mirror back into the box and reverse the velocity",
+            Boundary::Random => "Redraw the coordinate uniformly in the box",
+        })
+    }
 }
 
 /// χ of eq. (11) for φ1 = φ2 = 2.05, as the paper rounds it.

@@ -7,6 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::figures::{self, HistorySeries};
+use super::robot::RobotSummary;
 use super::{json_line, num};
 use crate::config::Config;
 use crate::error::Result;
@@ -37,6 +38,9 @@ pub struct StudyRecord<'a> {
     pub shard: Option<String>,
     /// Every setting, after the flags.
     pub settings: &'a Config,
+    /// A URDF robot as read (absent for the paper's arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<&'a RobotSummary>,
 }
 
 /// One grid point of `study --sweep --format json`.

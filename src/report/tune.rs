@@ -145,13 +145,13 @@ pub use super::robot::RobotSummary;
 
 /// `tune --format json` of a URDF robot.
 #[derive(Serialize)]
-pub struct UrdfTuneReport<'a> {
+pub struct UrdfTuneReport {
     /// Seed of the PSO's random stream.
     pub seed: u64,
     /// `cpu`.
-    pub backend: &'a str,
+    pub backend: &'static str,
     /// `f64`.
-    pub precision: &'a str,
+    pub precision: &'static str,
     /// The CPU.
     pub device: String,
     /// The robot as read.
@@ -171,7 +171,7 @@ pub struct UrdfTuneReport<'a> {
     /// Why the run stopped.
     pub stop: StopReason,
     /// Best cost after each iteration.
-    pub history: &'a [f64],
+    pub history: Vec<f64>,
     /// Why the runs diverged, when the first iteration's all did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub warning: Option<String>,
@@ -179,7 +179,7 @@ pub struct UrdfTuneReport<'a> {
     pub version: &'static str,
 }
 
-impl UrdfTuneReport<'_> {
+impl UrdfTuneReport {
     /// As text.
     pub fn text(&self, describe: &str) -> String {
         let named: Vec<String> = self

@@ -3,19 +3,33 @@
 
 use serde::Serialize;
 
+use crate::choice::Choice;
 use crate::error::{Error, Result};
 use crate::model::uncertainty::Aggregate;
 use crate::sim::ClosedLoop;
 
 /// Floating-point width of a backend: the shader's `real`, or the CPU's numbers (f64 for the
 /// reference, f32 for the twin of the shader in `crate::sim_f32`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     /// 32-bit: every GPU has it; on the CPU, the shader's deviation form on 16 (or 8) lanes.
     F32,
     /// 64-bit: needs SHADER_F64 on the adapter; on the CPU, the reference.
     F64,
+}
+
+impl Choice for Precision {
+    const ALL: &'static [Self] = &[Precision::F32, Precision::F64];
+    fn name(self) -> &'static str {
+        Precision::name(self)
+    }
+    fn help(self) -> Option<&'static str> {
+        Some(match self {
+            Precision::F32 => "32-bit: every GPU has it; on the CPU, the shader's deviation form on 16 (or 8) lanes",
+            Precision::F64 => "64-bit: needs SHADER_F64 on the adapter; on the CPU, the reference",
+        })
+    }
 }
 
 impl Precision {

@@ -1,0 +1,395 @@
+//! `Evaluator`: gain sets evaluated, their metrics, one run recorded, on the paper's arm or a
+//! robot from its URDF file.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use rise_pso::config::urdf::{Setup, UrdfConfig};
+use rise_pso::config::Config;
+use rise_pso::error::Error;
+use rise_pso::model::controller::{Gains, Kind};
+use rise_pso::model::cost::Metrics;
+use rise_pso::ops::options::needs_uncertainty;
+use rise_pso::report::robot::RobotSummary;
+use rise_pso::report::to_json;
+use rise_pso::sim::chain::ChainSample;
+use rise_pso::sim::{simulate_recorded, ClosedLoop};
+
+use crate::settings::{self, Settings};
+use crate::{json_loads, to_py};
+
+/// Gain sets from an array-like of shape (P, 3) or (P, 4) (α1 in the 4th column), or of shape
+/// (3,) / (4,) with `row`: real numbers of any dtype and memory order, every one finite.
+fn gains_from(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    row: bool,
+    controller: Kind,
+) -> PyResult<Vec<Gains>> {
+    let bad = |m: String| to_py(Error::input(m));
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| bad(format!("gains are not an array of numbers: {e}")))?;
+    let dtype = arr.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        return Err(bad(format!(
+            "gains must be real numbers, got an array of dtype {}",
+            dtype.str()?
+        )));
+    }
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let shown = arr.getattr("shape")?.str()?.to_string();
+    let n = controller.dim();
+    let want = match (row, controller) {
+        (true, Kind::Rise) => "(3,) or (4,)".to_string(),
+        (false, Kind::Rise) => "(P, 3) or (P, 4)".to_string(),
+        (true, _) => format!("({n},)"),
+        (false, _) => format!("(P, {n})"),
+    };
+    let names = match controller {
+        Kind::Rise => "ks, beta1, alpha2[, alpha1]".to_string(),
+        k => k.gain_names().join(", "),
+    };
+    let (p, d) = match (row, shape.as_slice()) {
+        (false, &[p, d]) => (p, d),
+        (true, &[d]) => (1, d),
+        _ => {
+            return Err(bad(format!(
+                "gains must have shape {want} ({names}), got {shown}"
+            )))
+        }
+    };
+    if !(d == n || (controller == Kind::Rise && d == 4)) {
+        return Err(bad(format!(
+            "gains must have shape {want} ({names}), got {shown}"
+        )));
+    }
+    if p == 0 {
+        return Err(bad("no gain sets: the array has no rows".to_string()));
+    }
+    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    let arr = arr.call_method1("reshape", ((p, d),))?;
+    let view: PyReadonlyArray2<f64> = arr.extract()?;
+    let flat = view.as_slice()?;
+    flat.chunks_exact(d)
+        .enumerate()
+        .map(|(i, g)| {
+            controller.gains(g).map_err(|m| {
+                if row {
+                    bad(m)
+                } else {
+                    bad(format!("gains row {i}: {m}"))
+                }
+            })
+        })
+        .collect()
+}
+
+/// Evaluates gain sets of the RISE controller on the configured arm: the MRSE (eq. 10) of each,
+/// or its aggregate over an uncertainty set's plants, on the CPU (f64) or the GPU (wgpu).
+///
+/// Args:
+///     config: a TOML file's path, or a dict with the TOML's sections and keys (unknown keys
+///         are refused); None: the paper's settings.
+///     urdf, tip: a robot from its URDF file instead of the paper's arm, its chain ending at
+///         the link `tip` (the CLI's --urdf and --tip; or robot.urdf / robot.tip in config).
+///         A URDF robot runs on the CPU reference in f64.
+///     start, alpha1, horizon, dt, uncertainty, aggregate: override the config as the CLI's
+///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
+///     backend: "auto" (a real GPU if one is found, else cpu), "cpu" or "gpu".
+///     precision: "f32" or "f64"; None: f32 on a GPU, f64 (the reference) on the CPU. On the
+///         CPU, "f32" runs the shader's arithmetic natively on 16 (AVX-512) or 8 (AVX2) lanes.
+///     adapter: the GPU adapter whose name contains this (see devices()).
+///     threads: CPU threads (default: every hardware thread).
+#[pyclass(module = "rise_pso", name = "Evaluator", frozen)]
+pub(crate) struct PyEvaluator {
+    inner: Mutex<Box<dyn rise_pso::eval::Evaluator>>,
+    setup: Held,
+    describe: String,
+    backend: &'static str,
+    device: String,
+    precision: &'static str,
+    plants: usize,
+}
+
+/// What an Evaluator evaluates: the paper's arm, or a robot from its URDF.
+enum Held {
+    Paper(Box<Config>),
+    Urdf(Box<UrdfConfig>),
+}
+
+impl Held {
+    /// The controller whose gains the rows are.
+    fn kind(&self) -> Kind {
+        match self {
+            Held::Paper(c) => c.controller.kind,
+            Held::Urdf(u) => u.base.controller.kind,
+        }
+    }
+}
+
+impl PyEvaluator {
+    fn run<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut dyn rise_pso::eval::Evaluator) -> rise_pso::Result<T> + Send,
+    ) -> PyResult<T> {
+        py.detach(|| {
+            let mut ev = self
+                .inner
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            f(ev.as_mut())
+        })
+        .map_err(to_py)
+    }
+}
+
+#[pymethods]
+impl PyEvaluator {
+    #[new]
+    #[pyo3(signature = (config=None, *, urdf=None, tip=None, start=None, alpha1=None, controller=None,
+        horizon=None, dt=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
+        adapter=None, threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        urdf: Option<PathBuf>,
+        tip: Option<String>,
+        start: Option<String>,
+        alpha1: Option<f64>,
+        controller: Option<String>,
+        horizon: Option<f64>,
+        dt: Option<f64>,
+        uncertainty: Option<PathBuf>,
+        aggregate: Option<String>,
+        backend: &str,
+        precision: Option<&str>,
+        adapter: Option<String>,
+        threads: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let s = Settings {
+            config,
+            urdf,
+            tip,
+            start,
+            alpha1,
+            controller,
+            horizon,
+            dt,
+            uncertainty,
+            aggregate,
+            backend,
+            precision,
+            adapter,
+            threads,
+        };
+        let (setup, _, backend) = s.resolve(py)?;
+        let (ev, setup) = py
+            .detach(|| -> rise_pso::Result<_> {
+                Ok(match setup {
+                    Setup::Paper(cfg) => {
+                        let ev = rise_pso::ops::make_evaluator(&backend, cfg.ensemble()?)?;
+                        (ev, Held::Paper(cfg))
+                    }
+                    Setup::Urdf(u) => {
+                        let ev = rise_pso::ops::chain_evaluator(&backend, u.closed_loop.clone())?;
+                        (
+                            Box::new(ev) as Box<dyn rise_pso::eval::Evaluator>,
+                            Held::Urdf(u),
+                        )
+                    }
+                })
+            })
+            .map_err(to_py)?;
+        Ok(PyEvaluator {
+            describe: ev.describe(),
+            backend: ev.backend(),
+            device: ev.device(),
+            precision: ev.precision(),
+            plants: ev.plants(),
+            inner: Mutex::new(ev),
+            setup,
+        })
+    }
+
+    /// The fitness of every gain set: an array of shape (P,), +inf where a run diverged.
+    ///
+    /// gains: shape (P, 3) of (ks, beta1, alpha2), or (P, 4) with alpha1 as the 4th column;
+    /// any real dtype, C or Fortran order.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let g = gains_from(py, gains, false, self.setup.kind())?;
+        let costs = self.run(py, |ev| ev.evaluate(&g))?;
+        Ok(PyArray1::from_vec(py, costs))
+    }
+
+    /// The MRSE of every gain set on every plant: an array of shape (P, M), +inf where a run
+    /// diverged (M = 1 without an uncertainty set).
+    fn evaluate_each<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let g = gains_from(py, gains, false, self.setup.kind())?;
+        let p = g.len();
+        let each = self.run(py, |ev| ev.evaluate_each(&g))?;
+        let m = self.plants;
+        Ok(PyArray1::from_vec(py, each).reshape([p, m])?.into_any())
+    }
+
+    /// The metrics of every gain set on every plant, computed where the fitness is (on the
+    /// device for the GPU): a dict of arrays of shape (P, M), `mrse`, `rms_tau`, `peak_tau`,
+    /// `tv_tau`, `max_e` (+inf where a run diverged).
+    fn metrics<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let g = gains_from(py, gains, false, self.setup.kind())?;
+        let p = g.len();
+        let all = self.run(py, |ev| ev.evaluate_metrics(&g))?;
+        let m = self.plants;
+        let d = PyDict::new(py);
+        for (k, name) in Metrics::NAMES.iter().enumerate() {
+            let v: Vec<f64> = all.iter().map(|x| x.values()[k]).collect();
+            d.set_item(*name, PyArray1::from_vec(py, v).reshape([p, m])?)?;
+        }
+        Ok(d)
+    }
+
+    /// One gain set's closed loop, sample by sample, on the CPU in f64 (as `rise-pso
+    /// simulate`): a dict of arrays `t` (S+1,), `q`, `q_d`, `e1`, `tau` (S+1, N: N = 3 for
+    /// the paper's arm, the URDF robot's joints; `tau` is the torque the arm receives), and
+    /// the floats `mrse`, `rms_tau`, `peak_tau`, `tv_tau`, `max_e`.
+    ///
+    /// gains: (ks, beta1, alpha2) or (ks, beta1, alpha2, alpha1).
+    /// plant: simulate plant K (0-based) of the uncertainty set instead of the nominal arm.
+    #[pyo3(signature = (gains, plant=None))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        gains: &Bound<'py, PyAny>,
+        plant: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let g = gains_from(py, gains, true, self.setup.kind())?[0];
+        let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
+        let d = PyDict::new(py);
+        let metrics = match &self.setup {
+            Held::Paper(cfg) => {
+                let cl: ClosedLoop = py
+                    .detach(|| rise_pso::ops::simulate::closed_loop(cfg, plant))
+                    .map_err(to_py)?;
+                let (samples, metrics) = py.detach(|| simulate_recorded(&cl, &g));
+                let n = samples.len();
+                d.set_item(
+                    "t",
+                    PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
+                )?;
+                let columns: [(&str, Column); 4] = [
+                    ("q", |s| s.q),
+                    ("q_d", |s| s.qd),
+                    ("e1", |s| s.e1),
+                    ("tau", |s| s.tau),
+                ];
+                for (name, get) in columns {
+                    let v: Vec<f64> = samples.iter().flat_map(get).collect();
+                    d.set_item(name, PyArray1::from_vec(py, v).reshape([n, 3])?)?;
+                }
+                metrics
+            }
+            Held::Urdf(u) => {
+                if plant.is_some() {
+                    return Err(to_py(needs_uncertainty("plant")));
+                }
+                let cl = &u.closed_loop;
+                let (samples, metrics) = py.detach(|| cl.simulate_recorded(&g)).map_err(to_py)?;
+                let (n, joints) = (samples.len(), cl.joints());
+                d.set_item(
+                    "t",
+                    PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
+                )?;
+                let columns: [(&str, ChainColumn); 4] = [
+                    ("q", |s| &s.q),
+                    ("q_d", |s| &s.qd),
+                    ("e1", |s| &s.e1),
+                    ("tau", |s| &s.tau),
+                ];
+                for (name, get) in columns {
+                    let v: Vec<f64> = samples
+                        .iter()
+                        .flat_map(|s| get(s).iter().copied())
+                        .collect();
+                    d.set_item(name, PyArray1::from_vec(py, v).reshape([n, joints])?)?;
+                }
+                metrics
+            }
+        };
+        for (name, v) in Metrics::NAMES.iter().zip(metrics.values()) {
+            d.set_item(*name, v)?;
+        }
+        Ok(d)
+    }
+
+    /// "cpu" or "gpu".
+    #[getter]
+    fn backend(&self) -> &'static str {
+        self.backend
+    }
+    /// The device that evaluates: the GPU adapter's name, or the CPU's with its thread count.
+    #[getter]
+    fn device(&self) -> &str {
+        &self.device
+    }
+    /// "f64" or "f32".
+    #[getter]
+    fn precision(&self) -> &'static str {
+        self.precision
+    }
+    /// M, the plants every gain set is evaluated on (1: the nominal arm).
+    #[getter]
+    fn plants(&self) -> usize {
+        self.plants
+    }
+    /// Every setting in force (the TOML's sections and keys), as a dict; for a URDF robot,
+    /// `robot` is the robot as read (name, file, root, tip, gravity, joints).
+    #[getter]
+    fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let d = match &self.setup {
+            Held::Paper(cfg) => json_loads(py, &to_json(cfg).map_err(to_py)?)?,
+            Held::Urdf(u) => {
+                // The sections read as for the paper's arm, and the robot as read in place
+                // of the paper arm's [robot].
+                let d = json_loads(py, &to_json(&u.base).map_err(to_py)?)?;
+                let robot = RobotSummary::of(&u.urdf, &u.closed_loop);
+                d.set_item("robot", json_loads(py, &to_json(&robot).map_err(to_py)?)?)?;
+                d
+            }
+        };
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<rise_pso.Evaluator {}, {} plant{}>",
+            self.describe,
+            self.plants,
+            if self.plants == 1 { "" } else { "s" }
+        )
+    }
+}
+
+/// One 3-vector column of a recorded sample.
+type Column = fn(&rise_pso::sim::Sample) -> [f64; 3];
+/// One N-vector column of a URDF robot's recorded sample.
+type ChainColumn = fn(&ChainSample) -> &Vec<f64>;

@@ -1,0 +1,157 @@
+"""URDF robots from Python: `Evaluator(urdf=..., tip=...)` and `tune(urdf=...)`.
+
+What is compared with what:
+
+- Evaluator.metrics / evaluate of the Panda (tip panda_hand, armature 0.1) and the UR5 against
+  urdf_oracle.closed_loop (the closed loop re-written in numpy around pinocchio.aba), to 1e-9,
+  and bit for bit against `rise-pso evaluate --metrics` of the same configuration.
+- The same robot given three ways (a TOML file with robot.urdf; urdf= and tip= over a dict; a
+  dict with robot.urdf) gives the same bits.
+- Evaluator.simulate against `rise-pso simulate` (every column, bit for bit) and its metrics
+  against Evaluator.metrics.
+- tune(urdf=...) against `rise-pso tune --urdf ... --format json` (the same dict).
+- What a URDF robot cannot do yet from Python (study, compare, the GPU, f32) is a one-line
+  ValueError.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import rise_pso
+import urdf_oracle as uo
+from conftest import cli, cli_csv, cli_json
+from test_urdf_pinocchio import LOOP_TOL, PANDA, UR5, loop_config, metric_rel, mid_range_desired
+
+GAINS = np.array([[20.0, 5.0, 10.0], [30.0, 10.0, 30.0], [1.0, 1.0, 1.0]])
+
+
+def task_of(model, tip):
+    n = model.nv
+    return {
+        "kind": "rise",
+        "horizon": 0.5,
+        "dt": 1e-3,
+        "alpha1": 5.0,
+        "start": "zero",
+        "desired": mid_range_desired(model, 0.3, [0.0, -1.0, 1.0, -1.0, 0.0, 0.0] if n == 6 else None),
+        "disturbance": {"amplitude": [0.5] * n, "frequency": [2.0] * n, "phase": [0.3 * j for j in range(n)]},
+        "torque_limit_key": "urdf",
+        "torque_limit": uo.joint_limits(model)[2].tolist(),
+        "robot_keys": {"tip": tip, "armature": 0.1} if tip else {"armature": 0.1},
+    }
+
+
+ROBOTS = {"panda": (PANDA, "panda_hand"), "ur5": (UR5, None)}
+
+
+@pytest.fixture(scope="module", params=list(ROBOTS))
+def robot(request, tmp_path_factory):
+    urdf, tip = ROBOTS[request.param]
+    model, b, f = uo.load(urdf, tip=tip, armature=0.1)
+    task = task_of(model, tip)
+    cfg = loop_config(tmp_path_factory.mktemp(request.param) / "robot.toml", urdf, task, task["robot_keys"])
+    return {"name": request.param, "urdf": urdf, "tip": tip, "model": (model, b, f), "task": task, "cfg": cfg}
+
+
+def test_metrics_equal_pinocchio_and_cli(robot):
+    ev = rise_pso.Evaluator(robot["cfg"], backend="cpu", threads=1)
+    n = robot["model"][0].nv
+    assert ev.backend == "cpu" and ev.precision == "f64" and ev.plants == 1
+    m = ev.metrics(GAINS)
+    fit = ev.evaluate(GAINS)
+    args = []
+    for g in GAINS:
+        args += ["--gains", ",".join(repr(float(x)) for x in g)]
+    rows = cli_csv("evaluate", "--backend", "cpu", "--metrics", "--config", robot["cfg"], *args)
+    for i, g in enumerate(GAINS):
+        want = uo.closed_loop(*robot["model"], dict(robot["task"], gains=list(g)))
+        for k in uo.METRICS:
+            got = float(m[k][i, 0])
+            e = metric_rel(got, want[k])
+            assert e <= LOOP_TOL, f"{robot['name']} {g}: {k} = {got!r}, oracle {want[k]!r} (rel {e:.2e})"
+            assert got == rows[i][k] or (math.isinf(got) and math.isinf(rows[i][k]))
+        assert fit[i] == m["mrse"][i, 0]
+    # (1, 1, 1) is too weak to track: the check has a case that is far from the others.
+    assert len({float(x) for x in fit}) == 3
+    settings = ev.settings
+    assert [j["name"] for j in settings["robot"]["joints"]] == list(robot["model"][0].names)[1:]
+    assert len(settings["robot"]["joints"]) == n
+
+
+def test_the_same_robot_three_ways(robot):
+    """A file with robot.urdf, urdf= over a dict, and a dict with robot.urdf: the same bits."""
+    import tomllib
+
+    with open(robot["cfg"], "rb") as fh:
+        tables = tomllib.load(fh)
+    by_file = rise_pso.Evaluator(robot["cfg"], backend="cpu").evaluate(GAINS)
+    absolute = dict(tables, robot=dict(tables["robot"], urdf=str(robot["urdf"])))
+    by_dict = rise_pso.Evaluator(absolute, backend="cpu").evaluate(GAINS)
+    no_robot = {k: v for k, v in tables.items() if k != "robot"}
+    keys = {k: v for k, v in tables["robot"].items() if k not in ("urdf", "tip")}
+    by_flag = rise_pso.Evaluator(
+        dict(no_robot, robot=keys), urdf=robot["urdf"], tip=robot["tip"], backend="cpu"
+    ).evaluate(GAINS)
+    assert by_file.tolist() == by_dict.tolist() == by_flag.tolist()
+
+
+def test_simulate_equals_cli(robot, tmp_path):
+    ev = rise_pso.Evaluator(robot["cfg"], backend="cpu")
+    n = robot["model"][0].nv
+    g = GAINS[0]
+    s = ev.simulate(g)
+    steps = round(robot["task"]["horizon"] / robot["task"]["dt"])
+    for k in ("q", "q_d", "e1", "tau"):
+        assert s[k].shape == (steps + 1, n), k
+    assert s["t"].shape == (steps + 1,)
+    m = ev.metrics(g[None, :])
+    for k in uo.METRICS:
+        assert s[k] == m[k][0, 0], k
+    rows = cli_csv("simulate", "--config", robot["cfg"], "--gains", ",".join(repr(float(x)) for x in g))
+    assert len(rows) == steps + 1
+    for name, prefix in (("q", "q"), ("q_d", "qd"), ("e1", "e1_"), ("tau", "tau")):
+        want = np.array([[r[f"{prefix}{j + 1}"] for j in range(n)] for r in rows])
+        assert np.array_equal(s[name], want), name
+    with pytest.raises(ValueError, match="plant needs an uncertainty set"):
+        ev.simulate(g, plant=0)
+
+
+def test_tune_equals_cli(robot):
+    kw = dict(particles=6, iterations=3, seed=11, backend="cpu", threads=1)
+    got = rise_pso.tune(robot["cfg"], **kw)
+    want = cli_json(
+        "tune", "--config", robot["cfg"], "--particles", "6", "--iterations", "3", "--seed", "11",
+        "--backend", "cpu", "--threads", "1",
+    )
+    assert got == want
+    assert got["robot"]["tip"] == (robot["tip"] or got["robot"]["tip"])
+    assert len(got["history"]) == 3 and math.isfinite(got["best_cost"])
+
+
+def test_tune_urdf_keyword(tmp_path):
+    """urdf= and tip= alone, with the robot's defaults (the paper's horizon, its default task)."""
+    got = rise_pso.tune(urdf=PANDA, tip="panda_hand", horizon=0.2, particles=4, iterations=2,
+                        backend="cpu", threads=1)
+    want = cli_json("tune", "--urdf", PANDA, "--tip", "panda_hand", "--horizon", "0.2", "--particles", "4",
+                    "--iterations", "2", "--backend", "cpu", "--threads", "1")
+    assert got == want
+    assert len(got["robot"]["joints"]) == 7
+
+
+@pytest.mark.parametrize("call,message", [
+    (lambda: rise_pso.study(urdf=PANDA, tip="panda_hand", runs=2, sweep={"dt": [1e-3]}), "--sweep is not supported"),
+    (lambda: rise_pso.compare(urdf=PANDA, tip="panda_hand", runs=2), "compare does not take a URDF robot yet"),
+    (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="gpu"), "--backend gpu: a URDF robot"),
+    (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="cpu", precision="f32"), "f64 only"),
+    (lambda: rise_pso.Evaluator(tip="panda_hand"), "needs a URDF robot"),
+    (lambda: rise_pso.Evaluator({"controller": {"kind": "pd"}}, tip="x"), "tip needs a URDF robot"),
+    (lambda: rise_pso.Evaluator(urdf=PANDA, tip="nowhere"), "nowhere"),
+    (lambda: rise_pso.Evaluator(urdf="/nonexistent.urdf"), "nonexistent"),
+    (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand").evaluate([[1.0, 2.0]]), "shape"),
+])
+def test_refusals_are_one_line(call, message):
+    with pytest.raises(ValueError, match=message) as e:
+        call()
+    assert "\n" not in str(e.value)

@@ -1,0 +1,257 @@
+//! `compare`: the controllers (RISE, SMC-sat, SMC, PD) tuned by the same PSO with the same
+//! seeds on the same arm and task, each in its own box, then compared on tracking and
+//! chattering on the nominal arm (and on held-out plants with a test set).
+
+use std::path::PathBuf;
+
+use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
+use super::{progress, Backends};
+use crate::compare::{parse_kinds, summarize, tune_kind, KindEvaluators, KindResult};
+use crate::config::urdf::names_a_urdf;
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::eval::Ensemble;
+use crate::files::prepare_dir;
+use crate::model::controller::Kind;
+use crate::model::uncertainty::Uncertainty;
+use crate::pso::{self, PsoSettings};
+use crate::report::compare::{CompareReport, KindReport};
+use crate::report::{self, json_line};
+
+/// What `compare` takes.
+#[derive(Clone, Debug)]
+pub struct CompareOptions {
+    /// What is simulated (its controller must be None: the kinds are `controllers`).
+    pub scenario: ScenarioOptions,
+    /// Which backend evaluates.
+    pub backend: BackendOptions,
+    /// The PSO's overrides (no lower/upper: each kind has its own box) and the first seed S.
+    pub pso: PsoOptions,
+    /// The controllers to tune and compare, comma-separated, in this order, each once.
+    pub controllers: String,
+    /// Runs per controller; run i uses seed S + i.
+    pub runs: usize,
+    /// Held-out plants (an uncertainty file) on which every run's best gains are evaluated.
+    pub test: Option<PathBuf>,
+    /// The folder of compare.json, compare.csv, compare.txt, the torques and the figures.
+    pub out: Option<PathBuf>,
+}
+
+/// What `compare` found, before it is printed.
+pub struct Compared {
+    /// Each controller's settings, runs and summary, in the order of `--controllers`.
+    pub kinds: Vec<KindResult>,
+    /// Runs per controller.
+    pub runs: usize,
+    /// The first seed.
+    pub seed: u64,
+    /// The plants the PSO's fitness is taken over (1: the nominal arm).
+    pub train_plants: usize,
+    /// The held-out plants, with `--test`.
+    pub test_set: Option<Uncertainty>,
+    /// The evaluator's backend (`cpu`, `gpu`), precision, device and description.
+    pub backend: &'static str,
+    /// See `backend`.
+    pub precision: &'static str,
+    /// See `backend`.
+    pub device: String,
+    /// See `backend`.
+    pub describe: String,
+}
+
+/// The configuration of one kind: the file (or the paper's defaults) with the kind set, the
+/// scenario and PSO flags over it, the kind's box (`[pso]`'s for RISE, `[controller.<kind>]`'s
+/// or the default for the others): what `tune --controller KIND` with the same flags builds.
+fn kind_config(a: &CompareOptions, file: &Config, kind: Kind) -> Result<Config> {
+    let mut c = file.clone();
+    c.controller.kind = kind;
+    if !kind.is_rise() {
+        // [pso] lower/upper are RISE's box; the other kinds have their own.
+        let rise = PsoSettings::default();
+        c.pso.lower = rise.lower;
+        c.pso.upper = rise.upper;
+    }
+    let mut c = a.scenario.over(c)?;
+    // --tune-alpha1 is RISE's fourth gain; the sliding-mode kinds tune their λ anyway.
+    let mut pso = a.pso.clone();
+    pso.tune_alpha1 &= kind.is_rise();
+    let dim = pso.dim_for(kind)?;
+    pso.apply(&mut c.pso)?;
+    c.pso.validate(dim)?;
+    c.ensemble()?;
+    Ok(c)
+}
+
+/// A URDF robot (`urdf`, `tip` or robot.urdf in the config) is refused in one line: compare
+/// runs the paper's arm only, for now.
+fn refuse_urdf(a: &CompareOptions) -> Result<()> {
+    let in_file = a.scenario.config.as_deref().is_some_and(names_a_urdf);
+    if a.scenario.urdf.is_some() || a.scenario.tip.is_some() || in_file {
+        return Err(Error::config(
+            "compare does not take a URDF robot yet (evaluate, simulate, tune, study, merge, bench and robot do)",
+        ));
+    }
+    Ok(())
+}
+
+/// The configuration file `compare` starts from (the paper's defaults without one), the flags
+/// not yet applied ([`run`] applies them kind by kind).
+pub fn file_config(a: &CompareOptions) -> Result<Config> {
+    refuse_urdf(a)?;
+    match &a.scenario.config {
+        Some(path) => Config::load(path),
+        None => Ok(Config::default()),
+    }
+}
+
+/// Runs `compare` on the configuration `file` (the --config file's, or one from elsewhere: the
+/// Python binding's dict), the flags of `a` over it: refuses bad input before any work, tunes every kind (one study of `--runs`
+/// seeds each, one batch per iteration), evaluates the runs' best gains and, with `--out`,
+/// writes the files. `stop` is asked before every iteration. A progress bar unless `quiet`.
+pub fn run(
+    a: &CompareOptions,
+    file: Config,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Compared> {
+    refuse_urdf(a)?;
+    if a.scenario.controller.is_some() {
+        return Err(Error::config(
+            "compare tunes the controllers of --controllers KINDS; --controller is for one kind (tune, study)",
+        ));
+    }
+    if a.pso.lower.is_some() || a.pso.upper.is_some() {
+        return Err(Error::config(
+            "compare tunes each controller in its own box: set [pso] lower/upper (rise) or [controller.<kind>] lower/upper in --config, not --lower/--upper",
+        ));
+    }
+    let kinds = parse_kinds(&a.controllers)?;
+    check_runs(a.runs, a.pso.seed)?;
+    let configs = kinds
+        .iter()
+        .map(|&k| kind_config(a, &file, k))
+        .collect::<Result<Vec<_>>>()?;
+    if a.runs.saturating_mul(configs[0].pso.particles) > pso::MAX_PARTICLES {
+        return Err(Error::config(format!(
+            "--runs x particles must be at most {}",
+            pso::MAX_PARTICLES
+        )));
+    }
+    let test_set = a.test.as_deref().map(Uncertainty::load).transpose()?;
+    let test_ensemble = |c: &Config| -> Result<Option<Ensemble>> {
+        test_set
+            .as_ref()
+            .map(|t| {
+                Config {
+                    uncertainty: Some(t.clone()),
+                    ..c.clone()
+                }
+                .ensemble()
+            })
+            .transpose()
+    };
+    for c in &configs {
+        test_ensemble(c)?;
+    }
+    if let Some(dir) = &a.out {
+        prepare_dir(dir)?;
+    }
+
+    let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
+    let backends = Backends::new(&a.backend);
+    let iterations: usize = configs.iter().map(|c| c.pso.iterations).sum();
+    let bar = progress(quiet, iterations as u64, "compare");
+    let step = || {
+        bar.inc(1);
+        stop()
+    };
+    let mut kinds_out = Vec::with_capacity(kinds.len());
+    let mut about = None;
+    for (&kind, cfg) in kinds.iter().zip(configs) {
+        bar.set_message(format!("compare {kind}"));
+        let mut tune = backends.make(cfg.ensemble()?)?;
+        let mut nominal = match cfg.uncertainty {
+            Some(_) => Some(backends.make(Ensemble::nominal(cfg.closed_loop()?))?),
+            None => None,
+        };
+        let mut test = test_ensemble(&cfg)?.map(|e| backends.make(e)).transpose()?;
+        let runs = tune_kind(
+            &cfg.pso,
+            &seeds,
+            KindEvaluators {
+                tune: tune.as_mut(),
+                nominal: nominal.as_deref_mut().map(|e| e as _),
+                test: test.as_deref_mut().map(|e| e as _),
+            },
+            a.backend.threads,
+            &step,
+        )?;
+        about.get_or_insert_with(|| {
+            (
+                tune.backend(),
+                tune.precision(),
+                tune.device(),
+                tune.describe(),
+                tune.plants(),
+            )
+        });
+        let summary = summarize(&runs)?;
+        kinds_out.push(KindResult {
+            kind,
+            settings: cfg,
+            runs,
+            summary,
+        });
+    }
+    bar.finish_and_clear();
+    let (backend, precision, device, describe, train_plants) =
+        about.ok_or_else(|| Error::config("no controllers to compare"))?;
+    let c = Compared {
+        kinds: kinds_out,
+        runs: a.runs,
+        seed: a.pso.seed,
+        train_plants,
+        test_set,
+        backend,
+        precision,
+        device,
+        describe,
+    };
+    if let Some(dir) = &a.out {
+        let trajectories = c
+            .kinds
+            .iter()
+            .map(KindResult::best_trajectory)
+            .collect::<Result<Vec<_>>>()?;
+        report::compare::write_outputs(dir, &c.report(), &c.text(), &trajectories)?;
+    }
+    Ok(c)
+}
+
+impl Compared {
+    /// `compare --format json`'s content, and compare.json's.
+    pub fn report(&self) -> CompareReport<'_> {
+        CompareReport {
+            version: env!("CARGO_PKG_VERSION"),
+            backend: self.backend,
+            precision: self.precision,
+            adapter: self.device.clone(),
+            runs: self.runs,
+            seed: self.seed,
+            train_plants: self.train_plants,
+            controllers: self.kinds.iter().map(|k| k.kind).collect(),
+            test_set: self.test_set.as_ref(),
+            kinds: self.kinds.iter().map(KindReport::of).collect(),
+        }
+    }
+
+    /// What `compare --format json` prints.
+    pub fn json(&self) -> Result<String> {
+        json_line(&self.report())
+    }
+
+    /// What `compare` prints.
+    pub fn text(&self) -> String {
+        report::compare::text(&self.report(), &self.describe)
+    }
+}

@@ -1,0 +1,448 @@
+//! `study`: many independent PSOs, their swarms evaluated in one batch; resumable (a lock,
+//! a fingerprint of the settings, the runs already in the folder skipped), shardable, and over
+//! a grid of settings with a sweep.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
+use super::{chain_evaluator, progress, Backends};
+use crate::config::urdf::{Setup, UrdfConfig};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::eval::Evaluator;
+use crate::files::{prepare_dir, write_atomic};
+use crate::pso;
+use crate::report::robot::RobotSummary;
+use crate::report::study::StudyRecord;
+use crate::report::{self, json_line, to_json};
+use crate::study::{
+    append_run, drop_unfinished_line, fingerprint, read_runs, run_waves, summarize, DirLock, Shard,
+    StudyHead, Summary, Waves, STUDY_FILE,
+};
+
+/// What `study` takes.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// What is simulated.
+    pub scenario: ScenarioOptions,
+    /// Which backend evaluates.
+    pub backend: BackendOptions,
+    /// The PSO's overrides and the first seed S.
+    pub pso: PsoOptions,
+    /// Independent runs; run i uses seed S + i.
+    pub runs: usize,
+    /// Swarms evaluated together in one batch per iteration.
+    pub runs_per_batch: usize,
+    /// The study's folder: runs.jsonl, summary.json (a shard's under shards/I-of-N/).
+    pub out: Option<PathBuf>,
+    /// Continue the study in `out`, skipping the runs already there.
+    pub resume: bool,
+    /// Only the runs with index = I (mod N), as "I/N"; None: the Slurm array task's, or all.
+    pub shard: Option<String>,
+    /// Grid axes, "KEY=V1,V2,…".
+    pub sweep: Vec<String>,
+}
+
+/// What `study` computed: one summary, or one per grid point with `--sweep`.
+pub enum Studied {
+    /// The study's summary.
+    One(Box<Summary>),
+    /// Each point's (key, value) pairs and summary, in grid order.
+    Sweep(Vec<(Vec<(String, String)>, Summary)>),
+}
+
+/// Runs `study` on `base` (what `a.scenario` describes, or a configuration from elsewhere) with
+/// the rest of `a`. `stop(kept)` is asked before every iteration (see [`Waves::stop`]); `kept`
+/// says what an interruption there keeps (the CLI's signal check puts it in its message).
+/// Progress bars unless `quiet`.
+pub fn run(
+    a: &StudyOptions,
+    mut base: Config,
+    stop: &dyn Fn(&str) -> Result<()>,
+    quiet: bool,
+) -> Result<Studied> {
+    a.pso.dim_for(base.controller.kind)?;
+    a.pso.apply(&mut base.pso)?;
+    let axes = parse_sweeps(&a.sweep)?;
+    let points = sweep_points(&base, &axes)?;
+    let shard = check_study(a)?;
+    let backends = Backends::new(&a.backend);
+    let ctx = Ctx {
+        a,
+        backends: &backends,
+        shard,
+        stop,
+        quiet,
+    };
+    if axes.is_empty() {
+        let s = study_point(&ctx, &base, None, a.out.as_deref())?;
+        return Ok(Studied::One(Box::new(s)));
+    }
+    let mut summaries = Vec::new();
+    for (labels, cfg) in points {
+        let dir = a
+            .out
+            .as_ref()
+            .map(|d| d.join(report::study::point_dir_name(&labels)));
+        let s = study_point(&ctx, &cfg, None, dir.as_deref())?;
+        summaries.push((labels, s));
+    }
+    // The whole sweep (not a shard of it): each point's best tuning, tracking against
+    // chattering.
+    if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
+        report::study::write_tradeoff(dir, &Studied::points(&summaries))?;
+    }
+    Ok(Studied::Sweep(summaries))
+}
+
+/// Runs `study` on what `setup` describes: the paper's arm ([`run`]) or a URDF robot
+/// ([`run_urdf`]).
+pub fn run_setup(
+    a: &StudyOptions,
+    setup: Setup,
+    stop: &dyn Fn(&str) -> Result<()>,
+    quiet: bool,
+) -> Result<Studied> {
+    match setup {
+        Setup::Paper(c) => run(a, *c, stop, quiet),
+        Setup::Urdf(u) => run_urdf(a, *u, stop, quiet),
+    }
+}
+
+/// Runs `study` on a URDF robot, on the CPU reference: the same runs, folder, lock, resume
+/// and shards as [`run`]; a sweep is refused.
+pub fn run_urdf(
+    a: &StudyOptions,
+    u: UrdfConfig,
+    stop: &dyn Fn(&str) -> Result<()>,
+    quiet: bool,
+) -> Result<Studied> {
+    if !a.sweep.is_empty() {
+        return Err(Error::config(
+            "--sweep is not supported for a URDF robot yet (run one study per setting)",
+        ));
+    }
+    let mut cfg = u.base.clone();
+    a.pso.dim_for(cfg.controller.kind)?;
+    a.pso.apply(&mut cfg.pso)?;
+    crate::tune::check_gain_dim(&cfg.pso)?;
+    cfg.pso.validate(cfg.pso.dim())?;
+    let shard = check_study(a)?;
+    if let Some(w) = cfg
+        .controller
+        .kind
+        .is_rise()
+        .then(|| u.closed_loop.stiffness_warning(Some(cfg.pso.upper[0])))
+        .flatten()
+    {
+        eprintln!("rise-pso: warning: {w}");
+    }
+    let backends = Backends::new(&a.backend);
+    let ctx = Ctx {
+        a,
+        backends: &backends,
+        shard,
+        stop,
+        quiet,
+    };
+    let s = study_point(&ctx, &cfg, Some(&u), a.out.as_deref())?;
+    Ok(Studied::One(Box::new(s)))
+}
+
+impl Studied {
+    fn points(v: &[(Vec<(String, String)>, Summary)]) -> Vec<(&[(String, String)], Summary)> {
+        v.iter().map(|(l, s)| (l.as_slice(), s.clone())).collect()
+    }
+
+    /// What `study --format json` prints.
+    pub fn json(&self) -> Result<String> {
+        match self {
+            Studied::One(s) => json_line(s),
+            Studied::Sweep(v) => report::study::sweep_json(&Self::points(v)),
+        }
+    }
+
+    /// What `study` prints.
+    pub fn text(&self) -> String {
+        match self {
+            Studied::One(s) => report::study::summary_text(s),
+            Studied::Sweep(v) => report::study::sweep_text(&Self::points(v)),
+        }
+    }
+}
+
+/// What every grid point of one `study` shares.
+struct Ctx<'a> {
+    a: &'a StudyOptions,
+    backends: &'a Backends<'a>,
+    shard: Shard,
+    stop: &'a dyn Fn(&str) -> Result<()>,
+    quiet: bool,
+}
+
+/// One study: the runs of the shard not yet in its folder under `out`, then the summary of
+/// all runs there.
+///
+/// `urdf`: a URDF robot's closed loop, evaluated on the CPU reference (`cfg` is then its
+/// configuration's other sections: the PSO, the controller's kind and box).
+fn study_point(
+    ctx: &Ctx,
+    cfg: &Config,
+    urdf: Option<&UrdfConfig>,
+    out: Option<&Path>,
+) -> Result<Summary> {
+    let (a, shard) = (ctx.a, ctx.shard);
+    let cfg = cfg.clone();
+    if a.runs_per_batch.saturating_mul(cfg.pso.particles) > pso::MAX_PARTICLES {
+        return Err(Error::config(format!(
+            "--runs-per-batch x particles must be at most {}",
+            pso::MAX_PARTICLES
+        )));
+    }
+
+    // Every input refused before the folder is touched.
+    let (ensemble, mut chain) = match urdf {
+        None => (Some(cfg.ensemble()?), None),
+        Some(u) => (
+            None,
+            Some(chain_evaluator(&a.backend, u.closed_loop.clone())?),
+        ),
+    };
+    let out = out.map(|d| shard.dir(d));
+    // Held until this point's runs are written: a second process on the same folder (the same
+    // shard started twice) is refused.
+    let _lock = match &out {
+        Some(dir) => {
+            prepare_dir(dir)?;
+            let lock = DirLock::acquire(dir)?;
+            drop_unfinished_line(dir)?;
+            Some(lock)
+        }
+        None => None,
+    };
+    let mut ev: Box<dyn Evaluator> = match (ensemble, chain.take()) {
+        (Some(e), _) => ctx.backends.make(e)?,
+        (None, Some(c)) => Box::new(c),
+        (None, None) => unreachable!("one of the two was built above"),
+    };
+    // Every setting that shapes a run's result, the backend and precision included; for a
+    // URDF robot also the closed loop read from it (its chain, task and controller, every
+    // number printed so that it reads back exactly).
+    let robot = urdf.map(|u| RobotSummary::of(&u.urdf, &u.closed_loop));
+    let fp = match urdf {
+        None => fingerprint(&to_json(&(
+            &cfg,
+            a.runs,
+            a.pso.seed,
+            ev.backend(),
+            ev.precision(),
+        ))?),
+        Some(u) => fingerprint(&to_json(&(
+            &cfg,
+            a.runs,
+            a.pso.seed,
+            ev.backend(),
+            ev.precision(),
+            format!("{:?}", u.closed_loop),
+        ))?),
+    };
+
+    let mut done = Vec::new();
+    if let Some(dir) = &out {
+        done = read_runs(dir)?;
+        if !done.is_empty() && !a.resume {
+            return Err(Error::input(format!(
+                "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
+                dir.display(),
+                done.len()
+            )));
+        }
+        let head = std::fs::read_to_string(dir.join(STUDY_FILE))
+            .ok()
+            .and_then(|t| serde_json::from_str::<StudyHead>(&t).ok());
+        if let Some(h) = head.filter(|h| h.fingerprint != fp) {
+            return Err(Error::input(format!(
+                "{} holds a study with other settings (fingerprint {}, this one {fp}); nothing was changed",
+                dir.display(),
+                h.fingerprint
+            )));
+        }
+        if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
+            return Err(Error::input(format!(
+                "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
+                dir.display(),
+                r.run,
+                r.fingerprint
+            )));
+        }
+    }
+    if let Some(dir) = &out {
+        // Provenance: every setting, the seeds, the backend and adapter, the tool's version.
+        let record = StudyRecord {
+            version: env!("CARGO_PKG_VERSION"),
+            fingerprint: &fp,
+            runs: a.runs,
+            seed: a.pso.seed,
+            backend: ev.backend(),
+            precision: ev.precision(),
+            adapter: ev.device(),
+            shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
+            settings: &cfg,
+            robot: robot.as_ref(),
+        };
+        let path = dir.join(STUDY_FILE);
+        if !path.exists() {
+            write_atomic(&path, json_line(&record)?.as_bytes())?;
+        }
+    }
+    let have: HashSet<usize> = done.iter().map(|r| r.run).collect();
+    let todo: Vec<(usize, u64)> = (0..a.runs)
+        .filter(|i| shard.contains(*i) && !have.contains(i))
+        .map(|i| (i, a.pso.seed + i as u64))
+        .collect();
+    let mut results = done;
+    if !todo.is_empty() {
+        let bar = progress(ctx.quiet, todo.len() as u64, "study runs");
+        let kept = match &out {
+            Some(dir) => format!(
+                "the finished runs are in {}; run the same command with --resume to go on",
+                dir.display()
+            ),
+            None => "nothing was kept (no --out)".to_string(),
+        };
+        let stop = || (ctx.stop)(&kept);
+        let waves = Waves {
+            per_batch: a.runs_per_batch,
+            fingerprint: &fp,
+            threads: a.backend.threads,
+            stop: &stop,
+        };
+        run_waves(&cfg.pso, &todo, &waves, ev.as_mut(), |r| {
+            if let Some(dir) = &out {
+                append_run(dir, r)?;
+            }
+            results.push(r.clone());
+            bar.inc(1);
+            Ok(())
+        })?;
+        bar.finish_and_clear();
+    }
+    let mut summary = summarize(results)?;
+    let kind = cfg.controller.kind;
+    summary.controller = (!kind.is_rise()).then_some(kind);
+    if let Some(dir) = &out {
+        report::study::write_outputs(dir, &summary)?;
+    }
+    Ok(summary)
+}
+
+/// The run count, batch size and shard of `a` checked; the shard this process runs.
+fn check_study(a: &StudyOptions) -> Result<Shard> {
+    check_runs(a.runs, a.pso.seed)?;
+    if a.runs_per_batch == 0 {
+        return Err(Error::config("--runs-per-batch must be at least 1"));
+    }
+    shard_from(a.shard.as_deref())
+}
+
+/// `--shard I/N`, else the Slurm array task's position, else every run.
+fn shard_from(arg: Option<&str>) -> Result<Shard> {
+    if let Some(s) = arg {
+        return Shard::parse(s).map_err(|m| Error::config(format!("--shard: {m}")));
+    }
+    Shard::from_slurm(|k| std::env::var(k).ok())
+        .map(|s| s.unwrap_or(Shard::ALL))
+        .map_err(|m| Error::config(format!("the Slurm array's shard: {m}")))
+}
+
+/// Parses `--sweep KEY=V1,V2,…` axes.
+fn parse_sweeps(specs: &[String]) -> Result<Vec<(String, Vec<String>)>> {
+    const KEYS: [&str; 11] = [
+        "alpha1",
+        "start",
+        "horizon",
+        "dt",
+        "particles",
+        "iterations",
+        "vmax",
+        "torque_limit",
+        "sample_period",
+        "rms_tau",
+        "tv_tau",
+    ];
+    let mut axes: Vec<(String, Vec<String>)> = Vec::new();
+    for spec in specs {
+        let (k, v) = spec
+            .split_once('=')
+            .ok_or_else(|| Error::config(format!("--sweep '{spec}' is not KEY=V1,V2,...")))?;
+        let k = k.trim();
+        if !KEYS.contains(&k) {
+            return Err(Error::config(format!(
+                "--sweep key '{k}' is not one of {}",
+                KEYS.join(", ")
+            )));
+        }
+        if axes.iter().any(|(a, _)| a == k) {
+            return Err(Error::config(format!("--sweep key '{k}' given twice")));
+        }
+        let values: Vec<String> = v.split(',').map(|x| x.trim().to_string()).collect();
+        if values.iter().any(String::is_empty) {
+            return Err(Error::config(format!(
+                "--sweep '{spec}' has an empty value"
+            )));
+        }
+        axes.push((k.to_string(), values));
+    }
+    Ok(axes)
+}
+
+/// Sets one swept setting.
+fn apply_sweep(cfg: &mut Config, key: &str, value: &str) -> Result<()> {
+    let bad = |what: &str| Error::config(format!("--sweep {key}={value}: not {what}"));
+    let float = || value.parse::<f64>().map_err(|_| bad("a number"));
+    let count = || value.parse::<usize>().map_err(|_| bad("a whole number"));
+    match key {
+        "alpha1" => cfg.controller.alpha1 = float()?,
+        "horizon" => cfg.scenario.horizon = float()?,
+        "dt" => cfg.scenario.dt = float()?,
+        "vmax" => cfg.pso.vmax = float()?,
+        "particles" => cfg.pso.particles = count()?,
+        "iterations" => cfg.pso.iterations = count()?,
+        "start" => cfg.scenario.start = value.parse().map_err(|m: String| Error::config(m))?,
+        // The same limit on every joint.
+        "torque_limit" => cfg.controller.torque_limit = Some([float()?; 3]),
+        "sample_period" => cfg.controller.sample_period = Some(float()?),
+        "rms_tau" => cfg.cost.rms_tau = float()?,
+        "tv_tau" => cfg.cost.tv_tau = float()?,
+        _ => return Err(bad("a sweepable key")),
+    }
+    Ok(())
+}
+
+/// A grid point: its (key, value) pairs and its configuration.
+type SweepPointConfig = (Vec<(String, String)>, Config);
+
+/// Every point of the grid, all validated.
+fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<SweepPointConfig>> {
+    let mut points = vec![(Vec::new(), base.clone())];
+    for (k, values) in axes {
+        let mut next = Vec::new();
+        for (labels, cfg) in &points {
+            for v in values {
+                let mut c: Config = cfg.clone();
+                apply_sweep(&mut c, k, v)?;
+                let mut l: Vec<(String, String)> = labels.clone();
+                l.push((k.clone(), v.clone()));
+                next.push((l, c));
+            }
+        }
+        points = next;
+    }
+    for (_, c) in &points {
+        crate::tune::check_gain_dim(&c.pso)?;
+        c.pso.validate(c.pso.dim())?;
+        c.ensemble()?;
+    }
+    Ok(points)
+}
