@@ -23,8 +23,9 @@ class Evaluator:
 
     config: a TOML file's path, or a dict with the TOML's sections and keys; keyword arguments
     override it as the CLI's flags do. urdf, tip: a robot from its URDF file (chain from the
-    root link to `tip`) instead of the paper's arm, on the CPU in f64. backend: "auto", "cpu"
-    or "gpu".
+    root link to `tip`) instead of the paper's arm, on the CPU in f64; per_joint: its gains one
+    per joint (rows of 3N values for RISE: ks_1..ks_N, beta1_1..beta1_N, alpha2_1..alpha2_N).
+    backend: "auto", "cpu" or "gpu".
     """
 
     def __init__(
@@ -33,6 +34,7 @@ class Evaluator:
         *,
         urdf: Optional[PathLike] = None,
         tip: Optional[str] = None,
+        per_joint: bool = False,
         start: Optional[str] = None,
         alpha1: Optional[float] = None,
         controller: Optional[str] = None,
@@ -78,6 +80,7 @@ def tune(
     *,
     urdf: Optional[PathLike] = None,
     tip: Optional[str] = None,
+    per_joint: bool = False,
     start: Optional[str] = None,
     alpha1: Optional[float] = None,
     controller: Optional[str] = None,
@@ -116,6 +119,7 @@ def study(
     resume: bool = False,
     urdf: Optional[PathLike] = None,
     tip: Optional[str] = None,
+    per_joint: bool = False,
     shard: Optional[str] = None,
     sweep: Optional[Mapping[str, Sequence[Any]]] = None,
     start: Optional[str] = None,
@@ -157,6 +161,7 @@ def compare(
     out: Optional[PathLike] = None,
     urdf: Optional[PathLike] = None,
     tip: Optional[str] = None,
+    per_joint: bool = False,
     start: Optional[str] = None,
     alpha1: Optional[float] = None,
     horizon: Optional[float] = None,

@@ -58,6 +58,64 @@ pub fn read_gains_file_of(path: &Path, kind: Kind) -> Result<Vec<Gains>> {
     parsed.map_err(|m| Error::input(format!("{}: {m}", path.display())))
 }
 
+/// Reads a CSV file of gain rows whose header is one of `headers` (a URDF robot's per-joint
+/// gains: `ks_1,...,alpha2_N`, or with `alpha1_1..alpha1_N`): the rows one after another and
+/// the values per row.
+pub fn read_rows_file(path: &Path, headers: &[Vec<String>]) -> Result<(Vec<f64>, usize)> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Error::io("cannot read gains file", path, e))?;
+    let bad = |m: String| Error::input(format!("{}: {m}", path.display()));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let expected = || {
+        headers
+            .iter()
+            .map(|h| h.join(","))
+            .collect::<Vec<_>>()
+            .join(" or ")
+    };
+    let header: Vec<String> = match lines.next() {
+        Some((_, h)) => h.split(',').map(|c| c.trim().to_string()).collect(),
+        None => return Err(bad(format!("empty file (expected header {})", expected()))),
+    };
+    if !headers.contains(&header) {
+        return Err(bad(format!(
+            "line 1: expected header {}, got '{}'",
+            expected(),
+            header.join(",")
+        )));
+    }
+    let dim = header.len();
+    let mut rows = Vec::new();
+    for (i, l) in lines {
+        let v = l
+            .split(',')
+            .map(|c| c.trim().parse::<f64>())
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|_| bad(format!("line {}: not numbers: '{l}'", i + 1)))?;
+        if v.len() != dim {
+            return Err(bad(format!(
+                "line {}: {} values, the header has {dim}",
+                i + 1,
+                v.len()
+            )));
+        }
+        if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+            return Err(bad(format!(
+                "line {}: gains must be finite, got '{x}'",
+                i + 1
+            )));
+        }
+        rows.extend(v);
+    }
+    if rows.is_empty() {
+        return Err(bad("no gain sets after the header".into()));
+    }
+    Ok((rows, dim))
+}
+
 /// Gains CSV text of a kind other than RISE: its names as the header, one gain set a line.
 fn parse_kind_csv(text: &str, kind: Kind) -> std::result::Result<Vec<Gains>, String> {
     let names = kind.gain_names().join(",");

@@ -1,25 +1,19 @@
 //! Tuning: the PSO ([`crate::pso`], a pure optimizer over positions and costs) driven by an
 //! [`Evaluator`]: positions become gain sets, one batched call per iteration.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::eval::Evaluator;
-use crate::model::controller::Gains;
+use crate::model::controller::check_shared_dim;
 use crate::pso::{minimize_until, never, PsoResult, PsoSettings, Verify};
 
-/// Positions (`n × dim`, dim 3 = (ks, beta1, alpha2), 4 = with alpha1) as gain sets.
-pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
-    x.chunks_exact(dim).map(Gains::from_slice).collect()
-}
+pub use crate::model::controller::positions_to_gains;
 
 /// The search is over (ks, beta1, alpha2), or over (ks, beta1, alpha2, alpha1); another
 /// controller's gains are two to four (`model::controller`).
 pub fn check_gain_dim(settings: &PsoSettings) -> Result<usize> {
-    match settings.dim() {
-        d @ 2..=4 => Ok(d),
-        d => Err(Error::config(format!(
-            "the bounds need 3 values (ks, beta1, alpha2), or 4 with --tune-alpha1, got {d}"
-        ))),
-    }
+    let d = settings.dim();
+    check_shared_dim(d)?;
+    Ok(d)
 }
 
 /// Tunes the gains (three, or four with alpha1) with an evaluator: one batched call per iteration.
@@ -44,14 +38,15 @@ pub fn tune_until(
     stop: &dyn Fn() -> Result<()>,
     on_iteration: impl FnMut(usize, f64),
 ) -> Result<PsoResult> {
-    let dim = check_gain_dim(settings)?;
+    let dim = settings.dim();
+    evaluator.check_dim(dim)?;
     let mut check = verifier
         .filter(|_| settings.verify_best)
-        .map(|v| move |x: &[f64]| v.evaluate(&positions_to_gains(x, dim)));
+        .map(|v| move |x: &[f64]| v.evaluate_positions(x, dim));
     minimize_until(
         settings,
         seed,
-        |x| evaluator.evaluate(&positions_to_gains(x, dim)),
+        |x| evaluator.evaluate_positions(x, dim),
         check.as_mut().map(|c| c as Verify),
         stop,
         on_iteration,

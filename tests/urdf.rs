@@ -890,3 +890,334 @@ fn a_study_of_a_urdf_robot_resumes_shards_merges_and_equals_the_built_in_arm() {
     assert!(e.contains("other settings"), "{e}");
     assert_eq!(e.trim().lines().count(), 1, "{e}");
 }
+
+#[test]
+fn per_joint_gains_equal_to_shared_ones_give_the_same_bits_and_others_differ() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = paper_task(dir.path());
+    let metrics = |extra: &[&str]| {
+        let mut a = vec![
+            "evaluate",
+            "--metrics",
+            "--backend",
+            "cpu",
+            "--config",
+            &cfg,
+            "--horizon",
+            "2",
+        ];
+        a.extend(extra);
+        let o = common::run(&a);
+        assert!(o.status.success(), "{extra:?}: {}", common::stderr(&o));
+        csv_rows(&o.stdout)
+    };
+    // RISE: (ks, beta1, alpha2) on every joint as per-joint gains, gain by gain.
+    let (h1, shared) = metrics(&["--gains", "10,1,5", "--gains", "0.5,0.5,29"]);
+    let (h2, joints) = metrics(&[
+        "--per-joint",
+        "--gains",
+        "10,10,10,1,1,1,5,5,5",
+        "--gains",
+        "0.5,0.5,0.5,0.5,0.5,0.5,29,29,29",
+    ]);
+    assert_eq!(h1[..3], ["ks", "beta1", "alpha2"]);
+    assert_eq!(
+        h2[..9],
+        [
+            "ks_1", "ks_2", "ks_3", "beta1_1", "beta1_2", "beta1_3", "alpha2_1", "alpha2_2",
+            "alpha2_3"
+        ]
+    );
+    for (a, b) in shared.iter().zip(&joints) {
+        assert_eq!(a[3..], b[9..], "the metrics, bit for bit");
+    }
+    // With α1 per joint (4N values), and PD (2N), likewise.
+    let (_, a1) = metrics(&["--gains", "10,1,5,3"]);
+    let (h3, a1j) = metrics(&["--per-joint", "--gains", "10,10,10,1,1,1,5,5,5,3,3,3"]);
+    assert_eq!(h3[9..12], ["alpha1_1", "alpha1_2", "alpha1_3"]);
+    assert_eq!(a1[0][4..], a1j[0][12..]);
+    let (_, pd) = metrics(&["--controller", "pd", "--gains", "40,5"]);
+    let (_, pdj) = metrics(&[
+        "--controller",
+        "pd",
+        "--per-joint",
+        "--gains",
+        "40,40,40,5,5,5",
+    ]);
+    assert_eq!(pd[0][2..], pdj[0][6..]);
+    // Another ks on one joint changes the run.
+    let (_, other) = metrics(&["--per-joint", "--gains", "10,10,20,1,1,1,5,5,5"]);
+    assert_ne!(other[0][9..], joints[0][9..]);
+    // A gains file with the per-joint header gives the same rows.
+    let file = dir.path().join("gains.csv");
+    std::fs::write(
+        &file,
+        format!("{}\n10,10,10,1,1,1,5,5,5\n", h2[..9].join(",")),
+    )
+    .unwrap();
+    let (_, from_file) = metrics(&["--per-joint", "--gains-file", &file.display().to_string()]);
+    assert_eq!(from_file[0], joints[0]);
+    // simulate takes them too: the same trajectory as the shared gains.
+    let sim = |extra: &[&str]| {
+        let mut a = vec!["simulate", "--config", &cfg, "--horizon", "0.5"];
+        a.extend(extra);
+        let o = common::run(&a);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        o.stdout
+    };
+    assert_eq!(
+        sim(&["--gains", "10,1,5"]),
+        sim(&["--per-joint", "--gains", "10,10,10,1,1,1,5,5,5"])
+    );
+}
+
+#[test]
+fn a_per_joint_tune_and_study_name_every_gain_and_bad_counts_are_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = paper_task(dir.path());
+    let t = common::run_json(&[
+        "tune",
+        "--config",
+        &cfg,
+        "--per-joint",
+        "--particles",
+        "8",
+        "--iterations",
+        "3",
+        "--horizon",
+        "1",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+    ]);
+    let gains = t["gains"].as_object().unwrap();
+    assert_eq!(gains.len(), 9, "{gains:?}");
+    for name in ["ks_1", "ks_3", "beta1_2", "alpha2_3"] {
+        let v = gains[name].as_f64().unwrap();
+        assert!(
+            (0.0..=30.0).contains(&v),
+            "{name} = {v}: inside its gain's box"
+        );
+    }
+    assert!(t["best_cost"].as_f64().unwrap().is_finite());
+    // The tuned gains evaluate to the tuned cost.
+    let order = [
+        "ks_1", "ks_2", "ks_3", "beta1_1", "beta1_2", "beta1_3", "alpha2_1", "alpha2_2", "alpha2_3",
+    ];
+    let row: Vec<String> = order
+        .iter()
+        .map(|n| format!("{:?}", gains[*n].as_f64().unwrap()))
+        .collect();
+    let o = common::run(&[
+        "evaluate",
+        "--config",
+        &cfg,
+        "--per-joint",
+        "--horizon",
+        "1",
+        "--backend",
+        "cpu",
+        "--gains",
+        &row.join(","),
+    ]);
+    let (_, r) = csv_rows(&o.stdout);
+    assert_eq!(r[0][9], t["best_cost"].as_f64().unwrap());
+    // A box per gain and joint (3N values) is taken as given.
+    let lower = ["0"; 9].join(",");
+    let upper = "5,5,5,30,30,30,30,30,30";
+    let t = common::run_json(&[
+        "tune",
+        "--config",
+        &cfg,
+        "--per-joint",
+        "--particles",
+        "4",
+        "--iterations",
+        "2",
+        "--horizon",
+        "0.5",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+        "--lower",
+        &lower,
+        "--upper",
+        upper,
+    ]);
+    for j in 1..=3 {
+        assert!(t["gains"][format!("ks_{j}")].as_f64().unwrap() <= 5.0);
+    }
+    // A study's text names the per-joint gains.
+    let o = common::run(&[
+        "study",
+        "--config",
+        &cfg,
+        "--per-joint",
+        "--runs",
+        "2",
+        "--particles",
+        "4",
+        "--iterations",
+        "2",
+        "--horizon",
+        "0.5",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("ks_1") && text.contains("alpha2_3"), "{text}");
+    for (args, expect) in [
+        (
+            vec![
+                "evaluate",
+                "--config",
+                &cfg,
+                "--per-joint",
+                "--gains",
+                "1,2,3",
+            ],
+            "per-joint gains of rise on 3 joints are 9 values",
+        ),
+        (
+            vec!["evaluate", "--per-joint", "--gains", "1,2,3"],
+            "--per-joint needs a URDF robot",
+        ),
+        (
+            vec![
+                "evaluate",
+                "--config",
+                &cfg,
+                "--per-joint",
+                "--gains",
+                "1,1,1,1,1,1,1,1,1",
+                "--gains",
+                "1,1,1",
+            ],
+            "every gain set needs 9 values",
+        ),
+        (
+            vec![
+                "tune",
+                "--config",
+                &cfg,
+                "--per-joint",
+                "--lower",
+                "0,0,0,0",
+                "--upper",
+                "1,1,1,1,1",
+            ],
+            "bounds",
+        ),
+    ] {
+        let o = common::run(&args);
+        let e = common::stderr(&o);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(e.contains(expect), "{args:?}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "{args:?}: {e}");
+    }
+}
+
+#[test]
+fn a_desired_trajectory_from_csv_equals_the_built_in_arm_s_spline() {
+    let dir = tempfile::tempdir().unwrap();
+    // Samples of q_d every 10 ms over [0, 2.05] s, the built-in arm's file format t,q1,q2,q3.
+    let mut csv = String::from("t,q1,q2,q3\n");
+    for k in 0..=205 {
+        let t = k as f64 * 0.01;
+        csv.push_str(&format!(
+            "{t:?},{:?},{:?},{:?}\n",
+            t.sin() + 0.1 * (5.0 * t).sin(),
+            t.cos(),
+            (t + 1.0).sin()
+        ));
+    }
+    std::fs::write(dir.path().join("traj.csv"), &csv).unwrap();
+    let built_in = dir.path().join("built-in.toml");
+    std::fs::write(
+        &built_in,
+        "[scenario.desired]\nfile = \"traj.csv\"\n[scenario.disturbance]\namplitude = [0.2, 0.1, 0.1]\nfrequency = [2.0, 2.0, 1.0]\nphase = [0.0, 1.5707963267948966, 0.0]\n",
+    )
+    .unwrap();
+    let urdf = dir.path().join("urdf.toml");
+    std::fs::write(
+        &urdf,
+        format!(
+            "[robot]\nurdf = {:?}\n[controller]\ntorque_limit = []\n[scenario.desired]\nfile = \"traj.csv\"\n\
+             [scenario.disturbance]\namplitude = [0.2, 0.1, 0.1]\nfrequency = [2.0, 2.0, 1.0]\nphase = [0.0, 1.5707963267948966, 0.0]\n",
+            paper_urdf_path()
+        ),
+    )
+    .unwrap();
+    let run = |cfg: &std::path::Path| {
+        let o = common::run(&[
+            "evaluate",
+            "--metrics",
+            "--backend",
+            "cpu",
+            "--horizon",
+            "2",
+            "--start",
+            "trajectory",
+            "--config",
+            &cfg.display().to_string(),
+            "--gains",
+            "10,1,5",
+            "--gains",
+            "25,16,29",
+        ]);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        csv_rows(&o.stdout).1
+    };
+    let (a, b) = (run(&urdf), run(&built_in));
+    for (x, y) in a.iter().zip(&b) {
+        for (u, v) in x.iter().zip(y) {
+            assert!((u - v).abs() <= 1e-9 * v.abs().max(1e-300), "{u} vs {v}");
+        }
+    }
+    // Refused in one line: samples short of the horizon, a file beside sinusoid keys, a
+    // file for the disturbance, a header of other joints.
+    let base = std::fs::read_to_string(&urdf).unwrap();
+    for (edit, expect) in [
+        (
+            base.replace("[robot]", "[scenario]\nhorizon = 5.0\n[robot]"),
+            "not the whole horizon",
+        ),
+        (
+            base.replace(
+                "file = \"traj.csv\"",
+                "file = \"traj.csv\"\namplitude = [1.0, 1.0, 1.0]",
+            ),
+            "not both",
+        ),
+        (
+            base.replace("amplitude = [0.2, 0.1, 0.1]", "file = \"traj.csv\""),
+            "scenario.disturbance has no file",
+        ),
+        (
+            base.replace("traj.csv", "two.csv"),
+            "expected the header t,q1,q2,q3",
+        ),
+        (
+            base.replace("traj.csv", "missing.csv"),
+            "cannot read trajectory file",
+        ),
+    ] {
+        std::fs::write(dir.path().join("two.csv"), "t,q1,q2\n0,0,0\n").unwrap();
+        let p = dir.path().join("bad.toml");
+        std::fs::write(&p, edit).unwrap();
+        let o = common::run(&[
+            "evaluate",
+            "--config",
+            &p.display().to_string(),
+            "--gains",
+            "1,1,1",
+        ]);
+        let e = common::stderr(&o);
+        assert!(!o.status.success());
+        assert!(e.contains(expect), "{expect}: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "{e}");
+    }
+}

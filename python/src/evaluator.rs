@@ -17,6 +17,7 @@ use rise_pso::ops::options::needs_uncertainty;
 use rise_pso::report::robot::RobotSummary;
 use rise_pso::report::to_json;
 use rise_pso::sim::chain::ChainSample;
+use rise_pso::sim::group::GainSets;
 use rise_pso::sim::{simulate_recorded, ClosedLoop};
 
 use crate::settings::{self, Settings};
@@ -91,6 +92,77 @@ fn gains_from(
         .collect()
 }
 
+/// A URDF robot's per-joint gain sets from an array-like of shape (P, d), or (d,) with `row`,
+/// d one of `dims` (k·N values, gain by gain): the rows one after another and d.
+fn rows_from(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    row: bool,
+    dims: &[usize],
+    names: &str,
+) -> PyResult<(Vec<f64>, usize)> {
+    let bad = |m: String| to_py(Error::input(m));
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| bad(format!("gains are not an array of numbers: {e}")))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        return Err(bad(format!(
+            "gains must be real numbers, got an array of dtype {}",
+            arr.getattr("dtype")?.str()?
+        )));
+    }
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let want: Vec<String> = dims
+        .iter()
+        .map(|d| {
+            if row {
+                format!("({d},)")
+            } else {
+                format!("(P, {d})")
+            }
+        })
+        .collect();
+    let (p, d) = match (row, shape.as_slice()) {
+        (false, &[p, d]) if dims.contains(&d) => (p, d),
+        (true, &[d]) if dims.contains(&d) => (1, d),
+        _ => {
+            return Err(bad(format!(
+                "per-joint gains must have shape {} ({names}), got {}",
+                want.join(" or "),
+                arr.getattr("shape")?.str()?
+            )))
+        }
+    };
+    if p == 0 {
+        return Err(bad("no gain sets: the array has no rows".to_string()));
+    }
+    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
+    let arr = arr.call_method1("reshape", ((p, d),))?;
+    let view: PyReadonlyArray2<f64> = arr.extract()?;
+    let rows = view.as_slice()?.to_vec();
+    if let Some(v) = rows.iter().find(|v| !v.is_finite()) {
+        return Err(bad(format!("gains must be finite, got '{v}'")));
+    }
+    Ok((rows, d))
+}
+
+/// The gain sets of one call: shared by the joints, or a URDF robot's per joint.
+enum Batch {
+    Shared(Vec<Gains>),
+    PerJoint(Vec<f64>, usize),
+}
+
+impl Batch {
+    fn len(&self) -> usize {
+        match self {
+            Batch::Shared(g) => g.len(),
+            Batch::PerJoint(rows, dim) => rows.len() / dim,
+        }
+    }
+}
+
 /// Evaluates gain sets of the RISE controller on the configured arm: the MRSE (eq. 10) of each,
 /// or its aggregate over an uncertainty set's plants, on the CPU (f64) or the GPU (wgpu).
 ///
@@ -125,6 +197,22 @@ enum Held {
 }
 
 impl Held {
+    /// With per-joint gains, the lengths of a gain set (k·N, and 4·N for RISE with α1) and
+    /// their names.
+    fn per_joint(&self) -> Option<(Vec<usize>, String)> {
+        let Held::Urdf(u) = self else { return None };
+        let c = &u.closed_loop.controller;
+        if !c.per_joint {
+            return None;
+        }
+        let n = u.closed_loop.joints();
+        let mut dims = vec![c.kind.dim() * n];
+        if c.kind.is_rise() {
+            dims.push(4 * n);
+        }
+        Some((dims, u.gain_names(c.kind.dim() * n).join(", ")))
+    }
+
     /// The controller whose gains the rows are.
     fn kind(&self) -> Kind {
         match self {
@@ -135,6 +223,22 @@ impl Held {
 }
 
 impl PyEvaluator {
+    /// The gain sets of `gains` (a row alone with `row`).
+    fn batch(&self, py: Python<'_>, gains: &Bound<'_, PyAny>, row: bool) -> PyResult<Batch> {
+        match self.setup.per_joint() {
+            Some((dims, names)) => {
+                let (rows, dim) = rows_from(py, gains, row, &dims, &names)?;
+                Ok(Batch::PerJoint(rows, dim))
+            }
+            None => Ok(Batch::Shared(gains_from(
+                py,
+                gains,
+                row,
+                self.setup.kind(),
+            )?)),
+        }
+    }
+
     fn run<T: Send>(
         &self,
         py: Python<'_>,
@@ -154,7 +258,7 @@ impl PyEvaluator {
 #[pymethods]
 impl PyEvaluator {
     #[new]
-    #[pyo3(signature = (config=None, *, urdf=None, tip=None, start=None, alpha1=None, controller=None,
+    #[pyo3(signature = (config=None, *, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
         horizon=None, dt=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
         adapter=None, threads=None))]
     #[allow(clippy::too_many_arguments)]
@@ -163,6 +267,7 @@ impl PyEvaluator {
         config: Option<&Bound<'_, PyAny>>,
         urdf: Option<PathBuf>,
         tip: Option<String>,
+        per_joint: bool,
         start: Option<String>,
         alpha1: Option<f64>,
         controller: Option<String>,
@@ -179,6 +284,7 @@ impl PyEvaluator {
             config,
             urdf,
             tip,
+            per_joint,
             start,
             alpha1,
             controller,
@@ -229,8 +335,11 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let g = gains_from(py, gains, false, self.setup.kind())?;
-        let costs = self.run(py, |ev| ev.evaluate(&g))?;
+        let b = self.batch(py, gains, false)?;
+        let costs = self.run(py, |ev| match &b {
+            Batch::Shared(g) => ev.evaluate(g),
+            Batch::PerJoint(rows, dim) => ev.evaluate_positions(rows, *dim),
+        })?;
         Ok(PyArray1::from_vec(py, costs))
     }
 
@@ -241,9 +350,13 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let g = gains_from(py, gains, false, self.setup.kind())?;
-        let p = g.len();
-        let each = self.run(py, |ev| ev.evaluate_each(&g))?;
+        let b = self.batch(py, gains, false)?;
+        let p = b.len();
+        // A URDF robot has one plant: its fitness is its MRSE.
+        let each = self.run(py, |ev| match &b {
+            Batch::Shared(g) => ev.evaluate_each(g),
+            Batch::PerJoint(rows, dim) => ev.evaluate_positions(rows, *dim),
+        })?;
         let m = self.plants;
         Ok(PyArray1::from_vec(py, each).reshape([p, m])?.into_any())
     }
@@ -256,9 +369,12 @@ impl PyEvaluator {
         py: Python<'py>,
         gains: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let g = gains_from(py, gains, false, self.setup.kind())?;
-        let p = g.len();
-        let all = self.run(py, |ev| ev.evaluate_metrics(&g))?;
+        let b = self.batch(py, gains, false)?;
+        let p = b.len();
+        let all = self.run(py, |ev| match &b {
+            Batch::Shared(g) => ev.evaluate_metrics(g),
+            Batch::PerJoint(rows, dim) => ev.evaluate_positions_metrics(rows, *dim),
+        })?;
         let m = self.plants;
         let d = PyDict::new(py);
         for (k, name) in Metrics::NAMES.iter().enumerate() {
@@ -282,7 +398,7 @@ impl PyEvaluator {
         gains: &Bound<'py, PyAny>,
         plant: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let g = gains_from(py, gains, true, self.setup.kind())?[0];
+        let b = self.batch(py, gains, true)?;
         let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
         let d = PyDict::new(py);
         let metrics = match &self.setup {
@@ -290,7 +406,10 @@ impl PyEvaluator {
                 let cl: ClosedLoop = py
                     .detach(|| rise_pso::ops::simulate::closed_loop(cfg, plant))
                     .map_err(to_py)?;
-                let (samples, metrics) = py.detach(|| simulate_recorded(&cl, &g));
+                let Batch::Shared(g) = &b else {
+                    unreachable!("the paper's arm shares its gains")
+                };
+                let (samples, metrics) = py.detach(|| simulate_recorded(&cl, &g[0]));
                 let n = samples.len();
                 d.set_item(
                     "t",
@@ -313,7 +432,17 @@ impl PyEvaluator {
                     return Err(to_py(needs_uncertainty("plant")));
                 }
                 let cl = &u.closed_loop;
-                let (samples, metrics) = py.detach(|| cl.simulate_recorded(&g)).map_err(to_py)?;
+                let sets = match &b {
+                    Batch::Shared(g) => GainSets::Shared(g),
+                    Batch::PerJoint(rows, dim) => GainSets::PerJoint {
+                        rows,
+                        dim: *dim,
+                        joints: cl.joints(),
+                    },
+                };
+                let (samples, metrics) = py
+                    .detach(|| cl.simulate_recorded_set(sets))
+                    .map_err(to_py)?;
                 let (n, joints) = (samples.len(), cl.joints());
                 d.set_item(
                     "t",

@@ -54,7 +54,7 @@ fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// CLI's flags (config as in Evaluator).
 /// Ctrl-C stops it between iterations with KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (config=None, *, urdf=None, tip=None, start=None, alpha1=None, controller=None,
+#[pyo3(signature = (config=None, *, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
     horizon=None, dt=None, uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
     vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
     stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
@@ -65,6 +65,7 @@ fn tune<'py>(
     config: Option<&Bound<'py, PyAny>>,
     urdf: Option<PathBuf>,
     tip: Option<String>,
+    per_joint: bool,
     start: Option<String>,
     alpha1: Option<f64>,
     controller: Option<String>,
@@ -96,6 +97,7 @@ fn tune<'py>(
         config,
         urdf,
         tip,
+        per_joint,
         start,
         alpha1,
         controller,
@@ -138,7 +140,7 @@ fn tune<'py>(
 /// (with `out`, the finished waves stay in out/runs.jsonl).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, runs, runs_per_batch=None, out=None, resume=false,
-    shard=None, sweep=None, urdf=None, tip=None, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
+    shard=None, sweep=None, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
     topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
     stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
@@ -155,6 +157,7 @@ fn study<'py>(
     sweep: Option<&Bound<'py, PyAny>>,
     urdf: Option<PathBuf>,
     tip: Option<String>,
+    per_joint: bool,
     start: Option<String>,
     alpha1: Option<f64>,
     controller: Option<String>,
@@ -186,6 +189,7 @@ fn study<'py>(
         config,
         urdf,
         tip,
+        per_joint,
         start,
         alpha1,
         controller,
@@ -235,7 +239,7 @@ fn study<'py>(
 /// smc, pd; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, controllers="rise,smc-sat,smc,pd".to_string(), runs=None,
-    test=None, out=None, urdf=None, tip=None, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    test=None, out=None, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, vmax=None, seed=None, topology=None,
     neighbors=None, inertia_end=None, boundary=None, stall_iterations=None, stall_tolerance=None,
     verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0], backend="auto",
@@ -250,6 +254,7 @@ fn compare<'py>(
     out: Option<PathBuf>,
     urdf: Option<PathBuf>,
     tip: Option<String>,
+    per_joint: bool,
     start: Option<String>,
     alpha1: Option<f64>,
     horizon: Option<f64>,
@@ -278,6 +283,7 @@ fn compare<'py>(
         config,
         urdf,
         tip,
+        per_joint,
         start,
         alpha1,
         controller: None,
@@ -341,6 +347,7 @@ fn paper<'py>(
         config: None,
         urdf: None,
         tip: None,
+        per_joint: false,
         start: None,
         alpha1: None,
         controller: None,

@@ -51,6 +51,7 @@ pub(crate) struct Settings<'a, 'py> {
     pub config: Option<&'a Bound<'py, PyAny>>,
     pub urdf: Option<PathBuf>,
     pub tip: Option<String>,
+    pub per_joint: bool,
     pub start: Option<String>,
     pub alpha1: Option<f64>,
     pub controller: Option<String>,
@@ -93,6 +94,7 @@ impl Settings<'_, '_> {
             config: path,
             urdf: self.urdf.clone(),
             tip: self.tip.clone(),
+            per_joint: self.per_joint,
             start: parsed("start", self.start.clone(), str::parse)?,
             alpha1: self.alpha1,
             controller: parsed("controller", self.controller.clone(), str::parse)?,
@@ -109,12 +111,7 @@ impl Settings<'_, '_> {
                     .call_method1("dumps", (d,))
                     .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
                     .extract()?;
-                setup_from_json(
-                    &text,
-                    scenario.urdf.as_deref(),
-                    scenario.tip.as_deref(),
-                    |base| scenario.over(base),
-                )
+                setup_from_json(&text, scenario.robot_flags(), |base| scenario.over(base))
             }
         }
         .map_err(to_py)?;

@@ -155,3 +155,96 @@ def test_refusals_are_one_line(call, message):
     with pytest.raises(ValueError, match=message) as e:
         call()
     assert "\n" not in str(e.value)
+
+
+def per_joint(rows, n):
+    """Shared gain sets (P, k) as per-joint rows (P, k N): each gain repeated for every joint."""
+    return np.repeat(np.asarray(rows, dtype=float), n, axis=1)
+
+
+def test_per_joint_gains_equal_pinocchio(robot):
+    """Distinct gains on every joint (RISE and PD), against the oracle's per-joint law."""
+    n = robot["model"][0].nv
+    rng = np.random.default_rng(5 + n)
+    rise = np.hstack([rng.uniform(5, 30, (2, n)), rng.uniform(1, 10, (2, n)), rng.uniform(5, 30, (2, n))])
+    cases = [("rise", rise), ("pd", np.hstack([rng.uniform(100, 400, (1, n)), rng.uniform(10, 40, (1, n))]))]
+    for kind, gains in cases:
+        ev = rise_pso.Evaluator(robot["cfg"], per_joint=True, controller=kind, backend="cpu")
+        m = ev.metrics(gains)
+        for i, g in enumerate(gains):
+            task = dict(robot["task"], kind=kind, gains=list(g), per_joint=True)
+            want = uo.closed_loop(*robot["model"], task)
+            for k in uo.METRICS:
+                got = float(m[k][i, 0])
+                e = metric_rel(got, want[k])
+                assert e <= LOOP_TOL, f"{robot['name']} {kind} row {i}: {k} = {got!r}, oracle {want[k]!r} (rel {e:.2e})"
+            assert math.isfinite(m["mrse"][i, 0])
+        # The same rows through the CLI: the same bits.
+        args = []
+        for g in gains:
+            args += ["--gains", ",".join(repr(float(x)) for x in g)]
+        rows = cli_csv("evaluate", "--backend", "cpu", "--metrics", "--per-joint", "--controller", kind,
+                       "--config", robot["cfg"], *args)
+        for i in range(len(gains)):
+            assert [rows[i][k] for k in uo.METRICS] == [float(m[k][i, 0]) for k in uo.METRICS]
+
+
+def test_per_joint_copies_of_shared_gains_are_the_shared_bits(robot):
+    n = robot["model"][0].nv
+    shared = rise_pso.Evaluator(robot["cfg"], backend="cpu")
+    joints = rise_pso.Evaluator(robot["cfg"], per_joint=True, backend="cpu")
+    assert shared.evaluate(GAINS).tolist() == joints.evaluate(per_joint(GAINS, n)).tolist()
+    s1, s2 = shared.simulate(GAINS[0]), joints.simulate(per_joint(GAINS[:1], n)[0])
+    for k in ("q", "tau"):
+        assert np.array_equal(s1[k], s2[k])
+    with pytest.raises(ValueError, match=rf"\(P, {3 * n}\) or \(P, {4 * n}\)") as e:
+        joints.evaluate(GAINS)
+    assert "ks_1" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_per_joint_tune_equals_cli(robot):
+    kw = dict(particles=6, iterations=2, seed=3, backend="cpu", threads=1)
+    got = rise_pso.tune(robot["cfg"], per_joint=True, **kw)
+    want = cli_json("tune", "--config", robot["cfg"], "--per-joint", "--particles", "6", "--iterations", "2",
+                    "--seed", "3", "--backend", "cpu", "--threads", "1")
+    assert got == want
+    n = robot["model"][0].nv
+    assert len(got["gains"]) == 3 * n and f"alpha2_{n}" in got["gains"]
+
+
+def test_desired_from_a_csv_file_equals_the_scipy_spline_oracle(robot, tmp_path):
+    """[scenario.desired] file = "t,q1..qN" samples: the closed loop against the oracle around
+    pinocchio.aba with scipy's not-a-knot CubicSpline through the same samples."""
+    from test_urdf_pinocchio import loop_config
+
+    model = robot["model"][0]
+    n = model.nv
+    sines = robot["task"]["desired"]
+    ts = np.arange(0.0, robot["task"]["horizon"] + 0.05, 0.01)
+    qs = np.array([[o + a * math.sin(f * t + p) for a, f, p, o in
+                    zip(sines["amplitude"], sines["frequency"], sines["phase"], sines["offset"])] for t in ts])
+    qs += 0.05 * np.sin(7.0 * ts)[:, None]  # not a sinusoid the other form could give
+    csv = tmp_path / "traj.csv"
+    lines = ["t," + ",".join(f"q{j + 1}" for j in range(n))]
+    lines += [",".join(repr(float(x)) for x in [t, *q]) for t, q in zip(ts, qs)]
+    csv.write_text("\n".join(lines) + "\n")
+    cfg = loop_config(tmp_path / "samples.toml", robot["urdf"], dict(robot["task"], desired={"file": "traj.csv"}),
+                      robot["task"]["robot_keys"])
+    ev = rise_pso.Evaluator(cfg, backend="cpu")
+    m = ev.metrics(GAINS[:2])
+    for i, g in enumerate(GAINS[:2]):
+        want = uo.closed_loop(*robot["model"], dict(robot["task"], gains=list(g), desired={"samples": (ts, qs)}))
+        for k in uo.METRICS:
+            e = metric_rel(float(m[k][i, 0]), want[k])
+            assert e <= LOOP_TOL, f"{robot['name']} {g}: {k} = {m[k][i, 0]!r}, oracle {want[k]!r} (rel {e:.2e})"
+    # The file's samples are what q_d passes through.
+    s = ev.simulate(GAINS[0])
+    assert np.allclose(s["q_d"][::10][: len(ts)], qs[: len(s["q_d"][::10])], rtol=0, atol=1e-12)
+    # Samples that end before the horizon are refused in one line.
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[:20]) + "\n")
+    bad = loop_config(tmp_path / "short.toml", robot["urdf"], dict(robot["task"], desired={"file": "short.csv"}),
+                      robot["task"]["robot_keys"])
+    with pytest.raises(ValueError, match="not the whole horizon") as e:
+        rise_pso.Evaluator(bad, backend="cpu")
+    assert "\n" not in str(e.value)

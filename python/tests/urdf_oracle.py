@@ -296,17 +296,30 @@ def _sines(spec, n, offset=True):
 
 def reference(task: dict, n: int):
     """t -> (q_d, qd_dot, tau_d) of the task (src/sim/mod.rs reference_at): q_d,j = offset_j +
-    amplitude_j sin(frequency_j t + phase_j), tau_d,j = amplitude_j sin(frequency_j t +
-    phase_j) (zero without a disturbance)."""
-    amp, freq, phase, off = _sines(task["desired"], n)
+    amplitude_j sin(frequency_j t + phase_j), or a spline through desired["samples"];
+    tau_d,j = amplitude_j sin(frequency_j t + phase_j) (zero without a disturbance)."""
     dist = task.get("disturbance")
     if dist is not None:
         damp, dfreq, dphase, _ = _sines(dist, n, offset=False)
+    samples = task["desired"].get("samples")
+    if samples is not None:
+        # Sampled angles (desired = {"samples": (t, q of shape (S, n))}): scipy's C2
+        # not-a-knot cubic spline through them, as a CSV file `t,q1..qN` is read.
+        from scipy.interpolate import CubicSpline
+
+        ts, qs = samples
+        spline = CubicSpline(np.asarray(ts, dtype=float), np.asarray(qs, dtype=float), bc_type="not-a-knot")
+        velocity = spline.derivative()
+    else:
+        amp, freq, phase, off = _sines(task["desired"], n)
 
     def at(t: float):
-        arg = freq * t + phase
-        qd = amp * np.sin(arg) + off
-        qd_dot = amp * freq * np.cos(arg)
+        if samples is not None:
+            qd, qd_dot = spline(t), velocity(t)
+        else:
+            arg = freq * t + phase
+            qd = amp * np.sin(arg) + off
+            qd_dot = amp * freq * np.cos(arg)
         tau_d = damp * np.sin(dfreq * t + dphase) if dist is not None else np.zeros(n)
         return qd, qd_dot, tau_d
 

@@ -65,6 +65,10 @@ pub struct ScenarioArgs {
     /// joints form one chain).
     #[arg(long, value_name = "LINK")]
     pub tip: Option<String>,
+    /// A URDF robot's gains one per joint, gain by gain (ks_1..ks_N, beta1_1..beta1_N,
+    /// alpha2_1..alpha2_N for RISE), each in the box of its gain (over controller.per_joint).
+    #[arg(long)]
+    pub per_joint: bool,
     /// Initial state: zero (q = q̇ = 0, the paper's) or trajectory (on q_d).
     #[arg(long)]
     pub start: Option<Start>,
@@ -176,6 +180,7 @@ impl ScenarioArgs {
             config: self.config.clone(),
             urdf: self.urdf.clone(),
             tip: self.tip.clone(),
+            per_joint: self.per_joint,
             start: self.start,
             alpha1: self.alpha1,
             controller: self.controller,

@@ -124,8 +124,11 @@ fn urdf_template(urdf: &Path, m: &ChainModel) -> String {
          # phase = {zeros}\n\
          \n\
          [controller]\n\
-         # The control law: rise, pd, smc or smc-sat (gains shared by the joints).\n\
+         # The control law: rise, pd, smc or smc-sat.\n\
          kind = \"rise\"\n\
+         # Gains shared by the joints (false), or one of each gain per joint (true: the gain set\n\
+         # is ks_1..ks_N, beta1_1..beta1_N, alpha2_1..alpha2_N, each in its gain's box).\n\
+         per_joint = false\n\
          # a in alpha1 = a I (eq. 6).\n\
          alpha1 = {alpha1:?}\n\
          # Per-joint torque limits: \"urdf\" (each joint's <limit effort>: {efforts}), [] for none,\n\

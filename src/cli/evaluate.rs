@@ -7,8 +7,9 @@ use clap::Args;
 use super::args::{BackendArgs, ScenarioArgs};
 use crate::config::urdf::{Setup, UrdfConfig};
 use crate::error::{Error, Result};
+use crate::eval::chain::ChainEvaluator;
 use crate::eval::Evaluator;
-use crate::files::read_gains_file_of;
+use crate::files::{read_gains_file_of, read_rows_file};
 use crate::model::controller::{GainValues, Gains, Kind};
 use crate::ops::options::needs_uncertainty;
 use crate::ops::{chain_evaluator, make_evaluator};
@@ -21,10 +22,11 @@ pub struct EvaluateArgs {
     scenario: ScenarioArgs,
     #[command(flatten)]
     backend: BackendArgs,
-    /// A gain set KS,BETA1,ALPHA2 (repeatable).
+    /// A gain set KS,BETA1,ALPHA2 (repeatable); with --per-joint, each gain once per joint,
+    /// gain by gain (KS_1,..,KS_N,BETA1_1,..).
     #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
     gains: Vec<GainValues>,
-    /// CSV file with header ks,beta1,alpha2.
+    /// CSV file with header ks,beta1,alpha2 (with --per-joint: ks_1,..,ks_N,beta1_1,..).
     #[arg(long, value_name = "FILE", conflicts_with = "gains")]
     gains_file: Option<PathBuf>,
     /// With an uncertainty set: one row per gain set and plant (column `plant`, 0-based)
@@ -48,8 +50,71 @@ fn gains_of(a: &EvaluateArgs, kind: Kind) -> Result<Vec<Gains>> {
     }
 }
 
+/// A URDF robot's per-joint gain sets from `--gains` or `--gains-file`: the rows and their
+/// length, checked against the robot's joints.
+fn rows_of(a: &EvaluateArgs, u: &UrdfConfig, ev: &ChainEvaluator) -> Result<(Vec<f64>, usize)> {
+    let dims = per_joint_dims(u);
+    let (rows, dim) = match &a.gains_file {
+        Some(path) => {
+            let headers: Vec<Vec<String>> = dims.iter().map(|&d| u.gain_names(d)).collect();
+            read_rows_file(path, &headers)?
+        }
+        None if a.gains.is_empty() => return Err(Error::input(
+            "give --gains with one value of each gain per joint (repeatable) or --gains-file FILE",
+        )),
+        None => {
+            let dim = a.gains[0].0.len();
+            if let Some(g) = a.gains.iter().find(|g| g.0.len() != dim) {
+                return Err(Error::input(format!(
+                    "--gains: every gain set needs {dim} values like the first, got {}",
+                    g.0.len()
+                )));
+            }
+            (a.gains.iter().flat_map(|g| g.0.clone()).collect(), dim)
+        }
+    };
+    ev.check_dim(dim)?;
+    Ok((rows, dim))
+}
+
+/// The lengths of a per-joint gain set of `u`'s controller: k·N, and 4·N for RISE with α1.
+fn per_joint_dims(u: &UrdfConfig) -> Vec<usize> {
+    let (kind, n) = (u.closed_loop.controller.kind, u.closed_loop.joints());
+    let mut dims = vec![kind.dim() * n];
+    if kind.is_rise() {
+        dims.push(4 * n);
+    }
+    dims
+}
+
+/// `evaluate` of a URDF robot with per-joint gains: columns ks_1..alpha2_N (and alpha1_j),
+/// then the fitness or the metrics.
+fn exec_urdf_per_joint(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
+    if a.per_plant {
+        return Err(needs_uncertainty("--per-plant"));
+    }
+    let mut ev = chain_evaluator(&a.backend.options(), u.closed_loop.clone())?;
+    let (rows, dim) = rows_of(a, u, &ev)?;
+    let names = u.gain_names(dim);
+    let cost = u.closed_loop.cost;
+    let out = if a.metrics {
+        let metrics = ev.evaluate_positions_metrics(&rows, dim)?;
+        let costs: Option<Vec<f64>> =
+            (!cost.is_mrse()).then(|| metrics.iter().map(|x| cost.of(x)).collect());
+        report::evaluate::rows_metrics_csv(&names, &rows, &metrics, costs.as_deref())
+    } else {
+        let fitness = ev.evaluate_positions(&rows, dim)?;
+        let what = if cost.is_mrse() { "mrse" } else { "cost" };
+        report::evaluate::rows_csv(&names, &rows, what, &fitness)
+    };
+    print_stdout(&out)
+}
+
 /// `evaluate` of a URDF robot: the same columns, on the CPU reference.
 fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
+    if u.closed_loop.controller.per_joint {
+        return exec_urdf_per_joint(a, u);
+    }
     let kind = u.closed_loop.controller.kind;
     let alpha1 = u.closed_loop.controller.alpha1;
     let gains = gains_of(a, kind)?;

@@ -7,6 +7,8 @@ use clap::Args;
 use super::args::ScenarioArgs;
 use crate::config::urdf::Setup;
 use crate::error::Result;
+use crate::eval::chain::ChainEvaluator;
+use crate::eval::Evaluator;
 use crate::files::{prepare_dir, write_atomic};
 use crate::model::controller::GainValues;
 use crate::ops::options::needs_uncertainty;
@@ -15,6 +17,7 @@ use crate::report::evaluate::metrics_line;
 use crate::report::simulate::{chain_trajectory_csv, trajectory_csv};
 use crate::report::{num, print_stdout};
 use crate::sim::chain::ChainLoop;
+use crate::sim::group::GainSets;
 use crate::sim::simulate_recorded;
 
 /// The flags of `rise-pso simulate`.
@@ -22,7 +25,8 @@ use crate::sim::simulate_recorded;
 pub struct SimulateArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// The gain set KS,BETA1,ALPHA2 (another controller's: its gains, see --controller).
+    /// The gain set KS,BETA1,ALPHA2 (another controller's: its gains, see --controller; with
+    /// --per-joint, each gain once per joint, gain by gain).
     #[arg(long, value_name = "KS,B1,A2", allow_hyphen_values = true)]
     gains: GainValues,
     /// Write DIR/trajectory.csv instead of printing it.
@@ -39,8 +43,18 @@ fn exec_urdf(a: &SimulateArgs, cl: &ChainLoop) -> Result<()> {
         return Err(needs_uncertainty("--plant"));
     }
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let gains = a.gains.of(cl.controller.kind)?;
-    let (samples, metrics) = cl.simulate_recorded(&gains)?;
+    let (samples, metrics) = if cl.controller.per_joint {
+        let ev = ChainEvaluator::new(cl.clone(), Some(1))?;
+        let dim = a.gains.0.len();
+        ev.check_dim(dim)?;
+        cl.simulate_recorded_set(GainSets::PerJoint {
+            rows: &a.gains.0,
+            dim,
+            joints: cl.joints(),
+        })?
+    } else {
+        cl.simulate_recorded(&a.gains.of(cl.controller.kind)?)?
+    };
     let csv = chain_trajectory_csv(cl.joints(), &samples);
     eprintln!("rise-pso: mrse = {}", num(metrics.mrse));
     eprintln!("rise-pso: {}", metrics_line(&metrics));

@@ -20,7 +20,10 @@ use super::Config;
 use crate::error::{Error, Result};
 use crate::model::controller::AntiWindup;
 use crate::model::urdf::{self, UrdfOptions};
-use crate::sim::chain::{ChainController, ChainLoop, ChainTask, JointSinusoids};
+use crate::pso::PsoSettings;
+use crate::sim::chain::{
+    ChainController, ChainDesired, ChainLoop, ChainTask, JointSamples, JointSinusoids,
+};
 
 /// What a configuration describes: the paper's arm, or a robot from its URDF.
 #[derive(Debug)]
@@ -43,6 +46,51 @@ pub struct UrdfConfig {
     /// The sections read as for the paper's arm, with the flags applied (`pso`, the
     /// controller's kind and boxes, the scenario's scalars, the cost).
     pub base: Config,
+}
+
+impl UrdfConfig {
+    /// The names of a gain set of `dim` values, in order: the controller's (shared by the
+    /// joints; RISE's alpha1 as a fourth), or with per-joint gains each of them per joint,
+    /// `ks_1..ks_N, beta1_1..beta1_N, ...`.
+    pub fn gain_names(&self, dim: usize) -> Vec<String> {
+        let kind = self.closed_loop.controller.kind;
+        let mut names: Vec<String> = kind.gain_names().iter().map(|n| n.to_string()).collect();
+        let n = self.closed_loop.joints();
+        let per_gain = if self.closed_loop.controller.per_joint {
+            dim / n
+        } else {
+            dim
+        };
+        if per_gain > names.len() {
+            names.push("alpha1".to_string());
+        }
+        names.truncate(per_gain);
+        if !self.closed_loop.controller.per_joint {
+            return names;
+        }
+        names
+            .iter()
+            .flat_map(|g| (1..=n).map(move |j| format!("{g}_{j}")))
+            .collect()
+    }
+
+    /// With per-joint gains, the PSO's box for every joint: one bound per gain (the
+    /// controller's box, or `--lower`/`--upper` of as many values) repeated for each joint, or
+    /// k·N bounds as given; the box is then checked. Shared gains leave it as it is.
+    pub fn joint_box(&self, pso: &mut PsoSettings) -> Result<()> {
+        if !self.closed_loop.controller.per_joint {
+            return Ok(());
+        }
+        let n = self.closed_loop.joints();
+        let kind = self.closed_loop.controller.kind;
+        let one_per_gain = |len: usize| len == kind.dim() || (kind.is_rise() && len == 4);
+        for b in [&mut pso.lower, &mut pso.upper] {
+            if one_per_gain(b.len()) {
+                *b = b.iter().flat_map(|&v| std::iter::repeat_n(v, n)).collect();
+            }
+        }
+        pso.validate(pso.dim())
+    }
 }
 
 /// `[robot]` of a URDF robot.
@@ -83,6 +131,7 @@ enum Numbers {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PartialJoints {
+    file: Option<PathBuf>,
     amplitude: Option<Vec<f64>>,
     frequency: Option<Vec<f64>>,
     phase: Option<Vec<f64>>,
@@ -106,13 +155,41 @@ fn parse_value<T: for<'de> Deserialize<'de>>(v: toml::Value, what: &str) -> Resu
         .map_err(|e| Error::config(format!("{what}: {}", e.message().trim().replace('\n', " "))))
 }
 
-/// The setup of `config` (a TOML file, or none: the defaults) with `urdf` and `tip` (the
-/// command line's `--urdf`, `--tip`) over it; `over` applies the other flags to the
+/// What the command line (or Python) says about the robot over the configuration: `--urdf`,
+/// `--tip` and `--per-joint`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RobotFlags<'a> {
+    /// A URDF file (over robot.urdf).
+    pub urdf: Option<&'a Path>,
+    /// The chain's tip link (over robot.tip).
+    pub tip: Option<&'a str>,
+    /// One gain per joint (true: over controller.per_joint).
+    pub per_joint: bool,
+}
+
+impl RobotFlags<'_> {
+    /// Refuses the flags that only mean something for a URDF robot.
+    fn refuse_for_the_paper_arm(&self) -> Result<()> {
+        if self.tip.is_some() {
+            return Err(Error::config(
+                "--tip needs a URDF robot (--urdf FILE or robot.urdf)",
+            ));
+        }
+        if self.per_joint {
+            return Err(Error::config(
+                "--per-joint needs a URDF robot (--urdf FILE or robot.urdf); the paper's arm shares its gains",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The setup of `config` (a TOML file, or none: the defaults) with `flags` (the command
+/// line's `--urdf`, `--tip`, `--per-joint`) over it; `over` applies the other flags to the
 /// sections read as for the paper's arm.
 pub fn load_setup(
     config: Option<&Path>,
-    urdf: Option<&Path>,
-    tip: Option<&str>,
+    flags: RobotFlags,
     over: impl FnOnce(Config) -> Result<Config>,
 ) -> Result<Setup> {
     let (text, dir) = match config {
@@ -137,19 +214,15 @@ pub fn load_setup(
         }
     };
     let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
-    if urdf.is_none() && !in_file {
-        if tip.is_some() {
-            return Err(Error::config(
-                "--tip needs a URDF robot (--urdf FILE or robot.urdf)",
-            ));
-        }
+    if flags.urdf.is_none() && !in_file {
+        flags.refuse_for_the_paper_arm()?;
         let c = match config {
             Some(p) => Config::load(p)?,
             None => Config::default(),
         };
         return Ok(Setup::Paper(Box::new(over(c)?)));
     }
-    load_urdf(table, &dir, urdf, tip, over)
+    load_urdf(table, &dir, flags, over)
         .map(|c| Setup::Urdf(Box::new(c)))
         .map_err(named)
 }
@@ -168,8 +241,7 @@ pub fn names_a_urdf(config: &Path) -> bool {
 /// robot.urdf is taken from the current directory.
 pub fn setup_from_json(
     json: &str,
-    urdf: Option<&Path>,
-    tip: Option<&str>,
+    flags: RobotFlags,
     over: impl FnOnce(Config) -> Result<Config>,
 ) -> Result<Setup> {
     let bad = |m: String| Error::config(format!("config dict: {m}"));
@@ -178,16 +250,12 @@ pub fn setup_from_json(
         return Err(bad("not a dict of sections".to_string()));
     };
     let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
-    if urdf.is_none() && !in_file {
-        if tip.is_some() {
-            return Err(Error::config(
-                "tip needs a URDF robot (urdf= or robot.urdf)",
-            ));
-        }
+    if flags.urdf.is_none() && !in_file {
+        flags.refuse_for_the_paper_arm()?;
         let c = Config::parse_json(json).map_err(bad)?;
         return Ok(Setup::Paper(Box::new(over(c)?)));
     }
-    load_urdf(table, Path::new(""), urdf, tip, over)
+    load_urdf(table, Path::new(""), flags, over)
         .map(|c| Setup::Urdf(Box::new(c)))
         .map_err(|e| match e {
             Error::Config(m) => bad(m),
@@ -198,10 +266,10 @@ pub fn setup_from_json(
 fn load_urdf(
     mut table: toml::Table,
     dir: &Path,
-    urdf_flag: Option<&Path>,
-    tip_flag: Option<&str>,
+    flags: RobotFlags,
     over: impl FnOnce(Config) -> Result<Config>,
 ) -> Result<UrdfConfig> {
+    let (urdf_flag, tip_flag) = (flags.urdf, flags.tip);
     let robot: RobotSection = parse_value(
         table
             .remove("robot")
@@ -221,6 +289,15 @@ fn load_urdf(
         disturbance = s.remove("disturbance");
     }
     let limit = section(&mut table, "controller").and_then(|c| c.remove("torque_limit"));
+    let per_joint = match section(&mut table, "controller").and_then(|c| c.remove("per_joint")) {
+        None => false,
+        Some(toml::Value::Boolean(b)) => b,
+        Some(v) => {
+            return Err(Error::config(format!(
+                "controller.per_joint = {v}: give true or false"
+            )))
+        }
+    } || flags.per_joint;
     if table.contains_key("uncertainty") {
         return Err(Error::config(
             "[uncertainty] (robust tuning) is not supported for a URDF robot yet",
@@ -252,14 +329,37 @@ fn load_urdf(
     };
     let model = urdf::load(&path, &options)?;
     let n = model.joints();
-    let mut q_d = JointSinusoids::default_for(&model);
+    let mut q_d = ChainDesired::Sinusoids(JointSinusoids::default_for(&model));
     if let Some(v) = desired {
-        let p: PartialJoints = parse_value(v, "scenario.desired (lists of one value per joint)")?;
-        q_d = JointSinusoids {
-            amplitude: p.amplitude.unwrap_or(q_d.amplitude),
-            frequency: p.frequency.unwrap_or(q_d.frequency),
-            phase: p.phase.unwrap_or(q_d.phase),
-            offset: p.offset.unwrap_or(q_d.offset),
+        let p: PartialJoints = parse_value(
+            v,
+            "scenario.desired (lists of one value per joint, or file = \"t,q1..qN.csv\")",
+        )?;
+        q_d = match (p.file, q_d) {
+            (Some(file), _) => {
+                if p.amplitude.is_some()
+                    || p.frequency.is_some()
+                    || p.phase.is_some()
+                    || p.offset.is_some()
+                {
+                    return Err(Error::config(
+                        "scenario.desired: a file, or amplitude/frequency/phase/offset, not both",
+                    ));
+                }
+                let file = if file.is_relative() {
+                    dir.join(file)
+                } else {
+                    file
+                };
+                ChainDesired::Samples(JointSamples::read(&file, n)?)
+            }
+            (None, ChainDesired::Sinusoids(d)) => ChainDesired::Sinusoids(JointSinusoids {
+                amplitude: p.amplitude.unwrap_or(d.amplitude),
+                frequency: p.frequency.unwrap_or(d.frequency),
+                phase: p.phase.unwrap_or(d.phase),
+                offset: p.offset.unwrap_or(d.offset),
+            }),
+            (None, samples) => samples,
         };
     }
     let tau_d = match disturbance {
@@ -269,6 +369,11 @@ fn load_urdf(
                 parse_value(v, "scenario.disturbance (lists of one value per joint)")?;
             if p.offset.is_some() {
                 return Err(Error::config("scenario.disturbance has no offset"));
+            }
+            if p.file.is_some() {
+                return Err(Error::config(
+                    "scenario.disturbance has no file (amplitude, frequency and phase lists)",
+                ));
             }
             Some(JointSinusoids {
                 amplitude: p.amplitude.unwrap_or(vec![0.0; n]),
@@ -300,6 +405,7 @@ fn load_urdf(
         torque_limit,
         anti_windup: base.controller.anti_windup == AntiWindup::Conditional,
         sample_period: base.controller.sample_period,
+        per_joint,
     };
     let task = ChainTask {
         horizon: base.scenario.horizon,

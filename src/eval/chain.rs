@@ -6,11 +6,21 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::eval::cpu::{cpu_name, thread_count};
 use crate::eval::Evaluator;
-use crate::model::controller::Gains;
+use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
 use crate::model::cost::Metrics;
 use crate::model::real::LANES;
 use crate::sim::chain::ChainLoop;
+use crate::sim::group::GainSets;
 use crate::sim::{Outputs, GROUP};
+
+/// Shared gain sets of positions (none with per-joint gains, whose rows are read in place).
+fn positions_if_shared(cl: &ChainLoop, x: &[f64], dim: usize) -> Vec<Gains> {
+    if cl.controller.per_joint {
+        Vec::new()
+    } else {
+        positions_to_gains(x, dim)
+    }
+}
 
 /// A URDF robot's closed loop on every CPU thread, in f64; the same bits at any thread count.
 pub struct ChainEvaluator {
@@ -36,7 +46,7 @@ impl ChainEvaluator {
 
     fn each<T: Copy + Send + Sync>(
         &self,
-        gains: &[Gains],
+        gains: GainSets,
         fill: T,
         outputs: impl Fn(&mut [T]) -> Outputs + Sync,
     ) -> Result<Vec<T>> {
@@ -52,10 +62,27 @@ impl ChainEvaluator {
             .clamp(LANES, GROUP);
         self.pool.install(|| {
             out.par_chunks_mut(chunk)
-                .zip(gains.par_chunks(chunk))
-                .try_for_each(|(o, g)| self.cl.simulate_group_into(g, outputs(o)))
+                .enumerate()
+                .try_for_each(|(k, o)| {
+                    let sets = gains.range(k * chunk, k * chunk + o.len());
+                    self.cl.simulate_group_into(sets, outputs(o))
+                })
         })?;
         Ok(out)
+    }
+
+    /// Positions as the chain's gain sets: shared (a [`Gains`] per row) or, with per-joint
+    /// gains, rows of k·N values.
+    fn sets<'a>(&self, x: &'a [f64], dim: usize, shared: &'a [Gains]) -> GainSets<'a> {
+        if self.cl.controller.per_joint {
+            GainSets::PerJoint {
+                rows: x,
+                dim,
+                joints: self.cl.joints(),
+            }
+        } else {
+            GainSets::Shared(shared)
+        }
     }
 }
 
@@ -81,14 +108,47 @@ impl Evaluator for ChainEvaluator {
     fn precision(&self) -> &'static str {
         "f64"
     }
+    fn check_dim(&self, dim: usize) -> Result<()> {
+        if !self.cl.controller.per_joint {
+            return check_shared_dim(dim);
+        }
+        let (kind, n) = (self.cl.controller.kind, self.cl.joints());
+        if dim.is_multiple_of(n) && (dim / n == kind.dim() || (kind.is_rise() && dim / n == 4)) {
+            return Ok(());
+        }
+        Err(Error::config(format!(
+            "per-joint gains of {kind} on {n} joints are {} values ({} of each of {}), got {dim}",
+            kind.dim() * n,
+            n,
+            kind.gain_names().join(", ")
+        )))
+    }
+    fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        self.check_dim(dim)?;
+        let shared = positions_if_shared(&self.cl, x, dim);
+        let sets = self.sets(x, dim, &shared);
+        self.each(sets, f64::INFINITY, |f| Outputs {
+            fitness: Some(f),
+            metrics: None,
+        })
+    }
+    fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
+        self.check_dim(dim)?;
+        let shared = positions_if_shared(&self.cl, x, dim);
+        let sets = self.sets(x, dim, &shared);
+        self.each(sets, Metrics::DIVERGED, |m| Outputs {
+            fitness: None,
+            metrics: Some(m),
+        })
+    }
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
-        self.each(gains, f64::INFINITY, |f| Outputs {
+        self.each(GainSets::Shared(gains), f64::INFINITY, |f| Outputs {
             fitness: Some(f),
             metrics: None,
         })
     }
     fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>> {
-        self.each(gains, Metrics::DIVERGED, |m| Outputs {
+        self.each(GainSets::Shared(gains), Metrics::DIVERGED, |m| Outputs {
             fitness: None,
             metrics: Some(m),
         })

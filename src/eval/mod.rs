@@ -10,7 +10,7 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::error::Result;
-use crate::model::controller::Gains;
+use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
 use crate::model::cost::Metrics;
 pub use crate::sim::batch::{Ensemble, Precision};
 
@@ -54,6 +54,20 @@ pub trait Evaluator: Send {
     /// The metrics (`model::cost`) of every gain set on every plant, gain-major like
     /// [`Evaluator::evaluate_each`], computed where the fitness is (on the device for the GPU).
     fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>>;
+    /// Checks that an optimizer's positions of `dim` numbers are gain sets of this evaluator:
+    /// by default 2 to 4 (a [`Gains`]; the other layouts are a URDF robot's per-joint gains).
+    fn check_dim(&self, dim: usize) -> Result<()> {
+        check_shared_dim(dim)
+    }
+    /// The fitness of positions as an optimizer holds them, rows of `dim` numbers one after
+    /// another (see [`Evaluator::check_dim`]); by default each row is a [`Gains`].
+    fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        self.evaluate(&positions_to_gains(x, dim))
+    }
+    /// The metrics of positions on every plant, as [`Evaluator::evaluate_metrics`].
+    fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
+        self.evaluate_metrics(&positions_to_gains(x, dim))
+    }
     /// The fitness of every gain set.
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let each = self.evaluate_each(gains)?;

@@ -16,7 +16,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::real::Real;
+use crate::model::real::{JointValues, Real, Same};
 
 /// Which control law closes the loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -196,30 +196,47 @@ impl Kind {
     }
 }
 
-/// The gains of a stateless law (PD, SMC, SMC-sat) per lane, from a gain set's slots.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct StaticLaw<T> {
+/// The gains of a stateless law (PD, SMC, SMC-sat) per lane, from a gain set's slots; shared
+/// by the joints (`G = Same<T>`) or one per joint (`G = [T; N]`).
+#[derive(Clone, Copy, Debug)]
+pub struct StaticLaw<T, G = Same<T>> {
     /// Which law.
     pub kind: StaticKind,
     /// Kp (PD) or λ (SMC).
-    pub a: T,
+    pub a: G,
     /// Kd (PD) or k (SMC).
-    pub b: T,
+    pub b: G,
     /// η (SMC).
-    pub c: T,
+    pub c: G,
     /// 1/φ (SMC-sat).
-    pub inv_phi: T,
+    pub inv_phi: G,
+    _real: std::marker::PhantomData<T>,
 }
 
-impl<T: Real> StaticLaw<T> {
+impl<T: Real, G: JointValues<T>> Default for StaticLaw<T, G> {
+    fn default() -> Self {
+        let zero = || G::from_fn(|_| T::default());
+        StaticLaw {
+            kind: StaticKind::default(),
+            a: zero(),
+            b: zero(),
+            c: zero(),
+            inv_phi: zero(),
+            _real: std::marker::PhantomData,
+        }
+    }
+}
+
+impl<T: Real, G: JointValues<T>> StaticLaw<T, G> {
     /// The law of `kind` with its gains in the slots (ks, beta1, alpha2, alpha1) of a gain set.
-    pub fn new(kind: StaticKind, a: T, b: T, c: T, phi: T) -> Self {
+    pub fn new(kind: StaticKind, a: G, b: G, c: G, phi: G) -> Self {
         StaticLaw {
             kind,
             a,
             b,
             c,
-            inv_phi: T::splat(1.0) / phi,
+            inv_phi: G::from_fn(|j| T::splat(1.0) / phi.at(j)),
+            _real: std::marker::PhantomData,
         }
     }
 
@@ -230,23 +247,41 @@ impl<T: Real> StaticLaw<T> {
         match self.kind {
             StaticKind::Pd => {
                 for j in 0..N {
-                    tau[j] = self.a * e1[j] + self.b * e1_dot[j];
+                    tau[j] = self.a.at(j) * e1[j] + self.b.at(j) * e1_dot[j];
                 }
             }
             StaticKind::Smc => {
                 for j in 0..N {
-                    let s = e1_dot[j] + self.a * e1[j];
-                    tau[j] = self.b * s + self.c * s.sgn();
+                    let s = e1_dot[j] + self.a.at(j) * e1[j];
+                    tau[j] = self.b.at(j) * s + self.c.at(j) * s.sgn();
                 }
             }
             StaticKind::SmcSat => {
                 for j in 0..N {
-                    let s = e1_dot[j] + self.a * e1[j];
-                    tau[j] = self.b * s + self.c * (s * self.inv_phi).clamp_abs(T::splat(1.0));
+                    let s = e1_dot[j] + self.a.at(j) * e1[j];
+                    tau[j] = self.b.at(j) * s
+                        + self.c.at(j) * (s * self.inv_phi.at(j)).clamp_abs(T::splat(1.0));
                 }
             }
         }
         tau
+    }
+}
+
+/// Positions (`n × dim`, dim 3 = (ks, beta1, alpha2), 4 = with alpha1; another kind's 2 to
+/// 4 gains) as gain sets.
+pub fn positions_to_gains(x: &[f64], dim: usize) -> Vec<Gains> {
+    x.chunks_exact(dim).map(Gains::from_slice).collect()
+}
+
+/// A gain set the joints share has 2 to 4 values: (ks, beta1, alpha2), with alpha1 as a
+/// fourth, or another controller's gains.
+pub fn check_shared_dim(dim: usize) -> Result<()> {
+    match dim {
+        2..=4 => Ok(()),
+        d => Err(Error::config(format!(
+            "the bounds need 3 values (ks, beta1, alpha2), or 4 with --tune-alpha1, got {d}"
+        ))),
     }
 }
 
@@ -286,7 +321,8 @@ pub struct GainValues(pub Vec<f64>);
 
 impl FromStr for GainValues {
     type Err = String;
-    /// Comma-separated finite numbers, two to four of them.
+    /// Comma-separated finite numbers: two to four (a gain set the joints share), or up to
+    /// four per joint of the largest chain (per-joint gains).
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         // RISE's parser gives RISE's messages; the count is checked against the kind later.
         let parts: Vec<&str> = s.split(',').map(str::trim).collect();
@@ -300,7 +336,9 @@ impl FromStr for GainValues {
             }
             v.push(x);
         }
-        if v.len() < 2 || v.len() > 4 {
+        // Up to four per joint: a URDF robot's per-joint gains (checked against its joints
+        // later).
+        if v.len() < 2 || v.len() > 4 * crate::model::chain::MAX_JOINTS {
             return Err(format!(
                 "expected three gains KS,BETA1,ALPHA2 (or four, with ALPHA1; two to four for the other controllers), got {} value(s) in '{s}'",
                 v.len()

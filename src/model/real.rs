@@ -406,3 +406,37 @@ mod tests {
         assert_eq!(Lanes::splat(0.0).sgn(), Lanes::splat(0.0));
     }
 }
+
+/// A gain's value at each joint: [`Same`] for a gain the joints share (the paper's), an array
+/// `[T; N]` for one gain per joint. The laws are written once over it; `Same` compiles to the
+/// scalar it holds.
+pub trait JointValues<T>: Copy {
+    /// The value at joint `j`.
+    fn at(&self, j: usize) -> T;
+    /// The values `f(j)` of joints 0.. (`Same`: `f(0)`).
+    fn from_fn(f: impl FnMut(usize) -> T) -> Self;
+}
+
+/// One value for every joint.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Same<T>(pub T);
+
+impl<T: Copy> JointValues<T> for Same<T> {
+    #[inline(always)]
+    fn at(&self, _: usize) -> T {
+        self.0
+    }
+    fn from_fn(mut f: impl FnMut(usize) -> T) -> Self {
+        Same(f(0))
+    }
+}
+
+impl<T: Copy, const N: usize> JointValues<T> for [T; N] {
+    #[inline(always)]
+    fn at(&self, j: usize) -> T {
+        self[j]
+    }
+    fn from_fn(f: impl FnMut(usize) -> T) -> Self {
+        std::array::from_fn(f)
+    }
+}

@@ -6,31 +6,32 @@
 //! [`ControllerParams`](crate::model::controller::ControllerParams)) serve every controller and
 //! live in `model::controller`.
 
-use crate::model::real::Real;
+use crate::model::real::{JointValues, Real, Same};
 
 /// The control law of one particle (or of a lane group) on N joints, its constants fixed at
-/// t = 0.
+/// t = 0; its gains shared by the joints (`G = Same<T>`) or one per joint (`G = [T; N]`).
 #[derive(Clone, Copy, Debug)]
-pub struct RiseLaw<T, const N: usize = 3> {
+pub struct RiseLaw<T, const N: usize = 3, G = Same<T>> {
     /// ks + 1.
-    pub ks1: T,
+    pub ks1: G,
     /// The scalar a of α1 = a·I (eq. 6).
-    pub alpha1: T,
+    pub alpha1: G,
     /// α2 (eqs. 7–8).
-    pub alpha2: T,
+    pub alpha2: G,
     /// β1, the gain of the sign term (eq. 8).
-    pub beta1: T,
+    pub beta1: G,
     /// e2(0), subtracted so that τ(0) = 0.
     pub e2_0: [T; N],
 }
 
-impl<T: Real, const N: usize> Default for RiseLaw<T, N> {
+impl<T: Real, const N: usize, G: JointValues<T>> Default for RiseLaw<T, N, G> {
     fn default() -> Self {
+        let zero = || G::from_fn(|_| T::default());
         RiseLaw {
-            ks1: T::default(),
-            alpha1: T::default(),
-            alpha2: T::default(),
-            beta1: T::default(),
+            ks1: zero(),
+            alpha1: zero(),
+            alpha2: zero(),
+            beta1: zero(),
             e2_0: [T::default(); N],
         }
     }
@@ -49,10 +50,10 @@ pub struct Errors<T, const N: usize = 3> {
 // the kernel, and one that is not is compiled without the kernel's target features.
 
 /// e1 and e2 (eqs. 5–6) of the state (q, q̇) against the reference (q_d, q̇_d), with α1 =
-/// `alpha1`·I.
+/// `alpha1`·I (or diag(`alpha1`) per joint).
 #[inline(always)]
 pub fn errors<T: Real, const N: usize>(
-    alpha1: T,
+    alpha1: impl JointValues<T>,
     qd: &[T; N],
     qd_dot: &[T; N],
     q: &[T; N],
@@ -63,16 +64,17 @@ pub fn errors<T: Real, const N: usize>(
     for j in 0..N {
         e1[j] = qd[j] - q[j];
         let e1_dot = qd_dot[j] - qdot[j];
-        e2[j] = e1_dot + alpha1 * e1[j];
+        e2[j] = e1_dot + alpha1.at(j) * e1[j];
     }
     Errors { e1, e2 }
 }
 
-impl<T: Real, const N: usize> RiseLaw<T, N> {
-    /// The law of `gains` (ks, beta1, alpha2 per lane) started from e2(0).
-    pub fn new(ks: T, beta1: T, alpha2: T, alpha1: T, e2_0: [T; N]) -> Self {
+impl<T: Real, const N: usize, G: JointValues<T>> RiseLaw<T, N, G> {
+    /// The law of `gains` (ks, beta1, alpha2 per lane, and per joint with `G = [T; N]`)
+    /// started from e2(0).
+    pub fn new(ks: G, beta1: G, alpha2: G, alpha1: G, e2_0: [T; N]) -> Self {
         RiseLaw {
-            ks1: ks + T::splat(1.0),
+            ks1: G::from_fn(|j| ks.at(j) + T::splat(1.0)),
             alpha1,
             alpha2,
             beta1,
@@ -85,7 +87,7 @@ impl<T: Real, const N: usize> RiseLaw<T, N> {
     pub fn torque(&self, e2: &[T; N], nu: &[T; N]) -> [T; N] {
         let mut tau = [T::default(); N];
         for j in 0..N {
-            tau[j] = self.ks1 * (e2[j] - self.e2_0[j]) + nu[j];
+            tau[j] = self.ks1.at(j) * (e2[j] - self.e2_0[j]) + nu[j];
         }
         tau
     }
@@ -95,7 +97,7 @@ impl<T: Real, const N: usize> RiseLaw<T, N> {
     pub fn nu_dot(&self, e2: &[T; N]) -> [T; N] {
         let mut rate = [T::default(); N];
         for j in 0..N {
-            rate[j] = self.ks1 * self.alpha2 * e2[j] + self.beta1 * e2[j].sgn();
+            rate[j] = self.ks1.at(j) * self.alpha2.at(j) * e2[j] + self.beta1.at(j) * e2[j].sgn();
         }
         rate
     }

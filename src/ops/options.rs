@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use crate::choice::Choice;
-use crate::config::urdf::{load_setup, Setup};
+use crate::config::urdf::{load_setup, RobotFlags, Setup};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
@@ -55,6 +55,8 @@ pub struct ScenarioOptions {
     pub urdf: Option<PathBuf>,
     /// The link the URDF robot's chain ends at (over robot.tip).
     pub tip: Option<String>,
+    /// One gain per joint for a URDF robot (true: over controller.per_joint).
+    pub per_joint: bool,
     /// Initial state.
     pub start: Option<Start>,
     /// The scalar a of α1 = a·I.
@@ -94,12 +96,16 @@ impl ScenarioOptions {
     /// The paper's arm or a URDF robot (`urdf`, or robot.urdf in the config), the overrides
     /// applied.
     pub fn load_setup(&self) -> Result<Setup> {
-        load_setup(
-            self.config.as_deref(),
-            self.urdf.as_deref(),
-            self.tip.as_deref(),
-            |c| self.over(c),
-        )
+        load_setup(self.config.as_deref(), self.robot_flags(), |c| self.over(c))
+    }
+
+    /// The robot flags over the configuration.
+    pub fn robot_flags(&self) -> RobotFlags<'_> {
+        RobotFlags {
+            urdf: self.urdf.as_deref(),
+            tip: self.tip.as_deref(),
+            per_joint: self.per_joint,
+        }
     }
 
     /// The overrides over the configuration `c` (the `config` path aside): what

@@ -124,16 +124,16 @@ pub fn run_urdf(
         ));
     }
     let mut cfg = u.base.clone();
-    a.pso.dim_for(cfg.controller.kind)?;
-    a.pso.apply(&mut cfg.pso)?;
-    crate::tune::check_gain_dim(&cfg.pso)?;
-    cfg.pso.validate(cfg.pso.dim())?;
+    super::tune::urdf_pso(&a.pso, &u, &mut cfg)?;
     let shard = check_study(a)?;
     if let Some(w) = cfg
         .controller
         .kind
         .is_rise()
-        .then(|| u.closed_loop.stiffness_warning(Some(cfg.pso.upper[0])))
+        .then(|| {
+            let ks = super::tune::ks_upper(&cfg.pso.upper, &u.closed_loop);
+            u.closed_loop.stiffness_warning(Some(ks))
+        })
         .flatten()
     {
         eprintln!("rise-pso: warning: {w}");
@@ -331,6 +331,9 @@ fn study_point(
     let mut summary = summarize(results)?;
     let kind = cfg.controller.kind;
     summary.controller = (!kind.is_rise()).then_some(kind);
+    summary.gain_names = urdf
+        .filter(|u| u.closed_loop.controller.per_joint)
+        .map(|u| u.gain_names(cfg.pso.dim()));
     if let Some(dir) = &out {
         report::study::write_outputs(dir, &summary)?;
     }

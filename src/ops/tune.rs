@@ -179,6 +179,34 @@ impl UrdfTuned {
     }
 }
 
+/// The PSO's overrides over a URDF robot's `[pso]` (`cfg`, its sections read as for the
+/// paper's arm), checked: shared gains as for the paper's arm, per-joint ones with one bound
+/// per gain (repeated for each joint) or one per gain and joint ([`UrdfConfig::joint_box`]).
+pub fn urdf_pso(a: &PsoOptions, u: &UrdfConfig, cfg: &mut Config) -> Result<()> {
+    let dim = a.dim_for(cfg.controller.kind)?;
+    a.apply(&mut cfg.pso)?;
+    if u.closed_loop.controller.per_joint {
+        u.joint_box(&mut cfg.pso)
+    } else {
+        crate::tune::check_gain_dim(&cfg.pso)?;
+        cfg.pso.validate(dim)
+    }
+}
+
+/// The largest ks of a RISE box: its first value, or with per-joint gains the largest of the
+/// first N (ks_1..ks_N).
+pub fn ks_upper(upper: &[f64], cl: &crate::sim::chain::ChainLoop) -> f64 {
+    let n = if cl.controller.per_joint {
+        cl.joints()
+    } else {
+        1
+    };
+    upper[..n.min(upper.len())]
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// `tune` of a URDF robot on the CPU reference: the same PSO as [`run`]. The stiffness
 /// warning, and the warning of a first iteration that diverged everywhere, go to stderr and
 /// into the report.
@@ -188,13 +216,14 @@ pub fn run_urdf(
     stop: &dyn Fn() -> Result<()>,
     quiet: bool,
 ) -> Result<UrdfTuned> {
-    let mut cfg = u.base;
+    let mut cfg = u.base.clone();
     let kind = cfg.controller.kind;
-    a.pso.apply_checked(&mut cfg)?;
-    let cl = u.closed_loop;
+    urdf_pso(&a.pso, &u, &mut cfg)?;
+    let per_joint = u.closed_loop.controller.per_joint;
+    let cl = u.closed_loop.clone();
     let stiff = kind
         .is_rise()
-        .then(|| cl.stiffness_warning(Some(cfg.pso.upper[0])))
+        .then(|| cl.stiffness_warning(Some(ks_upper(&cfg.pso.upper, &cl))))
         .flatten();
     if let Some(w) = &stiff {
         eprintln!("rise-pso: warning: {w}");
@@ -217,13 +246,31 @@ pub fn run_urdf(
     if let Some(w) = &warning {
         eprintln!("rise-pso: warning: {w}");
     }
-    let g = Gains::from_slice(&r.best);
+    let dim = r.best.len();
     let metrics = if r.best_cost.is_finite() {
-        Some(ev.evaluate_metrics(std::slice::from_ref(&g))?[0])
+        Some(ev.evaluate_positions_metrics(&r.best, dim)?[0])
     } else {
         None
     };
     let cl = ev.closed_loop();
+    let names = u.gain_names(dim);
+    let (alpha1, gains) = if per_joint {
+        (
+            cl.controller.alpha1,
+            names.iter().cloned().zip(r.best.iter().copied()).collect(),
+        )
+    } else {
+        let g = Gains::from_slice(&r.best);
+        let values = kind.values(&g);
+        (
+            g.alpha1_or(cl.controller.alpha1),
+            kind.gain_names()
+                .iter()
+                .map(|n| n.to_string())
+                .zip(values)
+                .collect(),
+        )
+    };
     let report = UrdfTuneReport {
         seed: a.pso.seed,
         backend: ev.backend(),
@@ -231,13 +278,13 @@ pub fn run_urdf(
         device: ev.device(),
         robot: RobotSummary::of(&u.urdf, cl),
         controller: kind,
-        alpha1: g.alpha1_or(cl.controller.alpha1),
-        gains: kind
-            .gain_names()
-            .iter()
-            .copied()
-            .zip(kind.values(&g))
-            .collect(),
+        alpha1,
+        gain_order: if per_joint {
+            names
+        } else {
+            kind.gain_names().iter().map(|n| n.to_string()).collect()
+        },
+        gains,
         best_cost: r.best_cost,
         metrics,
         evaluations: r.evaluations,

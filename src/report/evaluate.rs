@@ -142,3 +142,43 @@ pub fn metrics_line(m: &Metrics) -> String {
         num(m.max_e)
     )
 }
+
+/// Per-joint gain sets (rows of `names.len()` values, `names` their header, e.g. `ks_1`, ...)
+/// with one column of fitness named `what`.
+pub fn rows_csv(names: &[String], rows: &[f64], what: &str, fitness: &[f64]) -> String {
+    let mut out = names.join(",");
+    out.push_str(&format!(",{what}\n"));
+    for (r, f) in rows.chunks_exact(names.len()).zip(fitness) {
+        let v: Vec<String> = r.iter().map(|x| num(*x)).collect();
+        out.push_str(&format!("{},{}\n", v.join(","), num(*f)));
+    }
+    out
+}
+
+/// [`rows_csv`] with every metric (and the `[cost]`'s weighted sum when `costs` is given).
+pub fn rows_metrics_csv(
+    names: &[String],
+    rows: &[f64],
+    metrics: &[Metrics],
+    costs: Option<&[f64]>,
+) -> String {
+    let mut out = names.join(",");
+    out.push(',');
+    if costs.is_some() {
+        out.push_str("cost,");
+    }
+    out.push_str(&Metrics::NAMES.join(","));
+    out.push('\n');
+    for (i, r) in rows.chunks_exact(names.len()).enumerate() {
+        let v: Vec<String> = r.iter().map(|x| num(*x)).collect();
+        out.push_str(&v.join(","));
+        out.push(',');
+        if let Some(c) = costs {
+            out.push_str(&format!("{},", num(c[i])));
+        }
+        let m: Vec<String> = metrics[i].values().map(num).to_vec();
+        out.push_str(&m.join(","));
+        out.push('\n');
+    }
+    out
+}

@@ -12,7 +12,6 @@ use super::{json_line, num};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
-use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::study::{RunResult, Summary};
 
@@ -63,8 +62,12 @@ fn finite_opt(x: f64) -> Option<f64> {
 
 /// A study's summary as text: one row per run, the statistics, the per-iteration quantiles.
 pub fn summary_text(s: &Summary) -> String {
+    if let Some(names) = &s.gain_names {
+        return summary_text_of(s, names);
+    }
     if let Some(kind) = s.controller {
-        return summary_text_of(s, kind);
+        let names: Vec<String> = kind.gain_names().iter().map(|n| n.to_string()).collect();
+        return summary_text_of(s, &names);
     }
     // With an f32 backend, each run's best gains on the f64 reference too.
     let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
@@ -98,11 +101,12 @@ pub fn summary_text(s: &Summary) -> String {
     t
 }
 
-/// [`summary_text`] of another controller than RISE: its gains under their names.
-fn summary_text_of(s: &Summary, kind: Kind) -> String {
+/// [`summary_text`] of another controller than RISE, or of per-joint gains: the gains under
+/// their names.
+fn summary_text_of(s: &Summary, names: &[String]) -> String {
     let checked = s.results.iter().any(|r| r.best_cost_f64.is_some());
     let mut t = format!("{:>6} {:>8}", "run", "seed");
-    for n in kind.gain_names() {
+    for n in names {
         t.push_str(&format!(" {n:>10}"));
     }
     t.push_str(&format!(

@@ -160,8 +160,11 @@ pub struct UrdfTuneReport {
     pub controller: Kind,
     /// The scalar a of α1 = a·I: the controller's, or the tuned one.
     pub alpha1: f64,
-    /// The best gains, by name.
-    pub gains: BTreeMap<&'static str, f64>,
+    /// The best gains, by name (per-joint gains: `ks_1`, ..., `alpha2_N`).
+    pub gains: BTreeMap<String, f64>,
+    /// The gains' names in the controller's order (the text's).
+    #[serde(skip)]
+    pub gain_order: Vec<String>,
     /// Their fitness; +∞ when every evaluation diverged.
     pub best_cost: f64,
     /// Their metrics (None when every evaluation diverged).
@@ -183,10 +186,14 @@ impl UrdfTuneReport {
     /// As text.
     pub fn text(&self, describe: &str) -> String {
         let named: Vec<String> = self
-            .controller
-            .gain_names()
+            .gain_order
             .iter()
-            .map(|n| format!("{n} = {}", num(self.gains[n])))
+            .map(|n| {
+                format!(
+                    "{n} = {}",
+                    self.gains.get(n).map_or("?".to_string(), |v| num(*v))
+                )
+            })
             .collect();
         let mut s = format!(
             "robot '{}' ({} joints, {}), backend {describe}, seed {}, controller {}\nbest gains: {}\nbest cost: {}\n",

@@ -5,13 +5,17 @@
 //! The joint count is a run-time property of the file and a compile-time one of the loop:
 //! `with_capacity!` picks the loop compiled for a capacity N ≥ the chain's joints.
 
+use std::path::{Path, PathBuf};
+
 use crate::error::{Error, Result};
 use crate::model::chain::{Chain, ChainModel, JointKind, MAX_JOINTS};
 use crate::model::controller::{Gains, Kind, RISE_UPPER};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::scenario::{Start, MAX_STEPS};
+use crate::model::spline::CubicSpline;
+use crate::model::trajectory::parse_samples;
 
-use super::group::{simulate_problem_any, Observer, Outputs, Problem, GROUP};
+use super::group::{simulate_problem_any, GainSets, Observer, Outputs, Problem, GROUP};
 use super::step::{applied_torque, Clamped, Ref, State};
 use crate::model::controller::StaticLaw;
 
@@ -123,6 +127,80 @@ impl JointSinusoids {
     }
 }
 
+/// Sampled desired angles of N joints (a CSV file `t,q1,..,qN`): C² not-a-knot cubic splines,
+/// the paper arm's [`CubicSpline`] on three joints at a time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointSamples {
+    /// Joints 3k, 3k+1, 3k+2 in spline k (the last one's spare columns repeat its last joint).
+    splines: Vec<CubicSpline>,
+    /// The file read.
+    pub file: PathBuf,
+}
+
+impl JointSamples {
+    /// The splines through the samples of `file` for `n` joints; one-line errors naming the
+    /// file and, where there is one, the line.
+    pub fn read(file: &Path, n: usize) -> Result<JointSamples> {
+        let bad = |m: String| Error::config(format!("trajectory file {}: {m}", file.display()));
+        let text = std::fs::read_to_string(file)
+            .map_err(|e| Error::io("cannot read trajectory file", file, e))?;
+        let (t, q) = parse_samples(&text, n).map_err(bad)?;
+        let splines = (0..n.div_ceil(3))
+            .map(|k| {
+                let col = |i: usize| q[(3 * k + i).min(n - 1)].clone();
+                CubicSpline::new(t.clone(), [col(0), col(1), col(2)]).map_err(|e| match e {
+                    Error::Config(m) => bad(m),
+                    e => e,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(JointSamples {
+            splines,
+            file: file.to_path_buf(),
+        })
+    }
+
+    /// q_d,j and q̇_d,j at t.
+    #[inline]
+    fn eval(&self, j: usize, t: f64) -> (f64, f64) {
+        let (q, dq) = self.splines[j / 3].eval(t);
+        (q[j % 3], dq[j % 3])
+    }
+
+    /// Refuses samples that do not cover [0, `horizon`].
+    fn validate(&self, horizon: f64) -> Result<()> {
+        let times = self.splines[0].times();
+        let (first, last) = (times[0], times[times.len() - 1]);
+        if first > 0.0 || last < horizon {
+            return Err(Error::config(format!(
+                "scenario.desired: trajectory file {} covers t = {first} .. {last} s, not the whole horizon 0 .. {horizon} s",
+                self.file.display()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A chain's desired trajectory: one sinusoid per joint, or samples from a CSV file.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ChainDesired {
+    /// q_d,j = offset_j + amplitude_j sin(frequency_j t + phase_j).
+    Sinusoids(JointSinusoids),
+    /// Splines through sampled angles.
+    Samples(JointSamples),
+}
+
+impl ChainDesired {
+    /// q_d,j and q̇_d,j at t.
+    #[inline]
+    fn eval(&self, j: usize, t: f64) -> (f64, f64) {
+        match self {
+            ChainDesired::Sinusoids(s) => s.eval(j, t),
+            ChainDesired::Samples(s) => s.eval(j, t),
+        }
+    }
+}
+
 /// What a chain is asked to do.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChainTask {
@@ -133,7 +211,7 @@ pub struct ChainTask {
     /// q(0) = q̇(0) = 0, or on the trajectory.
     pub start: Start,
     /// q_d(t).
-    pub desired: JointSinusoids,
+    pub desired: ChainDesired,
     /// τ_d(t) (None: no disturbance).
     pub disturbance: Option<JointSinusoids>,
     /// A run is diverged once a state component exceeds this in magnitude.
@@ -153,6 +231,9 @@ pub struct ChainController {
     pub anti_windup: bool,
     /// The sample period of a zero-order-hold controller (None: continuous).
     pub sample_period: Option<f64>,
+    /// One value of each gain per joint (gain by gain: ks_1..ks_N, beta1_1..beta1_N, ...)
+    /// instead of gains the joints share.
+    pub per_joint: bool,
 }
 
 /// Everything a chain's closed loop needs but the gains, validated.
@@ -179,7 +260,10 @@ impl ChainLoop {
     ) -> Result<ChainLoop> {
         model.validate()?;
         let n = model.joints();
-        task.desired.validate("scenario.desired", n)?;
+        match &task.desired {
+            ChainDesired::Sinusoids(s) => s.validate("scenario.desired", n)?,
+            ChainDesired::Samples(s) => s.validate(task.horizon)?,
+        }
         if let Some(d) = &task.disturbance {
             d.validate("scenario.disturbance", n)?;
         }
@@ -273,7 +357,7 @@ impl ChainLoop {
     fn group<const N: usize>(
         &self,
         chain: &Chain<N>,
-        gains: &[Gains],
+        gains: GainSets,
         out: Outputs,
         observe: Option<&mut Observer<N>>,
     ) {
@@ -312,7 +396,7 @@ impl ChainLoop {
     }
 
     /// The fitness and metrics of `gains` (up to [`GROUP`] of them) into `out`.
-    pub fn simulate_group_into(&self, gains: &[Gains], out: Outputs) -> Result<()> {
+    pub fn simulate_group_into(&self, gains: GainSets, out: Outputs) -> Result<()> {
         with_capacity!(self.joints(), N => {
             let chain = Chain::<N>::new(&self.model)?;
             self.group(&chain, gains, out, None);
@@ -323,6 +407,13 @@ impl ChainLoop {
     /// One gain set's trajectory: per step t, q, q_d, e1 = q_d − q and the applied τ (each N
     /// long), and its metrics.
     pub fn simulate_recorded(&self, gains: &Gains) -> Result<(Vec<ChainSample>, Metrics)> {
+        self.simulate_recorded_set(GainSets::Shared(std::slice::from_ref(gains)))
+    }
+
+    /// [`ChainLoop::simulate_recorded`] of the first gain set of `gains` (per-joint ones
+    /// included).
+    pub fn simulate_recorded_set(&self, gains: GainSets) -> Result<(Vec<ChainSample>, Metrics)> {
+        let gains = gains.one(0);
         let mut samples = Vec::with_capacity(self.steps() as usize + 1);
         let mut metrics = [Metrics::DIVERGED];
         with_capacity!(self.joints(), N => {
@@ -355,7 +446,7 @@ impl ChainLoop {
             };
             self.group(
                 &chain,
-                std::slice::from_ref(gains),
+                gains,
                 Outputs {
                     fitness: None,
                     metrics: Some(&mut metrics),
@@ -370,14 +461,17 @@ impl ChainLoop {
     /// law's torque at the initial error otherwise.
     fn initial_torque<const N: usize>(
         &self,
-        g: &Gains,
+        g: GainSets,
         r0: &Ref<f64, N>,
         q0: &[f64; N],
     ) -> [f64; N] {
         let Some(k) = self.controller.kind.static_kind() else {
             return [0.0; N];
         };
-        let law = StaticLaw::new(k, g.ks, g.beta1, g.alpha2, g.alpha1.unwrap_or(1.0));
+        let slot = |s: usize, or: f64| -> [f64; N] {
+            std::array::from_fn(|j| g.slot(0, s, j).unwrap_or(or))
+        };
+        let law = StaticLaw::new(k, slot(0, 0.0), slot(1, 0.0), slot(2, 0.0), slot(3, 1.0));
         let x0 = State {
             q: *q0,
             qdot: if self.task.start == Start::Zero {

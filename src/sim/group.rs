@@ -10,7 +10,7 @@ use crate::model::controller::Gains;
 use crate::model::controller::{StaticKind, StaticLaw};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::dynamics::Dynamics;
-use crate::model::real::{Lanes, Real, LANES};
+use crate::model::real::{JointValues, Lanes, Real, Same, LANES};
 use crate::model::rise::{errors, RiseLaw};
 
 use super::step::{
@@ -23,6 +23,84 @@ use super::step::{
 pub const BLOCKS: usize = 8;
 /// Gain sets per group.
 pub const GROUP: usize = BLOCKS * LANES;
+
+/// The gain sets of one group: each a [`Gains`] the joints share (the paper's layout), or rows
+/// of per-joint gains.
+#[derive(Clone, Copy, Debug)]
+pub enum GainSets<'a> {
+    /// One gain set per entry, its four slots (ks, beta1, alpha2, alpha1) shared by the
+    /// joints.
+    Shared(&'a [Gains]),
+    /// Rows of `dim` = k · `joints` values, gain by gain and joint by joint (ks_1..ks_n,
+    /// beta1_1..beta1_n, ...): slot s of joint j is `row[s · joints + j]`.
+    PerJoint {
+        /// The rows, one after another.
+        rows: &'a [f64],
+        /// Values per row.
+        dim: usize,
+        /// The chain's joints n.
+        joints: usize,
+    },
+}
+
+impl GainSets<'_> {
+    /// How many gain sets.
+    pub fn len(&self) -> usize {
+        match self {
+            GainSets::Shared(g) => g.len(),
+            GainSets::PerJoint { rows, dim, .. } => rows.len() / dim,
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Slot `slot` (0 ks, 1 beta1, 2 alpha2, 3 alpha1; another law's gains in the same order)
+    /// of gain set `set` at joint `joint`; None for a slot the set does not have (α1 of a set
+    /// of three). A joint past the chain's (a padding joint at rest) takes the last joint's.
+    #[inline]
+    pub fn slot(&self, set: usize, slot: usize, joint: usize) -> Option<f64> {
+        match *self {
+            GainSets::Shared(g) => {
+                let g = &g[set];
+                match slot {
+                    0 => Some(g.ks),
+                    1 => Some(g.beta1),
+                    2 => Some(g.alpha2),
+                    _ => g.alpha1,
+                }
+            }
+            GainSets::PerJoint { rows, dim, joints } => (slot < dim / joints)
+                .then(|| rows[set * dim + slot * joints + joint.min(joints - 1)]),
+        }
+    }
+
+    /// Gain sets `start..end`.
+    pub fn range(&self, start: usize, end: usize) -> GainSets<'_> {
+        match *self {
+            GainSets::Shared(g) => GainSets::Shared(&g[start..end]),
+            GainSets::PerJoint { rows, dim, joints } => GainSets::PerJoint {
+                rows: &rows[start * dim..end * dim],
+                dim,
+                joints,
+            },
+        }
+    }
+
+    /// Gain set `set` alone.
+    pub fn one(&self, set: usize) -> GainSets<'_> {
+        match *self {
+            GainSets::Shared(g) => GainSets::Shared(std::slice::from_ref(&g[set])),
+            GainSets::PerJoint { rows, dim, joints } => GainSets::PerJoint {
+                rows: &rows[set * dim..(set + 1) * dim],
+                dim,
+                joints,
+            },
+        }
+    }
+}
 
 /// Everything the batched loop needs but the gains, as plain data: what a closed loop of any
 /// model hands to [`simulate_problem`].
@@ -115,7 +193,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
     };
     match p.static_kind {
         None => {
-            let laws = rise_laws(p, gains);
+            let laws = rise_laws::<D, N, Same<Lanes>>(p, GainSets::Shared(gains));
             match (limit, p.sample_steps) {
                 // The paper's loop: its own copy, with nothing clamped.
                 (None, None) => run::<_, N, _, _, false>(p, blocks, &laws, Unlimited, out, observe),
@@ -128,7 +206,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
             }
         }
         Some(k) => {
-            let laws = static_laws(k, gains);
+            let laws = static_laws::<Same<Lanes>>(k, GainSets::Shared(gains));
             let l = limit.unwrap_or(free);
             match p.sample_steps {
                 None => run::<_, N, _, _, false>(p, blocks, &laws, l, out, observe),
@@ -142,9 +220,12 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
 /// control: the law is an [`AnyLaw`] chosen per call, every limit is clamped (an infinite one
 /// is the identity, bit for bit) and sampling is a run-time flag. For dynamics whose q̈ costs
 /// far more than the law (a URDF chain), which would otherwise compile into many large copies.
+///
+/// The gains are per joint in the law (`[Lanes; N]`), shared ones copied to every joint: the
+/// same bits as a shared law.
 pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
     p: &Problem<D, N>,
-    gains: &[Gains],
+    gains: GainSets,
     out: Outputs,
     observe: Option<&mut Observer<N>>,
 ) {
@@ -160,16 +241,16 @@ pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
         },
         anti_windup: p.anti_windup && p.limit.is_some(),
     };
-    let mut laws = [AnyLaw::Static(StaticLaw::<Lanes>::default()); BLOCKS];
+    let mut laws = [AnyLaw::Static(StaticLaw::<Lanes, [Lanes; N]>::default()); BLOCKS];
     match p.static_kind {
         None => {
-            let rise = rise_laws(p, gains);
+            let rise = rise_laws::<D, N, [Lanes; N]>(p, gains);
             for b in 0..BLOCKS {
                 laws[b] = AnyLaw::Rise(rise[b]);
             }
         }
         Some(k) => {
-            let st = static_laws(k, gains);
+            let st = static_laws::<[Lanes; N]>(k, gains);
             for b in 0..BLOCKS {
                 laws[b] = AnyLaw::Static(st[b]);
             }
@@ -227,7 +308,10 @@ fn run_any_avx2<D: Dynamics<N>, const N: usize>(
 /// RISE's law per lane vector: its gains, α1 (the controller's or the gain set's own) and
 /// e2(0) from what the controller measures at t = 0 (the true state, unless a sampled
 /// controller reads it with noise). Lanes past the last gain set repeat it.
-fn rise_laws<D, const N: usize>(p: &Problem<D, N>, gains: &[Gains]) -> [RiseLaw<Lanes, N>; BLOCKS] {
+fn rise_laws<D, const N: usize, G: JointValues<Lanes>>(
+    p: &Problem<D, N>,
+    gains: GainSets,
+) -> [RiseLaw<Lanes, N, G>; BLOCKS] {
     let n_gains = gains.len();
     let blocks = n_gains.div_ceil(LANES);
     let (n_q, n_qdot) = noise_at(p, 0);
@@ -238,43 +322,38 @@ fn rise_laws<D, const N: usize>(p: &Problem<D, N>, gains: &[Gains]) -> [RiseLaw<
         q0_m[j] = Lanes::splat(p.q0[j]) + n_q[j];
         qdot0_m[j] = Lanes::splat(p.qdot0[j]) + n_qdot[j];
     }
-    let mut laws = [RiseLaw::<Lanes, N>::default(); BLOCKS];
+    let mut laws = [RiseLaw::<Lanes, N, G>::default(); BLOCKS];
     for (b, law) in laws.iter_mut().enumerate().take(blocks) {
-        let alpha1 = lane(gains, &|g| g.alpha1_or(p.alpha1), b);
+        let slot = |s: usize, or: f64| G::from_fn(|j| lane(&gains, s, j, or, b));
+        let alpha1 = slot(3, p.alpha1);
         let e2_0 = errors(alpha1, &r0.qd, &r0.qd_dot, &q0_m, &qdot0_m).e2;
-        *law = RiseLaw::new(
-            lane(gains, &|g| g.ks, b),
-            lane(gains, &|g| g.beta1, b),
-            lane(gains, &|g| g.alpha2, b),
-            alpha1,
-            e2_0,
-        );
+        *law = RiseLaw::new(slot(0, 0.0), slot(1, 0.0), slot(2, 0.0), alpha1, e2_0);
     }
     laws
 }
 
 /// A stateless law of `kind` per lane vector.
-fn static_laws(kind: StaticKind, gains: &[Gains]) -> [StaticLaw<Lanes>; BLOCKS] {
+fn static_laws<G: JointValues<Lanes>>(
+    kind: StaticKind,
+    gains: GainSets,
+) -> [StaticLaw<Lanes, G>; BLOCKS] {
     let blocks = gains.len().div_ceil(LANES);
-    let mut laws = [StaticLaw::<Lanes>::default(); BLOCKS];
+    let mut laws = [StaticLaw::<Lanes, G>::default(); BLOCKS];
     for (b, law) in laws.iter_mut().enumerate().take(blocks) {
-        *law = StaticLaw::new(
-            kind,
-            lane(gains, &|g| g.ks, b),
-            lane(gains, &|g| g.beta1, b),
-            lane(gains, &|g| g.alpha2, b),
-            lane(gains, &|g| g.alpha1.unwrap_or(1.0), b),
-        );
+        let slot = |s: usize, or: f64| G::from_fn(|j| lane(&gains, s, j, or, b));
+        *law = StaticLaw::new(kind, slot(0, 0.0), slot(1, 0.0), slot(2, 0.0), slot(3, 1.0));
     }
     laws
 }
 
-/// One value of each gain set of lane vector b; lanes past the last gain set repeat it (their
-/// results are dropped).
-fn lane(gains: &[Gains], f: &dyn Fn(&Gains) -> f64, b: usize) -> Lanes {
+/// Slot `slot` at joint `joint` of each gain set of lane vector b (`or` where a set has no
+/// such slot); lanes past the last gain set repeat it (their results are dropped).
+fn lane(gains: &GainSets, slot: usize, joint: usize, or: f64, b: usize) -> Lanes {
     let n = gains.len();
     Lanes(std::array::from_fn(|l| {
-        f(&gains[(b * LANES + l).min(n - 1)])
+        gains
+            .slot((b * LANES + l).min(n - 1), slot, joint)
+            .unwrap_or(or)
     }))
 }
 

@@ -31,6 +31,7 @@ use crate::model::controller::StaticLaw;
 use crate::model::controller::{AntiWindup, ControllerParams, Gains};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::real::Lanes;
+use crate::model::real::Same;
 use crate::model::rise::errors;
 use crate::model::robot::{Plant, RobotParams};
 use crate::model::scenario::Scenario;
@@ -244,7 +245,7 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, Metric
     let (q0, qdot0) = cl.scenario.initial_state();
     let r0 = cl.scenario.reference(0.0);
     let err0 = errors(
-        gains.alpha1_or(cl.controller.alpha1),
+        Same(gains.alpha1_or(cl.controller.alpha1)),
         &r0.qd,
         &r0.qd_dot,
         &q0,
@@ -257,10 +258,10 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, Metric
         Some(k) => {
             let law = StaticLaw::new(
                 k,
-                gains.ks,
-                gains.beta1,
-                gains.alpha2,
-                gains.alpha1.unwrap_or(1.0),
+                Same(gains.ks),
+                Same(gains.beta1),
+                Same(gains.alpha2),
+                Same(gains.alpha1.unwrap_or(1.0)),
             );
             let n = match (&cl.noise, cl.sample_steps()) {
                 (Some(n), Some(_)) => n[0],
@@ -339,10 +340,10 @@ mod tests {
         use crate::model::real::counting::{take, Counted};
         let c = cl(Start::Trajectory, 5.0);
         let law = RiseLaw::new(
-            Counted(10.0),
-            Counted(5.0),
-            Counted(20.0),
-            Counted(5.0),
+            Same(Counted(10.0)),
+            Same(Counted(5.0)),
+            Same(Counted(20.0)),
+            Same(Counted(5.0)),
             [Counted(0.1); 3],
         );
         let r0 = reference_at(&c, 0.0).splat::<Counted>();

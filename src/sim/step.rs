@@ -9,7 +9,7 @@
 
 use crate::model::controller::StaticLaw;
 use crate::model::dynamics::Dynamics;
-use crate::model::real::Real;
+use crate::model::real::{JointValues, Real};
 use crate::model::rise::{errors, RiseLaw};
 
 /// x = [q, q̇, ν] of N joints.
@@ -74,7 +74,7 @@ pub trait Law<T: Real, const N: usize>: Copy {
     fn command(&self, r: &Ref<T, N>, q: &[T; N], qdot: &[T; N], nu: &[T; N]) -> ([T; N], [T; N]);
 }
 
-impl<T: Real, const N: usize> Law<T, N> for RiseLaw<T, N> {
+impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for RiseLaw<T, N, G> {
     const STATEFUL: bool = true;
     /// Eq. (8): τ = (ks+1)(e2 − e2(0)) + ν and ν̇ = (ks+1) α2 e2 + β1 sgn(e2).
     #[inline(always)]
@@ -84,7 +84,7 @@ impl<T: Real, const N: usize> Law<T, N> for RiseLaw<T, N> {
     }
 }
 
-impl<T: Real, const N: usize> Law<T, N> for StaticLaw<T> {
+impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for StaticLaw<T, G> {
     const STATEFUL: bool = false;
     /// τ from e1 = q_d − q and ė1 = q̇_d − q̇; ν̇ = 0.
     #[inline(always)]
@@ -99,14 +99,14 @@ impl<T: Real, const N: usize> Law<T, N> for StaticLaw<T> {
     }
 }
 
-/// RISE or a stateless law, chosen at run time (see `group::simulate_problem_any`): ν stays 0
-/// under a stateless law, whose ν̇ is 0.
+/// RISE or a stateless law, chosen at run time (see `group::simulate_problem_any`), its gains
+/// per joint: ν stays 0 under a stateless law, whose ν̇ is 0.
 #[derive(Clone, Copy, Debug)]
 pub enum AnyLaw<T, const N: usize> {
     /// RISE (eqs. 5–8).
-    Rise(RiseLaw<T, N>),
+    Rise(RiseLaw<T, N, [T; N]>),
     /// PD, SMC or SMC-sat.
-    Static(StaticLaw<T>),
+    Static(StaticLaw<T, [T; N]>),
 }
 
 impl<T: Real, const N: usize> Law<T, N> for AnyLaw<T, N> {

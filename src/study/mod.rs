@@ -16,7 +16,6 @@ use crate::eval::Evaluator;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::pso::{PsoSettings, Swarm};
-use crate::tune::{check_gain_dim, positions_to_gains};
 
 mod shards;
 pub use shards::{
@@ -125,7 +124,8 @@ pub fn run_waves(
     evaluator: &mut dyn Evaluator,
     mut done: impl FnMut(&RunResult) -> Result<()>,
 ) -> Result<()> {
-    let dim = check_gain_dim(settings)?;
+    let dim = settings.dim();
+    evaluator.check_dim(dim)?;
     let fingerprint = waves.fingerprint;
     // With an f32 evaluator: the f64 reference, made once, which checks would-be bests
     // (`verify_best`) and gives each run's best its reference cost.
@@ -145,7 +145,7 @@ pub fn run_waves(
                 .iter()
                 .flat_map(|&i| swarms[i].positions().iter().copied())
                 .collect();
-            let mut costs = evaluator.evaluate(&positions_to_gains(&positions, dim))?;
+            let mut costs = evaluator.evaluate_positions(&positions, dim)?;
             if let Some(r) = reference.as_mut().filter(|_| settings.verify_best) {
                 verify_candidates(&swarms, &active, &mut costs, dim, r)?;
             }
@@ -155,13 +155,12 @@ pub fn run_waves(
         }
         let results: Vec<_> = swarms.into_iter().map(|s| s.into_result()).collect();
         let bests: Vec<f64> = results.iter().flat_map(|r| r.best.clone()).collect();
-        let best_gains = positions_to_gains(&bests, dim);
         let f64_costs = reference
             .as_mut()
-            .map(|r| r.evaluate(&best_gains))
+            .map(|r| r.evaluate_positions(&bests, dim))
             .transpose()?;
         let m = evaluator.plants();
-        let metrics = evaluator.evaluate_metrics(&best_gains)?;
+        let metrics = evaluator.evaluate_positions_metrics(&bests, dim)?;
         for (k, (&(run, seed), r)) in wave.iter().zip(results).enumerate() {
             let metrics = r
                 .best_cost
@@ -199,10 +198,7 @@ fn verify_candidates(
         x.extend(xi);
     }
     if !at.is_empty() {
-        for (&k, c) in at
-            .iter()
-            .zip(verifier.evaluate(&positions_to_gains(&x, dim))?)
-        {
+        for (&k, c) in at.iter().zip(verifier.evaluate_positions(&x, dim)?) {
             costs[k] = c;
         }
     }
@@ -247,6 +243,10 @@ pub struct Summary {
     /// The controller, when it is not the paper's RISE: it names the gains of `results`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub controller: Option<Kind>,
+    /// The names of the gains of `results` when the controller's alone do not say them (a
+    /// URDF robot's per-joint gains: ks_1..ks_N, ...).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain_names: Option<Vec<String>>,
 }
 
 /// The q-quantile (linear interpolation) of ascending values; +∞ where it touches a +∞.
@@ -330,6 +330,7 @@ pub fn summarize(mut results: Vec<RunResult>) -> Result<Summary> {
         q90_history,
         results,
         controller: None,
+        gain_names: None,
     })
 }
 

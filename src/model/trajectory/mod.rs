@@ -332,7 +332,21 @@ fn read_csv(path: &Path) -> std::result::Result<CubicSpline, String> {
 /// (blank lines ignored), every number finite, t strictly increasing, at least 4 samples. The
 /// error names the line.
 pub fn parse_csv(text: &str) -> std::result::Result<(Vec<f64>, [Vec<f64>; 3]), String> {
-    const HEADER: [&str; 4] = ["t", "q1", "q2", "q3"];
+    let (t, q) = parse_samples(text, 3)?;
+    let [q1, q2, q3]: [Vec<f64>; 3] = q.try_into().map_err(|_| "three joints".to_string())?;
+    Ok((t, [q1, q2, q3]))
+}
+
+/// [`parse_csv`] for `n` joints: the header `t,q1,..,qN`, samples of n + 1 numbers; the
+/// angles joint by joint.
+pub fn parse_samples(
+    text: &str,
+    n: usize,
+) -> std::result::Result<(Vec<f64>, Vec<Vec<f64>>), String> {
+    let header: Vec<String> = std::iter::once("t".to_string())
+        .chain((1..=n).map(|j| format!("q{j}")))
+        .collect();
+    let names = header.join(",");
     let mut lines = text
         .trim_start_matches('\u{feff}')
         .lines()
@@ -340,24 +354,23 @@ pub fn parse_csv(text: &str) -> std::result::Result<(Vec<f64>, [Vec<f64>; 3]), S
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty());
     match lines.next() {
-        Some((_, h)) if h.split(',').map(str::trim).eq(HEADER) => {}
-        Some((i, h)) => {
-            return Err(format!(
-                "line {i}: expected the header t,q1,q2,q3, got '{h}'"
-            ))
-        }
-        None => return Err("empty file (expected the header t,q1,q2,q3)".into()),
+        Some((_, h))
+            if h.split(',')
+                .map(str::trim)
+                .eq(header.iter().map(String::as_str)) => {}
+        Some((i, h)) => return Err(format!("line {i}: expected the header {names}, got '{h}'")),
+        None => return Err(format!("empty file (expected the header {names})")),
     }
     let mut t = Vec::new();
-    let mut q: [Vec<f64>; 3] = Default::default();
+    let mut q: Vec<Vec<f64>> = vec![Vec::new(); n];
     for (i, l) in lines {
         let v: Vec<f64> = l
             .split(',')
             .map(|x| x.trim().parse::<f64>())
             .collect::<std::result::Result<_, _>>()
             .ok()
-            .filter(|v: &Vec<f64>| v.len() == 4)
-            .ok_or_else(|| format!("line {i}: expected 4 numbers t,q1,q2,q3, got '{l}'"))?;
+            .filter(|v: &Vec<f64>| v.len() == n + 1)
+            .ok_or_else(|| format!("line {i}: expected {} numbers {names}, got '{l}'", n + 1))?;
         if v.iter().any(|x| !x.is_finite()) {
             return Err(format!("line {i}: not a finite number: '{l}'"));
         }
@@ -370,7 +383,7 @@ pub fn parse_csv(text: &str) -> std::result::Result<(Vec<f64>, [Vec<f64>; 3]), S
             }
         }
         t.push(v[0]);
-        for j in 0..3 {
+        for j in 0..n {
             q[j].push(v[j + 1]);
         }
     }
