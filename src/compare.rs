@@ -18,7 +18,6 @@ use crate::pso::PsoSettings;
 use crate::robust::median;
 use crate::sim::{simulate_recorded, Sample};
 use crate::study::{run_waves, Waves};
-use crate::tune::positions_to_gains;
 
 /// The order `compare` tunes in when no list is given: RISE first, then its rivals from the
 /// smoothest to the plainest.
@@ -240,7 +239,8 @@ pub fn tune_kind(
     threads: Option<usize>,
     stop: &dyn Fn() -> Result<()>,
 ) -> Result<Vec<KindRun>> {
-    let dim = crate::tune::check_gain_dim(settings)?;
+    let dim = settings.dim();
+    ev.tune.check_dim(dim)?;
     let runs: Vec<(usize, u64)> = seeds.iter().copied().enumerate().collect();
     let waves = Waves {
         per_batch: runs.len().max(1),
@@ -254,15 +254,14 @@ pub fn tune_kind(
         Ok(())
     })?;
     let bests: Vec<f64> = tuned.iter().flat_map(|r| r.best.iter().copied()).collect();
-    let gains = positions_to_gains(&bests, dim);
     let nominal = match ev.nominal {
-        Some(e) => e.evaluate_metrics(&gains)?,
-        None => ev.tune.evaluate_metrics(&gains)?,
+        Some(e) => e.evaluate_positions_metrics(&bests, dim)?,
+        None => ev.tune.evaluate_positions_metrics(&bests, dim)?,
     };
     let test = match ev.test {
         Some(e) => {
             let m = e.plants();
-            let all = e.evaluate_metrics(&gains)?;
+            let all = e.evaluate_positions_metrics(&bests, dim)?;
             Some(all.chunks_exact(m).map(<[Metrics]>::to_vec).collect())
         }
         None => None,

@@ -597,12 +597,14 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
             "f32",
         ),
         (
-            vec!["compare", "--urdf", &urdf, "--runs", "2"],
-            "does not take a URDF robot yet",
+            vec!["compare", "--urdf", &urdf, "--runs", "2", "--out", "x"],
+            "compare of a URDF robot does not take --out",
         ),
         (
-            vec!["compare", "--config", &cfg, "--runs", "2"],
-            "does not take a URDF robot yet",
+            vec![
+                "compare", "--config", &cfg, "--runs", "2", "--test", "x.toml",
+            ],
+            "compare of a URDF robot does not take --test",
         ),
         (
             vec!["robust", "--urdf", &urdf, "--test", "x.toml"],
@@ -1220,4 +1222,70 @@ fn a_desired_trajectory_from_csv_equals_the_built_in_arm_s_spline() {
         assert!(e.contains(expect), "{expect}: {e}");
         assert_eq!(e.trim().lines().count(), 1, "{e}");
     }
+}
+
+#[test]
+fn compare_on_the_paper_arm_as_urdf_equals_the_built_in_arm() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = paper_task(dir.path());
+    let small = [
+        "--runs",
+        "2",
+        "--particles",
+        "6",
+        "--iterations",
+        "3",
+        "--horizon",
+        "1",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+    ];
+    let mut a = vec!["compare", "--config", &cfg];
+    a.extend(small);
+    let urdf = common::run_json(&a);
+    let mut b = vec!["compare"];
+    b.extend(small);
+    let built_in = common::run_json(&b);
+    assert_eq!(urdf["controllers"], built_in["controllers"]);
+    assert_eq!(urdf["robot"]["joints"].as_array().unwrap().len(), 3);
+    let kinds = |r: &serde_json::Value| r["kinds"].as_array().unwrap().clone();
+    let (k1, k2) = (kinds(&urdf), kinds(&built_in));
+    assert_eq!(k1.len(), 4);
+    for (x, y) in k1.iter().zip(&k2) {
+        let runs = |k: &serde_json::Value| {
+            k["runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| r["cost"].as_f64().unwrap())
+                .collect::<Vec<_>>()
+        };
+        for (c1, c2) in runs(x).iter().zip(runs(y)) {
+            assert!(
+                (c1 - c2).abs() <= 1e-9 * c2,
+                "{}: {c1} vs {c2}",
+                x["controller"]
+            );
+        }
+    }
+    // The text names the robot.
+    let o = common::run(&[
+        "compare",
+        "--config",
+        &cfg,
+        "--runs",
+        "1",
+        "--particles",
+        "4",
+        "--iterations",
+        "2",
+        "--horizon",
+        "0.5",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("robot 'paper_arm'"));
 }

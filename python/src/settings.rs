@@ -139,7 +139,7 @@ impl Settings<'_, '_> {
         match setup {
             Setup::Paper(c) => Ok((*c, scenario, backend)),
             Setup::Urdf(_) => Err(to_py(Error::config(format!(
-                "{what} does not take a URDF robot yet (Evaluator, tune and study do)"
+                "{what} does not take a URDF robot yet (Evaluator, tune and study do; the command line's compare does)"
             )))),
         }
     }

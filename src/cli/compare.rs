@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use crate::error::Result;
-use crate::ops::compare::{file_config, run, CompareOptions};
+use crate::ops::compare::{run_any, CompareOptions};
 use crate::pso;
 use crate::report::print_stdout;
 
@@ -52,8 +52,7 @@ pub fn exec(a: CompareArgs, quiet: bool) -> Result<()> {
         test: a.test.clone(),
         out: a.out.clone(),
     };
-    let file = file_config(&o)?;
-    let c = run(&o, file, &pso::never, quiet)?;
+    let c = run_any(&o, &pso::never, quiet)?;
     match a.format {
         Format::Json => print_stdout(&c.json()?),
         Format::Text => print_stdout(&c.text()),

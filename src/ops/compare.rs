@@ -5,17 +5,19 @@
 use std::path::PathBuf;
 
 use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
-use super::{progress, Backends};
+use super::{chain_evaluator, progress, Backends};
 use crate::compare::{parse_kinds, summarize, tune_kind, KindEvaluators, KindResult};
-use crate::config::urdf::names_a_urdf;
+use crate::config::urdf::{load_setup, names_a_urdf, Setup};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
+use crate::eval::Evaluator;
 use crate::files::prepare_dir;
 use crate::model::controller::Kind;
 use crate::model::uncertainty::Uncertainty;
 use crate::pso::{self, PsoSettings};
 use crate::report::compare::{CompareReport, KindReport};
+use crate::report::robot::RobotSummary;
 use crate::report::{self, json_line};
 
 /// What `compare` takes.
@@ -57,6 +59,8 @@ pub struct Compared {
     pub device: String,
     /// See `backend`.
     pub describe: String,
+    /// A URDF robot as read (None: the paper's arm).
+    pub robot: Option<RobotSummary>,
 }
 
 /// The configuration of one kind: the file (or the paper's defaults) with the kind set, the
@@ -82,16 +86,150 @@ fn kind_config(a: &CompareOptions, file: &Config, kind: Kind) -> Result<Config> 
     Ok(c)
 }
 
-/// A URDF robot (`urdf`, `tip` or robot.urdf in the config) is refused in one line: compare
-/// runs the paper's arm only, for now.
-fn refuse_urdf(a: &CompareOptions) -> Result<()> {
+/// Whether `a` names a URDF robot (`urdf`, `tip`, or robot.urdf in the config file).
+fn names_urdf(a: &CompareOptions) -> bool {
     let in_file = a.scenario.config.as_deref().is_some_and(names_a_urdf);
-    if a.scenario.urdf.is_some() || a.scenario.tip.is_some() || in_file {
+    a.scenario.urdf.is_some() || a.scenario.tip.is_some() || in_file
+}
+
+/// A URDF robot is refused where the paper's arm is expected (the Python binding's dict).
+fn refuse_urdf(a: &CompareOptions) -> Result<()> {
+    if names_urdf(a) {
         return Err(Error::config(
-            "compare does not take a URDF robot yet (evaluate, simulate, tune, study, merge, bench and robot do)",
+            "this compare takes the paper's arm; a URDF robot's compare is the command line's, for now",
         ));
     }
     Ok(())
+}
+
+/// The checks both arms share, before any work: no `--controller`, no `--lower`/`--upper`,
+/// the kinds and the runs. Returns the kinds.
+fn common_checks(a: &CompareOptions) -> Result<Vec<Kind>> {
+    if a.scenario.controller.is_some() {
+        return Err(Error::config(
+            "compare tunes the controllers of --controllers KINDS; --controller is for one kind (tune, study)",
+        ));
+    }
+    if a.pso.lower.is_some() || a.pso.upper.is_some() {
+        return Err(Error::config(
+            "compare tunes each controller in its own box: set [pso] lower/upper (rise) or [controller.<kind>] lower/upper in --config, not --lower/--upper",
+        ));
+    }
+    let kinds = parse_kinds(&a.controllers)?;
+    check_runs(a.runs, a.pso.seed)?;
+    Ok(kinds)
+}
+
+/// Runs `compare` on what `a` names: the paper's arm ([`file_config`], [`run`]) or a URDF
+/// robot ([`run_urdf`]).
+pub fn run_any(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Result<Compared> {
+    if names_urdf(a) {
+        return run_urdf(a, stop, quiet);
+    }
+    run(a, file_config(a)?, stop, quiet)
+}
+
+/// `compare` of a URDF robot on the CPU reference: every kind tuned with the same seeds on the
+/// robot's task, each in its own box, compared on the nominal robot. Refused in one line for
+/// now: `--test` (an uncertainty set), `--out` (the torque files and figures are the paper
+/// arm's three joints) and `--per-joint`.
+pub fn run_urdf(
+    a: &CompareOptions,
+    stop: &dyn Fn() -> Result<()>,
+    quiet: bool,
+) -> Result<Compared> {
+    let kinds = common_checks(a)?;
+    for (given, what) in [
+        (a.test.is_some(), "--test (held-out plants)"),
+        (a.out.is_some(), "--out (its torque files and figures)"),
+        (a.scenario.per_joint, "--per-joint"),
+    ] {
+        if given {
+            return Err(Error::config(format!(
+                "compare of a URDF robot does not take {what} yet"
+            )));
+        }
+    }
+    let mut setups = Vec::with_capacity(kinds.len());
+    for &kind in &kinds {
+        let setup = load_setup(
+            a.scenario.config.as_deref(),
+            a.scenario.robot_flags(),
+            |mut c| {
+                c.controller.kind = kind;
+                if !kind.is_rise() {
+                    let rise = PsoSettings::default();
+                    c.pso.lower = rise.lower;
+                    c.pso.upper = rise.upper;
+                }
+                a.scenario.over(c)
+            },
+        )?;
+        let Setup::Urdf(u) = setup else {
+            return Err(Error::config(
+                "compare: the configuration names no URDF robot",
+            ));
+        };
+        let mut cfg = u.base.clone();
+        let mut pso = a.pso.clone();
+        pso.tune_alpha1 &= kind.is_rise();
+        super::tune::urdf_pso(&pso, &u, &mut cfg)?;
+        setups.push((kind, cfg, u));
+    }
+    if a.runs.saturating_mul(setups[0].1.pso.particles) > pso::MAX_PARTICLES {
+        return Err(Error::config(format!(
+            "--runs x particles must be at most {}",
+            pso::MAX_PARTICLES
+        )));
+    }
+    let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
+    let iterations: usize = setups.iter().map(|(_, c, _)| c.pso.iterations).sum();
+    let bar = progress(quiet, iterations as u64, "compare");
+    let step = || {
+        bar.inc(1);
+        stop()
+    };
+    let mut kinds_out = Vec::with_capacity(kinds.len());
+    let mut about = None;
+    let robot = RobotSummary::of(&setups[0].2.urdf, &setups[0].2.closed_loop);
+    for (kind, cfg, u) in setups {
+        bar.set_message(format!("compare {kind}"));
+        let mut ev = chain_evaluator(&a.backend, u.closed_loop)?;
+        let runs = tune_kind(
+            &cfg.pso,
+            &seeds,
+            KindEvaluators {
+                tune: &mut ev,
+                nominal: None,
+                test: None,
+            },
+            a.backend.threads,
+            &step,
+        )?;
+        about.get_or_insert_with(|| (ev.backend(), ev.precision(), ev.device(), ev.describe()));
+        let summary = summarize(&runs)?;
+        kinds_out.push(KindResult {
+            kind,
+            settings: cfg,
+            runs,
+            summary,
+        });
+    }
+    bar.finish_and_clear();
+    let (backend, precision, device, describe) =
+        about.ok_or_else(|| Error::config("no controllers to compare"))?;
+    Ok(Compared {
+        kinds: kinds_out,
+        runs: a.runs,
+        seed: a.pso.seed,
+        train_plants: 1,
+        test_set: None,
+        backend,
+        precision,
+        device,
+        describe,
+        robot: Some(robot),
+    })
 }
 
 /// The configuration file `compare` starts from (the paper's defaults without one), the flags
@@ -115,18 +253,7 @@ pub fn run(
     quiet: bool,
 ) -> Result<Compared> {
     refuse_urdf(a)?;
-    if a.scenario.controller.is_some() {
-        return Err(Error::config(
-            "compare tunes the controllers of --controllers KINDS; --controller is for one kind (tune, study)",
-        ));
-    }
-    if a.pso.lower.is_some() || a.pso.upper.is_some() {
-        return Err(Error::config(
-            "compare tunes each controller in its own box: set [pso] lower/upper (rise) or [controller.<kind>] lower/upper in --config, not --lower/--upper",
-        ));
-    }
-    let kinds = parse_kinds(&a.controllers)?;
-    check_runs(a.runs, a.pso.seed)?;
+    let kinds = common_checks(a)?;
     let configs = kinds
         .iter()
         .map(|&k| kind_config(a, &file, k))
@@ -216,6 +343,7 @@ pub fn run(
         precision,
         device,
         describe,
+        robot: None,
     };
     if let Some(dir) = &a.out {
         let trajectories = c
@@ -241,6 +369,7 @@ impl Compared {
             train_plants: self.train_plants,
             controllers: self.kinds.iter().map(|k| k.kind).collect(),
             test_set: self.test_set.as_ref(),
+            robot: self.robot.as_ref(),
             kinds: self.kinds.iter().map(KindReport::of).collect(),
         }
     }

@@ -88,7 +88,7 @@ impl ScenarioOptions {
         match self.load_setup()? {
             Setup::Paper(c) => Ok(*c),
             Setup::Urdf(_) => Err(Error::config(
-                "this command does not take a URDF robot yet (evaluate, simulate, tune, study, merge, bench and robot do)",
+                "this command does not take a URDF robot yet (evaluate, simulate, tune, study, merge, compare, bench and robot do)",
             )),
         }
     }

@@ -8,6 +8,7 @@ use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 
 use super::figures::{self, MarkerSeries, TorqueSeries};
+use super::robot::RobotSummary;
 use super::{json_line, num};
 use crate::compare::{gain_names, KindResult, KindSummary};
 use crate::config::Config;
@@ -153,6 +154,9 @@ pub struct CompareReport<'a> {
     pub test_set: Option<&'a Uncertainty>,
     /// Each controller's box, runs and summary.
     pub kinds: Vec<KindReport<'a>>,
+    /// A URDF robot as read (absent for the paper's arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<&'a RobotSummary>,
 }
 
 /// A number with four significant digits: fixed from 0.01 to 1e5, else in e-notation; `inf`.
@@ -231,7 +235,17 @@ fn setup_line(rep: &CompareReport, describe: &str) -> String {
 /// nominal arm: medians over the runs, the worst MRSE, the divergences), with `--test` one row
 /// per controller on the held-out plants, and each controller's best run's gains.
 pub fn text(rep: &CompareReport, describe: &str) -> String {
-    let mut t = setup_line(rep, describe);
+    let mut t = match rep.robot {
+        Some(r) => format!(
+            "robot '{}' ({} joints, {}, tip {})\n",
+            r.name,
+            r.joints.len(),
+            r.urdf,
+            r.tip
+        ),
+        None => String::new(),
+    };
+    t.push_str(&setup_line(rep, describe));
     t.push_str(&format!(
         "each run's best gains on the nominal arm: medians over the {} runs (mrse worst: the largest)\n",
         rep.runs
