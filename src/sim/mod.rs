@@ -19,6 +19,7 @@
 
 pub mod batch;
 pub mod chain;
+pub mod gains;
 pub mod group;
 pub mod records;
 pub mod step;
