@@ -63,9 +63,9 @@ pub struct ScenarioOptions {
     pub alpha1: Option<f64>,
     /// The control law.
     pub controller: Option<Kind>,
-    /// Horizon T [s].
+    /// Horizon T \[s\].
     pub horizon: Option<f64>,
-    /// RK4 step and sampling period [s].
+    /// RK4 step and sampling period \[s\].
     pub dt: Option<f64>,
     /// An uncertainty file: every gain set is evaluated on its perturbed plants.
     pub uncertainty: Option<PathBuf>,

@@ -164,7 +164,7 @@ impl Paper {
         text
     }
 
-    /// `--out DIR`'s files, DIR made already ([`prepare_dir`]).
+    /// `--out DIR`'s files, DIR made already ([`crate::files::prepare_dir`]).
     pub fn write(&self, dir: &Path) -> Result<()> {
         // Figs. 4 and 5: each row's gains simulated again, recorded.
         report::paper::write_outputs(dir, &self.rows, &self.json()?, &self.text(), |r| {
