@@ -1071,6 +1071,42 @@ fn a_per_joint_tune_and_study_name_every_gain_and_bad_counts_are_one_line() {
     assert!(o.status.success(), "{}", common::stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("ks_1") && text.contains("alpha2_3"), "{text}");
+    // So does a merge of its shards, which reads the names from study.json.
+    let out = dir.path().join("per-joint-study").display().to_string();
+    for shard in ["0/2", "1/2"] {
+        let o = common::run(&[
+            "study",
+            "--config",
+            &cfg,
+            "--per-joint",
+            "--runs",
+            "2",
+            "--particles",
+            "4",
+            "--iterations",
+            "2",
+            "--horizon",
+            "0.5",
+            "--backend",
+            "cpu",
+            "--out",
+            &out,
+            "--shard",
+            shard,
+        ]);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+    }
+    let o = common::run(&[
+        "merge",
+        &format!("{out}/shards/0-of-2"),
+        &format!("{out}/shards/1-of-2"),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let merged = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        merged.contains("ks_1") && merged.contains("alpha2_3"),
+        "{merged}"
+    );
     for (args, expect) in [
         (
             vec![

@@ -59,6 +59,7 @@ pub fn exec(a: MergeArgs) -> Result<()> {
     let kind = c.kind;
     let mut summary = summarize(c.results)?;
     summary.controller = (!kind.is_rise()).then_some(kind);
+    summary.gain_names = c.gain_names;
     if !c.missing.is_empty() {
         summary.of = Some(c.of);
         summary.missing = Some(c.missing);

@@ -230,6 +230,9 @@ fn study_point(
     // URDF robot also the closed loop read from it (its chain, task and controller, every
     // number printed so that it reads back exactly).
     let robot = urdf.map(|u| RobotSummary::of(&u.urdf, &u.closed_loop));
+    let gain_names = urdf
+        .filter(|u| u.closed_loop.controller.per_joint)
+        .map(|u| u.gain_names(cfg.pso.dim()));
     let fp = match urdf {
         None => fingerprint(&to_json(&(
             &cfg,
@@ -290,6 +293,7 @@ fn study_point(
             shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
             settings: &cfg,
             robot: robot.as_ref(),
+            gain_names: gain_names.as_deref(),
         };
         let path = dir.join(STUDY_FILE);
         if !path.exists() {
@@ -331,9 +335,7 @@ fn study_point(
     let mut summary = summarize(results)?;
     let kind = cfg.controller.kind;
     summary.controller = (!kind.is_rise()).then_some(kind);
-    summary.gain_names = urdf
-        .filter(|u| u.closed_loop.controller.per_joint)
-        .map(|u| u.gain_names(cfg.pso.dim()));
+    summary.gain_names = gain_names;
     if let Some(dir) = &out {
         report::study::write_outputs(dir, &summary)?;
     }

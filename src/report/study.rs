@@ -40,6 +40,9 @@ pub struct StudyRecord<'a> {
     /// A URDF robot as read (absent for the paper's arm).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot: Option<&'a RobotSummary>,
+    /// The gains' names when the kind's alone do not say them (per-joint gains).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain_names: Option<&'a [String]>,
 }
 
 /// One grid point of `study --sweep --format json`.

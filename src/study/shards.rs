@@ -200,6 +200,9 @@ pub struct StudyHead {
     /// Its settings, of which a merge reads the controller's kind.
     #[serde(default)]
     pub settings: HeadSettings,
+    /// The gains' names when the kind's alone do not say them (per-joint gains).
+    #[serde(default)]
+    pub gain_names: Option<Vec<String>>,
 }
 
 /// The part of a study's settings a merge reads.
@@ -229,6 +232,8 @@ pub struct Collected {
     pub missing: Vec<usize>,
     /// The study's controller.
     pub kind: Kind,
+    /// The gains' names when the kind's alone do not say them (per-joint gains).
+    pub gain_names: Option<Vec<String>>,
 }
 
 /// The study folders at and under `path`: `path` itself when it holds `study.json` or
@@ -355,6 +360,7 @@ pub fn collect(paths: &[PathBuf]) -> Result<Collected> {
     let kind = head
         .as_ref()
         .map_or(Kind::Rise, |(_, h)| h.settings.controller.kind);
+    let gain_names = head.as_ref().and_then(|(_, h)| h.gain_names.clone());
     let of = head.map_or(0, |(_, h)| h.runs);
     let missing = (0..of).filter(|i| !seen.contains_key(i)).collect();
     results.sort_by_key(|r| r.run);
@@ -363,6 +369,7 @@ pub fn collect(paths: &[PathBuf]) -> Result<Collected> {
         of,
         missing,
         kind,
+        gain_names,
     })
 }
 
