@@ -10,14 +10,14 @@ use crate::model::controller::Gains;
 use crate::pso::never;
 use crate::pso::PsoSettings;
 use crate::study::{run_waves, Waves};
-use crate::tune::positions_to_gains;
 
 /// One tuned (or given) gain set on the test plants.
 #[derive(Clone, Debug, Serialize)]
 pub struct TestedGains {
     /// The PSO seed, or None for gains not tuned here.
     pub seed: Option<u64>,
-    /// The gains: (ks, β1, α2), or (ks, β1, α2, α1) when α1 is tuned.
+    /// The gains: (ks, β1, α2), or (ks, β1, α2, α1) when α1 is tuned (a URDF robot's
+    /// per-joint gains: each gain per joint, gain by gain).
     pub gains: Vec<f64>,
     /// The fitness the tuning minimized (None for gains not tuned here; null if +∞).
     pub tuned_cost: Option<f64>,
@@ -127,7 +127,8 @@ pub fn compare(
     ev: Evaluators,
     train_name: &str,
 ) -> Result<Vec<Method>> {
-    let dim = crate::tune::check_gain_dim(settings)?;
+    let dim = settings.dim();
+    ev.nominal.check_dim(dim)?;
     let runs: Vec<(usize, u64)> = seeds.iter().copied().enumerate().collect();
     let mut methods = Vec::new();
     let tune = |evaluator: &mut dyn Evaluator| -> Result<Vec<(u64, Vec<f64>, f64)>> {
@@ -149,9 +150,8 @@ pub fn compare(
     let mut tested =
         |name: &str, runs: Vec<(Option<u64>, Vec<f64>, Option<f64>)>| -> Result<Method> {
             let positions: Vec<f64> = runs.iter().flat_map(|r| r.1.iter().copied()).collect();
-            let gains = positions_to_gains(&positions, dim);
-            let nominal = ev.nominal.evaluate(&gains)?;
-            let test = ev.test.evaluate_each(&gains)?;
+            let nominal = ev.nominal.evaluate_positions(&positions, dim)?;
+            let test = ev.test.evaluate_positions_each(&positions, dim)?;
             let m = ev.test.plants();
             let runs: Vec<TestedGains> = runs
                 .into_iter()

@@ -607,10 +607,6 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
             "compare of a URDF robot does not take --test",
         ),
         (
-            vec!["robust", "--urdf", &urdf, "--test", "x.toml"],
-            "does not take a URDF robot yet",
-        ),
-        (
             vec![
                 "study", "--urdf", &urdf, "--runs", "2", "--sweep", "dt=0.001",
             ],

@@ -306,7 +306,7 @@ impl PyEvaluator {
                         (ev, Held::Paper(cfg))
                     }
                     Setup::Urdf(u) => {
-                        let ev = rise_pso::ops::chain_evaluator(&backend, u.closed_loop.clone())?;
+                        let ev = rise_pso::ops::chain_evaluator(&backend, u.ensemble()?)?;
                         (
                             Box::new(ev) as Box<dyn rise_pso::eval::Evaluator>,
                             Held::Urdf(u),

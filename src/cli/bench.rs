@@ -16,7 +16,7 @@ use crate::model::scenario::{Start, MAX_STEPS};
 use crate::ops::{chain_evaluator, make_evaluator};
 use crate::report::bench::{BenchReport, RealArmTiming};
 use crate::report::{self, json_line, print_stdout};
-use crate::sim::chain::ChainLoop;
+use crate::sim::chain::{ChainEnsemble, ChainLoop};
 
 /// The flags of `rise-pso bench`.
 #[derive(Args, Debug)]
@@ -140,12 +140,17 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
     let mut cl = u.closed_loop;
     cl.task.horizon = a.steps as f64 * cl.task.dt;
     let cl = ChainLoop::new(cl.model, cl.task, cl.controller, cl.cost)?;
-    let (start, alpha1) = (cl.task.start, cl.controller.alpha1);
-    let gains = match cl.controller.kind {
+    let (start, alpha1, kind) = (cl.task.start, cl.controller.alpha1, cl.controller.kind);
+    let plants = match &u.uncertainty {
+        Some(x) => ChainEnsemble::new(&cl, x)?,
+        None => ChainEnsemble::nominal(cl),
+    };
+    let m = plants.plants();
+    let gains = match kind {
         Kind::Rise => bench_gains(a.particles, a.seed),
         k => bench_gains_of(k, a.particles, a.seed),
     };
-    let mut ev = chain_evaluator(&a.backend.options(), cl)?;
+    let mut ev = chain_evaluator(&a.backend.options(), plants)?;
     let (best, mrse) = time_batches(&mut ev, &gains, a.repeat)?;
     let rep = BenchReport {
         backend: ev.backend(),
@@ -157,8 +162,8 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
         start,
         alpha1,
         seconds: best,
-        plants: 1,
-        particle_steps_per_second: a.particles as f64 * a.steps as f64 / best,
+        plants: m,
+        particle_steps_per_second: a.particles as f64 * m as f64 * a.steps as f64 / best,
         diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
         check: None,
         real_arm: None,

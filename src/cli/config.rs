@@ -123,6 +123,18 @@ fn urdf_template(urdf: &Path, m: &ChainModel) -> String {
          # frequency = {ones}\n\
          # phase = {zeros}\n\
          \n\
+         # Offsets of the initial state from the start (none unless given):\n\
+         # [scenario.initial_offset]\n\
+         # q = {zeros}\n\
+         # qdot = {zeros}\n\
+         \n\
+         # Sensor noise on what a sampled controller measures (needs controller.sample_period): a\n\
+         # standard deviation per joint, drawn once per plant from the seed.\n\
+         # [scenario.noise]\n\
+         # q = {zeros}\n\
+         # qdot = {zeros}\n\
+         # seed = 1\n\
+         \n\
          [controller]\n\
          # The control law: rise, pd, smc or smc-sat.\n\
          kind = \"rise\"\n\
@@ -135,7 +147,28 @@ fn urdf_template(urdf: &Path, m: &ChainModel) -> String {
          # or one limit per joint [N m; N].\n\
          torque_limit = \"urdf\"\n\
          # What nu does while a joint's torque is clamped: \"none\" or \"conditional\".\n\
-         anti_windup = \"none\"\n",
+         anti_windup = \"none\"\n\
+         \n\
+         # Optional: tune over perturbed plants (or the same keys in a file: --uncertainty FILE).\n\
+         # [uncertainty]\n\
+         # aggregate = \"mean\"          # the fitness over the plants: mean, worst or mean+Kstd\n\
+         # include_nominal = true\n\
+         # [[uncertainty.plant]]        # a listed plant; every key optional, lists one per joint\n\
+         # mass = {zeros}               # relative change of each body's mass\n\
+         # inertia = {zeros}            # ... of its inertia about its centre of mass\n\
+         # payload = 0.5                # [kg] added at the tip link's origin\n\
+         # disturbance_scale = 1.0\n\
+         # q0_offset = {zeros}\n\
+         # qdot0_offset = {zeros}\n\
+         # [uncertainty.sample]         # plants drawn uniformly, seeded\n\
+         # count = 16\n\
+         # seed = 1\n\
+         # mass = 0.2                   # each body's mass x (1 + U(-0.2, 0.2))\n\
+         # inertia = 0.2\n\
+         # payload = [0.0, 1.0]\n\
+         # disturbance_scale = [1.0, 1.0]\n\
+         # q0_offset = 0.05             # each q_j(0) + U(-0.05, 0.05)\n\
+         # qdot0_offset = 0.0\n",
         name = m.name,
         file = std::fs::canonicalize(urdf)
             .unwrap_or_else(|_| urdf.to_path_buf())

@@ -88,50 +88,61 @@ fn per_joint_dims(u: &UrdfConfig) -> Vec<usize> {
 }
 
 /// `evaluate` of a URDF robot with per-joint gains: columns ks_1..alpha2_N (and alpha1_j),
-/// then the fitness or the metrics.
-fn exec_urdf_per_joint(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
-    if a.per_plant {
-        return Err(needs_uncertainty("--per-plant"));
-    }
-    let mut ev = chain_evaluator(&a.backend.options(), u.closed_loop.clone())?;
+/// then the fitness or the metrics (per plant with `--per-plant` or `--metrics` on an
+/// uncertainty set).
+fn exec_urdf_per_joint(a: &EvaluateArgs, u: &UrdfConfig, mut ev: ChainEvaluator) -> Result<()> {
     let (rows, dim) = rows_of(a, u, &ev)?;
     let names = u.gain_names(dim);
     let cost = u.closed_loop.cost;
+    let m = ev.plants();
+    let what = if cost.is_mrse() { "mrse" } else { "cost" };
     let out = if a.metrics {
         let metrics = ev.evaluate_positions_metrics(&rows, dim)?;
         let costs: Option<Vec<f64>> =
             (!cost.is_mrse()).then(|| metrics.iter().map(|x| cost.of(x)).collect());
-        report::evaluate::rows_metrics_csv(&names, &rows, &metrics, costs.as_deref())
+        report::evaluate::rows_metrics_csv(&names, &rows, m, &metrics, costs.as_deref())
+    } else if a.per_plant {
+        let each = ev.evaluate_positions_each(&rows, dim)?;
+        report::evaluate::rows_csv(&names, &rows, m, what, &each)
     } else {
         let fitness = ev.evaluate_positions(&rows, dim)?;
-        let what = if cost.is_mrse() { "mrse" } else { "cost" };
-        report::evaluate::rows_csv(&names, &rows, what, &fitness)
+        let what = match &u.uncertainty {
+            Some(x) => format!("{}_{what}", x.aggregate),
+            None => what.to_string(),
+        };
+        report::evaluate::rows_csv(&names, &rows, 1, &what, &fitness)
     };
     print_stdout(&out)
 }
 
 /// `evaluate` of a URDF robot: the same columns, on the CPU reference.
 fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
+    let robust = u.uncertainty.is_some();
+    if a.per_plant && !robust {
+        return Err(needs_uncertainty("--per-plant"));
+    }
+    let mut ev = chain_evaluator(&a.backend.options(), u.ensemble()?)?;
     if u.closed_loop.controller.per_joint {
-        return exec_urdf_per_joint(a, u);
+        return exec_urdf_per_joint(a, u, ev);
     }
     let kind = u.closed_loop.controller.kind;
     let alpha1 = u.closed_loop.controller.alpha1;
     let gains = gains_of(a, kind)?;
-    if a.per_plant {
-        return Err(needs_uncertainty("--per-plant"));
-    }
-    let mut ev = chain_evaluator(&a.backend.options(), u.closed_loop.clone())?;
+    let m = ev.plants();
     let cost = u.closed_loop.cost;
     let what = if cost.is_mrse() { "mrse" } else { "cost" };
     let out = if a.metrics {
         let metrics = ev.evaluate_metrics(&gains)?;
         let costs: Option<Vec<f64>> =
             (!cost.is_mrse()).then(|| metrics.iter().map(|x| cost.of(x)).collect());
-        report::evaluate::metrics_csv(&gains, kind, alpha1, 1, &metrics, costs.as_deref())
+        report::evaluate::metrics_csv(&gains, kind, alpha1, m, &metrics, costs.as_deref())
+    } else if a.per_plant {
+        let each = ev.evaluate_each(&gains)?;
+        report::evaluate::per_plant_csv(&gains, kind, alpha1, m, what, &each)
     } else {
         let fitness = ev.evaluate(&gains)?;
-        report::evaluate::csv(&gains, kind, alpha1, None, what, &fitness)
+        let aggregate = u.uncertainty.as_ref().map(|x| x.aggregate);
+        report::evaluate::csv(&gains, kind, alpha1, aggregate, what, &fitness)
     };
     print_stdout(&out)
 }

@@ -5,15 +5,9 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
-use crate::config::Config;
-use crate::error::{Error, Result};
-use crate::eval::Ensemble;
+use crate::error::Result;
 use crate::files::prepare_dir;
-use crate::model::controller::Gains;
-use crate::model::uncertainty::Uncertainty;
-use crate::ops::options::check_runs;
-use crate::ops::{progress, Backends};
-use crate::report::robust::RobustReport;
+use crate::ops::robust::RobustOptions;
 use crate::report::{self, json_line, print_stdout};
 
 /// The flags of `rise-pso robust`.
@@ -38,69 +32,23 @@ pub struct RobustArgs {
     format: Format,
 }
 
-/// Tunes `--runs` seeds on the nominal arm and on the training set, evaluates both (and the
-/// paper's gains) on the `--test` plants ([`crate::robust::compare`]) and reports them.
+/// Tunes `--runs` seeds on the nominal plant and on the training set, evaluates both (and,
+/// for the paper's arm, the paper's gains) on the `--test` plants ([`crate::ops::robust`]) and
+/// reports them.
 pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
-    let mut cfg = a.scenario.options().load_config()?;
-    if cfg.uncertainty.is_none() {
-        return Err(Error::config(
-            "robust needs a training set: --uncertainty FILE or [uncertainty] in the config",
-        ));
-    }
-    a.pso.options().apply_checked(&mut cfg)?;
-    check_runs(a.runs, a.pso.seed)?;
-    let test_set = Uncertainty::load(&a.test)?;
-    let train = cfg.ensemble()?;
-    let test = Config {
-        uncertainty: Some(test_set.clone()),
-        ..cfg.clone()
-    }
-    .ensemble()?;
-    let nominal = Ensemble::nominal(cfg.closed_loop()?);
-    let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
-    let (train_plants, test_plants) = (train.plants(), test.plants());
-    let aggregate = train.aggregate.to_string();
-    let backend = a.backend.options();
-    let backends = Backends::new(&backend);
-    let mut ev_nominal = backends.make(nominal)?;
-    let mut ev_train = backends.make(train)?;
-    let mut ev_test = backends.make(test)?;
-    let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
-    let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
-    let bar = progress(quiet, 1, "robust comparison");
-    // The paper's gains are RISE's: a reference for RISE alone.
-    let paper = Gains {
-        alpha1: Some(cfg.controller.alpha1),
-        ..Gains::PAPER
+    let options = RobustOptions {
+        scenario: a.scenario.options(),
+        backend: a.backend.options(),
+        pso: a.pso.options(),
+        test: a.test.clone(),
+        runs: a.runs,
     };
-    let methods = crate::robust::compare(
-        &cfg.pso,
-        &seeds,
-        cfg.controller
-            .kind
-            .is_rise()
-            .then_some(("paper's gains", paper)),
-        crate::robust::Evaluators {
-            nominal: ev_nominal.as_mut(),
-            train: ev_train.as_mut(),
-            test: ev_test.as_mut(),
-        },
-        &train_name,
-    )?;
-    bar.finish_and_clear();
-    let rep = RobustReport {
-        version: env!("CARGO_PKG_VERSION"),
-        backend: ev_test.backend(),
-        precision: ev_test.precision(),
-        adapter: ev_test.device(),
-        seeds,
-        train_plants,
-        test_plants,
-        aggregate,
-        settings: &cfg,
-        test_set: &test_set,
-        methods: &methods,
-    };
+    let mut out_dir = None;
+    let done = crate::ops::robust::run(&options, quiet, &mut || {
+        out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
+        Ok(())
+    })?;
+    let rep = done.report();
     let text = report::robust::text(&rep);
     if let Some(dir) = &out_dir {
         report::robust::write_outputs(dir, &rep, &text)?;

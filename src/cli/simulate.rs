@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::args::ScenarioArgs;
-use crate::config::urdf::Setup;
-use crate::error::Result;
+use crate::config::urdf::{Setup, UrdfConfig};
+use crate::error::{Error, Result};
 use crate::eval::chain::ChainEvaluator;
 use crate::eval::Evaluator;
 use crate::files::{prepare_dir, write_atomic};
@@ -16,7 +16,6 @@ use crate::ops::simulate::closed_loop;
 use crate::report::evaluate::metrics_line;
 use crate::report::simulate::{chain_trajectory_csv, trajectory_csv};
 use crate::report::{num, print_stdout};
-use crate::sim::chain::ChainLoop;
 use crate::sim::group::GainSets;
 use crate::sim::simulate_recorded;
 
@@ -38,10 +37,21 @@ pub struct SimulateArgs {
 }
 
 /// `simulate` of a URDF robot: columns t, q1..qN, qd1..qdN, e1_1..e1_N, tau1..tauN.
-fn exec_urdf(a: &SimulateArgs, cl: &ChainLoop) -> Result<()> {
-    if a.plant.is_some() {
-        return Err(needs_uncertainty("--plant"));
-    }
+fn exec_urdf(a: &SimulateArgs, u: &UrdfConfig) -> Result<()> {
+    let plants;
+    let cl = match (a.plant, &u.uncertainty) {
+        (None, _) => &u.closed_loop,
+        (Some(_), None) => return Err(needs_uncertainty("--plant")),
+        (Some(k), Some(_)) => {
+            plants = u.ensemble()?;
+            plants.loops.get(k).ok_or_else(|| {
+                Error::config(format!(
+                    "--plant {k}: the uncertainty set has plants 0..{}",
+                    plants.plants() - 1
+                ))
+            })?
+        }
+    };
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
     let (samples, metrics) = if cl.controller.per_joint {
         let ev = ChainEvaluator::new(cl.clone(), Some(1))?;
@@ -69,7 +79,7 @@ fn exec_urdf(a: &SimulateArgs, cl: &ChainLoop) -> Result<()> {
 pub fn exec(a: SimulateArgs) -> Result<()> {
     let cfg = match a.scenario.options().load_setup()? {
         Setup::Paper(c) => *c,
-        Setup::Urdf(u) => return exec_urdf(&a, &u.closed_loop),
+        Setup::Urdf(u) => return exec_urdf(&a, &u),
     };
     let cl = closed_loop(&cfg, a.plant)?;
     let out_dir = a.out.as_deref().map(prepare_dir).transpose()?;

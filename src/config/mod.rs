@@ -40,6 +40,13 @@ pub struct Config {
     pub uncertainty: Option<Uncertainty>,
 }
 
+/// The error of a setting that only means something with an uncertainty set.
+pub fn needs_uncertainty(flag: &str) -> Error {
+    Error::config(format!(
+        "{flag} needs an uncertainty set (--uncertainty FILE or [uncertainty] in the config)"
+    ))
+}
+
 impl Config {
     /// Reads a TOML file; a missing field takes the paper's default, an unknown one is an error.
     /// A relative `[scenario.desired]` `file` is taken from the file's folder.

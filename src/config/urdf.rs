@@ -9,20 +9,24 @@
 //! (absent: none), `[controller] torque_limit` = `"urdf"` (the default: each joint's `<limit
 //! effort>`, none where it is absent or 0), `[]` (none) or N numbers. Everything else (`[scenario]` horizon, dt, start,
 //! divergence_bound; `[controller]` kind, alpha1, anti_windup, sample_period and the boxes;
-//! `[pso]`; `[cost]`) is read as for the paper's arm. Not yet for a URDF robot, and refused:
-//! `[uncertainty]`, `[scenario.noise]`, `[scenario.initial_offset]`.
+//! `[pso]`; `[cost]`) is read as for the paper's arm. `[scenario.initial_offset]` and `[scenario.noise]`
+//! take lists of N (`JointOffsets`, `JointNoise`), `[uncertainty]` lists of N per plant
+//! ([`ChainUncertainty`]).
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::needs_uncertainty;
 use super::Config;
 use crate::error::{Error, Result};
 use crate::model::controller::AntiWindup;
+use crate::model::uncertainty::{Aggregate, ChainUncertainty, Uncertainty};
 use crate::model::urdf::{self, UrdfOptions};
 use crate::pso::PsoSettings;
 use crate::sim::chain::{
-    ChainController, ChainDesired, ChainLoop, ChainTask, JointSamples, JointSinusoids,
+    ChainController, ChainDesired, ChainEnsemble, ChainLoop, ChainTask, JointNoise, JointOffsets,
+    JointSamples, JointSinusoids,
 };
 
 /// What a configuration describes: the paper's arm, or a robot from its URDF.
@@ -43,12 +47,23 @@ pub struct UrdfConfig {
     pub options: UrdfOptions,
     /// The closed loop: chain, task, controller, cost.
     pub closed_loop: ChainLoop,
+    /// The uncertainty set (lists of one value per joint), if any.
+    pub uncertainty: Option<ChainUncertainty>,
     /// The sections read as for the paper's arm, with the flags applied (`pso`, the
     /// controller's kind and boxes, the scenario's scalars, the cost).
     pub base: Config,
 }
 
 impl UrdfConfig {
+    /// The plants a gain set is evaluated on: the nominal closed loop, or the uncertainty
+    /// set's M.
+    pub fn ensemble(&self) -> Result<ChainEnsemble> {
+        match &self.uncertainty {
+            None => Ok(ChainEnsemble::nominal(self.closed_loop.clone())),
+            Some(u) => ChainEnsemble::new(&self.closed_loop, u),
+        }
+    }
+
     /// The names of a gain set of `dim` values, in order: the controller's (shared by the
     /// joints; RISE's alpha1 as a fourth), or with per-joint gains each of them per joint,
     /// `ks_1..ks_N, beta1_1..beta1_N, ...`.
@@ -155,8 +170,8 @@ fn parse_value<T: for<'de> Deserialize<'de>>(v: toml::Value, what: &str) -> Resu
         .map_err(|e| Error::config(format!("{what}: {}", e.message().trim().replace('\n', " "))))
 }
 
-/// What the command line (or Python) says about the robot over the configuration: `--urdf`,
-/// `--tip` and `--per-joint`.
+/// What the command line (or Python) says about the robot and its plants over the
+/// configuration: `--urdf`, `--tip`, `--per-joint`, `--uncertainty` and `--aggregate`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RobotFlags<'a> {
     /// A URDF file (over robot.urdf).
@@ -165,9 +180,42 @@ pub struct RobotFlags<'a> {
     pub tip: Option<&'a str>,
     /// One gain per joint (true: over controller.per_joint).
     pub per_joint: bool,
+    /// An uncertainty file (over `[uncertainty]`), read for the robot's model.
+    pub uncertainty: Option<&'a Path>,
+    /// The fitness over the plants (needs an uncertainty set).
+    pub aggregate: Option<Aggregate>,
 }
 
 impl RobotFlags<'_> {
+    /// The paper arm's configuration with the uncertainty file and the aggregate over it.
+    pub fn with_uncertainty(&self, mut c: Config) -> Result<Config> {
+        if let Some(path) = self.uncertainty {
+            c.uncertainty = Some(Uncertainty::load(path)?);
+        }
+        if let Some(a) = self.aggregate {
+            match &mut c.uncertainty {
+                Some(u) => u.aggregate = a,
+                None => return Err(needs_uncertainty("--aggregate")),
+            }
+        }
+        Ok(c)
+    }
+
+    /// A URDF robot's configuration with the uncertainty file (over its `[uncertainty]`) and
+    /// the aggregate over either; the file's errors name the file.
+    fn with_chain_uncertainty(&self, mut u: UrdfConfig) -> Result<UrdfConfig> {
+        if let Some(path) = self.uncertainty {
+            u.uncertainty = Some(ChainUncertainty::load(path)?);
+        }
+        if let Some(a) = self.aggregate {
+            match &mut u.uncertainty {
+                Some(x) => x.aggregate = a,
+                None => return Err(needs_uncertainty("--aggregate")),
+            }
+        }
+        Ok(u)
+    }
+
     /// Refuses the flags that only mean something for a URDF robot.
     fn refuse_for_the_paper_arm(&self) -> Result<()> {
         if self.tip.is_some() {
@@ -220,11 +268,10 @@ pub fn load_setup(
             Some(p) => Config::load(p)?,
             None => Config::default(),
         };
-        return Ok(Setup::Paper(Box::new(over(c)?)));
+        return Ok(Setup::Paper(Box::new(flags.with_uncertainty(over(c)?)?)));
     }
-    load_urdf(table, &dir, flags, over)
-        .map(|c| Setup::Urdf(Box::new(c)))
-        .map_err(named)
+    let u = load_urdf(table, &dir, flags, over).map_err(named)?;
+    Ok(Setup::Urdf(Box::new(flags.with_chain_uncertainty(u)?)))
 }
 
 /// Whether the TOML file `config` names a URDF robot (`[robot] urdf`); false when it cannot
@@ -253,14 +300,13 @@ pub fn setup_from_json(
     if flags.urdf.is_none() && !in_file {
         flags.refuse_for_the_paper_arm()?;
         let c = Config::parse_json(json).map_err(bad)?;
-        return Ok(Setup::Paper(Box::new(over(c)?)));
+        return Ok(Setup::Paper(Box::new(flags.with_uncertainty(over(c)?)?)));
     }
-    load_urdf(table, Path::new(""), flags, over)
-        .map(|c| Setup::Urdf(Box::new(c)))
-        .map_err(|e| match e {
-            Error::Config(m) => bad(m),
-            e => e,
-        })
+    let u = load_urdf(table, Path::new(""), flags, over).map_err(|e| match e {
+        Error::Config(m) => bad(m),
+        e => e,
+    })?;
+    Ok(Setup::Urdf(Box::new(flags.with_chain_uncertainty(u)?)))
 }
 
 fn load_urdf(
@@ -277,16 +323,22 @@ fn load_urdf(
         "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
     )?;
     let (mut desired, mut disturbance) = (None, None);
+    let (mut initial_offset, mut noise) = (None, None);
     if let Some(s) = section(&mut table, "scenario") {
-        for key in ["initial_offset", "noise"] {
-            if s.contains_key(key) {
-                return Err(Error::config(format!(
-                    "scenario.{key} is not supported for a URDF robot yet"
-                )));
-            }
-        }
         desired = s.remove("desired");
         disturbance = s.remove("disturbance");
+        if let Some(v) = s.remove("initial_offset") {
+            initial_offset = Some(parse_value::<JointOffsets>(
+                v,
+                "scenario.initial_offset (q and qdot, one value per joint)",
+            )?);
+        }
+        if let Some(v) = s.remove("noise") {
+            noise = Some(parse_value::<JointNoise>(
+                v,
+                "scenario.noise (q and qdot: one standard deviation per joint; seed)",
+            )?);
+        }
     }
     let limit = section(&mut table, "controller").and_then(|c| c.remove("torque_limit"));
     let per_joint = match section(&mut table, "controller").and_then(|c| c.remove("per_joint")) {
@@ -298,18 +350,15 @@ fn load_urdf(
             )))
         }
     } || flags.per_joint;
-    if table.contains_key("uncertainty") {
-        return Err(Error::config(
-            "[uncertainty] (robust tuning) is not supported for a URDF robot yet",
-        ));
-    }
+    let uncertainty = match table.remove("uncertainty") {
+        Some(v) => Some(parse_value::<ChainUncertainty>(
+            v,
+            "[uncertainty] (lists of one value per joint)",
+        )?),
+        None => None,
+    };
     let base: Config = parse_value(toml::Value::Table(table), "configuration")?;
     let base = over(base)?;
-    if base.uncertainty.is_some() {
-        return Err(Error::config(
-            "--uncertainty (robust tuning) is not supported for a URDF robot yet",
-        ));
-    }
     let path = match (urdf_flag, &robot.urdf) {
         (Some(p), _) => p.to_path_buf(),
         (None, Some(p)) if p.is_relative() => dir.join(p),
@@ -413,6 +462,8 @@ fn load_urdf(
         start: base.scenario.start,
         desired: q_d,
         disturbance: tau_d,
+        initial_offset: initial_offset.unwrap_or_default(),
+        noise,
         divergence_bound: base.scenario.divergence_bound,
     };
     let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
@@ -420,6 +471,7 @@ fn load_urdf(
         urdf: path,
         options,
         closed_loop,
+        uncertainty,
         base,
     })
 }

@@ -9,7 +9,7 @@ use crate::eval::Evaluator;
 use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
 use crate::model::cost::Metrics;
 use crate::model::real::LANES;
-use crate::sim::chain::ChainLoop;
+use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
 use crate::sim::{Outputs, GROUP};
 
@@ -22,28 +22,43 @@ fn positions_if_shared(cl: &ChainLoop, x: &[f64], dim: usize) -> Vec<Gains> {
     }
 }
 
-/// A URDF robot's closed loop on every CPU thread, in f64; the same bits at any thread count.
+/// A URDF robot's closed loops on every CPU thread, in f64, on each plant of its ensemble;
+/// the same bits at any thread count.
 pub struct ChainEvaluator {
+    plants: ChainEnsemble,
+    /// Plant 0 (the controller and gain layout every plant shares).
     cl: ChainLoop,
     pool: rayon::ThreadPool,
 }
 
 impl ChainEvaluator {
-    /// `threads = None` uses every hardware thread.
+    /// The nominal plant alone; `threads = None` uses every hardware thread.
     pub fn new(cl: ChainLoop, threads: Option<usize>) -> Result<ChainEvaluator> {
+        ChainEvaluator::with_plants(ChainEnsemble::nominal(cl), threads)
+    }
+
+    /// Every gain set on every plant of `plants`.
+    pub fn with_plants(plants: ChainEnsemble, threads: Option<usize>) -> Result<ChainEvaluator> {
         let n = thread_count(threads)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
             .map_err(|e| Error::config(format!("cannot start {n} threads: {e}")))?;
-        Ok(ChainEvaluator { cl, pool })
+        let cl = plants.first().clone();
+        Ok(ChainEvaluator { plants, cl, pool })
     }
 
-    /// The closed loop it evaluates.
+    /// The (first plant's) closed loop it evaluates.
     pub fn closed_loop(&self) -> &ChainLoop {
         &self.cl
     }
 
+    /// Its plants.
+    pub fn ensemble(&self) -> &ChainEnsemble {
+        &self.plants
+    }
+
+    /// Every gain set on every plant, gain-major (entry g·M + m).
     fn each<T: Copy + Send + Sync>(
         &self,
         gains: GainSets,
@@ -51,7 +66,8 @@ impl ChainEvaluator {
         outputs: impl Fn(&mut [T]) -> Outputs + Sync,
     ) -> Result<Vec<T>> {
         let p = gains.len();
-        let mut out = vec![fill; p];
+        let m = self.plants.plants();
+        let mut out = vec![fill; p * m];
         if p == 0 {
             return Ok(out);
         }
@@ -60,15 +76,41 @@ impl ChainEvaluator {
             .div_ceil(threads)
             .next_multiple_of(LANES)
             .clamp(LANES, GROUP);
+        // Plant-major work items (plant, first gain set, its outputs), over the pool together.
+        let mut by_plant = vec![fill; p * m];
+        let items: Vec<(usize, usize, &mut [T])> = by_plant
+            .chunks_mut(p)
+            .enumerate()
+            .flat_map(|(plant, o)| {
+                o.chunks_mut(chunk)
+                    .enumerate()
+                    .map(move |(k, o)| (plant, k * chunk, o))
+            })
+            .collect();
         self.pool.install(|| {
-            out.par_chunks_mut(chunk)
-                .enumerate()
-                .try_for_each(|(k, o)| {
-                    let sets = gains.range(k * chunk, k * chunk + o.len());
-                    self.cl.simulate_group_into(sets, outputs(o))
-                })
+            items.into_par_iter().try_for_each(|(plant, at, o)| {
+                let sets = gains.range(at, at + o.len());
+                self.plants.loops[plant].simulate_group_into(sets, outputs(o))
+            })
         })?;
+        if m == 1 {
+            return Ok(by_plant);
+        }
+        for (k, v) in by_plant.into_iter().enumerate() {
+            out[(k % p) * m + k / p] = v;
+        }
         Ok(out)
+    }
+
+    /// One fitness per gain set from the gain-major costs.
+    fn aggregate(&self, each: Vec<f64>) -> Vec<f64> {
+        let m = self.plants.plants();
+        if m == 1 {
+            return each;
+        }
+        each.chunks_exact(m)
+            .map(|c| self.plants.aggregate.apply(c))
+            .collect()
     }
 
     /// Positions as the chain's gain sets: shared (a [`Gains`] per row) or, with per-joint
@@ -108,6 +150,9 @@ impl Evaluator for ChainEvaluator {
     fn precision(&self) -> &'static str {
         "f64"
     }
+    fn plants(&self) -> usize {
+        self.plants.plants()
+    }
     fn check_dim(&self, dim: usize) -> Result<()> {
         if !self.cl.controller.per_joint {
             return check_shared_dim(dim);
@@ -124,6 +169,10 @@ impl Evaluator for ChainEvaluator {
         )))
     }
     fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        let each = self.evaluate_positions_each(x, dim)?;
+        Ok(self.aggregate(each))
+    }
+    fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         self.check_dim(dim)?;
         let shared = positions_if_shared(&self.cl, x, dim);
         let sets = self.sets(x, dim, &shared);
@@ -131,6 +180,10 @@ impl Evaluator for ChainEvaluator {
             fitness: Some(f),
             metrics: None,
         })
+    }
+    fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
+        let each = self.evaluate_each(gains)?;
+        Ok(self.aggregate(each))
     }
     fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
         self.check_dim(dim)?;

@@ -64,6 +64,10 @@ pub trait Evaluator: Send {
     fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         self.evaluate(&positions_to_gains(x, dim))
     }
+    /// The cost of positions on every plant, gain-major, as [`Evaluator::evaluate_each`].
+    fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        self.evaluate_each(&positions_to_gains(x, dim))
+    }
     /// The metrics of positions on every plant, as [`Evaluator::evaluate_metrics`].
     fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
         self.evaluate_metrics(&positions_to_gains(x, dim))

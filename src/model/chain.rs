@@ -80,9 +80,84 @@ pub struct ChainModel {
     pub bodies: Vec<Body>,
     /// Gravitational acceleration g along −z of the root link [m/s²].
     pub gravity: f64,
+    /// The payload \[kg\], a point mass at `tip_origin`, lumped into the last body.
+    pub payload: f64,
+    /// The origin of the tip link's frame in the last body's frame \[m\].
+    pub tip_origin: Vector3<f64>,
+}
+
+impl Body {
+    /// The body with a point mass `m` at `at` (body frame) lumped in; a negative `m` takes one
+    /// out. The inertia about the new centre of mass by the parallel-axis theorem.
+    pub fn with_point_mass(&self, m: f64, at: Vector3<f64>) -> Body {
+        let total = self.mass + m;
+        let c = if total == 0.0 {
+            Vector3::zeros()
+        } else {
+            (self.mass * self.com + m * at) / total
+        };
+        let shift = |mass: f64, p: Vector3<f64>| {
+            let d = p - c;
+            mass * (Matrix3::identity() * d.norm_squared() - d * d.transpose())
+        };
+        Body {
+            mass: total,
+            com: c,
+            inertia: self.inertia + shift(self.mass, self.com) + shift(m, at),
+            ..self.clone()
+        }
+    }
 }
 
 impl ChainModel {
+    /// The chain with body j's mass scaled by 1 + `mass[j]` and its inertia about the centre
+    /// of mass by 1 + `inertia[j]` (each list empty or N long), and `payload` \[kg\] added to
+    /// the robot's. The robot's own payload is not scaled: it is taken out of the last body,
+    /// which is scaled, and put back with the extra payload. `what` names the plant in an
+    /// error.
+    pub fn perturbed(
+        &self,
+        mass: &[f64],
+        inertia: &[f64],
+        payload: f64,
+        what: &str,
+    ) -> Result<ChainModel> {
+        let mut m = self.clone();
+        let n = m.joints();
+        let rel = |v: &[f64], j: usize| v.get(j).copied().unwrap_or(0.0);
+        let last_scaled = rel(mass, n - 1) != 0.0 || rel(inertia, n - 1) != 0.0;
+        if last_scaled && self.payload != 0.0 {
+            m.bodies[n - 1] = m.bodies[n - 1].with_point_mass(-self.payload, self.tip_origin);
+        }
+        for (j, b) in m.bodies.iter_mut().enumerate() {
+            let (dm, di) = (rel(mass, j), rel(inertia, j));
+            b.mass *= 1.0 + dm;
+            b.inertia *= 1.0 + di;
+            for (name, d) in [("mass", dm), ("inertia", di)] {
+                if 1.0 + d < 0.0 {
+                    return Err(Error::config(format!(
+                        "{what}: {name} change {d} makes joint '{}'s body's {name} negative",
+                        b.joint
+                    )));
+                }
+            }
+        }
+        m.payload += payload;
+        if m.payload < 0.0 {
+            return Err(Error::config(format!(
+                "{what}: payload {payload} makes the robot's payload {} (must be >= 0)",
+                m.payload
+            )));
+        }
+        let added = if last_scaled { m.payload } else { payload };
+        if added != 0.0 {
+            m.bodies[n - 1] = m.bodies[n - 1].with_point_mass(added, self.tip_origin);
+        }
+        m.validate()
+            .map_err(|e| Error::config(format!("{what}: {e}")))?;
+        Ok(m)
+    }
+
     /// Moving joints.
     pub fn joints(&self) -> usize {
         self.bodies.len()

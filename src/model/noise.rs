@@ -47,8 +47,6 @@ impl Noise {
 
     /// The noise of samples 0..count: per sample [n_q1, n_q2, n_q3, n_q̇1, n_q̇2, n_q̇3].
     pub fn realization(&self, count: usize) -> Vec<[f64; 6]> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(self.stream);
         let sigma = [
             self.q[0],
             self.q[1],
@@ -57,15 +55,27 @@ impl Noise {
             self.qdot[1],
             self.qdot[2],
         ];
-        (0..count)
-            .map(|_| {
-                sigma.map(|s| {
-                    let z: f64 = StandardNormal.sample(&mut rng);
-                    s * z
-                })
-            })
+        gaussian_samples(&sigma, self.seed, self.stream, count)
+            .chunks_exact(6)
+            .map(|c| std::array::from_fn(|i| c[i]))
             .collect()
     }
+}
+
+/// `count` samples of independent zero-mean Gaussians of standard deviations `sigma`, one
+/// sample after another (entry k·len + i is sample k's component i), from stream `stream` of
+/// a ChaCha8 seeded with `seed`.
+pub fn gaussian_samples(sigma: &[f64], seed: u64, stream: u64, count: usize) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    let mut out = Vec::with_capacity(count * sigma.len());
+    for _ in 0..count {
+        for s in sigma {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            out.push(s * z);
+        }
+    }
+    out
 }
 
 #[cfg(test)]

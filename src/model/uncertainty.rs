@@ -17,6 +17,7 @@ use std::str::FromStr;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -106,55 +107,90 @@ impl From<Aggregate> for String {
     }
 }
 
-/// One plant's deviation from the nominal.
+/// Per-link values of a perturbation: three for the paper's arm (`[f64; 3]`), one per joint
+/// for a URDF robot (`Vec<f64>`, empty for none).
+pub trait PerLink: Clone + fmt::Debug + PartialEq + Default + Serialize + DeserializeOwned {
+    /// The values (empty: no change on any link).
+    fn values(&self) -> &[f64];
+    /// `n` values drawn one after another.
+    fn draw(n: usize, next: impl FnMut() -> f64) -> Self;
+}
+
+impl PerLink for [f64; 3] {
+    fn values(&self) -> &[f64] {
+        self
+    }
+    fn draw(_: usize, mut next: impl FnMut() -> f64) -> Self {
+        std::array::from_fn(|_| next())
+    }
+}
+
+impl PerLink for Vec<f64> {
+    fn values(&self) -> &[f64] {
+        self
+    }
+    fn draw(n: usize, mut next: impl FnMut() -> f64) -> Self {
+        (0..n).map(|_| next()).collect()
+    }
+}
+
+/// One plant's deviation from the nominal; `L` holds one value per link (see [`PerLink`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Perturbation {
+#[serde(deny_unknown_fields, default, bound(deserialize = "L: PerLink"))]
+pub struct Perturbation<L: PerLink = [f64; 3]> {
     /// Relative change of each link mass: m_i (1 + mass_i).
-    pub mass: [f64; 3],
+    pub mass: L,
     /// Relative change of each link length.
-    pub length: [f64; 3],
+    pub length: L,
     /// Relative change of each moment of inertia.
-    pub inertia: [f64; 3],
+    pub inertia: L,
     /// Payload at the tip of link 3 \[kg\], added to the robot's.
     pub payload: f64,
     /// Factor on the disturbance τ_d.
     pub disturbance_scale: f64,
     /// Added to q(0) \[rad\].
-    pub q0_offset: [f64; 3],
+    pub q0_offset: L,
     /// Added to q̇(0) [rad/s].
-    pub qdot0_offset: [f64; 3],
+    pub qdot0_offset: L,
 }
 
-impl Default for Perturbation {
+impl<L: PerLink> Default for Perturbation<L> {
     fn default() -> Self {
         Perturbation {
-            mass: [0.0; 3],
-            length: [0.0; 3],
-            inertia: [0.0; 3],
+            mass: L::default(),
+            length: L::default(),
+            inertia: L::default(),
             payload: 0.0,
             disturbance_scale: 1.0,
-            q0_offset: [0.0; 3],
-            qdot0_offset: [0.0; 3],
+            q0_offset: L::default(),
+            qdot0_offset: L::default(),
         }
     }
 }
 
-impl Perturbation {
-    /// The perturbed robot and scenario; `what` names the plant in an error.
-    pub fn apply(
-        &self,
-        robot: &RobotParams,
-        scenario: &Scenario,
-        what: &str,
-    ) -> Result<(RobotParams, Scenario)> {
-        let all = self
-            .mass
+impl<L: PerLink> Perturbation<L> {
+    /// Refuses numbers that are not finite, a negative disturbance scale and, for `n` links,
+    /// lists that are neither empty nor n long.
+    pub fn check(&self, what: &str, n: usize) -> Result<()> {
+        let lists = [
+            ("mass", &self.mass),
+            ("length", &self.length),
+            ("inertia", &self.inertia),
+            ("q0_offset", &self.q0_offset),
+            ("qdot0_offset", &self.qdot0_offset),
+        ];
+        for (key, l) in lists {
+            let v = l.values();
+            if !v.is_empty() && v.len() != n {
+                return Err(Error::config(format!(
+                    "{what}: {key} has {} values for a robot of {n} joints",
+                    v.len()
+                )));
+            }
+        }
+        let all = lists
             .iter()
-            .chain(&self.length)
-            .chain(&self.inertia)
-            .chain(&self.q0_offset)
-            .chain(&self.qdot0_offset)
+            .flat_map(|(_, l)| l.values().iter())
             .chain([&self.payload, &self.disturbance_scale]);
         if all.into_iter().any(|x| !x.is_finite()) {
             return Err(Error::config(format!(
@@ -167,6 +203,19 @@ impl Perturbation {
                 self.disturbance_scale
             )));
         }
+        Ok(())
+    }
+}
+
+impl Perturbation<[f64; 3]> {
+    /// The perturbed robot and scenario; `what` names the plant in an error.
+    pub fn apply(
+        &self,
+        robot: &RobotParams,
+        scenario: &Scenario,
+        what: &str,
+    ) -> Result<(RobotParams, Scenario)> {
+        self.check(what, 3)?;
         let mut r = robot.clone();
         for (name, field, rel) in [
             ("mass", &mut r.masses, &self.mass),
@@ -286,19 +335,21 @@ impl Sample {
         Ok(())
     }
 
-    /// The `count` plants in order. Every plant takes the same 17 numbers from the stream, so
-    /// plant k's draw does not depend on which half-widths are zero.
-    fn draw(&self) -> Vec<Perturbation> {
+    /// The `count` plants in order, for `n` links. Every plant takes the same 5n + 2 numbers
+    /// from the stream (per-link mass, length, inertia, q(0) and q̇(0) offsets, then the
+    /// payload and the disturbance scale), so plant k's draw does not depend on which
+    /// half-widths are zero.
+    fn draw<L: PerLink>(&self, n: usize) -> Vec<Perturbation<L>> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
         (0..self.count)
             .map(|_| {
-                let mut sym3 = |r: f64| -> [f64; 3] { std::array::from_fn(|_| u(-r, r)) };
-                let mass = sym3(self.mass);
-                let length = sym3(self.length);
-                let inertia = sym3(self.inertia);
-                let q0_offset = sym3(self.q0_offset);
-                let qdot0_offset = sym3(self.qdot0_offset);
+                let mut sym = |r: f64| L::draw(n, || u(-r, r));
+                let mass = sym(self.mass);
+                let length = sym(self.length);
+                let inertia = sym(self.inertia);
+                let q0_offset = sym(self.q0_offset);
+                let qdot0_offset = sym(self.qdot0_offset);
                 let payload = u(self.payload[0], self.payload[1]);
                 let disturbance_scale = u(self.disturbance_scale[0], self.disturbance_scale[1]);
                 Perturbation {
@@ -318,8 +369,8 @@ impl Sample {
 /// The uncertainty set and the robust fitness: a config section `[uncertainty]`, or a file
 /// of the same keys given by `--uncertainty FILE`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct Uncertainty {
+#[serde(deny_unknown_fields, bound(deserialize = "L: PerLink"))]
+pub struct Uncertainty<L: PerLink = [f64; 3]> {
     /// mean, worst or mean+Kstd (e.g. mean+2std).
     #[serde(default)]
     pub aggregate: Aggregate,
@@ -328,18 +379,21 @@ pub struct Uncertainty {
     pub include_nominal: bool,
     /// Plants listed one by one.
     #[serde(default, rename = "plant", skip_serializing_if = "Vec::is_empty")]
-    pub plants: Vec<Perturbation>,
+    pub plants: Vec<Perturbation<L>>,
     /// Plants drawn at random.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample: Option<Sample>,
 }
 
-impl Uncertainty {
+/// A URDF robot's uncertainty set: lists of one value per joint.
+pub type ChainUncertainty = Uncertainty<Vec<f64>>;
+
+impl<L: PerLink> Uncertainty<L> {
     /// Reads an uncertainty file (TOML with the keys of the `[uncertainty]` section).
-    pub fn load(path: &Path) -> Result<Uncertainty> {
+    pub fn load(path: &Path) -> Result<Uncertainty<L>> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| Error::io("cannot read uncertainty file", path, e))?;
-        toml::from_str::<Uncertainty>(&text).map_err(|e| {
+        toml::from_str::<Uncertainty<L>>(&text).map_err(|e| {
             let msg = e.message().trim().replace('\n', " ");
             let at = e.span().map_or(String::new(), |span| {
                 let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
@@ -349,13 +403,18 @@ impl Uncertainty {
         })
     }
 
-    /// The perturbations, in order (nominal, listed, sampled); checked, never empty.
-    pub fn perturbations(&self) -> Result<Vec<Perturbation>> {
+    /// The perturbations of a robot of `n` links, in order (nominal, listed, sampled), each
+    /// with its name in an error (`[[plant]] 2`); checked, never empty.
+    pub fn perturbations(&self, n: usize) -> Result<Vec<(String, Perturbation<L>)>> {
         let mut all = Vec::new();
         if self.include_nominal {
-            all.push(Perturbation::default());
+            all.push(("the nominal plant".to_string(), Perturbation::default()));
         }
-        all.extend(self.plants.iter().cloned());
+        for (k, p) in self.plants.iter().enumerate() {
+            let what = format!("[[plant]] {}", k + 1);
+            p.check(&what, n)?;
+            all.push((what, p.clone()));
+        }
         if let Some(s) = &self.sample {
             s.validate()?;
             if s.count > MAX_PLANTS {
@@ -364,7 +423,8 @@ impl Uncertainty {
                     s.count
                 )));
             }
-            all.extend(s.draw());
+            let drawn = s.draw(n).into_iter().enumerate();
+            all.extend(drawn.map(|(k, p)| (format!("sampled plant {}", k + 1), p)));
         }
         if all.is_empty() {
             return Err(Error::config(
@@ -379,27 +439,20 @@ impl Uncertainty {
         }
         Ok(all)
     }
+}
 
+impl Uncertainty {
     /// The M perturbed (robot, scenario) pairs, each validated.
     pub fn plants(
         &self,
         robot: &RobotParams,
         scenario: &Scenario,
     ) -> Result<Vec<(RobotParams, Scenario)>> {
-        let nominal = usize::from(self.include_nominal);
-        let listed = self.plants.len();
-        self.perturbations()?
+        self.perturbations(3)?
             .iter()
             .enumerate()
-            .map(|(k, p)| {
-                let what = if k < nominal {
-                    "the nominal plant".to_string()
-                } else if k < nominal + listed {
-                    format!("[[plant]] {}", k - nominal + 1)
-                } else {
-                    format!("sampled plant {}", k - nominal - listed + 1)
-                };
-                let (r, mut s) = p.apply(robot, scenario, &what)?;
+            .map(|(k, (what, p))| {
+                let (r, mut s) = p.apply(robot, scenario, what)?;
                 // Each plant its own noise realization (stream k of the seed).
                 if let Some(n) = s.noise.as_mut() {
                     n.stream = k as u64;

@@ -368,6 +368,8 @@ pub fn parse(text: &str, source: &str, options: &UrdfOptions) -> Result<ChainMod
         tip,
         bodies,
         gravity: options.gravity,
+        payload: options.payload,
+        tip_origin: tip_pose.p,
     };
     model.validate()?;
     Ok(model)

@@ -10,7 +10,7 @@ use crate::eval::chain::ChainEvaluator;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
 use crate::eval::{Ensemble, Evaluator};
-use crate::sim::chain::ChainLoop;
+use crate::sim::chain::ChainEnsemble;
 
 /// One evaluator of the backend `b` asks for (see [`Backends::make`]).
 pub fn make_evaluator(b: &BackendOptions, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
@@ -19,7 +19,7 @@ pub fn make_evaluator(b: &BackendOptions, cl: Ensemble) -> Result<Box<dyn Evalua
 
 /// The evaluator of a URDF robot: the f64 CPU reference. `--backend gpu` and `--precision
 /// f32` are refused (no silent fallback); `auto` is the CPU, the one backend this model has.
-pub fn chain_evaluator(b: &BackendOptions, cl: ChainLoop) -> Result<ChainEvaluator> {
+pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<ChainEvaluator> {
     if b.backend == Backend::Gpu {
         return Err(Error::config(
             "--backend gpu: a URDF robot runs on the CPU reference only, for now (use --backend cpu)",
@@ -30,7 +30,7 @@ pub fn chain_evaluator(b: &BackendOptions, cl: ChainLoop) -> Result<ChainEvaluat
             "--precision f32: a URDF robot runs in f64 only, for now",
         ));
     }
-    ChainEvaluator::new(cl, b.threads)
+    ChainEvaluator::with_plants(plants, b.threads)
 }
 
 /// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's

@@ -75,7 +75,7 @@ fn kind_config(a: &CompareOptions, file: &Config, kind: Kind) -> Result<Config> 
         c.pso.lower = rise.lower;
         c.pso.upper = rise.upper;
     }
-    let mut c = a.scenario.over(c)?;
+    let mut c = a.scenario.over_paper(c)?;
     // --tune-alpha1 is RISE's fourth gain; the sliding-mode kinds tune their λ anyway.
     let mut pso = a.pso.clone();
     pso.tune_alpha1 &= kind.is_rise();
@@ -194,7 +194,7 @@ pub fn run_urdf(
     let robot = RobotSummary::of(&setups[0].2.urdf, &setups[0].2.closed_loop);
     for (kind, cfg, u) in setups {
         bar.set_message(format!("compare {kind}"));
-        let mut ev = chain_evaluator(&a.backend, u.closed_loop)?;
+        let mut ev = chain_evaluator(&a.backend, u.ensemble()?)?;
         let runs = tune_kind(
             &cfg.pso,
             &seeds,

@@ -9,6 +9,7 @@ pub mod backends;
 pub mod compare;
 pub mod options;
 pub mod paper;
+pub mod robust;
 pub mod simulate;
 pub mod study;
 pub mod tune;

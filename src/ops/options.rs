@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
 use crate::model::scenario::Start;
-use crate::model::uncertainty::{Aggregate, Uncertainty};
+use crate::model::uncertainty::Aggregate;
 use crate::pso::{self, PsoSettings};
 
 /// Which [`Evaluator`](crate::eval::Evaluator) evaluates the closed loops.
@@ -73,12 +73,7 @@ pub struct ScenarioOptions {
     pub aggregate: Option<Aggregate>,
 }
 
-/// The error of a setting that only means something with an uncertainty set.
-pub fn needs_uncertainty(flag: &str) -> Error {
-    Error::config(format!(
-        "{flag} needs an uncertainty set (--uncertainty FILE or [uncertainty] in the config)"
-    ))
-}
+pub use crate::config::needs_uncertainty;
 
 impl ScenarioOptions {
     /// The configuration of the paper's arm: the file (or the paper's defaults) with the
@@ -105,12 +100,15 @@ impl ScenarioOptions {
             urdf: self.urdf.as_deref(),
             tip: self.tip.as_deref(),
             per_joint: self.per_joint,
+            uncertainty: self.uncertainty.as_deref(),
+            aggregate: self.aggregate,
         }
     }
 
-    /// The overrides over the configuration `c` (the `config` path aside): what
-    /// [`ScenarioOptions::load_config`] applies to the file, for a configuration from
-    /// elsewhere (the Python binding's dict).
+    /// The overrides of the scenario and controller over the configuration `c` (the `config`
+    /// path aside), for the sections the paper's arm and a URDF robot share; the uncertainty
+    /// set is the robot's ([`RobotFlags`]; [`ScenarioOptions::over_paper`] applies both to the
+    /// paper's arm).
     pub fn over(&self, mut c: Config) -> Result<Config> {
         if let Some(v) = self.start {
             c.scenario.start = v;
@@ -127,17 +125,14 @@ impl ScenarioOptions {
         if let Some(v) = self.dt {
             c.scenario.dt = v;
         }
-        if let Some(path) = &self.uncertainty {
-            c.uncertainty = Some(Uncertainty::load(path)?);
-        }
-        if let Some(a) = self.aggregate {
-            match &mut c.uncertainty {
-                Some(u) => u.aggregate = a,
-                None => return Err(needs_uncertainty("--aggregate")),
-            }
-        }
         c.resolve_controller_box()?;
         Ok(c)
+    }
+
+    /// What [`ScenarioOptions::load_config`] applies to the paper arm's file: the overrides
+    /// and the uncertainty set.
+    pub fn over_paper(&self, c: Config) -> Result<Config> {
+        self.robot_flags().with_uncertainty(self.over(c)?)
     }
 }
 

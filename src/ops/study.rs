@@ -204,10 +204,7 @@ fn study_point(
     // Every input refused before the folder is touched.
     let (ensemble, mut chain) = match urdf {
         None => (Some(cfg.ensemble()?), None),
-        Some(u) => (
-            None,
-            Some(chain_evaluator(&a.backend, u.closed_loop.clone())?),
-        ),
+        Some(u) => (None, Some(chain_evaluator(&a.backend, u.ensemble()?)?)),
     };
     let out = out.map(|d| shard.dir(d));
     // Held until this point's runs are written: a second process on the same folder (the same
@@ -241,14 +238,22 @@ fn study_point(
             ev.backend(),
             ev.precision(),
         ))?),
-        Some(u) => fingerprint(&to_json(&(
-            &cfg,
-            a.runs,
-            a.pso.seed,
-            ev.backend(),
-            ev.precision(),
-            format!("{:?}", u.closed_loop),
-        ))?),
+        Some(u) => {
+            // The uncertainty set too (a URDF robot's is not in `cfg`); none leaves the
+            // fingerprint of a study without one as it was.
+            let mut read = format!("{:?}", u.closed_loop);
+            if let Some(x) = &u.uncertainty {
+                read.push_str(&format!("{x:?}"));
+            }
+            fingerprint(&to_json(&(
+                &cfg,
+                a.runs,
+                a.pso.seed,
+                ev.backend(),
+                ev.precision(),
+                read,
+            ))?)
+        }
     };
 
     let mut done = Vec::new();

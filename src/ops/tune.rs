@@ -228,7 +228,7 @@ pub fn run_urdf(
     if let Some(w) = &stiff {
         eprintln!("rise-pso: warning: {w}");
     }
-    let mut ev = chain_evaluator(&a.backend, cl)?;
+    let mut ev = chain_evaluator(&a.backend, u.ensemble()?)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
     let r = crate::tune::tune_until(&cfg.pso, a.pso.seed, &mut ev, None, stop, |k, _| {
         bar.set_position(k as u64)
@@ -286,6 +286,10 @@ pub fn run_urdf(
         },
         gains,
         best_cost: r.best_cost,
+        fitness: u.uncertainty.as_ref().map(|x| {
+            let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
+            format!("{} {what} over {} plants", x.aggregate, ev.plants())
+        }),
         metrics,
         evaluations: r.evaluations,
         stop: r.stop,

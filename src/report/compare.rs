@@ -235,16 +235,7 @@ fn setup_line(rep: &CompareReport, describe: &str) -> String {
 /// nominal arm: medians over the runs, the worst MRSE, the divergences), with `--test` one row
 /// per controller on the held-out plants, and each controller's best run's gains.
 pub fn text(rep: &CompareReport, describe: &str) -> String {
-    let mut t = match rep.robot {
-        Some(r) => format!(
-            "robot '{}' ({} joints, {}, tip {})\n",
-            r.name,
-            r.joints.len(),
-            r.urdf,
-            r.tip
-        ),
-        None => String::new(),
-    };
+    let mut t = rep.robot.map_or(String::new(), |r| r.headline());
     t.push_str(&setup_line(rep, describe));
     t.push_str(&format!(
         "each run's best gains on the nominal arm: medians over the {} runs (mrse worst: the largest)\n",

@@ -144,26 +144,50 @@ pub fn metrics_line(m: &Metrics) -> String {
 }
 
 /// Per-joint gain sets (rows of `names.len()` values, `names` their header, e.g. `ks_1`, ...)
-/// with one column of fitness named `what`.
-pub fn rows_csv(names: &[String], rows: &[f64], what: &str, fitness: &[f64]) -> String {
+/// with one column of fitness named `what`; with `plants` > 1 per plant (gain-major `fitness`,
+/// a column `plant` before it).
+pub fn rows_csv(
+    names: &[String],
+    rows: &[f64],
+    plants: usize,
+    what: &str,
+    fitness: &[f64],
+) -> String {
     let mut out = names.join(",");
+    if plants > 1 {
+        out.push_str(",plant");
+    }
     out.push_str(&format!(",{what}\n"));
-    for (r, f) in rows.chunks_exact(names.len()).zip(fitness) {
+    for (r, f) in rows
+        .chunks_exact(names.len())
+        .zip(fitness.chunks_exact(plants))
+    {
         let v: Vec<String> = r.iter().map(|x| num(*x)).collect();
-        out.push_str(&format!("{},{}\n", v.join(","), num(*f)));
+        for (k, f) in f.iter().enumerate() {
+            out.push_str(&v.join(","));
+            if plants > 1 {
+                out.push_str(&format!(",{k}"));
+            }
+            out.push_str(&format!(",{}\n", num(*f)));
+        }
     }
     out
 }
 
-/// [`rows_csv`] with every metric (and the `[cost]`'s weighted sum when `costs` is given).
+/// [`rows_csv`] with every metric (and the `[cost]`'s weighted sum when `costs` is given),
+/// per plant when `plants` > 1.
 pub fn rows_metrics_csv(
     names: &[String],
     rows: &[f64],
+    plants: usize,
     metrics: &[Metrics],
     costs: Option<&[f64]>,
 ) -> String {
     let mut out = names.join(",");
     out.push(',');
+    if plants > 1 {
+        out.push_str("plant,");
+    }
     if costs.is_some() {
         out.push_str("cost,");
     }
@@ -171,14 +195,19 @@ pub fn rows_metrics_csv(
     out.push('\n');
     for (i, r) in rows.chunks_exact(names.len()).enumerate() {
         let v: Vec<String> = r.iter().map(|x| num(*x)).collect();
-        out.push_str(&v.join(","));
-        out.push(',');
-        if let Some(c) = costs {
-            out.push_str(&format!("{},", num(c[i])));
+        for k in 0..plants {
+            out.push_str(&v.join(","));
+            out.push(',');
+            if plants > 1 {
+                out.push_str(&format!("{k},"));
+            }
+            if let Some(c) = costs {
+                out.push_str(&format!("{},", num(c[i * plants + k])));
+            }
+            let m: Vec<String> = metrics[i * plants + k].values().map(num).to_vec();
+            out.push_str(&m.join(","));
+            out.push('\n');
         }
-        let m: Vec<String> = metrics[i].values().map(num).to_vec();
-        out.push_str(&m.join(","));
-        out.push('\n');
     }
     out
 }

@@ -50,6 +50,17 @@ pub struct RobotSummary {
 }
 
 impl RobotSummary {
+    /// One line: `robot 'NAME' (N joints, FILE, tip LINK)`.
+    pub fn headline(&self) -> String {
+        format!(
+            "robot '{}' ({} joints, {}, tip {})\n",
+            self.name,
+            self.joints.len(),
+            self.urdf,
+            self.tip
+        )
+    }
+
     /// The summary of `cl`'s chain, read from `urdf`.
     pub fn of(urdf: &Path, cl: &ChainLoop) -> RobotSummary {
         let m = &cl.model;

@@ -9,15 +9,28 @@ use super::{alpha1_label, json_line, num};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
-use crate::model::controller::Kind;
-use crate::model::uncertainty::Uncertainty;
+use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
+use crate::report::robot::RobotSummary;
 use crate::robust::{Method, TestedGains};
+
+/// The held-out plants of either model, as read.
+#[derive(Serialize)]
+#[serde(untagged)]
+pub enum TestSet<'a> {
+    /// The paper arm's.
+    Paper(&'a Uncertainty),
+    /// A URDF robot's (lists of one value per joint).
+    Chain(&'a ChainUncertainty),
+}
 
 /// `robust --format json`, and robust.json.
 #[derive(Serialize)]
 pub struct RobustReport<'a> {
     /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
+    /// A URDF robot as read (absent: the paper's arm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<&'a RobotSummary>,
     /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
     /// The backend's precision: `f64` or `f32`.
@@ -35,9 +48,12 @@ pub struct RobustReport<'a> {
     /// Every setting, the training set included.
     pub settings: &'a Config,
     /// The held-out plants.
-    pub test_set: &'a Uncertainty,
+    pub test_set: TestSet<'a>,
     /// Nominal-tuned, robust-tuned and (when given) the reference gains, on the test set.
     pub methods: &'a [Method],
+    /// The names of a gain set's values (heldout.csv's columns).
+    #[serde(skip)]
+    pub gain_names: Vec<String>,
 }
 
 /// The setup, one row per method (medians over its runs), and the seed-by-seed count of the
@@ -51,12 +67,13 @@ pub fn text(rep: &RobustReport) -> String {
         }
     };
     let s = &rep.settings;
-    let mut t = format!(
+    let mut t = rep.robot.map_or(String::new(), |r| r.headline());
+    t.push_str(&format!(
         "backend {} ({}), start {}, alpha1 {}, horizon {} s; seeds {}..{}; training: {} plants, fitness {}; held out: {} plants\n",
         rep.backend, rep.adapter, s.scenario.start, alpha1_label(s),
         num(s.scenario.horizon),
         rep.seeds[0], rep.seeds[rep.seeds.len() - 1], rep.train_plants, rep.aggregate, rep.test_plants
-    );
+    ));
     t.push_str("medians over the runs of each run's figure on the held-out plants:\n");
     t.push_str(&format!(
         "{:<28} {:>5} {:>12} {:>12} {:>12} {:>12} {:>10}\n",
@@ -94,14 +111,10 @@ pub fn text(rep: &RobustReport) -> String {
     t
 }
 
-/// heldout.csv: one row per method, run and held-out plant; `dim` gains per row, named as
-/// `kind` names them.
-pub fn heldout_csv(methods: &[Method], dim: usize, kind: Kind) -> String {
-    let mut csv = match (kind, dim) {
-        (Kind::Rise, 4) => "method,seed,ks,beta1,alpha2,alpha1,plant,mrse\n".to_string(),
-        (Kind::Rise, _) => "method,seed,ks,beta1,alpha2,plant,mrse\n".to_string(),
-        (k, _) => format!("method,seed,{},plant,mrse\n", k.gain_names().join(",")),
-    };
+/// heldout.csv: one row per method, run and held-out plant; the gains named `names`.
+pub fn heldout_csv(methods: &[Method], names: &[String]) -> String {
+    let dim = names.len();
+    let mut csv = format!("method,seed,{},plant,mrse\n", names.join(","));
     for m in methods {
         for r in &m.runs {
             let seed = r.seed.map_or(String::new(), |s| s.to_string());
@@ -124,7 +137,7 @@ pub fn heldout_csv(methods: &[Method], dim: usize, kind: Kind) -> String {
 pub fn write_outputs(dir: &Path, rep: &RobustReport, text: &str) -> Result<()> {
     let cfg = rep.settings;
     let methods = rep.methods;
-    let csv = heldout_csv(methods, cfg.pso.lower.len(), cfg.controller.kind);
+    let csv = heldout_csv(methods, &rep.gain_names);
     write_atomic(&dir.join("heldout.csv"), csv.as_bytes())?;
     write_atomic(&dir.join("robust.json"), json_line(rep)?.as_bytes())?;
     write_atomic(&dir.join("robust.txt"), text.as_bytes())?;

@@ -167,7 +167,11 @@ pub struct UrdfTuneReport {
     pub gain_order: Vec<String>,
     /// Their fitness; +∞ when every evaluation diverged.
     pub best_cost: f64,
-    /// Their metrics (None when every evaluation diverged).
+    /// What the fitness is over an uncertainty set, e.g. `worst MRSE over 16 plants` (absent:
+    /// the nominal plant's MRSE or cost).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fitness: Option<String>,
+    /// Their metrics (None when every evaluation diverged), on the first plant.
     pub metrics: Option<Metrics>,
     /// Gain sets evaluated.
     pub evaluations: usize,
@@ -196,17 +200,23 @@ impl UrdfTuneReport {
             })
             .collect();
         let mut s = format!(
-            "robot '{}' ({} joints, {}), backend {describe}, seed {}, controller {}\nbest gains: {}\nbest cost: {}\n",
+            "robot '{}' ({} joints, {}), backend {describe}, seed {}, controller {}\nbest gains: {}\nbest cost{}: {}\n",
             self.robot.name,
             self.robot.joints.len(),
             self.robot.urdf,
             self.seed,
             self.controller,
             named.join(", "),
+            self.fitness.as_ref().map_or(String::new(), |f| format!(" ({f})")),
             num(self.best_cost)
         );
         if let Some(m) = &self.metrics {
-            s.push_str(&format!("best gains: {}\n", metrics_line(m)));
+            let on = if self.fitness.is_some() {
+                " on plant 0"
+            } else {
+                ""
+            };
+            s.push_str(&format!("best gains{on}: {}\n", metrics_line(m)));
         }
         if let Some(w) = &self.warning {
             s.push_str(&format!("warning: {w}\n"));

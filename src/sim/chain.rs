@@ -6,6 +6,7 @@
 //! `with_capacity!` picks the loop compiled for a capacity N ≥ the chain's joints.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use crate::error::{Error, Result};
 use crate::model::chain::{Chain, ChainModel, JointKind, MAX_JOINTS};
@@ -14,6 +15,7 @@ use crate::model::cost::{Cost, Metrics};
 use crate::model::scenario::{Start, MAX_STEPS};
 use crate::model::spline::CubicSpline;
 use crate::model::trajectory::parse_samples;
+use crate::model::uncertainty::{Aggregate, ChainUncertainty, Perturbation};
 
 use super::group::{simulate_problem_any, GainSets, Observer, Outputs, Problem, GROUP};
 use super::step::{applied_torque, Clamped, Ref, State};
@@ -45,6 +47,115 @@ macro_rules! with_capacity {
             }
         }
     };
+}
+
+/// The loop's capacity for a chain of `n` joints: the N of [`with_capacity!`].
+pub const fn capacity(n: usize) -> usize {
+    match n {
+        0..=3 => 3,
+        4..=6 => 6,
+        7 => 7,
+        _ => MAX_JOINTS,
+    }
+}
+
+/// Per-joint offsets of the initial state from the start (`[scenario.initial_offset]`, a
+/// perturbed plant's q(0) and q̇(0) offsets); an empty list is no offset.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointOffsets {
+    /// Added to q(0) \[rad, m\].
+    pub q: Vec<f64>,
+    /// Added to q̇(0) [rad/s, m/s].
+    pub qdot: Vec<f64>,
+}
+
+impl JointOffsets {
+    fn add(&mut self, dq: &[f64], dqdot: &[f64], n: usize) {
+        for (v, d) in [(&mut self.q, dq), (&mut self.qdot, dqdot)] {
+            if d.is_empty() {
+                continue;
+            }
+            v.resize(n, 0.0);
+            for (x, y) in v.iter_mut().zip(d) {
+                *x += y;
+            }
+        }
+    }
+
+    fn validate(&self, name: &str, n: usize) -> Result<()> {
+        for (key, v) in [("q", &self.q), ("qdot", &self.qdot)] {
+            if !v.is_empty() && v.len() != n {
+                return Err(Error::config(format!(
+                    "{name}.{key} has {} values for a robot of {n} joints",
+                    v.len()
+                )));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(Error::config(format!(
+                    "{name}.{key}: every number must be finite"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Sensor noise on what a sampled controller measures (`[scenario.noise]` of a URDF robot):
+/// zero-mean Gaussians of standard deviation σ per joint, drawn once per plant from `seed`
+/// (stream = the plant's index in an uncertainty set), the same for every gain set.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointNoise {
+    /// σ on each measured joint position (empty: none).
+    #[serde(default)]
+    pub q: Vec<f64>,
+    /// σ on each measured joint velocity (empty: none).
+    #[serde(default)]
+    pub qdot: Vec<f64>,
+    /// Seed of the realization.
+    #[serde(default)]
+    pub seed: u64,
+    /// The plant's index in an uncertainty set.
+    #[serde(skip)]
+    pub stream: u64,
+}
+
+impl JointNoise {
+    /// The realization of samples 0..count, laid out for a loop of capacity `cap` ≥ n: per
+    /// sample n_q of `cap` joints, then n_q̇ (the padding 0).
+    fn realization(&self, n: usize, cap: usize, count: usize) -> Vec<f64> {
+        let sigma: Vec<f64> = (0..2 * n)
+            .map(|i| {
+                let v = if i < n { &self.q } else { &self.qdot };
+                v.get(i % n).copied().unwrap_or(0.0)
+            })
+            .collect();
+        let flat = crate::model::noise::gaussian_samples(&sigma, self.seed, self.stream, count);
+        let mut out = vec![0.0; count * 2 * cap];
+        for (k, s) in flat.chunks_exact(2 * n).enumerate() {
+            out[k * 2 * cap..k * 2 * cap + n].copy_from_slice(&s[..n]);
+            out[k * 2 * cap + cap..k * 2 * cap + cap + n].copy_from_slice(&s[n..]);
+        }
+        out
+    }
+
+    fn validate(&self, n: usize) -> Result<()> {
+        for (key, v) in [("q", &self.q), ("qdot", &self.qdot)] {
+            if !v.is_empty() && v.len() != n {
+                return Err(Error::config(format!(
+                    "scenario.noise.{key} has {} values for a robot of {n} joints",
+                    v.len()
+                )));
+            }
+            if let Some(x) = v.iter().find(|x| !x.is_finite() || **x < 0.0) {
+                return Err(Error::config(format!(
+                    "scenario.noise: every standard deviation must be a finite number >= 0, got {x}"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// One sinusoid per joint plus an offset: `offset_j + amplitude_j sin(frequency_j t + phase_j)`.
@@ -214,6 +325,10 @@ pub struct ChainTask {
     pub desired: ChainDesired,
     /// τ_d(t) (None: no disturbance).
     pub disturbance: Option<JointSinusoids>,
+    /// Added to the start's q(0) and q̇(0).
+    pub initial_offset: JointOffsets,
+    /// Noise on what a sampled controller measures (None: exact measurements).
+    pub noise: Option<JointNoise>,
     /// A run is diverged once a state component exceeds this in magnitude.
     pub divergence_bound: f64,
 }
@@ -247,6 +362,8 @@ pub struct ChainLoop {
     pub controller: ChainController,
     /// What a run is scored by.
     pub cost: Cost,
+    /// The noise of every controller sample (see `JointNoise::realization`).
+    noise: Option<Arc<[f64]>>,
 }
 
 impl ChainLoop {
@@ -267,6 +384,7 @@ impl ChainLoop {
         if let Some(d) = &task.disturbance {
             d.validate("scenario.disturbance", n)?;
         }
+        task.initial_offset.validate("scenario.initial_offset", n)?;
         let (t, dt) = (task.horizon, task.dt);
         if !(t.is_finite() && t > 0.0 && dt.is_finite() && dt > 0.0 && dt <= t) {
             return Err(Error::config(format!(
@@ -313,12 +431,75 @@ impl ChainLoop {
             }
         }
         cost.validate()?;
+        let noise = match (&task.noise, controller.sample_period) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(Error::config(
+                    "scenario.noise needs controller.sample_period: noise is added to what a sampled controller measures",
+                ))
+            }
+            (Some(z), Some(ts)) => {
+                z.validate(n)?;
+                let count = (steps as u64 / (ts / dt).round() as u64) as usize + 1;
+                Some(z.realization(n, capacity(n), count).into())
+            }
+        };
         Ok(ChainLoop {
             model,
             task,
             controller,
             cost,
+            noise,
         })
+    }
+
+    /// The closed loop on plant `p` (a perturbation of an uncertainty set): the chain's masses
+    /// and inertias scaled and the payload added ([`ChainModel::perturbed`]), the disturbance
+    /// scaled, the initial state offset, and the noise stream `stream`. Link lengths are not
+    /// perturbed on a URDF robot.
+    pub fn perturbed(
+        &self,
+        p: &Perturbation<Vec<f64>>,
+        what: &str,
+        stream: u64,
+    ) -> Result<ChainLoop> {
+        let n = self.joints();
+        p.check(what, n)?;
+        if p.length.iter().any(|&x| x != 0.0) {
+            return Err(Error::config(format!(
+                "{what}: length: a URDF robot's link lengths are not perturbed (give mass, inertia, payload, disturbance_scale or offsets)"
+            )));
+        }
+        let model = self.model.perturbed(&p.mass, &p.inertia, p.payload, what)?;
+        let mut task = self.task.clone();
+        if let Some(d) = task.disturbance.as_mut() {
+            for a in &mut d.amplitude {
+                *a *= p.disturbance_scale;
+            }
+        }
+        task.initial_offset.add(&p.q0_offset, &p.qdot0_offset, n);
+        if let Some(z) = task.noise.as_mut() {
+            z.stream = stream;
+        }
+        ChainLoop::new(model, task, self.controller.clone(), self.cost)
+            .map_err(|e| Error::config(format!("{what}: {e}")))
+    }
+
+    /// q(0) and q̇(0): the start, plus the offsets.
+    fn initial_state<const N: usize>(&self) -> ([f64; N], [f64; N]) {
+        let (mut q0, mut qdot0) = match self.task.start {
+            Start::Zero => ([0.0; N], [0.0; N]),
+            Start::Trajectory => {
+                let r = self.reference::<N>(0.0);
+                (r.qd, r.qd_dot)
+            }
+        };
+        let o = &self.task.initial_offset;
+        for j in 0..self.joints() {
+            q0[j] += o.q.get(j).copied().unwrap_or(0.0);
+            qdot0[j] += o.qdot.get(j).copied().unwrap_or(0.0);
+        }
+        (q0, qdot0)
     }
 
     /// Moving joints N.
@@ -362,13 +543,7 @@ impl ChainLoop {
         observe: Option<&mut Observer<N>>,
     ) {
         let reference = |t: f64| self.reference::<N>(t);
-        let (q0, qdot0) = match self.task.start {
-            Start::Zero => ([0.0; N], [0.0; N]),
-            Start::Trajectory => {
-                let r = self.reference::<N>(0.0);
-                (r.qd, r.qd_dot)
-            }
-        };
+        let (q0, qdot0) = self.initial_state::<N>();
         let limit = self
             .controller
             .torque_limit
@@ -385,7 +560,7 @@ impl ChainLoop {
             anti_windup: self.controller.anti_windup,
             sample_steps: self.sample_steps(),
             ts: self.controller.sample_period.unwrap_or(0.0),
-            noise: None,
+            noise: self.noise.as_deref(),
             steps: self.steps(),
             dt: self.task.dt,
             horizon: self.task.horizon,
@@ -419,11 +594,8 @@ impl ChainLoop {
         with_capacity!(self.joints(), N => {
             let chain = Chain::<N>::new(&self.model)?;
             let r0 = self.reference::<N>(0.0);
-            let q0 = match self.task.start {
-                Start::Zero => [0.0; N],
-                Start::Trajectory => r0.qd,
-            };
-            let tau0 = self.initial_torque::<N>(gains, &r0, &q0);
+            let (q0, qdot0) = self.initial_state::<N>();
+            let tau0 = self.initial_torque::<N>(gains, &r0, &q0, &qdot0);
             let n = self.joints();
             samples.push(ChainSample {
                 t: 0.0,
@@ -464,6 +636,7 @@ impl ChainLoop {
         g: GainSets,
         r0: &Ref<f64, N>,
         q0: &[f64; N],
+        qdot0: &[f64; N],
     ) -> [f64; N] {
         let Some(k) = self.controller.kind.static_kind() else {
             return [0.0; N];
@@ -474,11 +647,7 @@ impl ChainLoop {
         let law = StaticLaw::new(k, slot(0, 0.0), slot(1, 0.0), slot(2, 0.0), slot(3, 1.0));
         let x0 = State {
             q: *q0,
-            qdot: if self.task.start == Start::Zero {
-                [0.0; N]
-            } else {
-                r0.qd_dot
-            },
+            qdot: *qdot0,
             nu: [0.0; N],
         };
         let limit = Clamped {
@@ -569,6 +738,50 @@ pub struct ChainSample {
     pub e1: Vec<f64>,
     /// The torque the arm receives.
     pub tau: Vec<f64>,
+}
+
+/// The plants of a URDF robot every gain set is evaluated on, and how their costs become one
+/// fitness: the nominal closed loop alone, or an uncertainty set's M perturbed ones.
+#[derive(Clone, Debug)]
+pub struct ChainEnsemble {
+    /// The M closed loops, plant 0 first.
+    pub loops: Vec<ChainLoop>,
+    /// How the M costs of one gain set become its fitness.
+    pub aggregate: Aggregate,
+}
+
+impl ChainEnsemble {
+    /// The nominal plant alone.
+    pub fn nominal(cl: ChainLoop) -> ChainEnsemble {
+        ChainEnsemble {
+            loops: vec![cl],
+            aggregate: Aggregate::Mean,
+        }
+    }
+
+    /// The plants of `u` around the nominal loop `cl` (nominal, listed, sampled, in order).
+    pub fn new(cl: &ChainLoop, u: &ChainUncertainty) -> Result<ChainEnsemble> {
+        let loops = u
+            .perturbations(cl.joints())?
+            .iter()
+            .enumerate()
+            .map(|(k, (what, p))| cl.perturbed(p, what, k as u64))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(ChainEnsemble {
+            loops,
+            aggregate: u.aggregate,
+        })
+    }
+
+    /// M, the number of plants.
+    pub fn plants(&self) -> usize {
+        self.loops.len()
+    }
+
+    /// The first plant.
+    pub fn first(&self) -> &ChainLoop {
+        &self.loops[0]
+    }
 }
 
 /// Gain sets per batched group of a chain (as the paper's arm).
