@@ -187,12 +187,16 @@ def main(argv=None):
         flags += " --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
     os.environ["XLA_FLAGS"] = flags.strip()
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    import contextlib
+
     import numpy as np
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
-    import mujoco
-    from mujoco import mjx
+    # mujoco.mjx prints "Failed to import warp" on stdout without the optional warp backend.
+    with contextlib.redirect_stdout(sys.stderr):
+        import mujoco
+        from mujoco import mjx
 
     root = ET.parse(a.urdf).getroot()
     joints, chain, tip = chain_of(root, a.tip)

@@ -5,7 +5,7 @@
 # RK4 steps), the default desired trajectory and torque limits (the URDF's efforts) of
 # `rise-pso config --print-default --urdf`.
 #
-#   bash benches/peers/chain/run.sh            # everything (about 25 min on 2 vCPUs)
+#   bash benches/peers/chain/run.sh            # everything (about 15 min on 2 vCPUs)
 #   SKIP_MJX=1 bash benches/peers/chain/run.sh # rise-pso and Pinocchio only (a few minutes)
 #
 # 1. Correctness first: the MRSE of CHECK_GAINS from `rise-pso evaluate` (f64 CPU reference)
@@ -16,14 +16,15 @@
 # 2. Throughput, 1 thread (taskset -c $CORE): `rise-pso bench --backend cpu --threads 1` (P gain
 #    sets from its ChaCha8 stream in [0,30]^3) and pinocchio_rise (P gain sets of its own
 #    stream in the same box), fastest of ROUNDS interleaved rounds; MJX in one process per
-#    robot (its jit compiles once per batch size), fastest of MJX_REPEAT calls per batch size in
-#    MJX_BATCHES after a compiling call, between the rounds of the others.
+#    robot (its jit compiles once per batch size, ~50 s), fastest of MJX_REPEAT calls of
+#    MJX_STEPS steps per batch size in MJX_BATCHES after a compiling call, before the rounds of
+#    the others (not interleaved: a process per round would recompile).
 # A markdown table goes to stdout and $OUT/results.md; every JSON to $OUT.
 #
 # Environment: OUT (/tmp/peers-chain-run), RISE_PSO (/tmp/rise-pso-peers/rise-pso), PINVENV
 # (/tmp/pinvenv), MJXVENV (/tmp/mjxvenv; made with pip if missing), P (256), ROUNDS (3), CORE
-# (0), MJX_BATCHES (64,256,1024), MJX_REPEAT (3), MJX_HELD_BATCH (64; empty: no held variant),
-# SKIP_MJX, ROBOTS ("panda ur5 paper_arm"), CHECK_GAINS, CHECK_TOL, PIN_BIN (a built
+# (0), MJX_BATCHES (64,256), MJX_REPEAT (2), MJX_STEPS (200),
+# SKIP_MJX, REUSE_MJX (1: keep the MJX JSON files already in $OUT), ROBOTS ("panda ur5 paper_arm"), CHECK_GAINS, CHECK_TOL, PIN_BIN (a built
 # pinocchio_rise; default: build.sh into $OUT/build).
 set -euo pipefail
 
@@ -39,9 +40,9 @@ CORE="${CORE:-0}"
 STEPS=2000
 DT=0.001
 ARMATURE=0.1
-MJX_BATCHES="${MJX_BATCHES:-64,256,1024}"
-MJX_REPEAT="${MJX_REPEAT:-3}"
-MJX_HELD_BATCH="${MJX_HELD_BATCH-64}"
+MJX_BATCHES="${MJX_BATCHES:-64,256}"
+MJX_REPEAT="${MJX_REPEAT:-2}"
+MJX_STEPS="${MJX_STEPS:-200}"
 SKIP_MJX="${SKIP_MJX:-0}"
 ROBOTS="${ROBOTS:-panda ur5 paper_arm}"
 CHECK_GAINS="${CHECK_GAINS:-10,1,5 20,5,10 2,0.5,3 30,30,30}"
@@ -91,28 +92,35 @@ for r in $ROBOTS; do
 done
 
 if [ "$SKIP_MJX" != 1 ]; then
-  # MJX: one process per robot and variant; its first gain sets are CHECK_GAINS, so the same
-  # run gives the check and the timings. Run before the rounds (it takes long; see below).
+  # MJX, one process per robot for the check (CHECK_GAINS, T = 2 s, both variants) and one for
+  # the timings (variant stage, MJX_STEPS steps per call: its cost per step does not depend on
+  # the horizon, and 2000 steps at P = 1024 would take minutes per call at MJX's ~2e4
+  # particle-steps/s here). Each batch size compiles for about 50 s.
+  ncheck=$(echo $CHECK_GAINS | wc -w)
   for r in $ROBOTS; do
+    if [ "${REUSE_MJX:-0}" = 1 ] && [ -s "$OUT/$r.mjx.json" ] && [ -s "$OUT/$r.mjx-check.json" ]; then
+      echo "run.sh: MJX $r: reusing $OUT/$r.mjx.json and $OUT/$r.mjx-check.json" >&2
+      continue
+    fi
     urdf="$(urdf_of "$r")"
     tip="$(tip_of "$r")"
     tipf=()
     [ -n "$tip" ] && tipf=(--tip "$tip")
-    echo "run.sh: MJX $r (stage RK4, batches $MJX_BATCHES)" >&2
+    echo "run.sh: MJX $r check (stage and held RK4, T = 2 s)" >&2
     "${PIN1[@]}" "$MJXVENV/bin/python" "$HERE/mjx_rise.py" --urdf "$urdf" "${tipf[@]}" --armature "$ARMATURE" \
-      --dt "$DT" --steps "$STEPS" --batch "$MJX_BATCHES" --repeat "$MJX_REPEAT" --variant stage \
-      "${gains_flags[@]}" --print-mrse 4 --threads 1 2> >(grep -v -i warp >&2) >"$OUT/$r.mjx.json"
-    if [ -n "$MJX_HELD_BATCH" ]; then
-      echo "run.sh: MJX $r (held RK4, batch $MJX_HELD_BATCH)" >&2
-      "${PIN1[@]}" "$MJXVENV/bin/python" "$HERE/mjx_rise.py" --urdf "$urdf" "${tipf[@]}" --armature "$ARMATURE" \
-        --dt "$DT" --steps "$STEPS" --batch "$MJX_HELD_BATCH" --repeat "$MJX_REPEAT" --variant held \
-        "${gains_flags[@]}" --print-mrse 4 --threads 1 2> >(grep -v -i warp >&2) >"$OUT/$r.mjx-held.json"
-    fi
+      --dt "$DT" --steps "$STEPS" --batch "$ncheck" --repeat 1 --variant both \
+      "${gains_flags[@]}" --print-mrse "$ncheck" --threads 1 2> >(grep -v -i warp >&2) >"$OUT/$r.mjx-check.json"
+    echo "run.sh: MJX $r timing (stage RK4, batches $MJX_BATCHES, $MJX_STEPS steps)" >&2
+    "${PIN1[@]}" "$MJXVENV/bin/python" "$HERE/mjx_rise.py" --urdf "$urdf" "${tipf[@]}" --armature "$ARMATURE" \
+      --dt "$DT" --steps "$MJX_STEPS" --batch "$MJX_BATCHES" --repeat "$MJX_REPEAT" --variant stage \
+      --print-mrse 2 --threads 1 2> >(grep -v -i warp >&2) >"$OUT/$r.mjx.json"
   done
 fi
 
 python3 - "$OUT" "$CHECK_TOL" "$SKIP_MJX" $ROBOTS <<'EOF'
 import csv, json, math, pathlib, sys
+def load(p):
+    return json.loads([l for l in open(p) if l.startswith("{")][-1])
 out, tol, skip_mjx, robots = pathlib.Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "1", sys.argv[4:]
 lines, bad = [], []
 def rel(a, b):
@@ -121,14 +129,11 @@ def rel(a, b):
     return abs(a - b) / max(abs(b), 1e-300)
 for r in robots:
     want = [float(row["mrse"]) for row in csv.DictReader(open(out / f"{r}.check.rise.csv"))]
-    pin = [x["mrse"] for x in json.load(open(out / f"{r}.check.pin.json"))["first"]]
+    pin = [x["mrse"] for x in load(out / f"{r}.check.pin.json")["first"]]
     peers = [("pinocchio", pin, True)]
     if not skip_mjx:
-        for name, f, checked in (("mjx stage", f"{r}.mjx.json", True), ("mjx held", f"{r}.mjx-held.json", False)):
-            p = out / f
-            if p.exists():
-                runs = json.load(open(p))["runs"]
-                peers.append((name, [x["mrse"] for x in runs[0]["first"]], checked))
+        for run in load(out / f"{r}.mjx-check.json")["runs"]:
+            peers.append((f"mjx {run['variant']}", [x["mrse"] for x in run["first"]], run["variant"] == "stage"))
     for name, got, checked in peers:
         k = min(len(got), len(want))
         e = max(rel(got[i], want[i]) for i in range(k))
@@ -159,22 +164,22 @@ done
 
 python3 - "$OUT" "$ROUNDS" "$SKIP_MJX" $ROBOTS <<'EOF' | tee "$OUT/results.md"
 import json, pathlib, sys
+def load(p):
+    return json.loads([l for l in open(p) if l.startswith("{")][-1])
 out, rounds, skip_mjx, robots = pathlib.Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "1", sys.argv[4:]
 rows = []
 for r in robots:
-    rise = [json.load(open(out / f"{r}.rise.{k}.json")) for k in range(1, rounds + 1)]
-    pin = [json.load(open(out / f"{r}.pin.{k}.json")) for k in range(1, rounds + 1)]
+    rise = [load(out / f"{r}.rise.{k}.json") for k in range(1, rounds + 1)]
+    pin = [load(out / f"{r}.pin.{k}.json") for k in range(1, rounds + 1)]
     best_rise = max(x["particle_steps_per_second"] for x in rise)
     n = pin[0]["joints"]
     rows.append((r, n, f"rise-pso bench (cpu f64, P={rise[0]['particles']}, diverged {rise[0]['diverged']})", best_rise))
     rows.append((r, n, f"Pinocchio aba C++ (P={pin[0]['P']}, diverged {pin[0]['diverged']})",
                  max(x["particle_steps_per_second"] for x in pin)))
     if not skip_mjx:
-        for f, label in ((f"{r}.mjx.json", "MJX stage RK4"), (f"{r}.mjx-held.json", "MJX held RK4")):
-            p = out / f
-            if p.exists():
-                for run in json.load(open(p))["runs"]:
-                    rows.append((r, n, f"{label} (vmap P={run['P']}, diverged {run['diverged']})", run["particle_steps_per_second"]))
+        for run in load(out / f"{r}.mjx.json")["runs"]:
+            rows.append((r, n, f"MJX {run['variant']} RK4 (vmap P={run['P']}, {load(out / f'{r}.mjx.json')['steps']} steps, diverged {run['diverged']})",
+                         run["particle_steps_per_second"]))
     rows.append(None)
 print("| robot | joints | peer | particle-steps/s (1 thread) | rise-pso / peer |")
 print("|---|---|---|---|---|")
