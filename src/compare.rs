@@ -86,6 +86,9 @@ pub struct KindResult {
     pub runs: Vec<KindRun>,
     /// Their summary.
     pub summary: KindSummary,
+    /// The names of a run's gains, in order ([`gain_names`], or a URDF robot's per-joint
+    /// `ks_1..ks_N, ...`).
+    pub gain_names: Vec<String>,
 }
 
 impl KindResult {

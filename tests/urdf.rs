@@ -569,8 +569,6 @@ fn every_urdf_command_on_the_paper_arm_equals_the_built_in_arm() {
 #[test]
 fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
     let urdf = paper_urdf_path();
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = paper_task(dir.path());
     for (args, expect) in [
         (
             vec![
@@ -595,16 +593,6 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
                 "f32",
             ],
             "f32",
-        ),
-        (
-            vec!["compare", "--urdf", &urdf, "--runs", "2", "--out", "x"],
-            "compare of a URDF robot does not take --out",
-        ),
-        (
-            vec![
-                "compare", "--config", &cfg, "--runs", "2", "--test", "x.toml",
-            ],
-            "compare of a URDF robot does not take --test",
         ),
         (
             vec![

@@ -370,3 +370,125 @@ fn the_template_s_uncertainty_example_runs_when_uncommented() {
     assert_eq!(r.len(), 18);
     assert!(r.iter().all(|x| x[4].is_finite()));
 }
+
+#[test]
+fn compare_with_held_out_plants_and_per_joint_gains_on_the_paper_arm_as_urdf() {
+    let dir = tempfile::tempdir().unwrap();
+    let (urdf_cfg, paper_cfg) = configs(dir.path(), "");
+    let test = dir.path().join("test.toml");
+    std::fs::write(
+        &test,
+        "[sample]\ncount = 4\nseed = 8\nmass = 0.3\ninertia = 0.2\npayload = [0, 1]\n",
+    )
+    .unwrap();
+    let train = dir.path().join("train.toml");
+    std::fs::write(&train, UNCERTAINTY).unwrap();
+    let (test, train) = (test.display().to_string(), train.display().to_string());
+    let small = [
+        "--runs",
+        "2",
+        "--particles",
+        "6",
+        "--iterations",
+        "2",
+        "--horizon",
+        "0.5",
+        "--backend",
+        "cpu",
+        "--format",
+        "json",
+        "--controllers",
+        "rise,pd",
+    ];
+    // Tuned on a training set, scored on held-out plants: kind by kind, run by run, plant by
+    // plant the built-in arm's figures.
+    let compare = |cfg: &str| {
+        let mut a = vec![
+            "compare",
+            "--config",
+            cfg,
+            "--test",
+            &test,
+            "--uncertainty",
+            &train,
+        ];
+        a.extend(small);
+        common::run_json(&a)
+    };
+    let (c1, c2) = (compare(&urdf_cfg), compare(&paper_cfg));
+    assert_eq!(c1["train_plants"], 6);
+    let held_out = |c: &serde_json::Value| -> Vec<Vec<f64>> {
+        c["kinds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|k| k["runs"].as_array().unwrap().clone())
+            .flat_map(|r| {
+                let mut v = vec![vec![r["cost"].as_f64().unwrap()]];
+                v.extend(
+                    r["test"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|m| vec![m["mrse"].as_f64().unwrap()]),
+                );
+                v
+            })
+            .collect()
+    };
+    let (h1, h2) = (held_out(&c1), held_out(&c2));
+    assert_eq!(h1.len(), 2 * 2 * 5);
+    close(&h1, &h2, "compare --test");
+    // Per-joint gains: every kind tuned per joint, named per joint; --out writes the files,
+    // the torques of the three joints.
+    let out = dir.path().join("cmp");
+    let mut a = vec![
+        "compare",
+        "--config",
+        &urdf_cfg,
+        "--per-joint",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    a.extend(small);
+    let c = common::run_json(&a);
+    let kinds = c["kinds"].as_array().unwrap();
+    let names = |k: &serde_json::Value| -> Vec<String> {
+        let n: Vec<String> = k["gain_names"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_str().unwrap().to_string())
+            .collect();
+        assert_eq!(k["best_gains"].as_object().unwrap().len(), n.len());
+        n
+    };
+    assert_eq!(
+        names(&kinds[0]),
+        [
+            "ks_1", "ks_2", "ks_3", "beta1_1", "beta1_2", "beta1_3", "alpha2_1", "alpha2_2",
+            "alpha2_3"
+        ]
+    );
+    assert_eq!(
+        names(&kinds[1]),
+        ["kp_1", "kp_2", "kp_3", "kd_1", "kd_2", "kd_3"]
+    );
+    for f in [
+        "compare.json",
+        "compare.csv",
+        "compare.txt",
+        "fig-torque.svg",
+        "fig-mrse-tv.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let tau = std::fs::read_to_string(out.join("tau-rise.csv")).unwrap();
+    assert!(tau.starts_with("t,tau1,tau2,tau3\n"), "{tau}");
+    assert_eq!(tau.lines().count(), 502);
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    assert!(
+        csv.starts_with("controller,run,seed,ks_1,ks_2,ks_3,beta1_1"),
+        "{csv}"
+    );
+}

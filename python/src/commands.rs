@@ -194,7 +194,8 @@ pub(crate) fn compare<'py>(
     p: Pso<'_, 'py>,
     c: Compare<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (cfg, scenario, backend) = s.resolve_paper(py, "compare")?;
+    let (setup, scenario, backend) = s.resolve(py)?;
+    let dict = s.config_json(py)?;
     let o = CompareOptions {
         scenario,
         backend,
@@ -205,7 +206,11 @@ pub(crate) fn compare<'py>(
         out: c.out,
     };
     let json = interruptible(py, |stop| {
-        rise_pso::ops::compare::run(&o, cfg, stop, true)?.json()
+        match setup {
+            Setup::Paper(cfg) => rise_pso::ops::compare::run(&o, *cfg, stop, true),
+            Setup::Urdf(_) => rise_pso::ops::compare::run_urdf(&o, dict.as_deref(), stop, true),
+        }?
+        .json()
     })?;
     json_loads(py, &json)
 }

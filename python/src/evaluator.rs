@@ -352,10 +352,9 @@ impl PyEvaluator {
     ) -> PyResult<Bound<'py, PyAny>> {
         let b = self.batch(py, gains, false)?;
         let p = b.len();
-        // A URDF robot has one plant: its fitness is its MRSE.
         let each = self.run(py, |ev| match &b {
             Batch::Shared(g) => ev.evaluate_each(g),
-            Batch::PerJoint(rows, dim) => ev.evaluate_positions(rows, *dim),
+            Batch::PerJoint(rows, dim) => ev.evaluate_positions_each(rows, *dim),
         })?;
         let m = self.plants;
         Ok(PyArray1::from_vec(py, each).reshape([p, m])?.into_any())
@@ -428,10 +427,24 @@ impl PyEvaluator {
                 metrics
             }
             Held::Urdf(u) => {
-                if plant.is_some() {
-                    return Err(to_py(needs_uncertainty("plant")));
-                }
-                let cl = &u.closed_loop;
+                let plants = match (plant, &u.uncertainty) {
+                    (None, _) => None,
+                    (Some(_), None) => return Err(to_py(needs_uncertainty("plant"))),
+                    (Some(k), Some(_)) => {
+                        let e = py.detach(|| u.ensemble()).map_err(to_py)?;
+                        if k >= e.plants() {
+                            return Err(to_py(Error::config(format!(
+                                "plant {k}: the uncertainty set has plants 0..{}",
+                                e.plants() - 1
+                            ))));
+                        }
+                        Some((e, k))
+                    }
+                };
+                let cl = match &plants {
+                    Some((e, k)) => &e.loops[*k],
+                    None => &u.closed_loop,
+                };
                 let sets = match &b {
                     Batch::Shared(g) => GainSets::Shared(g),
                     Batch::PerJoint(rows, dim) => GainSets::PerJoint {

@@ -80,7 +80,23 @@ pub(crate) fn value_enum<T: Choice>(name: &str, s: &str) -> PyResult<T> {
     parse_choice::<T>(s).map_err(|m| to_py(Error::config(format!("{name} {m}"))))
 }
 
+/// A config dict as JSON text (the TOML's sections and keys).
+fn dict_json(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<String> {
+    py.import("json")?
+        .call_method1("dumps", (d,))
+        .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
+        .extract()
+}
+
 impl Settings<'_, '_> {
+    /// The config dict as JSON text, when the config is a dict.
+    pub fn config_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        match self.config {
+            Some(c) if c.is_instance_of::<PyDict>() => Ok(Some(dict_json(py, c)?)),
+            _ => Ok(None),
+        }
+    }
+
     /// What is simulated (the config file or dict, a URDF robot, then the overrides), the
     /// scenario options, and the backend options.
     pub fn resolve(&self, py: Python<'_>) -> PyResult<(Setup, ScenarioOptions, BackendOptions)> {
@@ -106,11 +122,7 @@ impl Settings<'_, '_> {
         let setup = match dict {
             None => scenario.load_setup(),
             Some(d) => {
-                let text: String = py
-                    .import("json")?
-                    .call_method1("dumps", (d,))
-                    .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
-                    .extract()?;
+                let text = dict_json(py, d)?;
                 setup_from_json(&text, scenario.robot_flags(), |base| scenario.over(base))
             }
         }

@@ -30,6 +30,7 @@ import pathlib
 import zlib
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import urdf_oracle as uo
@@ -578,3 +579,90 @@ def test_paper_arm_urdf_equals_builtin(tmp_path, start):
         if k == 1 and start == "zero":
             # The limit bites for (2, 0.5, 3), whose unlimited peak is about 1578 N m.
             assert any(r["peak_tau"] == 1000.0 for r in got)
+
+
+# --------------------------------------------------------------------------------------------
+# An uncertainty set of a URDF robot: every plant against the oracle on a perturbed model
+
+
+def perturbed_model(base, tip, plant, payload):
+    """`base` (loaded without payload) with body j's mass scaled by 1 + mass[j] and its
+    inertia about its centre of mass by 1 + inertia[j], the centre of mass kept, then the
+    robot's payload plus the plant's as a point mass at the tip link's origin."""
+    model = pin.Model(base)
+    n = model.nv
+    dm = plant.get("mass", [0.0] * n)
+    di = plant.get("inertia", [0.0] * n)
+    for j in range(1, model.njoints):
+        i = model.inertias[j]
+        model.inertias[j] = pin.Inertia(i.mass * (1 + dm[j - 1]), i.lever, i.inertia * (1 + di[j - 1]))
+    total = payload + plant.get("payload", 0.0)
+    if total != 0.0:
+        frame = model.frames[model.getFrameId(tip, pin.BODY)]
+        point = pin.Inertia(float(total), np.zeros(3), np.zeros((3, 3)))
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + frame.placement.act(point)
+    return model
+
+
+
+def test_uncertainty_set_plants_equal_the_oracle_on_perturbed_models(tmp_path):
+    """`evaluate --metrics --uncertainty` of the Panda (armature 0.1, a 0.3 kg payload): each
+    plant (listed: per-body mass and inertia changes, an extra payload, a scaled disturbance,
+    offsets of q(0) and qdot(0)) equals the loop around pinocchio.aba on the model perturbed
+    in the test, to 1e-9."""
+    urdf, tip, payload = PANDA, "panda_hand", 0.3
+    base, b, f = uo.load(urdf, tip=tip, armature=0.1)
+    n = base.nv
+    rng = np.random.default_rng(31)
+    plants = [
+        {},
+        {
+            "mass": rng.uniform(-0.3, 0.3, n).tolist(),
+            "inertia": rng.uniform(-0.3, 0.3, n).tolist(),
+            "payload": 0.7,
+            "disturbance_scale": 2.5,
+            "q0_offset": rng.uniform(-0.05, 0.05, n).tolist(),
+            "qdot0_offset": rng.uniform(-0.1, 0.1, n).tolist(),
+        },
+        # The last body scaled: the robot's payload is taken out, not scaled with it.
+        {"mass": [0.0] * (n - 1) + [0.4], "inertia": [0.0] * (n - 1) + [-0.5], "payload": -0.2},
+    ]
+    lines = ['aggregate = "worst"', ""]
+    for p in plants:
+        lines.append("[[plant]]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in p.items()]
+        lines.append("")
+    ufile = tmp_path / "u.toml"
+    ufile.write_text("\n".join(lines))
+    task = {
+        "kind": "rise",
+        "horizon": 1.0,
+        "dt": 1e-3,
+        "alpha1": 5.0,
+        "start": "zero",
+        "desired": mid_range_desired(base, 0.3),
+        "disturbance": {"amplitude": [0.5] * n, "frequency": [2.0] * n, "phase": [0.3 * j for j in range(n)]},
+        "torque_limit": None,
+        "anti_windup": False,
+    }
+    cfg = loop_config(tmp_path / "panda.toml", urdf, task, {"tip": tip, "armature": 0.1, "payload": payload})
+    rows = cli_metrics("--config", cfg, "--uncertainty", ufile, *gains_args(RISE_GAINS))
+    assert len(rows) == len(RISE_GAINS) * len(plants)
+    worst = cli_csv("evaluate", "--backend", "cpu", "--config", cfg, "--uncertainty", ufile, *gains_args(RISE_GAINS))
+    for gi, g in enumerate(RISE_GAINS):
+        mrse = []
+        for k, p in enumerate(plants):
+            row = rows[gi * len(plants) + k]
+            assert row["plant"] == k
+            model = perturbed_model(base, tip, p, payload)
+            t = dict(task, gains=g)
+            t["disturbance"] = dict(task["disturbance"])
+            t["disturbance"]["amplitude"] = [a * p.get("disturbance_scale", 1.0) for a in task["disturbance"]["amplitude"]]
+            t["initial_offset"] = {"q": p.get("q0_offset", [0.0] * n), "qdot": p.get("qdot0_offset", [0.0] * n)}
+            want = uo.closed_loop(model, b, f, t)
+            for m in uo.METRICS:
+                e = metric_rel(row[m], want[m])
+                assert e <= LOOP_TOL, f"plant {k}, gains {g}: {m} = {row[m]!r}, oracle {want[m]!r} (rel {e:.2e})"
+            mrse.append(want["mrse"])
+        # The fitness is the worst plant's.
+        assert metric_rel(worst[gi]["worst_mrse"], max(mrse)) <= LOOP_TOL

@@ -10,11 +10,13 @@ What is compared with what:
 - Evaluator.simulate against `rise-pso simulate` (every column, bit for bit) and its metrics
   against Evaluator.metrics.
 - tune(urdf=...) against `rise-pso tune --urdf ... --format json` (the same dict).
-- What a URDF robot cannot do yet from Python (study, compare, the GPU, f32) is a one-line
+- compare(urdf=...) and an uncertainty set against the CLI's (the same dict, the same bits).
+- What a URDF robot cannot do yet from Python (study sweeps, the GPU, f32) is a one-line
   ValueError.
 """
 
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -142,7 +144,6 @@ def test_tune_urdf_keyword(tmp_path):
 
 @pytest.mark.parametrize("call,message", [
     (lambda: rise_pso.study(urdf=PANDA, tip="panda_hand", runs=2, sweep={"dt": [1e-3]}), "--sweep is not supported"),
-    (lambda: rise_pso.compare(urdf=PANDA, tip="panda_hand", runs=2), "compare does not take a URDF robot yet"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="gpu"), "--backend gpu: a URDF robot"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="cpu", precision="f32"), "f64 only"),
     (lambda: rise_pso.Evaluator(tip="panda_hand"), "needs a URDF robot"),
@@ -248,3 +249,54 @@ def test_desired_from_a_csv_file_equals_the_scipy_spline_oracle(robot, tmp_path)
     with pytest.raises(ValueError, match="not the whole horizon") as e:
         rise_pso.Evaluator(bad, backend="cpu")
     assert "\n" not in str(e.value)
+
+
+def test_uncertainty_set_from_python_equals_cli(robot, tmp_path):
+    """Evaluator(uncertainty=...) of a URDF robot: evaluate_each (P, M), metrics (P, M) and
+    evaluate (the aggregate) equal `rise-pso evaluate --uncertainty` bit for bit, and
+    simulate(plant=k) ends on that plant's metrics; the plants are held against Pinocchio in
+    test_urdf_pinocchio.py."""
+    n = robot["model"][0].nv
+    u = tmp_path / "u.toml"
+    u.write_text(
+        'aggregate = "mean+1std"\ninclude_nominal = true\n'
+        f"[[plant]]\nmass = {[0.2] * n}\npayload = 0.5\nq0_offset = {[0.02] * n}\n"
+        "[sample]\ncount = 3\nseed = 4\ninertia = 0.3\npayload = [0.0, 1.0]\n"
+    )
+    ev = rise_pso.Evaluator(robot["cfg"], uncertainty=str(u), backend="cpu", threads=1)
+    assert ev.plants == 5
+    each = ev.evaluate_each(GAINS)
+    assert each.shape == (3, 5)
+    rows = cli_csv("evaluate", "--backend", "cpu", "--config", robot["cfg"], "--uncertainty", u, "--per-plant",
+                   *sum((["--gains", ",".join(map(repr, g))] for g in GAINS.tolist()), []))
+    assert [r["mrse"] for r in rows] == each.ravel().tolist()
+    agg = cli_csv("evaluate", "--backend", "cpu", "--config", robot["cfg"], "--uncertainty", u,
+                  *sum((["--gains", ",".join(map(repr, g))] for g in GAINS.tolist()), []))
+    assert [r["mean+1std_mrse"] for r in agg] == ev.evaluate(GAINS).tolist()
+    m = ev.metrics(GAINS)
+    assert m["mrse"].tolist() == each.tolist()
+    s = ev.simulate(GAINS[0], plant=1)
+    assert s["mrse"] == each[0, 1]
+    with pytest.raises(ValueError, match="plants 0..4"):
+        ev.simulate(GAINS[0], plant=5)
+
+
+def test_compare_urdf_equals_cli(robot, tmp_path):
+    """compare(urdf=..., test=...) of a URDF robot, given as a file and as a dict: the CLI's
+    `compare --format json`, held-out plants included."""
+    test = tmp_path / "test.toml"
+    test.write_text("[sample]\ncount = 2\nseed = 3\nmass = 0.2\npayload = [0.0, 0.5]\n")
+    small = dict(runs=2, particles=4, iterations=2, horizon=0.2, backend="cpu", controllers="rise,pd")
+    got = rise_pso.compare(robot["cfg"], test=str(test), **small)
+    want = cli_json("compare", "--config", robot["cfg"], "--test", test, "--runs", "2", "--particles", "4",
+                    "--iterations", "2", "--horizon", "0.2", "--backend", "cpu", "--controllers", "rise,pd",
+                    "--format", "json")
+    assert got["kinds"] == want["kinds"]
+    assert got["robot"] == want["robot"]
+    assert len(got["kinds"][0]["runs"][0]["test"]) == 2
+    # The same robot as a dict naming its URDF.
+    import tomllib
+    d = tomllib.loads(pathlib.Path(robot["cfg"]).read_text())
+    d["robot"]["urdf"] = str((pathlib.Path(robot["cfg"]).parent / d["robot"]["urdf"]).resolve())
+    again = rise_pso.compare(d, test=str(test), **small)
+    assert again["kinds"] == want["kinds"]

@@ -130,8 +130,14 @@ impl ChainEvaluator {
 
 impl Evaluator for ChainEvaluator {
     fn describe(&self) -> String {
+        let m = self.plants.plants();
+        let plants = if m > 1 {
+            format!(", {m} plants")
+        } else {
+            String::new()
+        };
         format!(
-            "cpu (f64, {} threads), {} joints of '{}'",
+            "cpu (f64, {} threads), {} joints of '{}'{plants}",
             self.pool.current_num_threads(),
             self.cl.joints(),
             self.cl.model.name

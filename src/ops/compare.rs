@@ -5,20 +5,24 @@
 use std::path::PathBuf;
 
 use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
+use super::robust::HeldOut;
 use super::{chain_evaluator, progress, Backends};
-use crate::compare::{parse_kinds, summarize, tune_kind, KindEvaluators, KindResult};
-use crate::config::urdf::{load_setup, names_a_urdf, Setup};
+use crate::compare::{gain_names, parse_kinds, summarize, tune_kind, KindEvaluators, KindResult};
+use crate::config::urdf::{load_setup, names_a_urdf, setup_from_json, Setup, UrdfConfig};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::eval::Evaluator;
 use crate::files::prepare_dir;
-use crate::model::controller::Kind;
-use crate::model::uncertainty::Uncertainty;
+use crate::model::controller::{Gains, Kind};
+use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
 use crate::pso::{self, PsoSettings};
 use crate::report::compare::{CompareReport, KindReport};
+use crate::report::figures::TorqueRun;
 use crate::report::robot::RobotSummary;
 use crate::report::{self, json_line};
+use crate::sim::chain::ChainEnsemble;
+use crate::sim::group::GainSets;
 
 /// What `compare` takes.
 #[derive(Clone, Debug)]
@@ -50,7 +54,7 @@ pub struct Compared {
     /// The plants the PSO's fitness is taken over (1: the nominal arm).
     pub train_plants: usize,
     /// The held-out plants, with `--test`.
-    pub test_set: Option<Uncertainty>,
+    pub test_set: Option<HeldOut>,
     /// The evaluator's backend (`cpu`, `gpu`), precision, device and description.
     pub backend: &'static str,
     /// See `backend`.
@@ -124,47 +128,39 @@ fn common_checks(a: &CompareOptions) -> Result<Vec<Kind>> {
 /// robot ([`run_urdf`]).
 pub fn run_any(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Result<Compared> {
     if names_urdf(a) {
-        return run_urdf(a, stop, quiet);
+        return run_urdf(a, None, stop, quiet);
     }
     run(a, file_config(a)?, stop, quiet)
 }
 
 /// `compare` of a URDF robot on the CPU reference: every kind tuned with the same seeds on the
-/// robot's task, each in its own box, compared on the nominal robot. Refused in one line for
-/// now: `--test` (an uncertainty set), `--out` (the torque files and figures are the paper
-/// arm's three joints) and `--per-joint`.
+/// robot's task (its uncertainty set, if any), each in its own box (per joint with
+/// `--per-joint`), compared on the nominal robot and, with `--test`, on held-out plants.
+/// `--out` writes the paper arm's files, with N joints' torques.
+/// `dict` is the configuration as JSON (the Python binding's dict) instead of the config file.
 pub fn run_urdf(
     a: &CompareOptions,
+    dict: Option<&str>,
     stop: &dyn Fn() -> Result<()>,
     quiet: bool,
 ) -> Result<Compared> {
     let kinds = common_checks(a)?;
-    for (given, what) in [
-        (a.test.is_some(), "--test (held-out plants)"),
-        (a.out.is_some(), "--out (its torque files and figures)"),
-        (a.scenario.per_joint, "--per-joint"),
-    ] {
-        if given {
-            return Err(Error::config(format!(
-                "compare of a URDF robot does not take {what} yet"
-            )));
-        }
-    }
     let mut setups = Vec::with_capacity(kinds.len());
     for &kind in &kinds {
-        let setup = load_setup(
-            a.scenario.config.as_deref(),
-            a.scenario.robot_flags(),
-            |mut c| {
-                c.controller.kind = kind;
-                if !kind.is_rise() {
-                    let rise = PsoSettings::default();
-                    c.pso.lower = rise.lower;
-                    c.pso.upper = rise.upper;
-                }
-                a.scenario.over(c)
-            },
-        )?;
+        let over = |mut c: Config| {
+            c.controller.kind = kind;
+            if !kind.is_rise() {
+                let rise = PsoSettings::default();
+                c.pso.lower = rise.lower;
+                c.pso.upper = rise.upper;
+            }
+            a.scenario.over(c)
+        };
+        let flags = a.scenario.robot_flags();
+        let setup = match dict {
+            Some(json) => setup_from_json(json, flags, over)?,
+            None => load_setup(a.scenario.config.as_deref(), flags, over)?,
+        };
         let Setup::Urdf(u) = setup else {
             return Err(Error::config(
                 "compare: the configuration names no URDF robot",
@@ -182,6 +178,17 @@ pub fn run_urdf(
             pso::MAX_PARTICLES
         )));
     }
+    let test_set = a.test.as_deref().map(ChainUncertainty::load).transpose()?;
+    let test_plants = |u: &UrdfConfig| -> Result<Option<ChainEnsemble>> {
+        test_set
+            .as_ref()
+            .map(|t| ChainEnsemble::new(&u.closed_loop, t))
+            .transpose()
+    };
+    test_plants(&setups[0].2)?;
+    if let Some(dir) = &a.out {
+        prepare_dir(dir)?;
+    }
     let seeds: Vec<u64> = (0..a.runs as u64).map(|i| a.pso.seed + i).collect();
     let iterations: usize = setups.iter().map(|(_, c, _)| c.pso.iterations).sum();
     let bar = progress(quiet, iterations as u64, "compare");
@@ -190,46 +197,86 @@ pub fn run_urdf(
         stop()
     };
     let mut kinds_out = Vec::with_capacity(kinds.len());
+    let mut trajectories = Vec::with_capacity(kinds.len());
     let mut about = None;
     let robot = RobotSummary::of(&setups[0].2.urdf, &setups[0].2.closed_loop);
     for (kind, cfg, u) in setups {
         bar.set_message(format!("compare {kind}"));
         let mut ev = chain_evaluator(&a.backend, u.ensemble()?)?;
+        let mut nominal = match u.uncertainty {
+            Some(_) => Some(chain_evaluator(
+                &a.backend,
+                ChainEnsemble::nominal(u.closed_loop.clone()),
+            )?),
+            None => None,
+        };
+        let mut test = test_plants(&u)?
+            .map(|e| chain_evaluator(&a.backend, e))
+            .transpose()?;
         let runs = tune_kind(
             &cfg.pso,
             &seeds,
             KindEvaluators {
                 tune: &mut ev,
-                nominal: None,
-                test: None,
+                nominal: nominal.as_mut().map(|e| e as _),
+                test: test.as_mut().map(|e| e as _),
             },
             a.backend.threads,
             &step,
         )?;
-        about.get_or_insert_with(|| (ev.backend(), ev.precision(), ev.device(), ev.describe()));
+        about.get_or_insert_with(|| {
+            (
+                ev.backend(),
+                ev.precision(),
+                ev.device(),
+                ev.describe(),
+                ev.plants(),
+            )
+        });
         let summary = summarize(&runs)?;
+        if a.out.is_some() {
+            let best = &runs[summary.best_run].gains;
+            let cl = &u.closed_loop;
+            let shared = [Gains::from_slice(best)];
+            let sets = if cl.controller.per_joint {
+                GainSets::PerJoint {
+                    rows: best,
+                    dim: best.len(),
+                    joints: cl.joints(),
+                }
+            } else {
+                GainSets::Shared(&shared)
+            };
+            trajectories.push(TorqueRun::of_chain(&cl.simulate_recorded_set(sets)?.0));
+        }
+        let names = u.gain_names(cfg.pso.dim());
         kinds_out.push(KindResult {
             kind,
             settings: cfg,
             runs,
             summary,
+            gain_names: names,
         });
     }
     bar.finish_and_clear();
-    let (backend, precision, device, describe) =
+    let (backend, precision, device, describe, train_plants) =
         about.ok_or_else(|| Error::config("no controllers to compare"))?;
-    Ok(Compared {
+    let c = Compared {
         kinds: kinds_out,
         runs: a.runs,
         seed: a.pso.seed,
-        train_plants: 1,
-        test_set: None,
+        train_plants,
+        test_set: test_set.map(HeldOut::Chain),
         backend,
         precision,
         device,
         describe,
         robot: Some(robot),
-    })
+    };
+    if let Some(dir) = &a.out {
+        report::compare::write_outputs(dir, &c.report(), &c.text(), &trajectories)?;
+    }
+    Ok(c)
 }
 
 /// The configuration file `compare` starts from (the paper's defaults without one), the flags
@@ -323,11 +370,13 @@ pub fn run(
             )
         });
         let summary = summarize(&runs)?;
+        let names = gain_names(kind, cfg.pso.dim());
         kinds_out.push(KindResult {
             kind,
             settings: cfg,
             runs,
             summary,
+            gain_names: names.iter().map(|n| n.to_string()).collect(),
         });
     }
     bar.finish_and_clear();
@@ -338,7 +387,7 @@ pub fn run(
         runs: a.runs,
         seed: a.pso.seed,
         train_plants,
-        test_set,
+        test_set: test_set.map(HeldOut::Paper),
         backend,
         precision,
         device,
@@ -349,7 +398,7 @@ pub fn run(
         let trajectories = c
             .kinds
             .iter()
-            .map(KindResult::best_trajectory)
+            .map(|k| k.best_trajectory().map(|s| TorqueRun::of(&s)))
             .collect::<Result<Vec<_>>>()?;
         report::compare::write_outputs(dir, &c.report(), &c.text(), &trajectories)?;
     }
@@ -368,7 +417,7 @@ impl Compared {
             seed: self.seed,
             train_plants: self.train_plants,
             controllers: self.kinds.iter().map(|k| k.kind).collect(),
-            test_set: self.test_set.as_ref(),
+            test_set: self.test_set.as_ref().map(HeldOut::as_test_set),
             robot: self.robot.as_ref(),
             kinds: self.kinds.iter().map(KindReport::of).collect(),
         }

@@ -42,6 +42,16 @@ pub enum HeldOut {
     Chain(ChainUncertainty),
 }
 
+impl HeldOut {
+    /// As the reports hold it.
+    pub fn as_test_set(&self) -> TestSet<'_> {
+        match self {
+            HeldOut::Paper(u) => TestSet::Paper(u),
+            HeldOut::Chain(u) => TestSet::Chain(u),
+        }
+    }
+}
+
 /// What `robust` computed.
 pub struct Robusted {
     /// Every setting, the training set included (a URDF robot's sections read as for the
@@ -85,10 +95,7 @@ impl Robusted {
             test_plants: self.test_plants,
             aggregate: self.aggregate.clone(),
             settings: &self.settings,
-            test_set: match &self.test_set {
-                HeldOut::Paper(u) => TestSet::Paper(u),
-                HeldOut::Chain(u) => TestSet::Chain(u),
-            },
+            test_set: self.test_set.as_test_set(),
             methods: &self.methods,
             gain_names: self.gain_names.clone(),
         }

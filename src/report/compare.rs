@@ -7,17 +7,16 @@ use std::path::Path;
 use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 
-use super::figures::{self, MarkerSeries, TorqueSeries};
+use super::figures::{self, MarkerSeries, TorqueRun, TorqueSeries};
 use super::robot::RobotSummary;
 use super::{json_line, num};
-use crate::compare::{gain_names, KindResult, KindSummary};
+use crate::compare::{KindResult, KindSummary};
 use crate::config::Config;
 use crate::error::Result;
 use crate::files::write_atomic;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::model::uncertainty::Uncertainty;
-use crate::sim::Sample;
+use crate::report::robust::TestSet;
 
 /// How much of the horizon `fig-torque` shows \[s\]: the transient and enough samples of the
 /// steady state that chattering shows as a band and a smooth law as a line.
@@ -25,20 +24,11 @@ pub const TORQUE_WINDOW: f64 = 2.0;
 
 /// A gain vector as a JSON object, its names in the kind's order (`{"lambda": …, "k": …}`).
 pub struct NamedGains<'a> {
-    /// The names, as [`gain_names`] gives them.
-    pub names: Vec<&'static str>,
+    /// The names, as [`crate::compare::gain_names`] gives them (or a URDF robot's per-joint
+    /// names).
+    pub names: &'a [String],
     /// The values, in the same order.
     pub values: &'a [f64],
-}
-
-impl<'a> NamedGains<'a> {
-    /// The gains `values` of `kind` under their names.
-    pub fn of(kind: Kind, values: &'a [f64]) -> Self {
-        NamedGains {
-            names: gain_names(kind, values.len()),
-            values,
-        }
-    }
 }
 
 impl Serialize for NamedGains<'_> {
@@ -85,7 +75,7 @@ pub struct KindReport<'a> {
     /// The controller.
     pub controller: Kind,
     /// The names of its gains.
-    pub gain_names: Vec<&'static str>,
+    pub gain_names: &'a [String],
     /// Its search box.
     pub lower: &'a [f64],
     /// See `lower`.
@@ -106,18 +96,24 @@ impl<'a> KindReport<'a> {
         let best = k.best();
         KindReport {
             controller: k.kind,
-            gain_names: gain_names(k.kind, best.gains.len()),
+            gain_names: &k.gain_names,
             lower: &k.settings.pso.lower,
             upper: &k.settings.pso.upper,
             summary: &k.summary,
-            best_gains: NamedGains::of(k.kind, &best.gains),
+            best_gains: NamedGains {
+                names: &k.gain_names,
+                values: &best.gains,
+            },
             runs: k
                 .runs
                 .iter()
                 .map(|r| RunReport {
                     run: r.run,
                     seed: r.seed,
-                    gains: NamedGains::of(k.kind, &r.gains),
+                    gains: NamedGains {
+                        names: &k.gain_names,
+                        values: &r.gains,
+                    },
                     cost: r.cost,
                     cost_f64: r.cost_f64,
                     history: &r.history,
@@ -151,7 +147,7 @@ pub struct CompareReport<'a> {
     pub controllers: Vec<Kind>,
     /// The held-out plants, with `--test`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub test_set: Option<&'a Uncertainty>,
+    pub test_set: Option<TestSet<'a>>,
     /// Each controller's box, runs and summary.
     pub kinds: Vec<KindReport<'a>>,
     /// A URDF robot as read (absent for the paper's arm).
@@ -317,8 +313,8 @@ pub fn text(rep: &CompareReport, describe: &str) -> String {
 pub fn csv(rep: &CompareReport) -> String {
     let mut columns: Vec<&str> = Vec::new();
     for k in &rep.kinds {
-        for n in &k.gain_names {
-            if !columns.contains(n) {
+        for n in k.gain_names {
+            if !columns.contains(&n.as_str()) {
                 columns.push(n);
             }
         }
@@ -373,17 +369,13 @@ pub fn csv(rep: &CompareReport) -> String {
     t
 }
 
-/// A recorded run's torque as CSV: t, τ1, τ2, τ3 per sample.
-pub fn tau_csv(samples: &[Sample]) -> String {
-    let mut t = String::from("t,tau1,tau2,tau3\n");
-    for s in samples {
-        t.push_str(&format!(
-            "{},{},{},{}\n",
-            num(s.t),
-            num(s.tau[0]),
-            num(s.tau[1]),
-            num(s.tau[2])
-        ));
+/// A recorded run's torque as CSV: t, τ1, .., τN per sample.
+pub fn tau_csv(run: &TorqueRun) -> String {
+    let head: Vec<String> = (1..=run.joints()).map(|j| format!("tau{j}")).collect();
+    let mut t = format!("t,{}\n", head.join(","));
+    for (time, tau) in run.t.iter().zip(&run.tau) {
+        let v: Vec<String> = tau.iter().map(|x| num(*x)).collect();
+        t.push_str(&format!("{},{}\n", num(*time), v.join(",")));
     }
     t
 }
@@ -396,7 +388,7 @@ pub fn write_outputs(
     dir: &Path,
     rep: &CompareReport,
     text: &str,
-    trajectories: &[Vec<Sample>],
+    trajectories: &[TorqueRun],
 ) -> Result<()> {
     write_atomic(&dir.join("compare.json"), json_line(rep)?.as_bytes())?;
     write_atomic(&dir.join("compare.csv"), csv(rep).as_bytes())?;
@@ -414,9 +406,9 @@ pub fn write_outputs(
         .kinds
         .iter()
         .zip(trajectories)
-        .map(|(k, samples)| TorqueSeries {
+        .map(|(k, run)| TorqueSeries {
             label: k.controller.name().to_string(),
-            samples,
+            run,
         })
         .collect();
     figures::fig_torque(
@@ -485,8 +477,17 @@ mod tests {
 
     #[test]
     fn named_gains_keep_the_kinds_order() {
+        use crate::compare::gain_names;
         let v = [30.0, 25.0, 29.5, 0.001];
-        let j = serde_json::to_string(&NamedGains::of(Kind::SmcSat, &v)).unwrap();
+        let names: Vec<String> = gain_names(Kind::SmcSat, v.len())
+            .iter()
+            .map(|n| n.to_string())
+            .collect();
+        let j = serde_json::to_string(&NamedGains {
+            names: &names,
+            values: &v,
+        })
+        .unwrap();
         assert_eq!(j, r#"{"lambda":30.0,"k":25.0,"eta":29.5,"phi":0.001}"#);
     }
 }

@@ -430,12 +430,53 @@ pub fn fig_tradeoff(stem: &Path, title: &str, points: &[TradeoffPoint]) -> Resul
     })
 }
 
+/// A recorded run's torque: per sample t_i = i·dt from 0, τ of every joint.
+#[derive(Clone, Debug, Default)]
+pub struct TorqueRun {
+    /// t_i \[s\].
+    pub t: Vec<f64>,
+    /// τ(t_i), one value per joint.
+    pub tau: Vec<Vec<f64>>,
+}
+
+impl TorqueRun {
+    /// The paper arm's recorded run.
+    pub fn of(samples: &[Sample]) -> TorqueRun {
+        TorqueRun {
+            t: samples.iter().map(|s| s.t).collect(),
+            tau: samples.iter().map(|s| s.tau.to_vec()).collect(),
+        }
+    }
+
+    /// A URDF robot's recorded run.
+    pub fn of_chain(samples: &[crate::sim::chain::ChainSample]) -> TorqueRun {
+        TorqueRun {
+            t: samples.iter().map(|s| s.t).collect(),
+            tau: samples.iter().map(|s| s.tau.clone()).collect(),
+        }
+    }
+
+    /// Joints.
+    pub fn joints(&self) -> usize {
+        self.tau.first().map_or(0, Vec::len)
+    }
+
+    /// (t_i, τ_j(t_i)) of joint j while t_i ≤ `window`.
+    fn points(&self, j: usize, window: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.t
+            .iter()
+            .zip(&self.tau)
+            .take_while(move |(t, _)| **t <= window)
+            .map(move |(t, tau)| (*t, tau[j]))
+    }
+}
+
 /// One controller's recorded run in the torque figure.
 pub struct TorqueSeries<'a> {
     /// The legend's text.
     pub label: String,
-    /// The run, t_i = i·dt from 0.
-    pub samples: &'a [Sample],
+    /// The run.
+    pub run: &'a TorqueRun,
 }
 
 /// τ_j(t) against time over [0, `window`], one panel per joint, one line per series (each
@@ -448,14 +489,14 @@ pub fn fig_torque(stem: &Path, title: &str, series: &[TorqueSeries], window: f64
         let (top, body) = root.split_vertically(40);
         top.titled(title, ("sans-serif", 24))
             .map_err(|e| fail(what, e))?;
-        let cells = body.split_evenly((3, 1));
-        for j in 0..3 {
-            let (lo, hi) = range(series.iter().flat_map(|s| {
-                s.samples
+        let joints = series.first().map_or(0, |s| s.run.joints());
+        let cells = body.split_evenly((joints, 1));
+        for j in 0..joints {
+            let (lo, hi) = range(
+                series
                     .iter()
-                    .take_while(|p| p.t <= window)
-                    .map(move |p| p.tau[j])
-            }));
+                    .flat_map(|s| s.run.points(j, window).map(|(_, y)| y)),
+            );
             let mut chart = ChartBuilder::on(&cells[j])
                 .margin(10)
                 .margin_right(24)
@@ -476,13 +517,7 @@ pub fn fig_torque(stem: &Path, title: &str, series: &[TorqueSeries], window: f64
             for (i, s) in series.iter().enumerate().rev() {
                 let c = COLORS[i % COLORS.len()];
                 chart
-                    .draw_series(LineSeries::new(
-                        s.samples
-                            .iter()
-                            .take_while(|p| p.t <= window)
-                            .map(|p| (p.t, p.tau[j])),
-                        c.stroke_width(1),
-                    ))
+                    .draw_series(LineSeries::new(s.run.points(j, window), c.stroke_width(1)))
                     .map_err(|e| fail(what, e))?
                     .label(s.label.clone())
                     .legend(move |(x, y)| {
