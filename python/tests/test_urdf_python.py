@@ -289,8 +289,7 @@ def test_compare_urdf_equals_cli(robot, tmp_path):
     small = dict(runs=2, particles=4, iterations=2, horizon=0.2, backend="cpu", controllers="rise,pd")
     got = rise_pso.compare(robot["cfg"], test=str(test), **small)
     want = cli_json("compare", "--config", robot["cfg"], "--test", test, "--runs", "2", "--particles", "4",
-                    "--iterations", "2", "--horizon", "0.2", "--backend", "cpu", "--controllers", "rise,pd",
-                    "--format", "json")
+                    "--iterations", "2", "--horizon", "0.2", "--backend", "cpu", "--controllers", "rise,pd")
     assert got["kinds"] == want["kinds"]
     assert got["robot"] == want["robot"]
     assert len(got["kinds"][0]["runs"][0]["test"]) == 2
