@@ -49,7 +49,8 @@ macro_rules! with_capacity {
     };
 }
 
-/// The loop's capacity for a chain of `n` joints: the N of [`with_capacity!`].
+/// The loop's capacity for a chain of `n` joints: the N the loop is compiled for (3, 6, 7 or
+/// 12; `with_capacity!`).
 pub const fn capacity(n: usize) -> usize {
     match n {
         0..=3 => 3,
