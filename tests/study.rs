@@ -335,3 +335,33 @@ fn sweep_points_are_plain_studies() {
     ]));
     assert_eq!(p["summary"]["results"], plain["results"]);
 }
+
+#[test]
+fn a_sweep_of_another_controller_names_its_gains_in_the_tradeoff() {
+    // PD has two gains: the trade-off table used to index a third and panic.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let o = common::run(&[
+        "study",
+        "--backend",
+        "cpu",
+        "--controller",
+        "pd",
+        "--runs",
+        "1",
+        "--particles",
+        "4",
+        "--iterations",
+        "1",
+        "--horizon",
+        "0.2",
+        "--sweep",
+        "alpha1=3,4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let csv = std::fs::read_to_string(out.join("tradeoff.csv")).unwrap();
+    assert!(csv.starts_with("point,run,kp,kd,cost,mrse"), "{csv}");
+    assert_eq!(csv.lines().count(), 3);
+}

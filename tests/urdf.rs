@@ -596,9 +596,9 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
         ),
         (
             vec![
-                "study", "--urdf", &urdf, "--runs", "2", "--sweep", "dt=0.001",
+                "study", "--urdf", &urdf, "--runs", "2", "--sweep", "dt=0.003",
             ],
-            "--sweep is not supported for a URDF robot",
+            "--sweep dt=0.003: scenario.horizon (10) must be a whole number of steps",
         ),
         (
             vec!["evaluate", "--tip", "link3", "--gains", "1,1,1"],

@@ -492,3 +492,56 @@ fn compare_with_held_out_plants_and_per_joint_gains_on_the_paper_arm_as_urdf() {
         "{csv}"
     );
 }
+
+#[test]
+fn a_sweep_of_the_paper_arm_as_urdf_equals_the_built_in_arm_s_point_by_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let (urdf_cfg, paper_cfg) = configs(dir.path(), "");
+    let study = |cfg: &str, out: &Path| {
+        common::run_json(&[
+            "study",
+            "--config",
+            cfg,
+            "--runs",
+            "2",
+            "--particles",
+            "6",
+            "--iterations",
+            "2",
+            "--horizon",
+            "0.5",
+            "--backend",
+            "cpu",
+            "--sweep",
+            "alpha1=3,5",
+            "--sweep",
+            "torque_limit=30",
+            "--out",
+            out.to_str().unwrap(),
+            "--format",
+            "json",
+        ])
+    };
+    let (s1, s2) = (
+        study(&urdf_cfg, &dir.path().join("a")),
+        study(&paper_cfg, &dir.path().join("b")),
+    );
+    let costs = |s: &serde_json::Value| -> Vec<Vec<f64>> {
+        s.as_array()
+            .unwrap()
+            .iter()
+            .map(|p| {
+                p["summary"]["results"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|r| r["best_cost"].as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    let (c1, c2) = (costs(&s1), costs(&s2));
+    assert_eq!(c1.len(), 2);
+    close(&c1, &c2, "sweep");
+    assert!(dir.path().join("a").join("tradeoff.csv").is_file());
+}

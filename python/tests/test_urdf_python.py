@@ -11,8 +11,8 @@ What is compared with what:
   against Evaluator.metrics.
 - tune(urdf=...) against `rise-pso tune --urdf ... --format json` (the same dict).
 - compare(urdf=...) and an uncertainty set against the CLI's (the same dict, the same bits).
-- What a URDF robot cannot do yet from Python (study sweeps, the GPU, f32) is a one-line
-  ValueError.
+- What a URDF robot cannot do yet from Python (the GPU, f32) is a one-line ValueError, and so
+  is a bad sweep.
 """
 
 import math
@@ -143,7 +143,7 @@ def test_tune_urdf_keyword(tmp_path):
 
 
 @pytest.mark.parametrize("call,message", [
-    (lambda: rise_pso.study(urdf=PANDA, tip="panda_hand", runs=2, sweep={"dt": [1e-3]}), "--sweep is not supported"),
+    (lambda: rise_pso.study(urdf=PANDA, tip="panda_hand", runs=2, sweep={"dt": [0.003]}), "whole number of steps"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="gpu"), "--backend gpu: a URDF robot"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand", backend="cpu", precision="f32"), "f64 only"),
     (lambda: rise_pso.Evaluator(tip="panda_hand"), "needs a URDF robot"),

@@ -16,6 +16,7 @@ use crate::pso;
 use crate::report::robot::RobotSummary;
 use crate::report::study::StudyRecord;
 use crate::report::{self, json_line, to_json};
+use crate::sim::chain::ChainLoop;
 use crate::study::{
     append_run, drop_unfinished_line, fingerprint, read_runs, run_waves, summarize, DirLock, Shard,
     StudyHead, Summary, Waves, STUDY_FILE,
@@ -91,7 +92,13 @@ pub fn run(
     // The whole sweep (not a shard of it): each point's best tuning, tracking against
     // chattering.
     if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
-        report::study::write_tradeoff(dir, &Studied::points(&summaries))?;
+        // RISE's three gains as they always were (alpha1, when tuned, is not a column).
+        let names: Vec<String> = crate::compare::gain_names(base.controller.kind, base.pso.dim())
+            .iter()
+            .take(3)
+            .map(|n| n.to_string())
+            .collect();
+        report::study::write_tradeoff(dir, &names, &Studied::points(&summaries))?;
     }
     Ok(Studied::Sweep(summaries))
 }
@@ -110,21 +117,18 @@ pub fn run_setup(
     }
 }
 
-/// Runs `study` on a URDF robot, on the CPU reference: the same runs, folder, lock, resume
-/// and shards as [`run`]; a sweep is refused.
+/// Runs `study` on a URDF robot, on the CPU reference: the same runs, folder, lock, resume,
+/// shards and sweeps as [`run`] (`torque_limit` sweeps one limit on every joint).
 pub fn run_urdf(
     a: &StudyOptions,
     u: UrdfConfig,
     stop: &dyn Fn(&str) -> Result<()>,
     quiet: bool,
 ) -> Result<Studied> {
-    if !a.sweep.is_empty() {
-        return Err(Error::config(
-            "--sweep is not supported for a URDF robot yet (run one study per setting)",
-        ));
-    }
     let mut cfg = u.base.clone();
     super::tune::urdf_pso(&a.pso, &u, &mut cfg)?;
+    let axes = parse_sweeps(&a.sweep)?;
+    let points = urdf_sweep_points(&cfg, &u, &axes)?;
     let shard = check_study(a)?;
     if let Some(w) = cfg
         .controller
@@ -146,8 +150,74 @@ pub fn run_urdf(
         stop,
         quiet,
     };
-    let s = study_point(&ctx, &cfg, Some(&u), a.out.as_deref())?;
-    Ok(Studied::One(Box::new(s)))
+    if axes.is_empty() {
+        let s = study_point(&ctx, &cfg, Some(&u), a.out.as_deref())?;
+        return Ok(Studied::One(Box::new(s)));
+    }
+    let mut summaries = Vec::new();
+    for (labels, cfg, u) in points {
+        let dir = a
+            .out
+            .as_ref()
+            .map(|d| d.join(report::study::point_dir_name(&labels)));
+        let s = study_point(&ctx, &cfg, Some(&u), dir.as_deref())?;
+        summaries.push((labels, s));
+    }
+    if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
+        let names = u.gain_names(cfg.pso.dim());
+        report::study::write_tradeoff(dir, &names, &Studied::points(&summaries))?;
+    }
+    Ok(Studied::Sweep(summaries))
+}
+
+/// A URDF robot's grid point: its (key, value) pairs, the sections read as for the paper's
+/// arm, and the robot's configuration with its closed loop rebuilt from them.
+type UrdfPoint = (Vec<(String, String)>, Config, UrdfConfig);
+
+/// Every point of a URDF robot's grid, all validated: each key swept as for the paper's arm
+/// ([`apply_sweep`]), then the chain's task, controller and cost taken from it.
+fn urdf_sweep_points(
+    cfg: &Config,
+    u: &UrdfConfig,
+    axes: &[(String, Vec<String>)],
+) -> Result<Vec<UrdfPoint>> {
+    let mut points = vec![(Vec::new(), cfg.clone(), u.clone())];
+    for (k, values) in axes {
+        let mut next = Vec::new();
+        for (labels, c, uc) in &points {
+            for v in values {
+                let mut c = c.clone();
+                apply_sweep(&mut c, k, v)?;
+                let mut cl = uc.closed_loop.clone();
+                cl.controller.alpha1 = c.controller.alpha1;
+                cl.controller.sample_period = c.controller.sample_period;
+                cl.task.horizon = c.scenario.horizon;
+                cl.task.dt = c.scenario.dt;
+                cl.task.start = c.scenario.start;
+                if k == "torque_limit" {
+                    let l = c.controller.torque_limit.map_or(f64::INFINITY, |l| l[0]);
+                    cl.controller.torque_limit = Some(vec![l; cl.joints()]);
+                }
+                let cl =
+                    ChainLoop::new(cl.model, cl.task, cl.controller, c.cost).map_err(
+                        |e| match e {
+                            Error::Config(m) => Error::config(format!("--sweep {k}={v}: {m}")),
+                            e => e,
+                        },
+                    )?;
+                let mut point = uc.clone();
+                point.closed_loop = cl;
+                point.base = c.clone();
+                point.ensemble()?;
+                c.pso.validate(c.pso.dim())?;
+                let mut l = labels.clone();
+                l.push((k.clone(), v.clone()));
+                next.push((l, c, point));
+            }
+        }
+        points = next;
+    }
+    Ok(points)
 }
 
 impl Studied {

@@ -237,25 +237,31 @@ fn best_metrics(s: &Summary) -> Option<(&RunResult, &Metrics)> {
         .and_then(|r| r.metrics.as_ref().and_then(|m| m.first()).map(|m| (r, m)))
 }
 
-/// A sweep's trade-off: per grid point, the metrics of its best run's gains on plant 0, as
-/// `tradeoff.csv` and `fig-tradeoff` (MRSE against tv_tau, the chattering index).
-pub fn write_tradeoff(dir: &Path, summaries: &[(&[(String, String)], Summary)]) -> Result<()> {
-    let mut csv = String::from("point,run,ks,beta1,alpha2,cost,");
+/// A sweep's trade-off: per grid point, the metrics of its best run's gains (named `names`) on
+/// plant 0, as `tradeoff.csv` and `fig-tradeoff` (MRSE against tv_tau, the chattering index).
+pub fn write_tradeoff(
+    dir: &Path,
+    names: &[String],
+    summaries: &[(&[(String, String)], Summary)],
+) -> Result<()> {
+    let mut csv = format!("point,run,{},cost,", names.join(","));
     csv.push_str(&Metrics::NAMES.join(","));
     csv.push('\n');
     let mut points = Vec::new();
     for (l, s) in summaries {
         let name = point_dir_name(l);
         let Some((r, m)) = best_metrics(s) else {
-            csv.push_str(&format!("{name},,,,,inf,inf,inf,inf,inf,inf\n"));
+            let gaps = ",".repeat(names.len());
+            csv.push_str(&format!("{name},,{gaps},inf,inf,inf,inf,inf,inf\n"));
             continue;
         };
+        let gains: Vec<String> = (0..names.len())
+            .map(|i| r.best.get(i).map_or(String::new(), |x| num(*x)))
+            .collect();
         csv.push_str(&format!(
-            "{name},{},{},{},{},{},{}\n",
+            "{name},{},{},{},{}\n",
             r.run,
-            num(r.best[0]),
-            num(r.best[1]),
-            num(r.best[2]),
+            gains.join(","),
             num(r.best_cost),
             m.values().map(num).join(",")
         ));
