@@ -307,10 +307,7 @@ impl PyEvaluator {
                     }
                     Setup::Urdf(u) => {
                         let ev = rise_pso::ops::chain_evaluator(&backend, u.ensemble()?)?;
-                        (
-                            Box::new(ev) as Box<dyn rise_pso::eval::Evaluator>,
-                            Held::Urdf(u),
-                        )
+                        (ev, Held::Urdf(u))
                     }
                 })
             })

@@ -9,7 +9,6 @@ use crate::bench::{
 use crate::config::urdf::{Setup, UrdfConfig};
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::eval::Evaluator;
 use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::scenario::{Start, MAX_STEPS};
@@ -151,7 +150,7 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
         k => bench_gains_of(k, a.particles, a.seed),
     };
     let mut ev = chain_evaluator(&a.backend.options(), plants)?;
-    let (best, mrse) = time_batches(&mut ev, &gains, a.repeat)?;
+    let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
     let rep = BenchReport {
         backend: ev.backend(),
         adapter: ev.device(),

@@ -7,7 +7,6 @@ use clap::Args;
 use super::args::{BackendArgs, ScenarioArgs};
 use crate::config::urdf::{Setup, UrdfConfig};
 use crate::error::{Error, Result};
-use crate::eval::chain::ChainEvaluator;
 use crate::eval::Evaluator;
 use crate::files::{read_gains_file_of, read_rows_file};
 use crate::model::controller::{GainValues, Gains, Kind};
@@ -52,7 +51,7 @@ fn gains_of(a: &EvaluateArgs, kind: Kind) -> Result<Vec<Gains>> {
 
 /// A URDF robot's per-joint gain sets from `--gains` or `--gains-file`: the rows and their
 /// length, checked against the robot's joints.
-fn rows_of(a: &EvaluateArgs, u: &UrdfConfig, ev: &ChainEvaluator) -> Result<(Vec<f64>, usize)> {
+fn rows_of(a: &EvaluateArgs, u: &UrdfConfig, ev: &dyn Evaluator) -> Result<(Vec<f64>, usize)> {
     let dims = per_joint_dims(u);
     let (rows, dim) = match &a.gains_file {
         Some(path) => {
@@ -90,8 +89,8 @@ fn per_joint_dims(u: &UrdfConfig) -> Vec<usize> {
 /// `evaluate` of a URDF robot with per-joint gains: columns ks_1..alpha2_N (and alpha1_j),
 /// then the fitness or the metrics (per plant with `--per-plant` or `--metrics` on an
 /// uncertainty set).
-fn exec_urdf_per_joint(a: &EvaluateArgs, u: &UrdfConfig, mut ev: ChainEvaluator) -> Result<()> {
-    let (rows, dim) = rows_of(a, u, &ev)?;
+fn exec_urdf_per_joint(a: &EvaluateArgs, u: &UrdfConfig, mut ev: Box<dyn Evaluator>) -> Result<()> {
+    let (rows, dim) = rows_of(a, u, ev.as_ref())?;
     let names = u.gain_names(dim);
     let cost = u.closed_loop.cost;
     let m = ev.plants();

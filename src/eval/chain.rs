@@ -13,8 +13,45 @@ use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
 use crate::sim::{Outputs, GROUP};
 
+/// Checks that positions of `dim` numbers are gain sets of `cl`: shared (2 to 4) or, with
+/// per-joint gains, k·N.
+pub(crate) fn check_dim(cl: &ChainLoop, dim: usize) -> Result<()> {
+    if !cl.controller.per_joint {
+        return check_shared_dim(dim);
+    }
+    let (kind, n) = (cl.controller.kind, cl.joints());
+    if dim.is_multiple_of(n) && (dim / n == kind.dim() || (kind.is_rise() && dim / n == 4)) {
+        return Ok(());
+    }
+    Err(Error::config(format!(
+        "per-joint gains of {kind} on {n} joints are {} values ({} of each of {}), got {dim}",
+        kind.dim() * n,
+        n,
+        kind.gain_names().join(", ")
+    )))
+}
+
+/// Positions as the chain's gain sets: shared (a [`Gains`] per row, `shared`) or, with
+/// per-joint gains, rows of k·N values.
+pub(crate) fn sets<'a>(
+    cl: &ChainLoop,
+    x: &'a [f64],
+    dim: usize,
+    shared: &'a [Gains],
+) -> GainSets<'a> {
+    if cl.controller.per_joint {
+        GainSets::PerJoint {
+            rows: x,
+            dim,
+            joints: cl.joints(),
+        }
+    } else {
+        GainSets::Shared(shared)
+    }
+}
+
 /// Shared gain sets of positions (none with per-joint gains, whose rows are read in place).
-fn positions_if_shared(cl: &ChainLoop, x: &[f64], dim: usize) -> Vec<Gains> {
+pub(crate) fn positions_if_shared(cl: &ChainLoop, x: &[f64], dim: usize) -> Vec<Gains> {
     if cl.controller.per_joint {
         Vec::new()
     } else {
@@ -112,20 +149,6 @@ impl ChainEvaluator {
             .map(|c| self.plants.aggregate.apply(c))
             .collect()
     }
-
-    /// Positions as the chain's gain sets: shared (a [`Gains`] per row) or, with per-joint
-    /// gains, rows of k·N values.
-    fn sets<'a>(&self, x: &'a [f64], dim: usize, shared: &'a [Gains]) -> GainSets<'a> {
-        if self.cl.controller.per_joint {
-            GainSets::PerJoint {
-                rows: x,
-                dim,
-                joints: self.cl.joints(),
-            }
-        } else {
-            GainSets::Shared(shared)
-        }
-    }
 }
 
 impl Evaluator for ChainEvaluator {
@@ -160,19 +183,7 @@ impl Evaluator for ChainEvaluator {
         self.plants.plants()
     }
     fn check_dim(&self, dim: usize) -> Result<()> {
-        if !self.cl.controller.per_joint {
-            return check_shared_dim(dim);
-        }
-        let (kind, n) = (self.cl.controller.kind, self.cl.joints());
-        if dim.is_multiple_of(n) && (dim / n == kind.dim() || (kind.is_rise() && dim / n == 4)) {
-            return Ok(());
-        }
-        Err(Error::config(format!(
-            "per-joint gains of {kind} on {n} joints are {} values ({} of each of {}), got {dim}",
-            kind.dim() * n,
-            n,
-            kind.gain_names().join(", ")
-        )))
+        check_dim(&self.cl, dim)
     }
     fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         let each = self.evaluate_positions_each(x, dim)?;
@@ -181,7 +192,7 @@ impl Evaluator for ChainEvaluator {
     fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         self.check_dim(dim)?;
         let shared = positions_if_shared(&self.cl, x, dim);
-        let sets = self.sets(x, dim, &shared);
+        let sets = sets(&self.cl, x, dim, &shared);
         self.each(sets, f64::INFINITY, |f| Outputs {
             fitness: Some(f),
             metrics: None,
@@ -194,7 +205,7 @@ impl Evaluator for ChainEvaluator {
     fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
         self.check_dim(dim)?;
         let shared = positions_if_shared(&self.cl, x, dim);
-        let sets = self.sets(x, dim, &shared);
+        let sets = sets(&self.cl, x, dim, &shared);
         self.each(sets, Metrics::DIVERGED, |m| Outputs {
             fitness: None,
             metrics: Some(m),

@@ -271,6 +271,58 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+impl Link {
+    fn of(b: &Body) -> Link {
+        let c = b.com;
+        let a = b.inertia + b.mass * (Matrix3::identity() * c.norm_squared() - c * c.transpose());
+        Link {
+            revolute: b.kind == JointKind::Revolute,
+            s: [b.axis.x, b.axis.y, b.axis.z],
+            ro: rows(&b.rotation),
+            po: [b.translation.x, b.translation.y, b.translation.z],
+            ia: rows(&a),
+            ib: rows(&(b.mass * skew(&c))),
+            mass: b.mass,
+            armature: b.armature,
+            damping: b.damping,
+            friction: b.friction,
+        }
+    }
+}
+
+/// Reals per body in [`device_links`].
+pub const DEVICE_LINK: usize = 42;
+
+/// The bodies' constants as the shader's `Link` reads them (shaders/chain.wgsl), the same
+/// numbers [`Chain`] computes with, [`DEVICE_LINK`] per body: s, Ro (rows), po, Ro s, the
+/// spatial inertia's A and B (rows), mass, armature, damping, friction, `limits[j]` (the
+/// torque limit, ∞ for none) and 1 for a revolute joint (0 prismatic).
+pub fn device_links(model: &ChainModel, limits: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(DEVICE_LINK * model.bodies.len());
+    for (j, b) in model.bodies.iter().enumerate() {
+        let l = Link::of(b);
+        // Ro s as `Chain::placement` forms it: row by row, left to right.
+        let d: [f64; 3] = std::array::from_fn(|i| {
+            l.ro[i][0] * l.s[0] + l.ro[i][1] * l.s[1] + l.ro[i][2] * l.s[2]
+        });
+        out.extend(l.s);
+        l.ro.iter().for_each(|r| out.extend(r));
+        out.extend(l.po);
+        out.extend(d);
+        l.ia.iter().for_each(|r| out.extend(r));
+        l.ib.iter().for_each(|r| out.extend(r));
+        out.extend([
+            l.mass,
+            l.armature,
+            l.damping,
+            l.friction,
+            limits.get(j).copied().unwrap_or(f64::INFINITY),
+            f64::from(u8::from(l.revolute)),
+        ]);
+    }
+    out
+}
+
 impl<const N: usize> Chain<N> {
     /// The chain of `model`, which must have at most N joints.
     pub fn new(model: &ChainModel) -> Result<Chain<N>> {
@@ -280,23 +332,6 @@ impl<const N: usize> Chain<N> {
                 "a chain of {n} joints cannot run in a loop compiled for {N}"
             )));
         }
-        let link = |b: &Body| {
-            let c = b.com;
-            let a =
-                b.inertia + b.mass * (Matrix3::identity() * c.norm_squared() - c * c.transpose());
-            Link {
-                revolute: b.kind == JointKind::Revolute,
-                s: [b.axis.x, b.axis.y, b.axis.z],
-                ro: rows(&b.rotation),
-                po: [b.translation.x, b.translation.y, b.translation.z],
-                ia: rows(&a),
-                ib: rows(&(b.mass * skew(&c))),
-                mass: b.mass,
-                armature: b.armature,
-                damping: b.damping,
-                friction: b.friction,
-            }
-        };
         let pad = Link {
             revolute: true,
             s: [0.0, 0.0, 1.0],
@@ -310,7 +345,7 @@ impl<const N: usize> Chain<N> {
             friction: 0.0,
         };
         Ok(Chain {
-            links: std::array::from_fn(|i| model.bodies.get(i).map_or(pad, link)),
+            links: std::array::from_fn(|i| model.bodies.get(i).map_or(pad, Link::of)),
             n,
             gravity: model.gravity,
         })

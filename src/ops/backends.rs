@@ -8,7 +8,9 @@ use super::options::{Backend, BackendOptions};
 use crate::error::{Error, Result};
 use crate::eval::chain::ChainEvaluator;
 use crate::eval::cpu::CpuEvaluator;
-use crate::eval::gpu::{list_adapters, GpuContext, GpuEvaluator, GpuOptions, Precision};
+use crate::eval::gpu::{
+    list_adapters, ChainGpuEvaluator, GpuContext, GpuEvaluator, GpuOptions, Precision,
+};
 use crate::eval::{Ensemble, Evaluator};
 use crate::sim::chain::ChainEnsemble;
 
@@ -17,20 +19,51 @@ pub fn make_evaluator(b: &BackendOptions, cl: Ensemble) -> Result<Box<dyn Evalua
     Backends::new(b).make(cl)
 }
 
-/// The evaluator of a URDF robot: the f64 CPU reference. `--backend gpu` and `--precision
-/// f32` are refused (no silent fallback); `auto` is the CPU, the one backend this model has.
-pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<ChainEvaluator> {
-    if b.backend == Backend::Gpu {
-        return Err(Error::config(
-            "--backend gpu: a URDF robot runs on the CPU reference only, for now (use --backend cpu)",
-        ));
+/// The evaluator of a URDF robot: the f64 CPU reference, or the chain's WGSL kernel with
+/// `--backend gpu` (f32 or f64). `--backend cpu --precision f32` is refused (no silent
+/// fallback); `auto` takes a real GPU where there is one and the CPU reference otherwise, as
+/// [`Backends::make`] does.
+pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<Box<dyn Evaluator>> {
+    let gpu = |plants| -> Result<ChainGpuEvaluator> {
+        ChainGpuEvaluator::new(
+            plants,
+            GpuOptions {
+                precision: b.gpu_precision(),
+                adapter: b.adapter.clone(),
+                workgroup_size: b.workgroup_size,
+                loops_per_invocation: b.loops_per_invocation,
+                ..GpuOptions::default()
+            },
+        )
+    };
+    let cpu = |plants| -> Result<Box<dyn Evaluator>> {
+        if b.precision == Some(Precision::F32) {
+            return Err(Error::config(
+                "--backend cpu --precision f32: a URDF robot runs on the CPU in f64 only, for now (--backend gpu has f32)",
+            ));
+        }
+        Ok(Box::new(ChainEvaluator::with_plants(plants, b.threads)?))
+    };
+    match b.backend {
+        Backend::Gpu => Ok(Box::new(gpu(plants)?)),
+        Backend::Cpu => cpu(plants),
+        Backend::Auto => {
+            let found = list_adapters();
+            let real = found.iter().any(|a| a.device_type != "Cpu")
+                && (b.gpu_precision() == Precision::F32
+                    || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
+            if real || b.adapter.is_some() {
+                match gpu(plants.clone()) {
+                    Ok(e) => {
+                        eprintln!("rise-pso: backend auto -> {}", e.describe());
+                        return Ok(Box::new(e));
+                    }
+                    Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
+                }
+            }
+            cpu(plants)
+        }
     }
-    if b.precision == Some(Precision::F32) {
-        return Err(Error::config(
-            "--precision f32: a URDF robot runs in f64 only, for now",
-        ));
-    }
-    ChainEvaluator::with_plants(plants, b.threads)
 }
 
 /// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's

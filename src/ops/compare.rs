@@ -12,7 +12,6 @@ use crate::config::urdf::{load_setup, names_a_urdf, setup_from_json, Setup, Urdf
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
-use crate::eval::Evaluator;
 use crate::files::prepare_dir;
 use crate::model::controller::{Gains, Kind};
 use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
@@ -217,9 +216,9 @@ pub fn run_urdf(
             &cfg.pso,
             &seeds,
             KindEvaluators {
-                tune: &mut ev,
-                nominal: nominal.as_mut().map(|e| e as _),
-                test: test.as_mut().map(|e| e as _),
+                tune: ev.as_mut(),
+                nominal: nominal.as_mut().map(|e| e.as_mut() as _),
+                test: test.as_mut().map(|e| e.as_mut() as _),
             },
             a.backend.threads,
             &step,

@@ -10,7 +10,7 @@ use super::{chain_evaluator, progress, Backends};
 use crate::config::urdf::Setup;
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::eval::{Ensemble, Evaluator};
+use crate::eval::Ensemble;
 use crate::model::controller::{Gains, Kind};
 use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
 use crate::report::robot::RobotSummary;
@@ -211,9 +211,9 @@ pub fn run(
             ready()?;
             let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
             let evaluators = Evaluators {
-                nominal: &mut ev_nominal,
-                train: &mut ev_train,
-                test: &mut ev_test,
+                nominal: ev_nominal.as_mut(),
+                train: ev_train.as_mut(),
+                test: ev_test.as_mut(),
             };
             let methods = run_all(&cfg, &train_name, None, evaluators)?;
             Ok(Robusted {

@@ -290,7 +290,7 @@ fn study_point(
     };
     let mut ev: Box<dyn Evaluator> = match (ensemble, chain.take()) {
         (Some(e), _) => ctx.backends.make(e)?,
-        (None, Some(c)) => Box::new(c),
+        (None, Some(c)) => c,
         (None, None) => unreachable!("one of the two was built above"),
     };
     // Every setting that shapes a run's result, the backend and precision included; for a

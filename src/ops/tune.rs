@@ -228,12 +228,28 @@ pub fn run_urdf(
     if let Some(w) = &stiff {
         eprintln!("rise-pso: warning: {w}");
     }
-    let mut ev = chain_evaluator(&a.backend, u.ensemble()?)?;
+    let plants = u.ensemble()?;
+    let first = plants.first().clone();
+    // With an f32 backend: the f64 CPU reference, which checks would-be bests (--verify-best)
+    // and gives the tuned gains' reference cost.
+    let mut ev = chain_evaluator(&a.backend, plants.clone())?;
+    let mut reference = (ev.precision() == "f32")
+        .then(|| crate::eval::chain::ChainEvaluator::with_plants(plants, a.backend.threads))
+        .transpose()?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = crate::tune::tune_until(&cfg.pso, a.pso.seed, &mut ev, None, stop, |k, _| {
-        bar.set_position(k as u64)
-    })?;
+    let r = crate::tune::tune_until(
+        &cfg.pso,
+        a.pso.seed,
+        ev.as_mut(),
+        reference.as_mut().map(|r| r as &mut dyn Evaluator),
+        stop,
+        |k, _| bar.set_position(k as u64),
+    )?;
     bar.finish_and_clear();
+    let best_cost_f64 = match reference.as_mut() {
+        Some(r_) if !r.best.is_empty() => Some(r_.evaluate_positions(&r.best, r.best.len())?[0]),
+        _ => None,
+    };
     let first_diverged = r.history.first().is_some_and(|c| !c.is_finite());
     let warning = match (first_diverged, stiff) {
         (false, _) => None,
@@ -252,7 +268,7 @@ pub fn run_urdf(
     } else {
         None
     };
-    let cl = ev.closed_loop();
+    let cl = &first;
     let names = u.gain_names(dim);
     let (alpha1, gains) = if per_joint {
         (
@@ -286,6 +302,7 @@ pub fn run_urdf(
         },
         gains,
         best_cost: r.best_cost,
+        best_cost_f64,
         fitness: u.uncertainty.as_ref().map(|x| {
             let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
             format!("{} {what} over {} plants", x.aggregate, ev.plants())

@@ -167,6 +167,9 @@ pub struct UrdfTuneReport {
     pub gain_order: Vec<String>,
     /// Their fitness; +∞ when every evaluation diverged.
     pub best_cost: f64,
+    /// The best gains' cost on the f64 CPU reference, after an f32 backend's tuning.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub best_cost_f64: Option<f64>,
     /// What the fitness is over an uncertainty set, e.g. `worst MRSE over 16 plants` (absent:
     /// the nominal plant's MRSE or cost).
     #[serde(skip_serializing_if = "Option::is_none")]

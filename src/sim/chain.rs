@@ -503,6 +503,68 @@ impl ChainLoop {
         (q0, qdot0)
     }
 
+    /// What the GPU's chain kernel reads of this plant (shaders/chain.wgsl's `load_plant`):
+    /// gravity, q(0), q̇(0), then the links with the torque limits
+    /// ([`crate::model::chain::device_links`]).
+    pub fn device_plant(&self) -> Vec<f64> {
+        let n = self.joints();
+        let (q0, qdot0) = with_capacity!(n, N => {
+            let (q, qd) = self.initial_state::<N>();
+            (q[..n].to_vec(), qd[..n].to_vec())
+        });
+        let limits = self.controller.torque_limit.clone().unwrap_or_default();
+        let mut out = vec![self.model.gravity];
+        out.extend(q0);
+        out.extend(qdot0);
+        out.extend(crate::model::chain::device_links(&self.model, &limits));
+        out
+    }
+
+    /// The reference at steps `step0..=step0 + steps` as the chain kernel reads it: per step
+    /// n, q_d and q̇_d at t_n = n·dt and at t_n + dt/2 (N each), the times the CPU loop takes.
+    /// With `disturbance`, τ_d at the same two times instead.
+    pub fn device_reference(&self, step0: u64, steps: u64, disturbance: bool) -> Vec<f64> {
+        let n = self.joints();
+        let h = self.task.dt;
+        let mut out = Vec::with_capacity((steps as usize + 1) * 4 * n);
+        for i in step0..=step0 + steps {
+            let t0 = i as f64 * h;
+            for t in [t0, t0 + 0.5 * h] {
+                if disturbance {
+                    let d = self.task.disturbance.as_ref();
+                    out.extend((0..n).map(|j| d.map_or(0.0, |d| d.eval(j, t).0)));
+                } else {
+                    let r: Vec<(f64, f64)> = (0..n).map(|j| self.task.desired.eval(j, t)).collect();
+                    out.extend(r.iter().map(|x| x.0));
+                    out.extend(r.iter().map(|x| x.1));
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether a disturbance τ_d acts.
+    pub fn disturbed(&self) -> bool {
+        self.task.disturbance.is_some()
+    }
+
+    /// The sensor-noise realization, N values of n_q then N of n_q̇ per controller sample
+    /// (None without noise).
+    pub fn device_noise(&self) -> Option<Vec<f64>> {
+        let n = self.joints();
+        let cap = capacity(n);
+        self.noise.as_ref().map(|z| {
+            z.chunks_exact(2 * cap)
+                .flat_map(|s| s[..n].iter().chain(&s[cap..cap + n]).copied())
+                .collect()
+        })
+    }
+
+    /// Steps per controller sample (None: continuous control).
+    pub fn sample_steps_of(&self) -> Option<u64> {
+        self.sample_steps()
+    }
+
     /// Moving joints N.
     pub fn joints(&self) -> usize {
         self.model.joints()

@@ -78,6 +78,32 @@ pub struct ArmCounts {
     pub unused: u32,
 }
 
+/// `ChainParams` of shaders/chain.wgsl: a URDF robot's step, run and cost.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ChainParams {
+    /// h, h/2, h/6 (each as the CPU loop forms it), the divergence bound.
+    pub step: [f64; 4],
+    /// N (the steps, as a real), 1/T, Ts (0 for continuous control), unused.
+    pub run: [f64; 4],
+    /// The cost's weights of mrse, rms_tau and tv_tau, unused.
+    pub weights: [f64; 4],
+}
+
+/// `ChainCounts` of shaders/chain.wgsl, per chunk.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct ChainCounts {
+    /// Ts/dt (1 for continuous control).
+    pub sample_steps: u32,
+    /// Noise records per plant.
+    pub noise_samples: u32,
+    /// Closed loops in this chunk (plants × gain sets): where the metrics start.
+    pub total_loops: u32,
+    /// Padding to 16 bytes.
+    pub unused: u32,
+}
+
 /// The reals of f64 records, in order (what `Precision::pack` rounds and uploads).
 pub fn reals<R: Pod>(records: &[R]) -> &[f64] {
     bytemuck::cast_slice(records)
@@ -96,6 +122,21 @@ mod tests {
         assert_eq!(std::mem::size_of::<ArmParams>(), 2 * 32);
         assert_eq!(std::mem::size_of::<Segment>(), 8 * 4);
         assert_eq!(std::mem::size_of::<ArmCounts>(), 4 * 4);
+        assert_eq!(std::mem::size_of::<ChainParams>(), 3 * 32);
+        assert_eq!(std::mem::size_of::<ChainCounts>(), 4 * 4);
+        let chain = crate::eval::gpu::shader::assemble("chain", &[]).unwrap();
+        for (name, fields) in [("ChainParams", 3), ("Segment", 8), ("ChainCounts", 4)] {
+            let body = chain
+                .split(&format!("struct {name} {{"))
+                .nth(1)
+                .and_then(|s| s.split('}').next())
+                .unwrap_or_else(|| panic!("no struct {name} in the chain shader"));
+            assert_eq!(
+                body.lines().filter(|l| l.contains(':')).count(),
+                fields,
+                "{name}"
+            );
+        }
         let wgsl = crate::eval::gpu::shader::assemble("arm", &[]).unwrap();
         for (name, fields) in [
             ("Params", 2),

@@ -135,11 +135,25 @@ impl GpuContext {
         entry: &str,
         constants: &[(&str, f64)],
     ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
+        self.pipeline_with(precision, "", root, defines, entry, constants)
+    }
+
+    /// [`GpuContext::pipeline`] of a kernel that begins with `header` (the constants its
+    /// array sizes need, such as the chain kernel's joint count).
+    pub(super) fn pipeline_with(
+        &self,
+        precision: Precision,
+        header: &str,
+        root: &str,
+        defines: &[&str],
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
         let mut defines = defines.to_vec();
         if precision == Precision::F64 {
             defines.push("F64");
         }
-        let source = shader::assemble(root, &defines)?;
+        let source = format!("{header}{}", shader::assemble(root, &defines)?);
         let key = format!("{entry}/{constants:?}\n{source}");
         let mut cache = self.pipelines.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(hit) = cache.get(&key) {

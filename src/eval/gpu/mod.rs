@@ -18,6 +18,7 @@
 
 mod adapter;
 mod buffers;
+mod chain;
 mod check;
 mod context;
 mod dispatch;
@@ -29,6 +30,7 @@ use std::time::Duration;
 
 pub use crate::eval::Precision;
 pub use adapter::{list_adapters, AdapterSummary};
+pub use chain::ChainGpuEvaluator;
 pub use context::GpuContext;
 
 use crate::error::{Error, Result};

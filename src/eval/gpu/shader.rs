@@ -29,6 +29,7 @@ pub const MODULES: &[(&str, &str)] = &[
     ("lanes", include_str!("../../../shaders/lanes.wgsl")),
     ("lanes1", include_str!("../../../shaders/lanes1.wgsl")),
     ("lanes2", include_str!("../../../shaders/lanes2.wgsl")),
+    ("segment", include_str!("../../../shaders/segment.wgsl")),
     ("records", include_str!("../../../shaders/records.wgsl")),
     ("reference", include_str!("../../../shaders/reference.wgsl")),
     ("j3", include_str!("../../../shaders/j3.wgsl")),
@@ -43,6 +44,7 @@ pub const MODULES: &[(&str, &str)] = &[
         include_str!("../../../shaders/closed_loop.wgsl"),
     ),
     ("arm", include_str!("../../../shaders/arm.wgsl")),
+    ("chain", include_str!("../../../shaders/chain.wgsl")),
     (
         "sin_cos_check",
         include_str!("../../../shaders/sin_cos_check.wgsl"),
@@ -142,7 +144,7 @@ mod tests {
 
     #[test]
     fn every_kernel_assembles_without_directives() {
-        for root in ["closed_loop", "arm", "sin_cos_check"] {
+        for root in ["closed_loop", "arm", "chain", "sin_cos_check"] {
             for defines in [&[][..], &["F64"], &["LANES4"], &["F64", "LANES4"]] {
                 let src = assemble(root, defines).unwrap();
                 assert!(src.lines().all(|l| !l.trim_start().starts_with('#')));

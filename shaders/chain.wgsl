@@ -1,0 +1,722 @@
+// A URDF robot's closed loop: one invocation per (plant, gain set), NJ joints (the host
+// prepends `const NJ: u32 = n;`), the articulated-body algorithm of model/chain.rs, the laws
+// and limits of sim/step.rs and the batched loop of sim/group.rs, reduced to the fitness and the
+// metrics on the device.
+//
+// The twin of `Chain::articulated_body`, `rk4`, `sample`, `applied_torque` and `run_body`: the
+// same operations in the same order on the same numbers (rows of 3×3 matrices, sums left to
+// right), so that with the f64 prelude the results are the CPU reference's to rounding. Unlike
+// the paper's kernel (closed_loop.wgsl) nothing is carried as a deviation from the reference:
+// the state is x = [q, q̇, ν] itself. With the f32 prelude every update of x and every sum is
+// Kahan-compensated (KAHAN), so that f32 rounds the increments, not the accumulated state.
+//
+// Bindings (mirrored by src/sim/records.rs's ChainParams and Segment, and by
+// src/eval/gpu/chain.rs): the numbers, the dispatch's segment, the gain sets (4·NJ slots each,
+// defaults filled in by the host), the reference table (per step n: q_d and q̇_d at t_n and at
+// t_n + h/2), the state between dispatches, the fitness and metrics, the plants' link tables,
+// the plants' disturbance tables (τ_d at t_n and t_n + h/2) and the plants' noise.
+//
+// Which features are on is fixed per pipeline by the override constants below.
+
+#import prelude
+#import lanes
+
+struct ChainParams {
+    step: vec4<real>,    // h, h/2, h/6, the divergence bound
+    run: vec4<real>,     // N (steps), 1/T, Ts, unused
+    weights: vec4<real>, // the cost's weights of mrse, rms_tau, tv_tau; unused
+}
+
+#import segment
+
+
+struct ChainCounts {
+    sample_steps: u32,  // Ts/dt
+    noise_samples: u32, // noise records per plant
+    total_loops: u32,   // closed loops in this chunk: where the metrics start
+    unused: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: ChainParams;
+@group(0) @binding(1) var<uniform> segment: Segment;
+@group(0) @binding(2) var<storage, read> gains: array<real>;
+@group(0) @binding(3) var<storage, read> table: array<real>;
+@group(0) @binding(4) var<storage, read_write> state: array<real>;
+@group(0) @binding(5) var<storage, read_write> fitness: array<real>;
+@group(0) @binding(6) var<storage, read> plants: array<real>;
+@group(0) @binding(7) var<storage, read> disturbance: array<real>;
+@group(0) @binding(8) var<uniform> counts: ChainCounts;
+@group(0) @binding(9) var<storage, read> noise: array<real>;
+
+// The control law (Kind::shader_index): 0 RISE, 1 PD, 2 SMC, 3 SMC-sat.
+override KIND: u32 = 0u;
+override LIMITED: bool = false;
+override ANTI_WINDUP: bool = false;
+override SAMPLED: bool = false;
+override NOISY: bool = false;
+override DISTURBED: bool = false;
+// The metrics (and a `[cost]` that weights them) are accumulated.
+override METRICS: bool = false;
+// Compensated updates and sums (the f32 kernel).
+override KAHAN: bool = false;
+override WORKGROUP_SIZE: u32 = 64u;
+
+alias J = array<real, NJ>;
+
+// ---- model/spatial.rs ---------------------------------------------------------------------
+
+// A 3×3 matrix by rows.
+struct M3 { x: vec3<real>, y: vec3<real>, z: vec3<real> }
+
+fn dot3(a: vec3<real>, b: vec3<real>) -> real {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+fn cross3(a: vec3<real>, b: vec3<real>) -> vec3<real> {
+    return vec3<real>(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+// m v.
+fn mv(m: M3, v: vec3<real>) -> vec3<real> {
+    return vec3<real>(dot3(m.x, v), dot3(m.y, v), dot3(m.z, v));
+}
+// mᵀ v.
+fn mtv(m: M3, v: vec3<real>) -> vec3<real> {
+    return m.x * v.x + m.y * v.y + m.z * v.z;
+}
+fn m3_add(a: M3, b: M3) -> M3 {
+    return M3(a.x + b.x, a.y + b.y, a.z + b.z);
+}
+fn m3_t(m: M3) -> M3 {
+    return M3(vec3<real>(m.x.x, m.y.x, m.z.x), vec3<real>(m.x.y, m.y.y, m.z.y),
+              vec3<real>(m.x.z, m.y.z, m.z.z));
+}
+// Eᵀ m E with E = Rᵀ (the body's rotation R by rows): spatial.rs's congruence(e, m).
+fn congruence_r(r: M3, m: M3) -> M3 {
+    // (m E)_i,j = m_i · R_j.
+    let me = M3(vec3<real>(dot3(m.x, r.x), dot3(m.x, r.y), dot3(m.x, r.z)),
+                vec3<real>(dot3(m.y, r.x), dot3(m.y, r.y), dot3(m.y, r.z)),
+                vec3<real>(dot3(m.z, r.x), dot3(m.z, r.y), dot3(m.z, r.z)));
+    return M3(me.x * r.x.x + me.y * r.x.y + me.z * r.x.z,
+              me.x * r.y.x + me.y * r.y.y + me.z * r.y.z,
+              me.x * r.z.x + me.y * r.z.y + me.z * r.z.z);
+}
+// m [r]×, row by row.
+fn times_cross(m: M3, r: vec3<real>) -> M3 {
+    return M3(cross3(m.x, r), cross3(m.y, r), cross3(m.z, r));
+}
+// [r]× m.
+fn cross_times(r: vec3<real>, m: M3) -> M3 {
+    return M3(r.y * m.z - r.z * m.y, r.z * m.x - r.x * m.z, r.x * m.y - r.y * m.x);
+}
+
+// A spatial inertia [A B; Bᵀ C].
+struct Inertia6 { a: M3, b: M3, c: M3 }
+
+struct Force { n: vec3<real>, f: vec3<real> }
+
+fn inertia_times(i: Inertia6, w: vec3<real>, v: vec3<real>) -> Force {
+    return Force(mv(i.a, w) + mv(i.b, v), mtv(i.b, w) + mv(i.c, v));
+}
+
+// Xᵀ I X: the inertia seen from the parent (R the body's rotation by rows, p its origin).
+fn seen_from_parent(i: Inertia6, r: M3, p: vec3<real>) -> Inertia6 {
+    let a = congruence_r(r, i.a);
+    let b = congruence_r(r, i.b);
+    let c = congruence_r(r, i.c);
+    let rc = cross_times(p, c);
+    let b2 = m3_add(b, rc);
+    let b_rx = times_cross(b, p);
+    let b_rx_t = m3_t(b_rx);
+    let rcr = times_cross(rc, p);
+    let a2 = M3(a.x - b_rx.x - b_rx_t.x - rcr.x, a.y - b_rx.y - b_rx_t.y - rcr.y,
+                a.z - b_rx.z - b_rx_t.z - rcr.z);
+    return Inertia6(a2, b2, c);
+}
+
+// ---- model/chain.rs -----------------------------------------------------------------------
+
+// One body's constants (`Link` of chain.rs; the host writes them per plant, LINK reals each).
+struct Link {
+    s: vec3<real>,
+    ro: M3,
+    po: vec3<real>,
+    d: vec3<real>, // Ro s (a prismatic joint's travel direction in the parent frame)
+    ia: M3,
+    ib: M3,
+    mass: real,
+    armature: real,
+    damping: real,
+    friction: real,
+    limit: real,
+    revolute: bool,
+}
+
+const LINK: u32 = 42u;
+
+// This workgroup's plant: its links, gravity and initial state, loaded once.
+var<workgroup> links: array<Link, NJ>;
+var<workgroup> gravity: real;
+var<workgroup> q0: J;
+var<workgroup> qdot0: J;
+
+fn v3_at(i: u32) -> vec3<real> {
+    return vec3<real>(plants[i], plants[i + 1u], plants[i + 2u]);
+}
+fn m3_at(i: u32) -> M3 {
+    return M3(v3_at(i), v3_at(i + 3u), v3_at(i + 6u));
+}
+
+// Reals per plant: gravity, q(0), q̇(0), then the links.
+fn plant_reals() -> u32 {
+    return 1u + 2u * NJ + LINK * NJ;
+}
+
+fn load_plant(m: u32, lid: u32) {
+    let base = m * plant_reals();
+    if (lid == 0u) {
+        gravity = plants[base];
+        for (var j = 0u; j < NJ; j++) {
+            q0[j] = plants[base + 1u + j];
+            qdot0[j] = plants[base + 1u + NJ + j];
+        }
+    }
+    for (var j = lid; j < NJ; j += WORKGROUP_SIZE) {
+        let b = base + 1u + 2u * NJ + LINK * j;
+        links[j] = Link(
+            v3_at(b), m3_at(b + 3u), v3_at(b + 12u), v3_at(b + 15u), m3_at(b + 18u),
+            m3_at(b + 27u), plants[b + 36u], plants[b + 37u], plants[b + 38u], plants[b + 39u],
+            plants[b + 40u], plants[b + 41u] > HALF,
+        );
+    }
+}
+
+// The body's rotation R (E = Rᵀ takes parent coordinates into the body's) and origin at q.
+struct Place { r: M3, p: vec3<real> }
+
+fn placement(l: Link, q: real) -> Place {
+    if (!l.revolute) {
+        return Place(l.ro, l.po + l.d * q);
+    }
+    // R = Ro Rs(q), Rs(q) = 1 + sin q [s]× + (1 − cos q)[s]×² (Rodrigues).
+    let sc = sin_cos(q);
+    let sn = sc.s;
+    let cs = sc.c;
+    let k = ONE - cs;
+    let s = l.s;
+    let rs0 = vec3<real>(cs + k * s.x * s.x, k * s.x * s.y - sn * s.z, k * s.x * s.z + sn * s.y);
+    let rs1 = vec3<real>(k * s.y * s.x + sn * s.z, cs + k * s.y * s.y, k * s.y * s.z - sn * s.x);
+    let rs2 = vec3<real>(k * s.z * s.x - sn * s.y, k * s.z * s.y + sn * s.x, cs + k * s.z * s.z);
+    let ro = l.ro;
+    return Place(M3(rs0 * ro.x.x + rs1 * ro.x.y + rs2 * ro.x.z,
+                    rs0 * ro.y.x + rs1 * ro.y.y + rs2 * ro.y.z,
+                    rs0 * ro.z.x + rs1 * ro.z.y + rs2 * ro.z.z), l.po);
+}
+
+fn body_inertia(l: Link) -> Inertia6 {
+    let z = ZERO;
+    let m = l.mass;
+    return Inertia6(l.ia, l.ib, M3(vec3<real>(m, z, z), vec3<real>(z, m, z), vec3<real>(z, z, m)));
+}
+
+fn sgn(x: real) -> real {
+    return select(select(ZERO, ONE, x > ZERO), -ONE, x < ZERO);
+}
+
+// q̈ by the articulated-body algorithm (Chain::articulated_body). The articulated inertia of a
+// body is its own plus what its child hands it (`carry`), so only the child's is kept.
+fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J) -> J {
+    var place: array<Place, NJ>;
+    var cacc: array<Force, NJ>;
+    var pa: array<Force, NJ>;
+    var w = vec3<real>(ZERO);
+    var v = vec3<real>(ZERO);
+    let z3 = vec3<real>(ZERO);
+    for (var i = 0u; i < NJ; i++) {
+        let l = links[i];
+        let pl = placement(l, q[i]);
+        var wi = mtv(pl.r, w);
+        var vi = mtv(pl.r, v - cross3(pl.p, w));
+        let sq = l.s * qdot[i];
+        if (l.revolute) {
+            wi = wi + sq;
+            cacc[i] = Force(cross3(wi, sq), cross3(vi, sq));
+        } else {
+            vi = vi + sq;
+            cacc[i] = Force(z3, cross3(wi, sq));
+        }
+        let h = inertia_times(body_inertia(l), wi, vi);
+        pa[i] = Force(cross3(wi, h.n) + cross3(vi, h.f), cross3(wi, h.f));
+        place[i] = pl;
+        w = wi;
+        v = vi;
+    }
+    var ut: array<vec3<real>, NJ>;
+    var ub: array<vec3<real>, NJ>;
+    var dinv: J;
+    var u: J;
+    var carry = Inertia6(M3(z3, z3, z3), M3(z3, z3, z3), M3(z3, z3, z3));
+    var carry_p = Force(z3, z3);
+    for (var k = 0u; k < NJ; k++) {
+        let i = NJ - 1u - k;
+        let l = links[i];
+        // τ − τ_d − b q̇ − f sgn q̇ (Chain::net_force).
+        var un = tau[i] - tau_d[i];
+        if (l.damping != ZERO) {
+            un = un - l.damping * qdot[i];
+        }
+        if (l.friction != ZERO) {
+            un = un - l.friction * sgn(qdot[i]);
+        }
+        var art = body_inertia(l);
+        var p = pa[i];
+        if (k > 0u) {
+            art = Inertia6(m3_add(art.a, carry.a), m3_add(art.b, carry.b), m3_add(art.c, carry.c));
+            p = Force(p.n + carry_p.n, p.f + carry_p.f);
+        }
+        let s = l.s;
+        var uti: vec3<real>;
+        var ubi: vec3<real>;
+        var d: real;
+        var ui: real;
+        if (l.revolute) {
+            uti = mv(art.a, s);
+            ubi = mtv(art.b, s);
+            d = dot3(s, uti) + l.armature;
+            ui = un - dot3(s, p.n);
+        } else {
+            uti = mv(art.b, s);
+            ubi = mv(art.c, s);
+            d = dot3(s, ubi) + l.armature;
+            ui = un - dot3(s, p.f);
+        }
+        let di = ONE / d;
+        ut[i] = uti;
+        ub[i] = ubi;
+        dinv[i] = di;
+        u[i] = ui;
+        if (i > 0u) {
+            // I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c + U u / D, carried to the parent.
+            let ut_d = uti * di;
+            let ub_d = ubi * di;
+            let a = Inertia6(
+                M3(art.a.x - ut_d.x * uti, art.a.y - ut_d.y * uti, art.a.z - ut_d.z * uti),
+                M3(art.b.x - ut_d.x * ubi, art.b.y - ut_d.y * ubi, art.b.z - ut_d.z * ubi),
+                M3(art.c.x - ub_d.x * ubi, art.c.y - ub_d.y * ubi, art.c.z - ub_d.z * ubi),
+            );
+            let ca = inertia_times(a, cacc[i].n, cacc[i].f);
+            let kk = ui * di;
+            let pn = p.n + ca.n + uti * kk;
+            let pf = p.f + ca.f + ubi * kk;
+            let pl = place[i];
+            carry = seen_from_parent(a, pl.r, pl.p);
+            let fp = mv(pl.r, pf);
+            carry_p = Force(mv(pl.r, pn) + cross3(pl.p, fp), fp);
+        }
+    }
+    var dw = vec3<real>(ZERO);
+    var dv = vec3<real>(ZERO, ZERO, gravity);
+    var qddot: J;
+    for (var i = 0u; i < NJ; i++) {
+        let pl = place[i];
+        let dwi = mtv(pl.r, dw) + cacc[i].n;
+        let dvi = mtv(pl.r, dv - cross3(pl.p, dw)) + cacc[i].f;
+        let qdd = (u[i] - dot3(ut[i], dwi) - dot3(ub[i], dvi)) * dinv[i];
+        let sq = links[i].s * qdd;
+        if (links[i].revolute) {
+            dw = dwi + sq;
+            dv = dvi;
+        } else {
+            dw = dwi;
+            dv = dvi + sq;
+        }
+        qddot[i] = qdd;
+    }
+    return qddot;
+}
+
+// ---- sim/step.rs: laws, limits, right-hand sides ------------------------------------------
+
+// The gain set's slots per joint: ks (or Kp, λ), β1 (Kd, k), α2 (η), α1 (φ); RISE's ks + 1 and
+// e2(0); a stateless law's 1/φ.
+struct Law { a: J, b: J, c: J, alpha1: J, ks1: J, inv_phi: J, e2_0: J }
+
+// The reference at one instant.
+struct Ref { qd: J, qd_dot: J, tau_d: J }
+
+struct Command { tau: J, rate: J }
+
+fn clamp_abs(x: real, l: real) -> real {
+    let y = select(x, l, x > l);
+    return select(y, -l, x < -l);
+}
+
+fn unless_winding(rate: real, tau: real, l: real) -> real {
+    return select(rate, ZERO, (abs(tau) > l) & (tau * rate > ZERO));
+}
+
+// The law's (τ, ν̇) at the measured (q, q̇) with state ν, then the limit (Law::command,
+// Limit::apply).
+fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
+    var tau: J;
+    var rate: J;
+    for (var j = 0u; j < NJ; j++) {
+        let e1 = r.qd[j] - q[j];
+        let e1_dot = r.qd_dot[j] - qdot[j];
+        var t: real;
+        var rt = ZERO;
+        if (KIND == 0u) {
+            let e2 = e1_dot + law.alpha1[j] * e1;
+            t = law.ks1[j] * (e2 - law.e2_0[j]) + nu[j];
+            rt = law.ks1[j] * law.c[j] * e2 + law.b[j] * sgn(e2);
+        } else if (KIND == 1u) {
+            t = law.a[j] * e1 + law.b[j] * e1_dot;
+        } else {
+            let s = e1_dot + law.a[j] * e1;
+            if (KIND == 2u) {
+                t = law.b[j] * s + law.c[j] * sgn(s);
+            } else {
+                t = law.b[j] * s + law.c[j] * clamp_abs(s * law.inv_phi[j], ONE);
+            }
+        }
+        if (LIMITED) {
+            let lim = links[j].limit;
+            if (ANTI_WINDUP) {
+                rt = unless_winding(rt, t, lim);
+            }
+            t = clamp_abs(t, lim);
+        }
+        tau[j] = t;
+        rate[j] = rt;
+    }
+    return Command(tau, rate);
+}
+
+// x = [q, q̇, ν].
+struct X { q: J, qdot: J, nu: J }
+
+// ẋ under the live law (`Live`) or a held torque (`Held`).
+fn rhs(law: Law, held: J, r: Ref, x: X) -> X {
+    if (SAMPLED) {
+        var zero: J;
+        return X(x.qdot, forward_dynamics(x.q, x.qdot, held, r.tau_d), zero);
+    }
+    let c = command(law, r, x.q, x.qdot, x.nu);
+    return X(x.qdot, forward_dynamics(x.q, x.qdot, c.tau, r.tau_d), c.rate);
+}
+
+fn plus(x: X, h: real, k: X) -> X {
+    var y = x;
+    for (var j = 0u; j < NJ; j++) {
+        y.q[j] = x.q[j] + h * k.q[j];
+        y.qdot[j] = x.qdot[j] + h * k.qdot[j];
+        y.nu[j] = x.nu[j] + h * k.nu[j];
+    }
+    return y;
+}
+
+// Kahan compensations of q, q̇, ν (zero unless KAHAN).
+struct Comp { q: J, qdot: J, nu: J }
+
+struct Sum2 { s: real, c: real }
+
+// s + d, compensated with KAHAN.
+fn acc(a: Sum2, d: real) -> Sum2 {
+    if (!KAHAN) {
+        return Sum2(a.s + d, ZERO);
+    }
+    let y = d - a.c;
+    let t = a.s + y;
+    return Sum2(t, (t - a.s) - y);
+}
+
+struct Stepped { x: X, c: Comp }
+
+// One classic RK4 step (step.rs's rk4): x + (h/6)(k1 + 2k2 + 2k3 + k4).
+fn rk4(law: Law, held: J, r0: Ref, rh: Ref, r1: Ref, x: X, c: Comp) -> Stepped {
+    let h = params.step.x;
+    let half = params.step.y;
+    let k1 = rhs(law, held, r0, x);
+    let k2 = rhs(law, held, rh, plus(x, half, k1));
+    let k3 = rhs(law, held, rh, plus(x, half, k2));
+    let k4 = rhs(law, held, r1, plus(x, h, k3));
+    let sixth = params.step.z;
+    var y = x;
+    var yc = c;
+    for (var j = 0u; j < NJ; j++) {
+        let q = acc(Sum2(x.q[j], c.q[j]),
+                    sixth * (k1.q[j] + TWO * k2.q[j] + TWO * k3.q[j] + k4.q[j]));
+        let qd = acc(Sum2(x.qdot[j], c.qdot[j]),
+                     sixth * (k1.qdot[j] + TWO * k2.qdot[j] + TWO * k3.qdot[j] + k4.qdot[j]));
+        let nu = acc(Sum2(x.nu[j], c.nu[j]),
+                     sixth * (k1.nu[j] + TWO * k2.nu[j] + TWO * k3.nu[j] + k4.nu[j]));
+        y.q[j] = q.s;
+        yc.q[j] = q.c;
+        y.qdot[j] = qd.s;
+        yc.qdot[j] = qd.c;
+        y.nu[j] = nu.s;
+        yc.nu[j] = nu.c;
+    }
+    return Stepped(y, yc);
+}
+
+struct Sample { held: J, x: X, c: Comp }
+
+// Sample k of a zero-order-hold controller (step.rs's sample): it measures q + n_q and
+// q̇ + n_q̇, holds the limited torque, and ν += Ts·ν̇.
+fn sample(law: Law, r: Ref, x: X, c: Comp, k: u32, noise_base: u32) -> Sample {
+    var qm = x.q;
+    var qdot_m = x.qdot;
+    if (NOISY) {
+        let b = noise_base + 2u * NJ * k;
+        for (var j = 0u; j < NJ; j++) {
+            qm[j] = x.q[j] + noise[b + j];
+            qdot_m[j] = x.qdot[j] + noise[b + NJ + j];
+        }
+    }
+    let cmd = command(law, r, qm, qdot_m, x.nu);
+    var y = x;
+    var yc = c;
+    for (var j = 0u; j < NJ; j++) {
+        let nu = acc(Sum2(x.nu[j], c.nu[j]), params.run.z * cmd.rate[j]);
+        y.nu[j] = nu.s;
+        yc.nu[j] = nu.c;
+    }
+    return Sample(cmd.tau, y, yc);
+}
+
+// ---- the reference ------------------------------------------------------------------------
+
+// q_d and q̇_d at t_n (half = 0) or t_n + h/2 (half = 1), record n of the table, and τ_d of
+// plant base `dist_base`.
+fn reference(n: u32, half: u32, dist_base: u32) -> Ref {
+    var r: Ref;
+    let b = (4u * n + 2u * half) * NJ;
+    let db = dist_base + (2u * n + half) * NJ;
+    for (var j = 0u; j < NJ; j++) {
+        r.qd[j] = table[b + j];
+        r.qd_dot[j] = table[b + NJ + j];
+        if (DISTURBED) {
+            r.tau_d[j] = disturbance[db + j];
+        } else {
+            r.tau_d[j] = ZERO;
+        }
+    }
+    return r;
+}
+
+// ---- sim/group.rs: the loop, its sums, its state between dispatches -----------------------
+
+// The loop between steps: x and its compensation, the held torque, the MRSE sum, whether it
+// is alive, and the metric sums (Σ‖τ‖², max |τ_j|, Σ‖Δτ‖₁, max ‖e1‖, τ of the last step).
+struct Loop {
+    x: X, c: Comp, held: J, tau_prev: J, e2_0: J,
+    sum: Sum2, alive: bool, tau_sq: Sum2, peak: real, tv: Sum2, max_e: real,
+}
+
+// Reals per closed loop in `state`.
+fn state_reals() -> u32 {
+    return 9u * NJ + 9u;
+}
+
+fn load_j(b: u32) -> J {
+    var v: J;
+    for (var j = 0u; j < NJ; j++) {
+        v[j] = state[b + j];
+    }
+    return v;
+}
+
+fn store_j(b: u32, v: J) {
+    for (var j = 0u; j < NJ; j++) {
+        state[b + j] = v[j];
+    }
+}
+
+fn load_loop(i: u32) -> Loop {
+    let b = i * state_reals();
+    let x = X(load_j(b), load_j(b + NJ), load_j(b + 2u * NJ));
+    let c = Comp(load_j(b + 3u * NJ), load_j(b + 4u * NJ), load_j(b + 5u * NJ));
+    let s = b + 9u * NJ;
+    return Loop(x, c, load_j(b + 6u * NJ), load_j(b + 7u * NJ), load_j(b + 8u * NJ),
+                Sum2(state[s], state[s + 1u]), state[s + 2u] > HALF, Sum2(state[s + 3u], state[s + 4u]),
+                state[s + 5u], Sum2(state[s + 6u], state[s + 7u]), state[s + 8u]);
+}
+
+fn store_loop(i: u32, l: Loop) {
+    let b = i * state_reals();
+    store_j(b, l.x.q);
+    store_j(b + NJ, l.x.qdot);
+    store_j(b + 2u * NJ, l.x.nu);
+    store_j(b + 3u * NJ, l.c.q);
+    store_j(b + 4u * NJ, l.c.qdot);
+    store_j(b + 5u * NJ, l.c.nu);
+    store_j(b + 6u * NJ, l.held);
+    store_j(b + 7u * NJ, l.tau_prev);
+    store_j(b + 8u * NJ, l.e2_0);
+    let s = b + 9u * NJ;
+    state[s] = l.sum.s;
+    state[s + 1u] = l.sum.c;
+    state[s + 2u] = select(ZERO, ONE, l.alive);
+    state[s + 3u] = l.tau_sq.s;
+    state[s + 4u] = l.tau_sq.c;
+    state[s + 5u] = l.peak;
+    state[s + 6u] = l.tv.s;
+    state[s + 7u] = l.tv.c;
+    state[s + 8u] = l.max_e;
+}
+
+// Gain set g's law (rise_laws, static_laws of group.rs), e2(0) from what the controller
+// measures at t = 0.
+fn law_of(g: u32, r0: Ref, noise_base: u32) -> Law {
+    var law: Law;
+    let b = g * 4u * NJ;
+    for (var j = 0u; j < NJ; j++) {
+        law.a[j] = gains[b + j];
+        law.b[j] = gains[b + NJ + j];
+        law.c[j] = gains[b + 2u * NJ + j];
+        law.alpha1[j] = gains[b + 3u * NJ + j];
+        law.ks1[j] = law.a[j] + ONE;
+        law.inv_phi[j] = ONE / law.alpha1[j];
+        var qm = q0[j];
+        var qdot_m = qdot0[j];
+        if (NOISY) {
+            qm = qm + noise[noise_base + j];
+            qdot_m = qdot_m + noise[noise_base + NJ + j];
+        }
+        if (KIND == 0u) {
+            let e1 = r0.qd[j] - qm;
+            let e1_dot = r0.qd_dot[j] - qdot_m;
+            law.e2_0[j] = e1_dot + law.alpha1[j] * e1;
+        } else {
+            law.e2_0[j] = ZERO;
+        }
+    }
+    return law;
+}
+
+// The loop at t = 0: x(0), and the first sample of a sampled controller.
+fn start(law: Law, r0: Ref, noise_base: u32) -> Loop {
+    var zero: J;
+    let x = X(q0, qdot0, zero);
+    let c = Comp(zero, zero, zero);
+    var l = Loop(x, c, zero, zero, law.e2_0, Sum2(ZERO, ZERO), true, Sum2(ZERO, ZERO), ZERO,
+                 Sum2(ZERO, ZERO), ZERO);
+    if (SAMPLED) {
+        let s = sample(law, r0, x, c, 0u, noise_base);
+        l.held = s.held;
+        l.x = s.x;
+        l.c = s.c;
+    }
+    return l;
+}
+
+fn max_of(a: real, b: real) -> real {
+    return select(a, b, b > a);
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn closed_loop_chain(@builtin(workgroup_id) wid: vec3<u32>,
+                     @builtin(local_invocation_index) lid: u32) {
+    let m = wid.x / segment.groups_per_plant;
+    load_plant(m, lid);
+    workgroupBarrier();
+    let g = (wid.x % segment.groups_per_plant) * WORKGROUP_SIZE + lid;
+    if (g >= segment.gain_count) {
+        return;
+    }
+    let i_loop = m * segment.gain_count + g;
+    let noise_base = m * counts.noise_samples * 2u * NJ;
+    let dist_base = m * segment.table_len * 2u * NJ;
+    let law = law_of(g, reference(0u, 0u, dist_base), noise_base);
+    var l: Loop;
+    if (segment.first == 1u) {
+        // Record 0 is t = 0 on the first dispatch (table_step0 = 0).
+        l = start(law, reference(0u, 0u, dist_base), noise_base);
+    } else {
+        l = load_loop(i_loop);
+    }
+    var law_e = law;
+    law_e.e2_0 = l.e2_0;
+    let bound = params.step.w;
+    let n0 = segment.step0 - segment.table_step0;
+    var r0 = reference(n0, 0u, dist_base);
+    for (var k = 0u; k < segment.steps && l.alive; k++) {
+        let i = segment.step0 + k;
+        let rh = reference(n0 + k, 1u, dist_base);
+        let r1 = reference(n0 + k + 1u, 0u, dist_base);
+        let st = rk4(law_e, l.held, r0, rh, r1, l.x, l.c);
+        var x = st.x;
+        var c = st.c;
+        if (SAMPLED) {
+            if ((i + 1u) % counts.sample_steps == 0u) {
+                let s = sample(law_e, r1, x, c, (i + 1u) / counts.sample_steps, noise_base);
+                l.held = s.held;
+                x = s.x;
+                c = s.c;
+            }
+        }
+        // ‖e1(t_{i+1})‖ (tracking_error_norm).
+        var e = r1.qd[0] - x.q[0];
+        var ss = e * e;
+        for (var j = 1u; j < NJ; j++) {
+            e = r1.qd[j] - x.q[j];
+            ss = ss + e * e;
+        }
+        let norm = sqrt(ss);
+        if (METRICS) {
+            var tau = l.held;
+            if (!SAMPLED) {
+                tau = command(law_e, r1, x.q, x.qdot, x.nu).tau;
+            }
+            var sq = tau[0] * tau[0];
+            var pk = abs(tau[0]);
+            var l1 = abs(tau[0] - l.tau_prev[0]);
+            for (var j = 1u; j < NJ; j++) {
+                sq = sq + tau[j] * tau[j];
+                pk = max_of(pk, abs(tau[j]));
+                l1 = l1 + abs(tau[j] - l.tau_prev[j]);
+            }
+            l.tau_sq = acc(l.tau_sq, sq);
+            l.peak = max_of(l.peak, pk);
+            if (i > 0u) {
+                l.tv = acc(l.tv, l1);
+            }
+            l.tau_prev = tau;
+            l.max_e = max_of(l.max_e, norm);
+        }
+        var ok = true;
+        for (var j = 0u; j < NJ; j++) {
+            ok = ok & (abs(x.q[j]) <= bound) & (abs(x.qdot[j]) <= bound) & (abs(x.nu[j]) <= bound);
+        }
+        l.alive = ok;
+        if (ok) {
+            l.sum = acc(l.sum, norm);
+        }
+        l.x = x;
+        l.c = c;
+        r0 = r1;
+    }
+    if (segment.last == 0u) {
+        store_loop(i_loop, l);
+        return;
+    }
+    // The fitness and the five metrics; −1 marks a diverged run (+∞ on the host).
+    let n = params.run.x;
+    let v = l.sum.s / n;
+    let m1 = -ONE;
+    var values = array<real, 5>(v, m1, m1, m1, m1);
+    var cost = v;
+    if (METRICS) {
+        let rms = sqrt(l.tau_sq.s / n);
+        let tv = l.tv.s * params.run.y;
+        values = array<real, 5>(v, rms, l.peak, tv, l.max_e);
+        let w = params.weights;
+        cost = w.x * v + w.y * rms + w.z * tv;
+    }
+    let ok = l.alive;
+    fitness[i_loop] = select(m1, cost, ok);
+    if (METRICS) {
+        for (var k = 0u; k < 5u; k++) {
+            fitness[counts.total_loops + 5u * i_loop + k] = select(m1, values[k], ok);
+        }
+    }
+}

@@ -1,0 +1,630 @@
+//! A URDF robot on the GPU: `shaders/chain.wgsl` through wgpu, one invocation per closed loop
+//! (plant, gain set), every plant of a [`ChainEnsemble`] in one dispatch.
+//!
+//! What the host computes, in f64, for the kernel (`ChainLoop::device_*`): each plant's link
+//! table and initial state, the reference (q_d, q̇_d at every step and half step), each
+//! plant's disturbance, each plant's sensor noise. The reference tables hold a window of steps
+//! and are refilled as the horizon goes on, as the paper's kernel's are; a batch goes in chunks
+//! that fit the adapter's limits, a horizon in dispatches of bounded work with the state kept
+//! on the device. Only the fitness (and, when asked, the metrics) comes back.
+
+use std::sync::Arc;
+
+use wgpu::util::DeviceExt;
+
+use super::buffers::{read_back, METRICS};
+use super::context::GpuContext;
+use super::{dispatch, GpuOptions, Precision};
+use crate::error::{Error, Result};
+use crate::eval::chain::{check_dim, positions_if_shared, sets};
+use crate::eval::Evaluator;
+use crate::model::controller::Gains;
+use crate::model::cost::Metrics;
+use crate::sim::batch::gain_major;
+use crate::sim::chain::{ChainEnsemble, ChainLoop};
+use crate::sim::group::GainSets;
+use crate::sim::records::{reals, ChainCounts, ChainParams, Segment};
+
+/// Bytes the reference tables may take together (they are refilled beyond it).
+const TABLE_BUDGET: u64 = 64 << 20;
+
+/// Steps per dispatch on a CPU adapter. llvmpipe (lavapipe) ends every loop of an invocation
+/// once the invocation has run 65535 loop iterations in all (`LP_MAX_TGSI_LOOP_ITERATIONS`,
+/// its guard against shaders that never end), silently: a dispatch must stay below that.
+/// The kernel's loops over the joints that the compiler does not unroll count too; this
+/// bounds them all, 32 per joint and step (the step loop, the stages' laws and
+/// articulated-body passes, the update, a sample, the norm, the metrics, the bound and the
+/// reference), plus the loops that load and store the state.
+fn cpu_adapter_steps(n: usize) -> u64 {
+    let n = n as u64;
+    ((65535 - 16 * n - 64) / (32 * n + 8)).max(1)
+}
+
+/// The pipeline of one set of features (the fitness alone, or the metrics too).
+struct Pipeline {
+    pipeline: wgpu::ComputePipeline,
+    bgl: wgpu::BindGroupLayout,
+}
+
+/// What a chunk needs; grown on demand.
+struct Buffers {
+    capacity: usize,
+    gains: wgpu::Buffer,
+    state: wgpu::Buffer,
+    fitness: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    /// One bind group per pipeline layout (fitness, metrics), made when first needed.
+    groups: [Option<wgpu::BindGroup>; 2],
+}
+
+/// A URDF robot's closed loops in WGSL, in f32 or f64.
+pub struct ChainGpuEvaluator {
+    ctx: Arc<GpuContext>,
+    plants: ChainEnsemble,
+    opts: GpuOptions,
+    /// Fitness only ([0]: metrics only where the cost needs them) and with the metrics ([1]).
+    pipelines: [Option<Pipeline>; 2],
+    params: wgpu::Buffer,
+    segment: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    table: wgpu::Buffer,
+    plant_buf: wgpu::Buffer,
+    disturbance: wgpu::Buffer,
+    noise: wgpu::Buffer,
+    noise_samples: u64,
+    table_steps: u64,
+    table_step0: Option<u64>,
+    chunk_cap: usize,
+    buffers: Option<Buffers>,
+}
+
+impl ChainGpuEvaluator {
+    /// Every gain set on every plant of `plants`, on a context of its own.
+    pub fn new(plants: ChainEnsemble, opts: GpuOptions) -> Result<ChainGpuEvaluator> {
+        let ctx = GpuContext::new(opts.adapter.as_deref(), opts.precision == Precision::F64)?;
+        ChainGpuEvaluator::on(Arc::new(ctx), plants, opts)
+    }
+
+    /// The same on a shared context.
+    pub fn on(
+        ctx: Arc<GpuContext>,
+        plants: ChainEnsemble,
+        opts: GpuOptions,
+    ) -> Result<ChainGpuEvaluator> {
+        let p = opts.precision;
+        if p == Precision::F64 && !ctx.f64 {
+            return Err(Error::device(format!(
+                "{} was opened without f64 shaders",
+                ctx.adapter.name
+            )));
+        }
+        if opts.loops_per_invocation.is_some_and(|k| k != 1) {
+            return Err(Error::config(
+                "--loops-per-invocation: a URDF robot's kernel steps one closed loop per invocation",
+            ));
+        }
+        dispatch::workgroup_size(&ctx, opts.workgroup_size)?;
+        let cl = plants.first();
+        let n = cl.joints();
+        let m = plants.plants();
+        let steps = cl.steps();
+        let bytes = p.bytes();
+        let disturbed = cl.disturbed();
+        // The reference window: q_d, q̇_d (4N per step) and each plant's τ_d (2N per step).
+        let per_step = (4 * n as u64
+            + if disturbed {
+                2 * n as u64 * m as u64
+            } else {
+                0
+            })
+            * bytes;
+        let cap = TABLE_BUDGET.min(ctx.limits.max_storage_buffer_binding_size);
+        let mut table_steps = (cap / per_step).saturating_sub(1).min(steps);
+        if let Some(t) = opts.max_table_steps {
+            table_steps = table_steps.min(t.max(1));
+        }
+        if table_steps == 0 {
+            return Err(Error::config(format!(
+                "{m} plants are too many for this adapter's storage buffers"
+            )));
+        }
+        let plant_data: Vec<f64> = plants.loops.iter().flat_map(|l| l.device_plant()).collect();
+        let noise: Vec<f64> = if cl.device_noise().is_some() {
+            plants
+                .loops
+                .iter()
+                .flat_map(|l| l.device_noise().unwrap_or_default())
+                .collect()
+        } else {
+            vec![0.0]
+        };
+        let noise_samples = cl.device_noise().map_or(0, |z| (z.len() / (2 * n)) as u64);
+        if noise.len() as u64 * bytes > ctx.limits.max_storage_buffer_binding_size {
+            return Err(Error::config(format!(
+                "the sensor-noise realization ({noise_samples} samples on {m} plants) is more than this adapter binds at once; shorten the horizon, lengthen the sample period or use fewer plants"
+            )));
+        }
+        let h = cl.task.dt;
+        let params = ChainParams {
+            step: [h, 0.5 * h, h / 6.0, cl.task.divergence_bound],
+            run: [
+                steps as f64,
+                1.0 / cl.task.horizon,
+                cl.controller.sample_period.unwrap_or(0.0),
+                0.0,
+            ],
+            weights: [cl.cost.mrse, cl.cost.rms_tau, cl.cost.tv_tau, 0.0],
+        };
+        let made = ctx.scoped("allocating GPU buffers", || {
+            let init = |label, contents: &[u8], usage| {
+                ctx.device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some(label),
+                        contents,
+                        usage,
+                    })
+            };
+            let empty = |label, size, usage| {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size,
+                    usage,
+                    mapped_at_creation: false,
+                })
+            };
+            let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+            let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+            (
+                init(
+                    "chain params",
+                    &p.pack(reals(std::slice::from_ref(&params))),
+                    wgpu::BufferUsages::UNIFORM,
+                ),
+                empty("segment", std::mem::size_of::<Segment>() as u64, uniform),
+                empty(
+                    "chain counts",
+                    std::mem::size_of::<ChainCounts>() as u64,
+                    uniform,
+                ),
+                empty(
+                    "reference",
+                    (table_steps + 1) * 4 * n as u64 * bytes,
+                    storage,
+                ),
+                init("plants", &p.pack(&plant_data), wgpu::BufferUsages::STORAGE),
+                empty(
+                    "disturbance",
+                    if disturbed {
+                        (table_steps + 1) * 2 * n as u64 * m as u64 * bytes
+                    } else {
+                        bytes
+                    },
+                    storage,
+                ),
+                init("noise", &p.pack(&noise), wgpu::BufferUsages::STORAGE),
+            )
+        })?;
+        let (params, segment, counts, table, plant_buf, disturbance, noise) = made;
+        // Gain sets per chunk: the state and fitness of P × M loops within the binding limits,
+        // ⌈P / workgroup⌉ × M workgroups within the dispatch limit.
+        let state = (9 * n as u64 + 9).max(4 * n as u64) * bytes * m as u64;
+        let by_binding = ctx.limits.max_storage_buffer_binding_size / state;
+        let by_buffer = ctx.limits.max_buffer_size / state;
+        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64
+            * u64::from(opts.workgroup_size);
+        let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
+        if let Some(c) = opts.max_chunk {
+            chunk_cap = chunk_cap.min(c.max(1));
+        }
+        if chunk_cap == 0 {
+            return Err(Error::config(format!(
+                "{m} plants are too many for this adapter's dispatch limits"
+            )));
+        }
+        let mut ev = ChainGpuEvaluator {
+            ctx,
+            plants,
+            opts,
+            pipelines: [None, None],
+            params,
+            segment,
+            counts,
+            table,
+            plant_buf,
+            disturbance,
+            noise,
+            noise_samples,
+            table_steps,
+            table_step0: None,
+            chunk_cap,
+            buffers: None,
+        };
+        ev.pipeline(false)?;
+        ev.fill_table(0)?;
+        Ok(ev)
+    }
+
+    /// The first plant's closed loop.
+    pub fn closed_loop(&self) -> &ChainLoop {
+        self.plants.first()
+    }
+
+    /// Gain sets per chunk.
+    pub fn chunk_capacity(&self) -> usize {
+        self.chunk_cap
+    }
+
+    /// Steps the reference tables hold before a refill.
+    pub fn table_steps(&self) -> u64 {
+        self.table_steps
+    }
+
+    /// The kernel with the metrics (`metrics`) or the fitness alone, compiled on first use.
+    fn pipeline(&mut self, metrics: bool) -> Result<usize> {
+        let cl = self.plants.first();
+        let k = usize::from(metrics || !cl.cost.is_mrse());
+        if self.pipelines[k].is_some() {
+            return Ok(k);
+        }
+        let c = &cl.controller;
+        let flag = |b: bool| f64::from(u8::from(b));
+        let p = self.opts.precision;
+        let header = format!("const NJ: u32 = {}u;\n", cl.joints());
+        let (pipeline, bgl) = self.ctx.pipeline_with(
+            p,
+            &header,
+            "chain",
+            &[],
+            "closed_loop_chain",
+            &[
+                ("WORKGROUP_SIZE", f64::from(self.opts.workgroup_size)),
+                ("KIND", f64::from(c.kind.shader_index())),
+                ("LIMITED", flag(c.torque_limit.is_some())),
+                (
+                    "ANTI_WINDUP",
+                    flag(c.anti_windup && c.torque_limit.is_some()),
+                ),
+                ("SAMPLED", flag(c.sample_period.is_some())),
+                ("NOISY", flag(cl.device_noise().is_some())),
+                ("DISTURBED", flag(cl.disturbed())),
+                ("METRICS", flag(k == 1)),
+                ("KAHAN", flag(p == Precision::F32)),
+            ],
+        )?;
+        self.pipelines[k] = Some(Pipeline { pipeline, bgl });
+        Ok(k)
+    }
+
+    /// Makes the tables hold steps step0..=step0 + table_steps, unless they do already.
+    fn fill_table(&mut self, step0: u64) -> Result<()> {
+        if self.table_step0 == Some(step0) {
+            return Ok(());
+        }
+        let p = self.opts.precision;
+        let cl = self.plants.first();
+        let steps = self.table_steps;
+        let q = &self.ctx.queue;
+        q.write_buffer(
+            &self.table,
+            0,
+            &p.pack(&cl.device_reference(step0, steps, false)),
+        );
+        if cl.disturbed() {
+            let d: Vec<f64> = self
+                .plants
+                .loops
+                .iter()
+                .flat_map(|l| l.device_reference(step0, steps, true))
+                .collect();
+            q.write_buffer(&self.disturbance, 0, &p.pack(&d));
+        }
+        self.table_step0 = Some(step0);
+        Ok(())
+    }
+
+    /// Buffers for `n` gain sets on every plant, unless those there hold as many.
+    fn ensure_capacity(&mut self, n: usize) -> Result<()> {
+        if self.buffers.as_ref().is_some_and(|b| b.capacity >= n) {
+            return Ok(());
+        }
+        let p = self.opts.precision;
+        let j = self.plants.first().joints() as u64;
+        let loops = n as u64 * self.plants.plants() as u64;
+        let ctx = &self.ctx;
+        let buffers = ctx.scoped("allocating GPU buffers", || {
+            let storage = |label, size| {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size,
+                    usage: wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_DST
+                        | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                })
+            };
+            let out = loops * (1 + METRICS) * p.bytes();
+            Buffers {
+                capacity: n,
+                gains: storage("gains", n as u64 * 4 * j * p.bytes()),
+                state: storage("state", loops * (9 * j + 9) * p.bytes()),
+                fitness: storage("fitness", out),
+                staging: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("staging"),
+                    size: out,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+                groups: [None, None],
+            }
+        })?;
+        self.buffers = Some(buffers);
+        Ok(())
+    }
+
+    /// The bind group of pipeline `k` over the current buffers.
+    fn bind_group(&mut self, k: usize) -> Result<()> {
+        let (Some(b), Some(pl)) = (self.buffers.as_mut(), self.pipelines[k].as_ref()) else {
+            return Err(Error::device("buffers missing"));
+        };
+        if b.groups[k].is_some() {
+            return Ok(());
+        }
+        let entries = [
+            &self.params,
+            &self.segment,
+            &b.gains,
+            &self.table,
+            &b.state,
+            &b.fitness,
+            &self.plant_buf,
+            &self.disturbance,
+            &self.counts,
+            &self.noise,
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = entries
+            .iter()
+            .enumerate()
+            .map(|(i, buf)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        let group = self.ctx.scoped("binding GPU buffers", || {
+            self.ctx
+                .device
+                .create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("closed_loop_chain"),
+                    layout: &pl.bgl,
+                    entries: &entries,
+                })
+        })?;
+        b.groups[k] = Some(group);
+        Ok(())
+    }
+
+    /// Gain sets `sets` (at most a chunk) on every plant; appends their costs, and with
+    /// `metrics` their metrics, gain-major.
+    fn evaluate_chunk(
+        &mut self,
+        sets: GainSets,
+        out: &mut Vec<f64>,
+        metrics: Option<&mut Vec<Metrics>>,
+    ) -> Result<()> {
+        let count = sets.len();
+        let m = self.plants.plants();
+        let loops = count * m;
+        let k = self.pipeline(metrics.is_some())?;
+        self.ensure_capacity(count)?;
+        self.bind_group(k)?;
+        let p = self.opts.precision;
+        let cl = self.plants.first();
+        let n = cl.joints();
+        // Slots 0..3 per joint, the CPU loop's defaults where a set has none: α1 is the
+        // controller's (RISE) or 1 (a stateless law's φ).
+        let alpha1 = if cl.controller.kind.is_rise() {
+            cl.controller.alpha1
+        } else {
+            1.0
+        };
+        let mut flat = Vec::with_capacity(count * 4 * n);
+        for g in 0..count {
+            for s in 0..4 {
+                let or = if s == 3 { alpha1 } else { 0.0 };
+                flat.extend((0..n).map(|j| sets.slot(g, s, j).unwrap_or(or)));
+            }
+        }
+        let counts = ChainCounts {
+            sample_steps: cl.sample_steps_of().unwrap_or(1) as u32,
+            noise_samples: self.noise_samples as u32,
+            total_loops: loops as u32,
+            unused: 0,
+        };
+        let steps = cl.steps();
+        let q = &self.ctx.queue;
+        q.write_buffer(&self.counts, 0, bytemuck::bytes_of(&counts));
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        q.write_buffer(&b.gains, 0, &p.pack(&flat));
+        let reals = loops as u64 * if k == 1 { 1 + METRICS } else { 1 };
+        // Particle-steps per dispatch, counting a joint of the chain as a paper arm's step.
+        let mut per_dispatch = (self.opts.work_per_dispatch / (loops as u64 * n as u64).max(1))
+            .clamp(1, self.table_steps);
+        if self.ctx.adapter.device_type == "Cpu" {
+            per_dispatch = per_dispatch.min(cpu_adapter_steps(n));
+        }
+        let wg = self.opts.workgroup_size;
+        let groups_per_plant = (count as u32).div_ceil(wg);
+        let mut step0 = 0;
+        while step0 < steps {
+            let len = per_dispatch.min(steps - step0);
+            let t0 = self.table_step0.unwrap_or(0);
+            if step0 < t0 || step0 + len > t0 + self.table_steps {
+                self.fill_table(step0)?;
+            }
+            let last = step0 + len == steps;
+            let seg = Segment {
+                step0: step0 as u32,
+                steps: len as u32,
+                first: u32::from(step0 == 0),
+                last: u32::from(last),
+                gain_count: count as u32,
+                table_step0: self.table_step0.unwrap_or(0) as u32,
+                groups_per_plant,
+                table_len: (self.table_steps + 1) as u32,
+            };
+            self.ctx
+                .queue
+                .write_buffer(&self.segment, 0, bytemuck::bytes_of(&seg));
+            let (Some(b), Some(pl)) = (self.buffers.as_ref(), self.pipelines[k].as_ref()) else {
+                return Err(Error::device("buffers missing"));
+            };
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("closed_loop_chain"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&pl.pipeline);
+                pass.set_bind_group(0, b.groups[k].as_ref(), &[]);
+                pass.dispatch_workgroups(groups_per_plant * m as u32, 1, 1);
+            }
+            if last {
+                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, reals * p.bytes());
+            }
+            self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
+            step0 += len;
+        }
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
+        let values: Vec<f64> = p
+            .unpack(&bytes)
+            .into_iter()
+            .map(|v| {
+                if v >= 0.0 && v.is_finite() {
+                    v
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
+        let (by_plant, rest) = values.split_at(loops);
+        out.extend(gain_major(by_plant, count, m));
+        if let Some(metrics) = metrics {
+            let by_plant: Vec<Metrics> = rest
+                .chunks_exact(METRICS as usize)
+                .map(|v| {
+                    let x = Metrics::from_values([v[0], v[1], v[2], v[3], v[4]]);
+                    if x.finite() {
+                        x
+                    } else {
+                        Metrics::DIVERGED
+                    }
+                })
+                .collect();
+            metrics.extend(gain_major(&by_plant, count, m));
+        }
+        Ok(())
+    }
+
+    /// Every gain set of `sets` on every plant, chunk by chunk, gain-major.
+    fn each(&mut self, sets: GainSets, metrics: bool) -> Result<(Vec<f64>, Vec<Metrics>)> {
+        let total = sets.len();
+        let mut out = Vec::with_capacity(total * self.plants.plants());
+        let mut met = Vec::new();
+        let cap = self.chunk_cap;
+        let mut at = 0;
+        while at < total {
+            let end = (at + cap).min(total);
+            self.evaluate_chunk(sets.range(at, end), &mut out, metrics.then_some(&mut met))?;
+            at = end;
+        }
+        Ok((out, met))
+    }
+
+    fn aggregate(&self, each: Vec<f64>) -> Vec<f64> {
+        let m = self.plants.plants();
+        if m == 1 {
+            return each;
+        }
+        each.chunks_exact(m)
+            .map(|c| self.plants.aggregate.apply(c))
+            .collect()
+    }
+}
+
+impl Evaluator for ChainGpuEvaluator {
+    fn describe(&self) -> String {
+        let m = self.plants.plants();
+        let plants = if m > 1 {
+            format!(", {m} plants")
+        } else {
+            String::new()
+        };
+        let cl = self.plants.first();
+        format!(
+            "gpu ({}, {} on {}, {}), {} joints of '{}'{plants}",
+            self.opts.precision.name(),
+            self.ctx.adapter.name,
+            self.ctx.adapter.backend,
+            self.ctx.adapter.device_type,
+            cl.joints(),
+            cl.model.name
+        )
+    }
+    fn backend(&self) -> &'static str {
+        "gpu"
+    }
+    fn device(&self) -> String {
+        format!(
+            "{} ({}, {})",
+            self.ctx.adapter.name, self.ctx.adapter.backend, self.ctx.adapter.device_type
+        )
+    }
+    fn precision(&self) -> &'static str {
+        self.opts.precision.name()
+    }
+    fn loops_per_invocation(&self) -> Option<u32> {
+        Some(1)
+    }
+    fn plants(&self) -> usize {
+        self.plants.plants()
+    }
+    fn prepare(&mut self, n: usize) -> Result<()> {
+        self.ensure_capacity(n.min(self.chunk_cap))
+    }
+    fn check_dim(&self, dim: usize) -> Result<()> {
+        check_dim(self.plants.first(), dim)
+    }
+    fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        let each = self.evaluate_positions_each(x, dim)?;
+        Ok(self.aggregate(each))
+    }
+    fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
+        self.check_dim(dim)?;
+        let cl = self.plants.first().clone();
+        let shared = positions_if_shared(&cl, x, dim);
+        Ok(self.each(sets(&cl, x, dim, &shared), false)?.0)
+    }
+    fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
+        self.check_dim(dim)?;
+        let cl = self.plants.first().clone();
+        let shared = positions_if_shared(&cl, x, dim);
+        Ok(self.each(sets(&cl, x, dim, &shared), true)?.1)
+    }
+    fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
+        let each = self.evaluate_each(gains)?;
+        Ok(self.aggregate(each))
+    }
+    fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
+        Ok(self.each(GainSets::Shared(gains), false)?.0)
+    }
+    fn evaluate_metrics(&mut self, gains: &[Gains]) -> Result<Vec<Metrics>> {
+        Ok(self.each(GainSets::Shared(gains), true)?.1)
+    }
+}
