@@ -578,21 +578,11 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
                 "--gains",
                 "1,1,1",
                 "--backend",
-                "gpu",
-            ],
-            "--backend gpu",
-        ),
-        (
-            vec![
-                "evaluate",
-                "--urdf",
-                &urdf,
-                "--gains",
-                "1,1,1",
+                "cpu",
                 "--precision",
                 "f32",
             ],
-            "f32",
+            "--backend cpu --precision f32",
         ),
         (
             vec![
