@@ -328,6 +328,21 @@ fn f32_kernel_meets_the_accepted_criterion() {
     if !gpu_available(Precision::F32) {
         return;
     }
+    f32_criterion("gpu", &|p| {
+        Box::new(gpu(p, Precision::F32, GpuOptions::default()))
+    });
+}
+
+#[test]
+fn cpu_f32_meets_the_accepted_criterion() {
+    f32_criterion("cpu", &|p| {
+        Box::new(ChainEvaluator::with_precision(p, None, Precision::F32).unwrap())
+    });
+}
+
+type Make = dyn Fn(ChainEnsemble) -> Box<dyn Evaluator>;
+
+fn f32_criterion(name: &str, make: &Make) {
     let dir = tempfile::tempdir().unwrap();
     let gains = common::random_gains(2024, 300);
     let eps = 2f64.powi(-25);
@@ -335,9 +350,7 @@ fn f32_kernel_meets_the_accepted_criterion() {
         let u = setup(dir.path(), robot, "");
         let plants = u.ensemble().unwrap();
         let mut c = cpu(plants.clone());
-        let f = gpu(plants, Precision::F32, GpuOptions::default())
-            .evaluate(&gains)
-            .unwrap();
+        let f = make(plants).evaluate(&gains).unwrap();
         let c0 = c.evaluate(&gains).unwrap();
         let mut lo = c0.clone();
         let mut hi = c0.clone();
@@ -394,7 +407,7 @@ fn f32_kernel_meets_the_accepted_criterion() {
             rel[rel.len() / 2],
         );
         eprintln!(
-            "{robot} f32: {} runs compared, worst {worst:.2e}, p95 {p95:.2e}, median {median:.2e} outside the f64 range; {flips} verdict flips",
+            "{robot} {name} f32: {} runs compared, worst {worst:.2e}, p95 {p95:.2e}, median {median:.2e} outside the f64 range; {flips} verdict flips",
             rel.len()
         );
         assert!(rel.len() >= 150);
@@ -437,12 +450,12 @@ fn the_cli_runs_a_urdf_robot_on_the_gpu_and_refuses_what_it_cannot() {
     }
     for (extra, says) in [
         (
-            &["--backend", "cpu", "--precision", "f32"][..],
-            "--precision f32",
-        ),
-        (
             &["--backend", "gpu", "--loops-per-invocation", "4"][..],
             "one closed loop per invocation",
+        ),
+        (
+            &["--backend", "gpu", "--workgroup-size", "0"][..],
+            "workgroup size 0",
         ),
     ] {
         let out = eval(&[extra, &g].concat());
@@ -483,4 +496,44 @@ fn the_cli_runs_a_urdf_robot_on_the_gpu_and_refuses_what_it_cannot() {
         close(best, f64_cost, 1e-12),
         "verified best {best} vs its f64 cost {f64_cost}"
     );
+}
+
+/// The CPU's f32 path: the same bits at any thread count and batch split, every feature within
+/// f32's reach of the f64 reference on gain sets that track.
+#[test]
+fn cpu_f32_is_deterministic_and_has_every_feature() {
+    let dir = tempfile::tempdir().unwrap();
+    for (what, extra, dim) in [
+        ("pd", "[controller]\nkind = \"pd\"\n", 2),
+        (
+            "sampled, limited, noisy, with a cost",
+            "[controller]\nsample_period = 0.002\ntorque_limit = [30.0, 30.0, 30.0, 30.0, 5.0, 5.0, 5.0]\nanti_windup = \"conditional\"\n\
+             [scenario.noise]\nq = [1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4]\nseed = 9\n\
+             [cost]\nmrse = 1.0\nrms_tau = 1e-3\ntv_tau = 1e-4\n",
+            3,
+        ),
+        ("per-joint RISE", "[controller]\nper_joint = true\n", 21),
+    ] {
+        let u = setup(dir.path(), "panda", extra);
+        let plants = u.ensemble().unwrap();
+        let x = moderate(40, dim, 3);
+        let f64_ = cpu(plants.clone()).evaluate_positions(&x, dim).unwrap();
+        let one = ChainEvaluator::with_precision(plants.clone(), Some(1), Precision::F32)
+            .unwrap()
+            .evaluate_positions(&x, dim)
+            .unwrap();
+        let mut two = ChainEvaluator::with_precision(plants, Some(2), Precision::F32).unwrap();
+        assert_eq!(two.precision(), "f32");
+        let a = two.evaluate_positions(&x, dim).unwrap();
+        let b = two.evaluate_positions(&x[..17 * dim], dim).unwrap();
+        assert_eq!(one, a, "{what}: 1 and 2 threads");
+        assert_eq!(a[..17], b[..], "{what}: a batch split");
+        let mut worst = 0.0f64;
+        for (c, f) in f64_.iter().zip(&a) {
+            assert!(c.is_finite() && f.is_finite(), "{what}: cpu {c}, f32 {f}");
+            worst = worst.max(((f - c) / c).abs());
+        }
+        eprintln!("{what}: cpu f32 within {worst:.2e} of f64 on 40 tracking gain sets");
+        assert!(worst <= 5e-3, "{what}: {worst}");
+    }
 }

@@ -572,20 +572,6 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
     for (args, expect) in [
         (
             vec![
-                "evaluate",
-                "--urdf",
-                &urdf,
-                "--gains",
-                "1,1,1",
-                "--backend",
-                "cpu",
-                "--precision",
-                "f32",
-            ],
-            "--backend cpu --precision f32",
-        ),
-        (
-            vec![
                 "study", "--urdf", &urdf, "--runs", "2", "--sweep", "dt=0.003",
             ],
             "--sweep dt=0.003: scenario.horizon (10) must be a whole number of steps",

@@ -6,12 +6,13 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::eval::cpu::{cpu_name, thread_count};
 use crate::eval::Evaluator;
+use crate::eval::Precision;
 use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
 use crate::model::cost::Metrics;
-use crate::model::real::LANES;
+use crate::model::real::{Lanes, Lanes32, LANES, LANES32};
 use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
-use crate::sim::{Outputs, GROUP};
+use crate::sim::{Outputs, BLOCKS};
 
 /// Checks that positions of `dim` numbers are gain sets of `cl`: shared (2 to 4) or, with
 /// per-joint gains, k·N.
@@ -63,6 +64,8 @@ pub(crate) fn positions_if_shared(cl: &ChainLoop, x: &[f64], dim: usize) -> Vec<
 /// the same bits at any thread count.
 pub struct ChainEvaluator {
     plants: ChainEnsemble,
+    /// f64 (the reference, on [`Lanes`]) or f32 (on [`Lanes32`]).
+    precision: Precision,
     /// Plant 0 (the controller and gain layout every plant shares).
     cl: ChainLoop,
     pool: rayon::ThreadPool,
@@ -76,13 +79,28 @@ impl ChainEvaluator {
 
     /// Every gain set on every plant of `plants`.
     pub fn with_plants(plants: ChainEnsemble, threads: Option<usize>) -> Result<ChainEvaluator> {
+        ChainEvaluator::with_precision(plants, threads, Precision::F64)
+    }
+
+    /// Every gain set on every plant of `plants`, in `precision`: f64 is the reference, f32
+    /// the same loop and articulated-body algorithm on 16 f32 lanes.
+    pub fn with_precision(
+        plants: ChainEnsemble,
+        threads: Option<usize>,
+        precision: Precision,
+    ) -> Result<ChainEvaluator> {
         let n = thread_count(threads)?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
             .map_err(|e| Error::config(format!("cannot start {n} threads: {e}")))?;
         let cl = plants.first().clone();
-        Ok(ChainEvaluator { plants, cl, pool })
+        Ok(ChainEvaluator {
+            plants,
+            precision,
+            cl,
+            pool,
+        })
     }
 
     /// The (first plant's) closed loop it evaluates.
@@ -109,10 +127,15 @@ impl ChainEvaluator {
             return Ok(out);
         }
         let threads = self.pool.current_num_threads();
+        let width = match self.precision {
+            Precision::F64 => LANES,
+            Precision::F32 => LANES32,
+        };
         let chunk = p
             .div_ceil(threads)
-            .next_multiple_of(LANES)
-            .clamp(LANES, GROUP);
+            .next_multiple_of(width)
+            .clamp(width, BLOCKS * width);
+        let precision = self.precision;
         // Plant-major work items (plant, first gain set, its outputs), over the pool together.
         let mut by_plant = vec![fill; p * m];
         let items: Vec<(usize, usize, &mut [T])> = by_plant
@@ -127,7 +150,11 @@ impl ChainEvaluator {
         self.pool.install(|| {
             items.into_par_iter().try_for_each(|(plant, at, o)| {
                 let sets = gains.range(at, at + o.len());
-                self.plants.loops[plant].simulate_group_into(sets, outputs(o))
+                let cl = &self.plants.loops[plant];
+                match precision {
+                    Precision::F64 => cl.simulate_group_as::<Lanes>(sets, outputs(o)),
+                    Precision::F32 => cl.simulate_group_as::<Lanes32>(sets, outputs(o)),
+                }
             })
         })?;
         if m == 1 {
@@ -160,7 +187,8 @@ impl Evaluator for ChainEvaluator {
             String::new()
         };
         format!(
-            "cpu (f64, {} threads), {} joints of '{}'{plants}",
+            "cpu ({}, {} threads), {} joints of '{}'{plants}",
+            self.precision.name(),
             self.pool.current_num_threads(),
             self.cl.joints(),
             self.cl.model.name
@@ -177,7 +205,7 @@ impl Evaluator for ChainEvaluator {
         )
     }
     fn precision(&self) -> &'static str {
-        "f64"
+        self.precision.name()
     }
     fn plants(&self) -> usize {
         self.plants.plants()

@@ -276,6 +276,174 @@ impl Real for Lanes {
     }
 }
 
+/// A vector of runs side by side, the number type of the batched loop (`sim::group`): its
+/// width and its lanes one at a time, as f64.
+pub trait LaneVec: Real + PartialEq + Send + Sync + 'static {
+    /// Runs per value.
+    const WIDTH: usize;
+    /// Lane l, as f64.
+    fn get(self, l: usize) -> f64;
+    /// Sets lane l (rounded to the lane's type).
+    fn set(&mut self, l: usize, v: f64);
+    /// Lane l from `f(l)`.
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self;
+}
+
+impl LaneVec for Lanes {
+    const WIDTH: usize = LANES;
+    #[inline(always)]
+    fn get(self, l: usize) -> f64 {
+        self.0[l]
+    }
+    #[inline(always)]
+    fn set(&mut self, l: usize, v: f64) {
+        self.0[l] = v;
+    }
+    #[inline(always)]
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+        let mut r = [0.0; LANES];
+        for (l, x) in r.iter_mut().enumerate() {
+            *x = f(l);
+        }
+        Lanes(r)
+    }
+}
+
+/// Runs of [`Lanes32`] side by side: 16 × f32 fills an AVX-512 register (two AVX2 ones), as
+/// 8 × f64 does.
+pub const LANES32: usize = 16;
+
+/// One f32 per run: the CPU's f32 path of a URDF robot. Each operation is the IEEE f32
+/// operation in every lane (Rust never contracts a·b + c into an FMA); `sin_cos` is the f64
+/// [`sin_cos`] of the lane's value, rounded to f32.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(align(64))]
+pub struct Lanes32(pub [f32; LANES32]);
+
+impl Lanes32 {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f32) -> f32) -> Lanes32 {
+        let mut r = [0.0; LANES32];
+        for l in 0..LANES32 {
+            r[l] = f(self.0[l]);
+        }
+        Lanes32(r)
+    }
+    #[inline(always)]
+    fn zip(self, o: Lanes32, f: impl Fn(f32, f32) -> f32) -> Lanes32 {
+        let mut r = [0.0; LANES32];
+        for l in 0..LANES32 {
+            r[l] = f(self.0[l], o.0[l]);
+        }
+        Lanes32(r)
+    }
+}
+
+macro_rules! lane32_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for Lanes32 {
+            type Output = Lanes32;
+            #[inline(always)]
+            fn $f(self, o: Lanes32) -> Lanes32 {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane32_op!(Add, add, +);
+lane32_op!(Sub, sub, -);
+lane32_op!(Mul, mul, *);
+lane32_op!(Div, div, /);
+
+impl Neg for Lanes32 {
+    type Output = Lanes32;
+    #[inline(always)]
+    fn neg(self) -> Lanes32 {
+        self.map(|a| -a)
+    }
+}
+
+impl Real for Lanes32 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Lanes32([x as f32; LANES32])
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; LANES32];
+        let mut c = [0.0; LANES32];
+        for l in 0..LANES32 {
+            let (a, b) = sin_cos(f64::from(self.0[l]));
+            (s[l], c[l]) = (a as f32, b as f32);
+        }
+        (Lanes32(s), Lanes32(c))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f32::sqrt)
+    }
+    #[inline(always)]
+    fn sgn(self) -> Self {
+        self.map(|x| {
+            if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        })
+    }
+    #[inline(always)]
+    fn clamp_abs(self, limit: Self) -> Self {
+        self.zip(limit, |x, l| {
+            let y = if x > l { l } else { x };
+            if x < -l {
+                -l
+            } else {
+                y
+            }
+        })
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(f32::abs)
+    }
+    #[inline(always)]
+    fn max_of(self, o: Self) -> Self {
+        self.zip(o, |a, b| if b > a { b } else { a })
+    }
+    #[inline(always)]
+    fn unless_winding(self, tau: Self, limit: Self) -> Self {
+        let mut r = [0.0; LANES32];
+        for l in 0..LANES32 {
+            let hold = (tau.0[l].abs() > limit.0[l]) & (tau.0[l] * self.0[l] > 0.0);
+            r[l] = if hold { 0.0 } else { self.0[l] };
+        }
+        Lanes32(r)
+    }
+}
+
+impl LaneVec for Lanes32 {
+    const WIDTH: usize = LANES32;
+    #[inline(always)]
+    fn get(self, l: usize) -> f64 {
+        f64::from(self.0[l])
+    }
+    #[inline(always)]
+    fn set(&mut self, l: usize, v: f64) {
+        self.0[l] = v as f32;
+    }
+    #[inline(always)]
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+        let mut r = [0.0; LANES32];
+        for (l, x) in r.iter_mut().enumerate() {
+            *x = f(l) as f32;
+        }
+        Lanes32(r)
+    }
+}
+
 /// A number that counts the floating-point operations done on it (`sin_cos` as
 /// [`SIN_COS_FLOPS`], `sgn` as none): counts the work of the model's kernel.
 pub mod counting {

@@ -5,7 +5,7 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use super::options::{Backend, BackendOptions};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::eval::chain::ChainEvaluator;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::gpu::{
@@ -19,10 +19,9 @@ pub fn make_evaluator(b: &BackendOptions, cl: Ensemble) -> Result<Box<dyn Evalua
     Backends::new(b).make(cl)
 }
 
-/// The evaluator of a URDF robot: the f64 CPU reference, or the chain's WGSL kernel with
-/// `--backend gpu` (f32 or f64). `--backend cpu --precision f32` is refused (no silent
-/// fallback); `auto` takes a real GPU where there is one and the CPU reference otherwise, as
-/// [`Backends::make`] does.
+/// The evaluator of a URDF robot: the CPU loop (f64, the reference, or f32 with `--precision
+/// f32`), or the chain's WGSL kernel with `--backend gpu` (f32 or f64); `auto` takes a real
+/// GPU where there is one and the CPU otherwise, as [`Backends::make`] does.
 pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<Box<dyn Evaluator>> {
     let gpu = |plants| -> Result<ChainGpuEvaluator> {
         ChainGpuEvaluator::new(
@@ -37,12 +36,11 @@ pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<Box<
         )
     };
     let cpu = |plants| -> Result<Box<dyn Evaluator>> {
-        if b.precision == Some(Precision::F32) {
-            return Err(Error::config(
-                "--backend cpu --precision f32: a URDF robot runs on the CPU in f64 only, for now (--backend gpu has f32)",
-            ));
-        }
-        Ok(Box::new(ChainEvaluator::with_plants(plants, b.threads)?))
+        Ok(Box::new(ChainEvaluator::with_precision(
+            plants,
+            b.threads,
+            b.cpu_precision(),
+        )?))
     };
     match b.backend {
         Backend::Gpu => Ok(Box::new(gpu(plants)?)),

@@ -20,6 +20,7 @@ use crate::model::uncertainty::{Aggregate, ChainUncertainty, Perturbation};
 use super::group::{simulate_problem_any, GainSets, Observer, Outputs, Problem, GROUP};
 use super::step::{applied_torque, Clamped, Ref, State};
 use crate::model::controller::StaticLaw;
+use crate::model::real::{LaneVec, Lanes};
 
 /// Runs `$body` with `$N` the capacity of the loop compiled for a chain of `$n` joints
 /// (1..=12): 3, 6, 7 or 12. A chain of fewer joints pads the rest ([`Chain`]); the results are
@@ -598,12 +599,12 @@ impl ChainLoop {
     }
 
     /// Integrates up to [`GROUP`] gain sets side by side (see [`simulate_problem`]).
-    fn group<const N: usize>(
+    fn group<const N: usize, V: LaneVec>(
         &self,
         chain: &Chain<N>,
         gains: GainSets,
         out: Outputs,
-        observe: Option<&mut Observer<N>>,
+        observe: Option<&mut Observer<N, V>>,
     ) {
         let reference = |t: f64| self.reference::<N>(t);
         let (q0, qdot0) = self.initial_state::<N>();
@@ -635,9 +636,15 @@ impl ChainLoop {
 
     /// The fitness and metrics of `gains` (up to [`GROUP`] of them) into `out`.
     pub fn simulate_group_into(&self, gains: GainSets, out: Outputs) -> Result<()> {
+        self.simulate_group_as::<Lanes>(gains, out)
+    }
+
+    /// [`ChainLoop::simulate_group_into`] on lanes of `V` (up to `BLOCKS · V::WIDTH` gain
+    /// sets): [`Lanes`] is the f64 reference, [`crate::model::real::Lanes32`] the f32 path.
+    pub fn simulate_group_as<V: LaneVec>(&self, gains: GainSets, out: Outputs) -> Result<()> {
         with_capacity!(self.joints(), N => {
             let chain = Chain::<N>::new(&self.model)?;
-            self.group(&chain, gains, out, None);
+            self.group::<N, V>(&chain, gains, out, None);
         });
         Ok(())
     }
@@ -668,9 +675,9 @@ impl ChainLoop {
                 tau: tau0[..n].to_vec(),
             });
             let mut obs = |t: f64,
-                           x: &super::step::State<crate::model::real::Lanes, N>,
-                           tau: &[crate::model::real::Lanes; N],
-                           r: &Ref<crate::model::real::Lanes, N>| {
+                           x: &super::step::State<Lanes, N>,
+                           tau: &[Lanes; N],
+                           r: &Ref<Lanes, N>| {
                 samples.push(ChainSample {
                     t,
                     q: (0..n).map(|j| x.q[j].0[0]).collect(),
@@ -679,7 +686,7 @@ impl ChainLoop {
                     tau: (0..n).map(|j| tau[j].0[0]).collect(),
                 });
             };
-            self.group(
+            self.group::<N, Lanes>(
                 &chain,
                 gains,
                 Outputs {

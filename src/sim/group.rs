@@ -10,7 +10,7 @@ use crate::model::controller::Gains;
 use crate::model::controller::{StaticKind, StaticLaw};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::dynamics::Dynamics;
-use crate::model::real::{JointValues, Lanes, Real, Same, LANES};
+use crate::model::real::{JointValues, LaneVec, Lanes, Real, Same, LANES};
 use crate::model::rise::{errors, RiseLaw};
 
 pub use super::gains::GainSets;
@@ -24,6 +24,8 @@ use super::step::{
 pub const BLOCKS: usize = 8;
 /// Gain sets per group.
 pub const GROUP: usize = BLOCKS * LANES;
+/// The widest lane vector (`LaneVec::WIDTH`) the loop takes.
+pub const MAX_WIDTH: usize = crate::model::real::LANES32;
 
 /// Everything the batched loop needs but the gains, as plain data: what a closed loop of any
 /// model hands to [`simulate_problem`].
@@ -64,8 +66,8 @@ pub struct Problem<'a, D, const N: usize> {
 
 /// What an observer sees after each step: t_i, then block 0's state, the torque its arm
 /// receives at t_i and the reference (lane 0 is the first gain set).
-pub type Observer<'a, const N: usize> =
-    dyn FnMut(f64, &State<Lanes, N>, &[Lanes; N], &Ref<Lanes, N>) + 'a;
+pub type Observer<'a, const N: usize, V = Lanes> =
+    dyn FnMut(f64, &State<V, N>, &[V; N], &Ref<V, N>) + 'a;
 
 /// Where the batched loop writes its results: the fitness of each gain set (the MRSE, or the
 /// `[cost]`'s weighted sum), its metrics, or both; +∞ for a diverged run.
@@ -78,17 +80,17 @@ pub struct Outputs<'a> {
 
 /// The running sums of the metrics of one lane vector (see `model::cost`).
 #[derive(Clone, Copy)]
-struct MetricSums<const N: usize> {
+struct MetricSums<V, const N: usize> {
     /// Σ ‖τ(t_i)‖².
-    tau_sq: Lanes,
+    tau_sq: V,
     /// max |τ_j(t_i)|.
-    peak: Lanes,
+    peak: V,
     /// Σ ‖τ(t_{i+1}) − τ(t_i)‖₁.
-    tv: Lanes,
+    tv: V,
     /// max ‖e1(t_i)‖.
-    max_e: Lanes,
+    max_e: V,
     /// τ(t_i) of the last sample.
-    tau_prev: [Lanes; N],
+    tau_prev: [V; N],
 }
 
 /// Integrates up to [`GROUP`] gain sets of `p` side by side into `out`.
@@ -116,7 +118,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
     };
     match p.static_kind {
         None => {
-            let laws = rise_laws::<D, N, Same<Lanes>>(p, GainSets::Shared(gains));
+            let laws = rise_laws::<Lanes, D, N, Same<Lanes>>(p, GainSets::Shared(gains));
             match (limit, p.sample_steps) {
                 // The paper's loop: its own copy, with nothing clamped.
                 (None, None) => run::<_, N, _, _, false>(p, blocks, &laws, Unlimited, out, observe),
@@ -129,7 +131,7 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
             }
         }
         Some(k) => {
-            let laws = static_laws::<Same<Lanes>>(k, GainSets::Shared(gains));
+            let laws = static_laws::<Lanes, Same<Lanes>>(k, GainSets::Shared(gains));
             let l = limit.unwrap_or(free);
             match p.sample_steps {
                 None => run::<_, N, _, _, false>(p, blocks, &laws, l, out, observe),
@@ -146,34 +148,34 @@ pub fn simulate_problem<D: Dynamics<N>, const N: usize>(
 ///
 /// The gains are per joint in the law (`[Lanes; N]`), shared ones copied to every joint: the
 /// same bits as a shared law.
-pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
+pub fn simulate_problem_any<D: Dynamics<N>, const N: usize, V: LaneVec>(
     p: &Problem<D, N>,
     gains: GainSets,
     out: Outputs,
-    observe: Option<&mut Observer<N>>,
+    observe: Option<&mut Observer<N, V>>,
 ) {
     let n_gains = gains.len();
-    assert!(n_gains <= GROUP && n_gains > 0);
+    assert!(n_gains <= BLOCKS * V::WIDTH && n_gains > 0);
     assert!(out.fitness.as_ref().is_none_or(|f| f.len() == n_gains));
     assert!(out.metrics.as_ref().is_none_or(|m| m.len() == n_gains));
-    let blocks = n_gains.div_ceil(LANES);
+    let blocks = n_gains.div_ceil(V::WIDTH);
     let limit = Clamped {
         limit: match p.limit {
-            Some(l) => l.map(Lanes::splat),
-            None => [Lanes::splat(f64::INFINITY); N],
+            Some(l) => l.map(V::splat),
+            None => [V::splat(f64::INFINITY); N],
         },
         anti_windup: p.anti_windup && p.limit.is_some(),
     };
-    let mut laws = [AnyLaw::Static(StaticLaw::<Lanes, [Lanes; N]>::default()); BLOCKS];
+    let mut laws = [AnyLaw::Static(StaticLaw::<V, [V; N]>::default()); BLOCKS];
     match p.static_kind {
         None => {
-            let rise = rise_laws::<D, N, [Lanes; N]>(p, gains);
+            let rise = rise_laws::<V, D, N, [V; N]>(p, gains);
             for b in 0..BLOCKS {
                 laws[b] = AnyLaw::Rise(rise[b]);
             }
         }
         Some(k) => {
-            let st = static_laws::<[Lanes; N]>(k, gains);
+            let st = static_laws::<V, [V; N]>(k, gains);
             for b in 0..BLOCKS {
                 laws[b] = AnyLaw::Static(st[b]);
             }
@@ -188,13 +190,15 @@ pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
         {
             // SAFETY: the features were detected above.
             return unsafe {
-                run_any_avx512::<D, N>(p, blocks, &laws, limit, out, observe, sampled)
+                run_any_avx512::<D, N, V>(p, blocks, &laws, limit, out, observe, sampled)
             };
         }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the features were detected above.
-            return unsafe { run_any_avx2::<D, N>(p, blocks, &laws, limit, out, observe, sampled) };
+            return unsafe {
+                run_any_avx2::<D, N, V>(p, blocks, &laws, limit, out, observe, sampled)
+            };
         }
     }
     run_body(p, blocks, &laws, limit, out, observe, sampled)
@@ -202,13 +206,13 @@ pub fn simulate_problem_any<D: Dynamics<N>, const N: usize>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn run_any_avx512<D: Dynamics<N>, const N: usize>(
+fn run_any_avx512<D: Dynamics<N>, const N: usize, V: LaneVec>(
     p: &Problem<D, N>,
     blocks: usize,
-    laws: &[AnyLaw<Lanes, N>; BLOCKS],
-    limit: Clamped<Lanes, N>,
+    laws: &[AnyLaw<V, N>; BLOCKS],
+    limit: Clamped<V, N>,
     out: Outputs,
-    observe: Option<&mut Observer<N>>,
+    observe: Option<&mut Observer<N, V>>,
     sampled: bool,
 ) {
     run_body(p, blocks, laws, limit, out, observe, sampled)
@@ -216,13 +220,13 @@ fn run_any_avx512<D: Dynamics<N>, const N: usize>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_any_avx2<D: Dynamics<N>, const N: usize>(
+fn run_any_avx2<D: Dynamics<N>, const N: usize, V: LaneVec>(
     p: &Problem<D, N>,
     blocks: usize,
-    laws: &[AnyLaw<Lanes, N>; BLOCKS],
-    limit: Clamped<Lanes, N>,
+    laws: &[AnyLaw<V, N>; BLOCKS],
+    limit: Clamped<V, N>,
     out: Outputs,
-    observe: Option<&mut Observer<N>>,
+    observe: Option<&mut Observer<N, V>>,
     sampled: bool,
 ) {
     run_body(p, blocks, laws, limit, out, observe, sampled)
@@ -231,21 +235,21 @@ fn run_any_avx2<D: Dynamics<N>, const N: usize>(
 /// RISE's law per lane vector: its gains, α1 (the controller's or the gain set's own) and
 /// e2(0) from what the controller measures at t = 0 (the true state, unless a sampled
 /// controller reads it with noise). Lanes past the last gain set repeat it.
-fn rise_laws<D, const N: usize, G: JointValues<Lanes>>(
+fn rise_laws<V: LaneVec, D, const N: usize, G: JointValues<V>>(
     p: &Problem<D, N>,
     gains: GainSets,
-) -> [RiseLaw<Lanes, N, G>; BLOCKS] {
+) -> [RiseLaw<V, N, G>; BLOCKS] {
     let n_gains = gains.len();
-    let blocks = n_gains.div_ceil(LANES);
-    let (n_q, n_qdot) = noise_at(p, 0);
-    let r0 = (p.reference)(0.0).splat::<Lanes>();
-    let mut q0_m = [Lanes::default(); N];
-    let mut qdot0_m = [Lanes::default(); N];
+    let blocks = n_gains.div_ceil(V::WIDTH);
+    let (n_q, n_qdot) = noise_at::<V, D, N>(p, 0);
+    let r0 = (p.reference)(0.0).splat::<V>();
+    let mut q0_m = [V::default(); N];
+    let mut qdot0_m = [V::default(); N];
     for j in 0..N {
-        q0_m[j] = Lanes::splat(p.q0[j]) + n_q[j];
-        qdot0_m[j] = Lanes::splat(p.qdot0[j]) + n_qdot[j];
+        q0_m[j] = V::splat(p.q0[j]) + n_q[j];
+        qdot0_m[j] = V::splat(p.qdot0[j]) + n_qdot[j];
     }
-    let mut laws = [RiseLaw::<Lanes, N, G>::default(); BLOCKS];
+    let mut laws = [RiseLaw::<V, N, G>::default(); BLOCKS];
     for (b, law) in laws.iter_mut().enumerate().take(blocks) {
         let slot = |s: usize, or: f64| G::from_fn(|j| lane(&gains, s, j, or, b));
         let alpha1 = slot(3, p.alpha1);
@@ -256,12 +260,12 @@ fn rise_laws<D, const N: usize, G: JointValues<Lanes>>(
 }
 
 /// A stateless law of `kind` per lane vector.
-fn static_laws<G: JointValues<Lanes>>(
+fn static_laws<V: LaneVec, G: JointValues<V>>(
     kind: StaticKind,
     gains: GainSets,
-) -> [StaticLaw<Lanes, G>; BLOCKS] {
-    let blocks = gains.len().div_ceil(LANES);
-    let mut laws = [StaticLaw::<Lanes, G>::default(); BLOCKS];
+) -> [StaticLaw<V, G>; BLOCKS] {
+    let blocks = gains.len().div_ceil(V::WIDTH);
+    let mut laws = [StaticLaw::<V, G>::default(); BLOCKS];
     for (b, law) in laws.iter_mut().enumerate().take(blocks) {
         let slot = |s: usize, or: f64| G::from_fn(|j| lane(&gains, s, j, or, b));
         *law = StaticLaw::new(kind, slot(0, 0.0), slot(1, 0.0), slot(2, 0.0), slot(3, 1.0));
@@ -271,24 +275,24 @@ fn static_laws<G: JointValues<Lanes>>(
 
 /// Slot `slot` at joint `joint` of each gain set of lane vector b (`or` where a set has no
 /// such slot); lanes past the last gain set repeat it (their results are dropped).
-fn lane(gains: &GainSets, slot: usize, joint: usize, or: f64, b: usize) -> Lanes {
+fn lane<V: LaneVec>(gains: &GainSets, slot: usize, joint: usize, or: f64, b: usize) -> V {
     let n = gains.len();
-    Lanes(std::array::from_fn(|l| {
+    V::from_fn(|l| {
         gains
-            .slot((b * LANES + l).min(n - 1), slot, joint)
+            .slot((b * V::WIDTH + l).min(n - 1), slot, joint)
             .unwrap_or(or)
-    }))
+    })
 }
 
 /// n_q and n_q̇ of sample k in every lane (0 without noise).
 #[inline(always)]
-fn noise_at<D, const N: usize>(p: &Problem<D, N>, k: usize) -> ([Lanes; N], [Lanes; N]) {
-    let mut n_q = [Lanes::splat(0.0); N];
-    let mut n_qdot = [Lanes::splat(0.0); N];
+fn noise_at<V: LaneVec, D, const N: usize>(p: &Problem<D, N>, k: usize) -> ([V; N], [V; N]) {
+    let mut n_q = [V::splat(0.0); N];
+    let mut n_qdot = [V::splat(0.0); N];
     if let Some(n) = p.noise {
         for j in 0..N {
-            n_q[j] = Lanes::splat(n[2 * N * k + j]);
-            n_qdot[j] = Lanes::splat(n[2 * N * k + N + j]);
+            n_q[j] = V::splat(n[2 * N * k + j]);
+            n_qdot[j] = V::splat(n[2 * N * k + N + j]);
         }
     }
     (n_q, n_qdot)
@@ -372,13 +376,13 @@ fn run_avx2<
 /// The loop itself, written once: every step of every live lane vector, its MRSE term, its
 /// metrics, divergence, and the results.
 #[inline(always)]
-fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>>(
+fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V, N>>(
     p: &Problem<D, N>,
     blocks: usize,
     laws: &[C; BLOCKS],
     limit: L,
     mut out: Outputs,
-    mut observe: Option<&mut Observer<N>>,
+    mut observe: Option<&mut Observer<N, V>>,
     // Whether a zero-order-hold controller holds τ between samples (`p.sample_steps`): a
     // constant in every copy but `simulate_problem_any`'s.
     sampled: bool,
@@ -390,27 +394,28 @@ fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>
         .or(out.metrics.as_ref().map(|m| m.len()))
         .unwrap_or(0);
     let with_metrics = out.metrics.is_some() || !p.cost.is_mrse();
-    let ts = Lanes::splat(p.ts);
-    let zero = Lanes::splat(0.0);
+    let ts = V::splat(p.ts);
+    let zero = V::splat(0.0);
     let x0 = State {
-        q: p.q0.map(Lanes::splat),
-        qdot: p.qdot0.map(Lanes::splat),
+        q: p.q0.map(V::splat),
+        qdot: p.qdot0.map(V::splat),
         nu: [zero; N],
     };
     let mut x = [x0; BLOCKS];
     // The torque a sampled controller holds.
     let mut held = [[zero; N]; BLOCKS];
-    let mut ref0 = (p.reference)(0.0).splat::<Lanes>();
+    let mut ref0 = (p.reference)(0.0).splat::<V>();
     if sampled {
-        let (n_q, n_qdot) = noise_at(p, 0);
+        let (n_q, n_qdot) = noise_at::<V, D, N>(p, 0);
         for b in 0..blocks {
             held[b] = sample(&laws[b], &limit, ts, &ref0, &n_q, &n_qdot, &mut x[b]);
         }
     }
     // 1.0 while a lane is alive, 0.0 once it diverged.
-    let mut alive = [Lanes::splat(1.0); BLOCKS];
+    let mut alive = [V::splat(1.0); BLOCKS];
     let mut live_blocks = blocks;
-    let mut sum = [zero; BLOCKS];
+    // The MRSE sums in f64, whatever the lanes' type.
+    let mut sum = [[0.0f64; MAX_WIDTH]; BLOCKS];
     let mut sums = [MetricSums {
         tau_sq: zero,
         peak: zero,
@@ -421,13 +426,13 @@ fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>
 
     let n = p.steps;
     let h = p.dt;
-    let hl = Lanes::splat(h);
+    let hl = V::splat(h);
     let bound = p.divergence_bound;
     for i in 0..n {
         let t0 = i as f64 * h;
         let t1 = (i + 1) as f64 * h;
-        let refh = (p.reference)(t0 + 0.5 * h).splat::<Lanes>();
-        let ref1 = (p.reference)(t1).splat::<Lanes>();
+        let refh = (p.reference)(t0 + 0.5 * h).splat::<V>();
+        let ref1 = (p.reference)(t1).splat::<V>();
         // A sampled controller samples again at t_{i+1}: sample k.
         let sample_k = p
             .sample_steps
@@ -452,7 +457,7 @@ fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>
                 rk4(&f, &ref0, &refh, &ref1, &x[b], hl)
             };
             if let Some(k) = sample_k {
-                let (n_q, n_qdot) = noise_at(p, k as usize);
+                let (n_q, n_qdot) = noise_at::<V, D, N>(p, k as usize);
                 held[b] = sample(&laws[b], &limit, ts, &ref1, &n_q, &n_qdot, &mut xn);
             }
             let norm = tracking_error_norm(&ref1, &xn);
@@ -476,35 +481,35 @@ fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>
                 m.max_e = m.max_e.max_of(norm);
             }
             let mut died = false;
-            for l in 0..LANES {
+            for l in 0..V::WIDTH {
                 let mut ok = true;
                 for j in 0..N {
-                    ok &= xn.q[j].0[l].abs() <= bound;
-                    ok &= xn.qdot[j].0[l].abs() <= bound;
-                    ok &= xn.nu[j].0[l].abs() <= bound;
+                    ok &= xn.q[j].get(l).abs() <= bound;
+                    ok &= xn.qdot[j].get(l).abs() <= bound;
+                    ok &= xn.nu[j].get(l).abs() <= bound;
                 }
-                if alive[b].0[l] == 1.0 && !ok {
-                    alive[b].0[l] = 0.0;
+                if alive[b].get(l) == 1.0 && !ok {
+                    alive[b].set(l, 0.0);
                     died = true;
                 }
-                if alive[b].0[l] == 1.0 {
-                    sum[b].0[l] += norm.0[l];
+                if alive[b].get(l) == 1.0 {
+                    sum[b][l] += norm.get(l);
                 }
             }
             x[b] = xn;
-            if b == 0 && alive[0].0[0] == 1.0 {
+            if b == 0 && alive[0].get(0) == 1.0 {
                 if let Some(obs) = observe.as_deref_mut() {
                     obs(t1, &x[0], &tau, &ref1);
                 }
             }
             if died {
                 // Park dead lanes at x(0): finite, and never counted again.
-                for l in 0..LANES {
-                    if alive[b].0[l] == 0.0 {
+                for l in 0..V::WIDTH {
+                    if alive[b].get(l) == 0.0 {
                         for j in 0..N {
-                            x[b].q[j].0[l] = x0.q[j].0[l];
-                            x[b].qdot[j].0[l] = x0.qdot[j].0[l];
-                            x[b].nu[j].0[l] = x0.nu[j].0[l];
+                            x[b].q[j].set(l, x0.q[j].get(l));
+                            x[b].qdot[j].set(l, x0.qdot[j].get(l));
+                            x[b].nu[j].set(l, x0.nu[j].get(l));
                         }
                     }
                 }
@@ -520,19 +525,19 @@ fn run_body<D: Dynamics<N>, const N: usize, C: Law<Lanes, N>, L: Limit<Lanes, N>
     }
     let inv_t = 1.0 / p.horizon;
     for k in 0..n_gains {
-        let (b, l) = (k / LANES, k % LANES);
-        let v = sum[b].0[l] / n as f64;
-        let ok = alive[b].0[l] == 1.0 && v.is_finite();
+        let (b, l) = (k / V::WIDTH, k % V::WIDTH);
+        let v = sum[b][l] / n as f64;
+        let ok = alive[b].get(l) == 1.0 && v.is_finite();
         let metrics = if !ok {
             Metrics::DIVERGED
         } else if with_metrics {
             let m = &sums[b];
             Metrics {
                 mrse: v,
-                rms_tau: (m.tau_sq.0[l] / n as f64).sqrt(),
-                peak_tau: m.peak.0[l],
-                tv_tau: m.tv.0[l] * inv_t,
-                max_e: m.max_e.0[l],
+                rms_tau: (m.tau_sq.get(l) / n as f64).sqrt(),
+                peak_tau: m.peak.get(l),
+                tv_tau: m.tv.get(l) * inv_t,
+                max_e: m.max_e.get(l),
             }
         } else {
             Metrics {
