@@ -281,6 +281,8 @@ impl Real for Lanes {
 pub trait LaneVec: Real + PartialEq + Send + Sync + 'static {
     /// Runs per value.
     const WIDTH: usize;
+    /// One f64 per lane: where the loop sums the MRSE, in f64 whatever the lanes' type.
+    type Sums: Copy + Default + std::ops::IndexMut<usize, Output = f64>;
     /// Lane l, as f64.
     fn get(self, l: usize) -> f64;
     /// Sets lane l (rounded to the lane's type).
@@ -289,8 +291,24 @@ pub trait LaneVec: Real + PartialEq + Send + Sync + 'static {
     fn from_fn(f: impl Fn(usize) -> f64) -> Self;
 }
 
+impl std::ops::Index<usize> for Lanes {
+    type Output = f64;
+    #[inline(always)]
+    fn index(&self, l: usize) -> &f64 {
+        &self.0[l]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Lanes {
+    #[inline(always)]
+    fn index_mut(&mut self, l: usize) -> &mut f64 {
+        &mut self.0[l]
+    }
+}
+
 impl LaneVec for Lanes {
     const WIDTH: usize = LANES;
+    type Sums = Lanes;
     #[inline(always)]
     fn get(self, l: usize) -> f64 {
         self.0[l]
@@ -424,8 +442,35 @@ impl Real for Lanes32 {
     }
 }
 
+/// One f64 per lane of a [`Lanes32`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(align(64))]
+pub struct Sums32(pub [f64; LANES32]);
+
+impl Default for Sums32 {
+    fn default() -> Self {
+        Sums32([0.0; LANES32])
+    }
+}
+
+impl std::ops::Index<usize> for Sums32 {
+    type Output = f64;
+    #[inline(always)]
+    fn index(&self, l: usize) -> &f64 {
+        &self.0[l]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Sums32 {
+    #[inline(always)]
+    fn index_mut(&mut self, l: usize) -> &mut f64 {
+        &mut self.0[l]
+    }
+}
+
 impl LaneVec for Lanes32 {
     const WIDTH: usize = LANES32;
+    type Sums = Sums32;
     #[inline(always)]
     fn get(self, l: usize) -> f64 {
         f64::from(self.0[l])

@@ -24,8 +24,6 @@ use super::step::{
 pub const BLOCKS: usize = 8;
 /// Gain sets per group.
 pub const GROUP: usize = BLOCKS * LANES;
-/// The widest lane vector (`LaneVec::WIDTH`) the loop takes.
-pub const MAX_WIDTH: usize = crate::model::real::LANES32;
 
 /// Everything the batched loop needs but the gains, as plain data: what a closed loop of any
 /// model hands to [`simulate_problem`].
@@ -415,7 +413,7 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
     let mut alive = [V::splat(1.0); BLOCKS];
     let mut live_blocks = blocks;
     // The MRSE sums in f64, whatever the lanes' type.
-    let mut sum = [[0.0f64; MAX_WIDTH]; BLOCKS];
+    let mut sum = [V::Sums::default(); BLOCKS];
     let mut sums = [MetricSums {
         tau_sq: zero,
         peak: zero,

@@ -13,7 +13,8 @@
 #    (variant "stage", RK4 around mjx.forward with the law at every stage: same tolerance;
 #    variant "held", MuJoCo's own RK4 with the torque held over the step: reported, not
 #    checked). The script stops with an error on a disagreement.
-# 2. Throughput, 1 thread (taskset -c $CORE): `rise-pso bench --backend cpu --threads 1` (P gain
+# 2. Throughput, 1 thread (taskset -c $CORE): `rise-pso bench --backend cpu --threads 1`, in f64
+#    and in f32 (P gain
 #    sets from its ChaCha8 stream in [0,30]^3) and pinocchio_rise (P gain sets of its own
 #    stream in the same box), fastest of ROUNDS interleaved rounds; MJX in one process per
 #    robot (its jit compiles once per batch size, ~50 s), fastest of MJX_REPEAT calls of
@@ -157,6 +158,8 @@ for round in $(seq 1 "$ROUNDS"); do
     [ -n "$tip" ] && tipf=(--tip "$tip")
     "${PIN1[@]}" "$RISE_PSO" bench --quiet --config "$OUT/$r.toml" --backend cpu --threads 1 \
       --particles "$P" --steps "$STEPS" --format json >"$OUT/$r.rise.$round.json"
+    "${PIN1[@]}" "$RISE_PSO" bench --quiet --config "$OUT/$r.toml" --backend cpu --precision f32 --threads 1 \
+      --particles "$P" --steps "$STEPS" --format json >"$OUT/$r.rise32.$round.json"
     "${PIN1[@]}" "$PIN_BIN" --urdf "$urdf" "${tipf[@]}" --armature "$ARMATURE" --dt "$DT" --steps "$STEPS" \
       --particles "$P" --seed 1 --box 0,30 --threads 1 --print-mrse 2 >"$OUT/$r.pin.$round.json"
   done
@@ -170,10 +173,13 @@ out, rounds, skip_mjx, robots = pathlib.Path(sys.argv[1]), int(sys.argv[2]), sys
 rows = []
 for r in robots:
     rise = [load(out / f"{r}.rise.{k}.json") for k in range(1, rounds + 1)]
+    rise32 = [load(out / f"{r}.rise32.{k}.json") for k in range(1, rounds + 1)]
     pin = [load(out / f"{r}.pin.{k}.json") for k in range(1, rounds + 1)]
     best_rise = max(x["particle_steps_per_second"] for x in rise)
     n = pin[0]["joints"]
     rows.append((r, n, f"rise-pso bench (cpu f64, P={rise[0]['particles']}, diverged {rise[0]['diverged']})", best_rise))
+    rows.append((r, n, f"rise-pso bench (cpu f32, P={rise32[0]['particles']}, diverged {rise32[0]['diverged']})",
+                 max(x["particle_steps_per_second"] for x in rise32)))
     rows.append((r, n, f"Pinocchio aba C++ (P={pin[0]['P']}, diverged {pin[0]['diverged']})",
                  max(x["particle_steps_per_second"] for x in pin)))
     if not skip_mjx:
@@ -181,14 +187,16 @@ for r in robots:
             rows.append((r, n, f"MJX {run['variant']} RK4 (vmap P={run['P']}, {load(out / f'{r}.mjx.json')['steps']} steps, diverged {run['diverged']})",
                          run["particle_steps_per_second"]))
     rows.append(None)
-print("| robot | joints | peer | particle-steps/s (1 thread) | rise-pso / peer |")
-print("|---|---|---|---|---|")
-base = None
+print("| robot | joints | peer | particle-steps/s (1 thread) | rise-pso f64 / peer | rise-pso f32 / peer |")
+print("|---|---|---|---|---|---|")
+base = base32 = None
 for row in rows:
     if row is None:
         continue
     r, n, label, v = row
-    if label.startswith("rise-pso"):
+    if label.startswith("rise-pso bench (cpu f64"):
         base = v
-    print(f"| {r} | {n} | {label} | {v:,.0f} | {base / v:.2f} |")
+    if label.startswith("rise-pso bench (cpu f32"):
+        base32 = v
+    print(f"| {r} | {n} | {label} | {v:,.0f} | {base / v:.2f} | {base32 / v:.2f} |")
 EOF
