@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A URDF robot on every backend of this machine, in one run: `rise-pso bench` of the Panda
 # (7 joints), the UR5 (6) and the paper's arm as a URDF (3) from tests/data/urdf, armature 0.1,
-# dt = 1 ms, the URDF's effort limits, on the f64 CPU reference (1 thread and every thread) and
+# dt = 1 ms, the URDF's effort limits, on the CPU in f64 and f32 (1 thread and every thread) and
 # the GPU kernel in f64 and f32 (lavapipe where there is no GPU), ROUNDS interleaved rounds,
 # the fastest of each reported. Then the GPU's scaling with the batch for the Panda.
 #   bash benches/urdf/backends.sh [OUT_DIR]     (env: ROUNDS=3, PARTICLES=256, STEPS=1000,
@@ -22,7 +22,7 @@ for r in panda ur5 paper_arm; do
   "$B" config --print-default --urdf "$REPO/tests/data/urdf/$r.urdf" "${tip[@]}" >"$OUT/$r.toml"
   sed -i -E 's/^armature = .*/armature = 0.1/' "$OUT/$r.toml"
 done
-backends=("cpu --threads 1" "cpu")
+backends=("cpu --threads 1" "cpu" "cpu --threads 1 --precision f32" "cpu --precision f32")
 [ "$GPU" = 1 ] && backends+=("gpu --precision f64" "gpu --precision f32")
 rate() { sed -n 's/.*"particle_steps_per_second": *\([0-9.e+-]*\).*/\1/p' | head -1; }
 echo "| robot | backend | device | particle-steps/s (fastest of $ROUNDS) |" >"$OUT/table.md"

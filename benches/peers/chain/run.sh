@@ -189,14 +189,14 @@ for r in robots:
     rows.append(None)
 print("| robot | joints | peer | particle-steps/s (1 thread) | rise-pso f64 / peer | rise-pso f32 / peer |")
 print("|---|---|---|---|---|---|")
-base = base32 = None
+bases = {}
+for row in rows:
+    if row is not None and row[2].startswith("rise-pso bench (cpu f"):
+        bases.setdefault(row[0], {})[row[2][20:23]] = row[3]
 for row in rows:
     if row is None:
         continue
     r, n, label, v = row
-    if label.startswith("rise-pso bench (cpu f64"):
-        base = v
-    if label.startswith("rise-pso bench (cpu f32"):
-        base32 = v
+    base, base32 = bases[r]["f64"], bases[r]["f32"]
     print(f"| {r} | {n} | {label} | {v:,.0f} | {base / v:.2f} | {base32 / v:.2f} |")
 EOF

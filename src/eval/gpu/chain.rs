@@ -20,7 +20,6 @@ use crate::eval::chain::{check_dim, positions_if_shared, sets};
 use crate::eval::Evaluator;
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
-use crate::sim::batch::gain_major;
 use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
 use crate::sim::records::{reals, ChainCounts, ChainParams, Segment};
@@ -502,33 +501,7 @@ impl ChainGpuEvaluator {
             return Err(Error::device("buffers missing"));
         };
         let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
-        let values: Vec<f64> = p
-            .unpack(&bytes)
-            .into_iter()
-            .map(|v| {
-                if v >= 0.0 && v.is_finite() {
-                    v
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .collect();
-        let (by_plant, rest) = values.split_at(loops);
-        out.extend(gain_major(by_plant, count, m));
-        if let Some(metrics) = metrics {
-            let by_plant: Vec<Metrics> = rest
-                .chunks_exact(METRICS as usize)
-                .map(|v| {
-                    let x = Metrics::from_values([v[0], v[1], v[2], v[3], v[4]]);
-                    if x.finite() {
-                        x
-                    } else {
-                        Metrics::DIVERGED
-                    }
-                })
-                .collect();
-            metrics.extend(gain_major(&by_plant, count, m));
-        }
+        dispatch::decode(p, &bytes, count, m, out, metrics);
         Ok(())
     }
 

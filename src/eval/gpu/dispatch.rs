@@ -166,35 +166,47 @@ impl GpuEvaluator {
             return Err(Error::device("buffers missing"));
         };
         let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
-        // −1 (or anything not a finite number ≥ 0) marks a diverged run.
-        let values: Vec<f64> = p
-            .unpack(&bytes)
-            .into_iter()
+        decode(p, &bytes, count, m, out, metrics);
+        Ok(())
+    }
+}
+
+/// The read-back of `count` gain sets on `m` plants (plant-major, as the kernels write it):
+/// the costs appended to `out` and, with `metrics`, the five metrics after them, gain-major.
+/// −1 (or anything not a finite number ≥ 0) marks a diverged run: +∞.
+pub(super) fn decode(
+    p: Precision,
+    bytes: &[u8],
+    count: usize,
+    m: usize,
+    out: &mut Vec<f64>,
+    metrics: Option<&mut Vec<Metrics>>,
+) {
+    let values: Vec<f64> = p
+        .unpack(bytes)
+        .into_iter()
+        .map(|v| {
+            if v >= 0.0 && v.is_finite() {
+                v
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    let (by_plant, rest) = values.split_at(count * m);
+    out.extend(gain_major(by_plant, count, m));
+    if let Some(metrics) = metrics {
+        let by_plant: Vec<Metrics> = rest
+            .chunks_exact(METRICS as usize)
             .map(|v| {
-                if v >= 0.0 && v.is_finite() {
-                    v
+                let x = Metrics::from_values([v[0], v[1], v[2], v[3], v[4]]);
+                if x.finite() {
+                    x
                 } else {
-                    f64::INFINITY
+                    Metrics::DIVERGED
                 }
             })
             .collect();
-        let (by_plant, rest) = values.split_at(loops);
-        // The shader writes plant-major (m·count + g); the seam is gain-major.
-        out.extend(gain_major(by_plant, count, m));
-        if let Some(metrics) = metrics {
-            let by_plant: Vec<Metrics> = rest
-                .chunks_exact(METRICS as usize)
-                .map(|v| {
-                    let m = Metrics::from_values([v[0], v[1], v[2], v[3], v[4]]);
-                    if m.finite() {
-                        m
-                    } else {
-                        Metrics::DIVERGED
-                    }
-                })
-                .collect();
-            metrics.extend(gain_major(&by_plant, count, m));
-        }
-        Ok(())
+        metrics.extend(gain_major(&by_plant, count, m));
     }
 }
