@@ -66,12 +66,22 @@ pub fn check(
     gains: &[Gains],
     mrse: &[f64],
 ) -> Result<BenchCheck> {
-    let plants = ensemble.plants();
+    let mut reference = CpuEvaluator::with_ensemble(ensemble, threads)?;
+    check_against(&mut reference, gains, mrse)
+}
+
+/// [`check`] against any reference evaluator (a URDF robot's: the f64 CPU loop of its chain).
+pub fn check_against(
+    reference: &mut dyn Evaluator,
+    gains: &[Gains],
+    mrse: &[f64],
+) -> Result<BenchCheck> {
+    let plants = reference.plants();
     let idx: Vec<usize> = (0..64.min(gains.len()))
         .map(|k| k * gains.len() / 64.min(gains.len()))
         .collect();
     let sample: Vec<Gains> = idx.iter().map(|&i| gains[i]).collect();
-    let reference = CpuEvaluator::with_ensemble(ensemble, threads)?.evaluate_each(&sample)?;
+    let reference = reference.evaluate_each(&sample)?;
     // Gain set i on plant k: entry i·M + k of the batch, (position of i in idx)·M + k here.
     let idx: Vec<usize> = idx
         .iter()

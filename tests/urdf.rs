@@ -596,8 +596,8 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
         ),
         (vec!["robot"], "needs a URDF robot"),
         (
-            vec!["bench", "--urdf", &urdf, "--check"],
-            "--check and --real-arm",
+            vec!["bench", "--urdf", &urdf, "--real-arm"],
+            "--real-arm is for the paper's arm",
         ),
         (
             vec!["bench", "--urdf", &urdf, "--particles", "0"],

@@ -297,3 +297,20 @@ def test_compare_urdf_equals_cli(robot, tmp_path):
     d["robot"]["urdf"] = str((pathlib.Path(robot["cfg"]).parent / d["robot"]["urdf"]).resolve())
     again = rise_pso.compare(d, test=str(test), **small)
     assert again["kinds"] == want["kinds"]
+
+
+def test_urdf_on_every_backend():
+    """The Panda on the GPU kernel (f64: the CPU reference's costs) and the CPU's f32 path."""
+    from conftest import gpu_adapter
+
+    gpu_adapter()
+    gains = [[10.0, 1.0, 5.0], [20.0, 5.0, 10.0], [2.0, 0.5, 3.0]]
+    cfg = {"robot": {"armature": 0.1}}
+    kw = dict(urdf=PANDA, tip="panda_hand", horizon=0.3)
+    ref = rise_pso.Evaluator(cfg, backend="cpu", **kw).evaluate(gains)
+    g64 = rise_pso.Evaluator(cfg, backend="gpu", precision="f64", **kw)
+    assert g64.backend == "gpu" and g64.precision == "f64"
+    np.testing.assert_allclose(g64.evaluate(gains), ref, rtol=1e-12)
+    c32 = rise_pso.Evaluator(cfg, backend="cpu", precision="f32", **kw)
+    assert c32.backend == "cpu" and c32.precision == "f32"
+    np.testing.assert_allclose(c32.evaluate(gains), ref, rtol=1e-3)

@@ -131,9 +131,9 @@ fn check_sizes(a: &BenchArgs) -> Result<()> {
 /// `bench` of a URDF robot on the CPU reference: the same batch of gain sets of the paper's box
 /// over `--steps` steps of the robot's task (its configuration's start, α1 and limits).
 fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
-    if a.check || a.real_arm {
+    if a.real_arm {
         return Err(Error::config(
-            "--check and --real-arm are for the paper's arm; a URDF robot has one backend yet",
+            "--real-arm is for the paper's arm (a URDF robot's features are its configuration's)",
         ));
     }
     let mut cl = u.closed_loop;
@@ -149,8 +149,17 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
         Kind::Rise => bench_gains(a.particles, a.seed),
         k => bench_gains_of(k, a.particles, a.seed),
     };
+    let reference = a.check.then(|| plants.clone());
     let mut ev = chain_evaluator(&a.backend.options(), plants)?;
     let (best, mrse) = time_batches(ev.as_mut(), &gains, a.repeat)?;
+    // --check: a sample of the batch on the f64 CPU reference.
+    let check = match reference {
+        Some(p) => {
+            let mut r = crate::eval::chain::ChainEvaluator::with_plants(p, a.backend.threads)?;
+            Some(crate::bench::check_against(&mut r, &gains, &mrse)?)
+        }
+        None => None,
+    };
     let rep = BenchReport {
         backend: ev.backend(),
         adapter: ev.device(),
@@ -164,7 +173,7 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
         plants: m,
         particle_steps_per_second: a.particles as f64 * m as f64 * a.steps as f64 / best,
         diverged: mrse.iter().filter(|m| m.is_infinite()).count(),
-        check: None,
+        check,
         real_arm: None,
     };
     match a.format {
