@@ -474,16 +474,34 @@ fn the_cli_runs_a_urdf_robot_on_the_gpu_and_refuses_what_it_cannot() {
         (&["--backend", "gpu", "--precision", "f32"][..], 1e-3),
         (&["--backend", "cpu", "--precision", "f32"][..], 1e-3),
     ] {
-        let args: Vec<&str> = ["bench", "--config", cfg.to_str().unwrap(), "--particles", "16", "--steps", "100", "--check", "--format", "json"]
-            .iter()
-            .chain(backend)
-            .copied()
-            .collect();
+        let args: Vec<&str> = [
+            "bench",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--particles",
+            "16",
+            "--steps",
+            "100",
+            "--check",
+            "--format",
+            "json",
+        ]
+        .iter()
+        .chain(backend)
+        .copied()
+        .collect();
         let j = common::run_json(&args);
         let c = &j["check"];
         assert_eq!(c["sampled"].as_u64(), Some(16), "{backend:?}: {j}");
-        assert_eq!(c["verdict_mismatches"].as_u64(), Some(0), "{backend:?}: {j}");
-        assert!(c["max_rel_diff"].as_f64().unwrap() <= tol, "{backend:?}: {j}");
+        assert_eq!(
+            c["verdict_mismatches"].as_u64(),
+            Some(0),
+            "{backend:?}: {j}"
+        );
+        assert!(
+            c["max_rel_diff"].as_f64().unwrap() <= tol,
+            "{backend:?}: {j}"
+        );
     }
     // tune in f32 with --verify-best: the best gains' f64 cost in the report.
     let args: Vec<&str> = [
