@@ -284,7 +284,7 @@ pub trait LaneVec: Real + PartialEq + Send + Sync + 'static {
     /// One f64 per lane: where the loop sums the MRSE, in f64 whatever the lanes' type.
     type Sums: Copy + Default + std::ops::IndexMut<usize, Output = f64>;
     /// Lane l, as f64.
-    fn get(self, l: usize) -> f64;
+    fn get(&self, l: usize) -> f64;
     /// Sets lane l (rounded to the lane's type).
     fn set(&mut self, l: usize, v: f64);
     /// Lane l from `f(l)`.
@@ -310,7 +310,7 @@ impl LaneVec for Lanes {
     const WIDTH: usize = LANES;
     type Sums = Lanes;
     #[inline(always)]
-    fn get(self, l: usize) -> f64 {
+    fn get(&self, l: usize) -> f64 {
         self.0[l]
     }
     #[inline(always)]
@@ -472,7 +472,7 @@ impl LaneVec for Lanes32 {
     const WIDTH: usize = LANES32;
     type Sums = Sums32;
     #[inline(always)]
-    fn get(self, l: usize) -> f64 {
+    fn get(&self, l: usize) -> f64 {
         f64::from(self.0[l])
     }
     #[inline(always)]

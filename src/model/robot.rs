@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::model::dynamics::Dynamics;
-use crate::model::real::Real;
+use crate::model::real::{each, Real};
 
 /// Table 1 of the paper plus gravity. Index 0 is joint 1.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -186,7 +186,9 @@ pub struct Inertia<T> {
 /// M(q) of eq. (1) from the plant's d1..d6 and the trigonometric terms of q.
 #[inline(always)]
 pub fn inertia<T: Real>(p: &Plant, t: &Trig<T>) -> Inertia<T> {
-    let [d1, d2, d3, d4, d5, d6] = p.d.map(T::splat);
+    // `each`, not `[_; N]::map`: map is not always inlined into the kernel (one build called
+    // it 128 times a step, 5 % of the paper loop's instructions).
+    let [d1, d2, d3, d4, d5, d6]: [T; 6] = each(|i| T::splat(p.d[i]));
     let two = T::splat(2.0);
     Inertia {
         m11: two * (d1 + d2 + d3) + two * d4 * t.c2 + two * d5 * t.c23 + two * d6 * t.c3,
@@ -201,7 +203,7 @@ pub fn inertia<T: Real>(p: &Plant, t: &Trig<T>) -> Inertia<T> {
 /// C(q,q̇)q̇ with C_ij as printed in Section II.
 #[inline(always)]
 pub fn coriolis_times_qdot<T: Real>(p: &Plant, t: &Trig<T>, qdot: &[T; 3]) -> [T; 3] {
-    let [_, _, _, d4, d5, d6] = p.d.map(T::splat);
+    let [_, _, _, d4, d5, d6]: [T; 6] = each(|i| T::splat(p.d[i]));
     let [w1, w2, w3] = *qdot;
     let w12 = w1 + w2;
     let w123 = w12 + w3;
@@ -223,7 +225,7 @@ pub fn coriolis_times_qdot<T: Real>(p: &Plant, t: &Trig<T>, qdot: &[T; 3]) -> [T
 /// G(q) as printed in Section II.
 #[inline(always)]
 pub fn gravity<T: Real>(p: &Plant, t: &Trig<T>) -> [T; 3] {
-    let [gc1, gc2, gc3] = p.gc.map(T::splat);
+    let [gc1, gc2, gc3]: [T; 3] = each(|i| T::splat(p.gc[i]));
     [
         gc1 * t.c1 + gc2 * t.c12 + gc3 * t.c123,
         gc2 * t.c12 + gc3 * t.c123,
