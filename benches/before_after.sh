@@ -8,6 +8,9 @@
 #
 #   git worktree add /tmp/before HEAD~1 && (cd /tmp/before && cargo build --release)
 #   benches/before_after.sh /tmp/before/target/release/rise-pso target/release/rise-pso
+#
+# EXTRA adds flags to every `bench`, e.g. a URDF robot's configuration:
+#   EXTRA="--config panda.toml" PARTICLES=256 STEPS=1000 benches/before_after.sh BIN1 BIN2
 set -euo pipefail
 if [ $# -lt 2 ]; then
     echo "usage: $0 BIN_BEFORE BIN_AFTER [BIN ...]" >&2
@@ -15,6 +18,8 @@ if [ $# -lt 2 ]; then
 fi
 rounds=${ROUNDS:-3}
 size=(--particles "${PARTICLES:-2000}" --steps "${STEPS:-10000}")
+read -r -a extra <<<"${EXTRA:-}"
+size+=("${extra[@]}")
 backends=("cpu f64:--backend cpu" "cpu f64 1 thread:--backend cpu --threads 1"
     "cpu f32:--backend cpu --precision f32")
 if "$1" devices 2>/dev/null | tail -n +2 | grep -q .; then

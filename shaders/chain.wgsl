@@ -82,66 +82,75 @@ fn mv(m: M3, v: vec3<real>) -> vec3<real> {
 fn mtv(m: M3, v: vec3<real>) -> vec3<real> {
     return m.x * v.x + m.y * v.y + m.z * v.z;
 }
-fn m3_add(a: M3, b: M3) -> M3 {
-    return M3(a.x + b.x, a.y + b.y, a.z + b.z);
-}
-fn m3_t(m: M3) -> M3 {
-    return M3(vec3<real>(m.x.x, m.y.x, m.z.x), vec3<real>(m.x.y, m.y.y, m.z.y),
-              vec3<real>(m.x.z, m.y.z, m.z.z));
-}
-// Eᵀ m E with E = Rᵀ (the body's rotation R by rows): spatial.rs's congruence(e, m).
-fn congruence_r(r: M3, m: M3) -> M3 {
-    // (m E)_i,j = m_i · R_j.
-    let me = M3(vec3<real>(dot3(m.x, r.x), dot3(m.x, r.y), dot3(m.x, r.z)),
-                vec3<real>(dot3(m.y, r.x), dot3(m.y, r.y), dot3(m.y, r.z)),
-                vec3<real>(dot3(m.z, r.x), dot3(m.z, r.y), dot3(m.z, r.z)));
-    return M3(me.x * r.x.x + me.y * r.x.y + me.z * r.x.z,
-              me.x * r.y.x + me.y * r.y.y + me.z * r.y.z,
-              me.x * r.z.x + me.y * r.z.y + me.z * r.z.z);
-}
-// m [r]×, row by row.
-fn times_cross(m: M3, r: vec3<real>) -> M3 {
-    return M3(cross3(m.x, r), cross3(m.y, r), cross3(m.z, r));
-}
-// [r]× m.
-fn cross_times(r: vec3<real>, m: M3) -> M3 {
-    return M3(r.y * m.z - r.z * m.y, r.z * m.x - r.x * m.z, r.x * m.y - r.y * m.x);
+// A symmetric 3×3 matrix: its diagonal (s00, s11, s22) and (s01, s02, s12).
+struct S3 { d: vec3<real>, o: vec3<real> }
+
+// s v (spatial.rs's sym_mv).
+fn sym_mv(s: S3, v: vec3<real>) -> vec3<real> {
+    return vec3<real>(s.d.x * v.x + s.o.x * v.y + s.o.y * v.z,
+                      s.o.x * v.x + s.d.y * v.y + s.o.z * v.z,
+                      s.o.y * v.x + s.o.z * v.y + s.d.z * v.z);
 }
 
-// A spatial inertia [A B; Bᵀ C].
-struct Inertia6 { a: M3, b: M3, c: M3 }
+// R s Rᵀ (spatial.rs's sym_rotated): t = R s, then the upper triangle of t Rᵀ.
+fn sym_rotated(r: M3, s: S3) -> S3 {
+    let c0 = vec3<real>(s.d.x, s.o.x, s.o.y);
+    let c1 = vec3<real>(s.o.x, s.d.y, s.o.z);
+    let c2 = vec3<real>(s.o.y, s.o.z, s.d.z);
+    let t0 = vec3<real>(dot3(r.x, c0), dot3(r.x, c1), dot3(r.x, c2));
+    let t1 = vec3<real>(dot3(r.y, c0), dot3(r.y, c1), dot3(r.y, c2));
+    let t2 = vec3<real>(dot3(r.z, c0), dot3(r.z, c1), dot3(r.z, c2));
+    return S3(vec3<real>(dot3(t0, r.x), dot3(t1, r.y), dot3(t2, r.z)),
+              vec3<real>(dot3(t0, r.y), dot3(t0, r.z), dot3(t1, r.z)));
+}
+
+// A spatial inertia [A B; Bᵀ C] with A and C symmetric (spatial.rs's SymInertia), in world
+// coordinates about the world's origin.
+struct SymI { a: S3, b: M3, c: S3 }
 
 struct Force { n: vec3<real>, f: vec3<real> }
 
-fn inertia_times(i: Inertia6, w: vec3<real>, v: vec3<real>) -> Force {
-    return Force(mv(i.a, w) + mv(i.b, v), mtv(i.b, w) + mv(i.c, v));
+// [c]× by rows.
+fn cross_matrix(c: vec3<real>) -> M3 {
+    return M3(vec3<real>(ZERO, -c.z, c.y), vec3<real>(c.z, ZERO, -c.x),
+              vec3<real>(-c.y, c.x, ZERO));
 }
 
-// Xᵀ I X: the inertia seen from the parent (R the body's rotation by rows, p its origin).
-fn seen_from_parent(i: Inertia6, r: M3, p: vec3<real>) -> Inertia6 {
-    let a = congruence_r(r, i.a);
-    let b = congruence_r(r, i.b);
-    let c = congruence_r(r, i.c);
-    let rc = cross_times(p, c);
-    let b2 = m3_add(b, rc);
-    let b_rx = times_cross(b, p);
-    let b_rx_t = m3_t(b_rx);
-    let rcr = times_cross(rc, p);
-    let a2 = M3(a.x - b_rx.x - b_rx_t.x - rcr.x, a.y - b_rx.y - b_rx_t.y - rcr.y,
-                a.z - b_rx.z - b_rx_t.z - rcr.z);
-    return Inertia6(a2, b2, c);
+// The rigid body of mass m, m c = mc, and A = I_c + m(|c|²1 − c cᵀ).
+fn rigid(m: real, mc: vec3<real>, a: S3) -> SymI {
+    return SymI(a, cross_matrix(mc), S3(vec3<real>(m), vec3<real>(ZERO)));
+}
+
+fn inertia_times(i: SymI, w: vec3<real>, v: vec3<real>) -> Force {
+    return Force(sym_mv(i.a, w) + mv(i.b, v), mtv(i.b, w) + sym_mv(i.c, v));
+}
+
+fn inertia_plus(i: SymI, o: SymI) -> SymI {
+    return SymI(S3(i.a.d + o.a.d, i.a.o + o.a.o), M3(i.b.x + o.b.x, i.b.y + o.b.y, i.b.z + o.b.z),
+                S3(i.c.d + o.c.d, i.c.o + o.c.o));
+}
+
+// The inertia less (ut; ub)(ut; ub)ᵀ k (SymInertia::less_outer).
+fn less_outer(i: SymI, ut: vec3<real>, ub: vec3<real>, k: real) -> SymI {
+    let tk = ut * k;
+    let bk = ub * k;
+    return SymI(
+        S3(i.a.d - tk * ut, i.a.o - vec3<real>(tk.x * ut.y, tk.x * ut.z, tk.y * ut.z)),
+        M3(i.b.x - tk.x * ub, i.b.y - tk.y * ub, i.b.z - tk.z * ub),
+        S3(i.c.d - bk * ub, i.c.o - vec3<real>(bk.x * ub.y, bk.x * ub.z, bk.y * ub.z)),
+    );
 }
 
 // ---- model/chain.rs -----------------------------------------------------------------------
 
-// One body's constants (`Link` of chain.rs; the host writes them per plant, LINK reals each).
+// One body's constants in its joint's axis frame (`Link` of chain.rs; the host writes them
+// per plant, LINK reals each): the axis frame's orientation in the parent's (rows), its
+// origin, the centre of mass, the inertia about it.
 struct Link {
-    s: vec3<real>,
-    ro: M3,
-    po: vec3<real>,
-    d: vec3<real>, // Ro s (a prismatic joint's travel direction in the parent frame)
-    ia: M3,
-    ib: M3,
+    zr: M3,
+    zp: vec3<real>,
+    zc: vec3<real>,
+    zic: S3,
     mass: real,
     armature: real,
     damping: real,
@@ -150,7 +159,7 @@ struct Link {
     revolute: bool,
 }
 
-const LINK: u32 = 42u;
+const LINK: u32 = 27u;
 
 // This workgroup's plant: its links, gravity and initial state, loaded once.
 var<workgroup> links: array<Link, NJ>;
@@ -182,82 +191,84 @@ fn load_plant(m: u32, lid: u32) {
     for (var j = lid; j < NJ; j += WORKGROUP_SIZE) {
         let b = base + 1u + 2u * NJ + LINK * j;
         links[j] = Link(
-            v3_at(b), m3_at(b + 3u), v3_at(b + 12u), v3_at(b + 15u), m3_at(b + 18u),
-            m3_at(b + 27u), plants[b + 36u], plants[b + 37u], plants[b + 38u], plants[b + 39u],
-            plants[b + 40u], plants[b + 41u] > HALF,
+            m3_at(b), v3_at(b + 9u), v3_at(b + 12u), S3(v3_at(b + 15u), v3_at(b + 18u)),
+            plants[b + 21u], plants[b + 22u], plants[b + 23u], plants[b + 24u], plants[b + 25u],
+            plants[b + 26u] > HALF,
         );
     }
-}
-
-// The body's rotation R (E = Rᵀ takes parent coordinates into the body's) and origin at q.
-struct Place { r: M3, p: vec3<real> }
-
-fn placement(l: Link, q: real) -> Place {
-    if (!l.revolute) {
-        return Place(l.ro, l.po + l.d * q);
-    }
-    // R = Ro Rs(q), Rs(q) = 1 + sin q [s]× + (1 − cos q)[s]×² (Rodrigues).
-    let sc = sin_cos(q);
-    let sn = sc.s;
-    let cs = sc.c;
-    let k = ONE - cs;
-    let s = l.s;
-    let rs0 = vec3<real>(cs + k * s.x * s.x, k * s.x * s.y - sn * s.z, k * s.x * s.z + sn * s.y);
-    let rs1 = vec3<real>(k * s.y * s.x + sn * s.z, cs + k * s.y * s.y, k * s.y * s.z - sn * s.x);
-    let rs2 = vec3<real>(k * s.z * s.x - sn * s.y, k * s.z * s.y + sn * s.x, cs + k * s.z * s.z);
-    let ro = l.ro;
-    return Place(M3(rs0 * ro.x.x + rs1 * ro.x.y + rs2 * ro.x.z,
-                    rs0 * ro.y.x + rs1 * ro.y.y + rs2 * ro.y.z,
-                    rs0 * ro.z.x + rs1 * ro.z.y + rs2 * ro.z.z), l.po);
-}
-
-fn body_inertia(l: Link) -> Inertia6 {
-    let z = ZERO;
-    let m = l.mass;
-    return Inertia6(l.ia, l.ib, M3(vec3<real>(m, z, z), vec3<real>(z, m, z), vec3<real>(z, z, m)));
 }
 
 fn sgn(x: real) -> real {
     return select(select(ZERO, ONE, x > ZERO), -ONE, x < ZERO);
 }
 
-// q̈ by the articulated-body algorithm (Chain::articulated_body). The articulated inertia of a
-// body is its own plus what its child hands it (`carry`), so only the child's is kept.
+// q̈ by the articulated-body algorithm in world coordinates (Chain::articulated_body): an
+// articulated inertia is added to its parent's as it is, so only the child's is kept (`ia`).
+struct Pass1 { sa: vec3<real>, sl: vec3<real>, ca: vec3<real>, cl: vec3<real>,
+               pa: vec3<real>, pl: vec3<real>, mc: vec3<real>, a: S3 }
+
 fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J) -> J {
-    var place: array<Place, NJ>;
-    var cacc: array<Force, NJ>;
-    var pa: array<Force, NJ>;
-    var w = vec3<real>(ZERO);
-    var v = vec3<real>(ZERO);
+    var p1: array<Pass1, NJ>;
     let z3 = vec3<real>(ZERO);
+    var orot = M3(vec3<real>(ONE, ZERO, ZERO), vec3<real>(ZERO, ONE, ZERO),
+                vec3<real>(ZERO, ZERO, ONE));
+    var op = z3;
+    var w = z3;
+    var vo = z3;
     for (var i = 0u; i < NJ; i++) {
         let l = links[i];
-        let pl = placement(l, q[i]);
-        var wi = mtv(pl.r, w);
-        var vi = mtv(pl.r, v - cross3(pl.p, w));
-        let sq = l.s * qdot[i];
+        // M = oR_parent Ro (mm of spatial.rs: row i of oR times the columns of Ro).
+        let m = M3(orot.x.x * l.zr.x + orot.x.y * l.zr.y + orot.x.z * l.zr.z,
+                   orot.y.x * l.zr.x + orot.y.y * l.zr.y + orot.y.z * l.zr.z,
+                   orot.z.x * l.zr.x + orot.z.y * l.zr.y + orot.z.z * l.zr.z);
+        var o = op + mv(orot, l.zp);
+        var r: M3;
+        var sa: vec3<real>;
+        var sl: vec3<real>;
+        let col2 = vec3<real>(m.x.z, m.y.z, m.z.z);
         if (l.revolute) {
-            wi = wi + sq;
-            cacc[i] = Force(cross3(wi, sq), cross3(vi, sq));
+            // R = M Rz(q).
+            let sc = sin_cos(q[i]);
+            r = M3(vec3<real>(m.x.x * sc.c + m.x.y * sc.s, m.x.y * sc.c - m.x.x * sc.s, m.x.z),
+                   vec3<real>(m.y.x * sc.c + m.y.y * sc.s, m.y.y * sc.c - m.y.x * sc.s, m.y.z),
+                   vec3<real>(m.z.x * sc.c + m.z.y * sc.s, m.z.y * sc.c - m.z.x * sc.s, m.z.z));
+            sa = col2;
+            sl = cross3(o, sa);
         } else {
-            vi = vi + sq;
-            cacc[i] = Force(z3, cross3(wi, sq));
+            r = m;
+            sa = z3;
+            sl = col2;
+            o = o + sl * q[i];
         }
-        let h = inertia_times(body_inertia(l), wi, vi);
-        pa[i] = Force(cross3(wi, h.n) + cross3(vi, h.f), cross3(wi, h.f));
-        place[i] = pl;
-        w = wi;
-        v = vi;
+        let ja = sa * qdot[i];
+        let jl = sl * qdot[i];
+        w = w + ja;
+        vo = vo + jl;
+        let com = o + mv(r, l.zc);
+        let ic = sym_rotated(r, l.zic);
+        // SymInertia::rigid.
+        let mc = com * l.mass;
+        let d = dot3(mc, com);
+        let a = S3(ic.d + vec3<real>(d) - mc * com,
+                   ic.o - vec3<real>(mc.x * com.y, mc.x * com.z, mc.y * com.z));
+        let y = rigid(l.mass, mc, a);
+        let h = inertia_times(y, w, vo);
+        p1[i] = Pass1(sa, sl, cross3(w, ja), cross3(w, jl) + cross3(vo, ja),
+                      cross3(w, h.n) + cross3(vo, h.f), cross3(w, h.f), mc, a);
+        orot = r;
+        op = o;
     }
     var ut: array<vec3<real>, NJ>;
     var ub: array<vec3<real>, NJ>;
     var dinv: J;
     var u: J;
-    var carry = Inertia6(M3(z3, z3, z3), M3(z3, z3, z3), M3(z3, z3, z3));
-    var carry_p = Force(z3, z3);
+    var ia = SymI(S3(z3, z3), M3(z3, z3, z3), S3(z3, z3));
+    var pa = z3;
+    var pl = z3;
     for (var k = 0u; k < NJ; k++) {
         let i = NJ - 1u - k;
         let l = links[i];
+        let b = p1[i];
         // τ − τ_d − b q̇ − f sgn q̇ (Chain::net_force).
         var un = tau[i] - tau_d[i];
         if (l.damping != ZERO) {
@@ -266,68 +277,42 @@ fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J) -> J {
         if (l.friction != ZERO) {
             un = un - l.friction * sgn(qdot[i]);
         }
-        var art = body_inertia(l);
-        var p = pa[i];
-        if (k > 0u) {
-            art = Inertia6(m3_add(art.a, carry.a), m3_add(art.b, carry.b), m3_add(art.c, carry.c));
-            p = Force(p.n + carry_p.n, p.f + carry_p.f);
-        }
-        let s = l.s;
-        var uti: vec3<real>;
-        var ubi: vec3<real>;
+        let art = inertia_plus(rigid(l.mass, b.mc, b.a), ia);
+        let ta = b.pa + pa;
+        let tl = b.pl + pl;
+        let uu = inertia_times(art, b.sa, b.sl);
         var d: real;
         var ui: real;
         if (l.revolute) {
-            uti = mv(art.a, s);
-            ubi = mtv(art.b, s);
-            d = dot3(s, uti) + l.armature;
-            ui = un - dot3(s, p.n);
+            d = dot3(b.sa, uu.n) + dot3(b.sl, uu.f);
+            ui = un - dot3(b.sa, ta) - dot3(b.sl, tl);
         } else {
-            uti = mv(art.b, s);
-            ubi = mv(art.c, s);
-            d = dot3(s, ubi) + l.armature;
-            ui = un - dot3(s, p.f);
+            d = dot3(b.sl, uu.f);
+            ui = un - dot3(b.sl, tl);
         }
-        let di = ONE / d;
-        ut[i] = uti;
-        ub[i] = ubi;
+        let di = ONE / (d + l.armature);
+        ut[i] = uu.n;
+        ub[i] = uu.f;
         dinv[i] = di;
         u[i] = ui;
         if (i > 0u) {
-            // I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c + U u / D, carried to the parent.
-            let ut_d = uti * di;
-            let ub_d = ubi * di;
-            let a = Inertia6(
-                M3(art.a.x - ut_d.x * uti, art.a.y - ut_d.y * uti, art.a.z - ut_d.z * uti),
-                M3(art.b.x - ut_d.x * ubi, art.b.y - ut_d.y * ubi, art.b.z - ut_d.z * ubi),
-                M3(art.c.x - ub_d.x * ubi, art.c.y - ub_d.y * ubi, art.c.z - ub_d.z * ubi),
-            );
-            let ca = inertia_times(a, cacc[i].n, cacc[i].f);
+            ia = less_outer(art, uu.n, uu.f, di);
+            let x = inertia_times(ia, b.ca, b.cl);
             let kk = ui * di;
-            let pn = p.n + ca.n + uti * kk;
-            let pf = p.f + ca.f + ubi * kk;
-            let pl = place[i];
-            carry = seen_from_parent(a, pl.r, pl.p);
-            let fp = mv(pl.r, pf);
-            carry_p = Force(mv(pl.r, pn) + cross3(pl.p, fp), fp);
+            pa = ta + x.n + uu.n * kk;
+            pl = tl + x.f + uu.f * kk;
         }
     }
-    var dw = vec3<real>(ZERO);
-    var dv = vec3<real>(ZERO, ZERO, gravity);
+    var aa = z3;
+    var al = vec3<real>(ZERO, ZERO, gravity);
     var qddot: J;
     for (var i = 0u; i < NJ; i++) {
-        let pl = place[i];
-        let dwi = mtv(pl.r, dw) + cacc[i].n;
-        let dvi = mtv(pl.r, dv - cross3(pl.p, dw)) + cacc[i].f;
-        let qdd = (u[i] - dot3(ut[i], dwi) - dot3(ub[i], dvi)) * dinv[i];
-        let sq = links[i].s * qdd;
-        if (links[i].revolute) {
-            dw = dwi + sq;
-            dv = dvi;
-        } else {
-            dw = dwi;
-            dv = dvi + sq;
-        }
+        let b = p1[i];
+        aa = aa + b.ca;
+        al = al + b.cl;
+        let qdd = (u[i] - dot3(ut[i], aa) - dot3(ub[i], al)) * dinv[i];
+        aa = aa + b.sa * qdd;
+        al = al + b.sl * qdd;
         qddot[i] = qdd;
     }
     return qddot;

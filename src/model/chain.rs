@@ -6,23 +6,27 @@
 //! with armature a, viscous damping b and Coulomb friction f. [`Chain`] is the same with
 //! the spatial inertias precomputed, for a joint count N known at compile time.
 //!
-//! Forward dynamics is Featherstone's articulated-body algorithm in body coordinates
+//! Forward dynamics is Featherstone's articulated-body algorithm in world coordinates
 //! ([`Chain::forward_dynamics`]), written once over [`Real`] so that one closed loop or a lane
 //! vector of them runs the same code. [`Chain::inverse_dynamics`] is the recursive
-//! Newton–Euler algorithm, an independent computation: it gives h(q, q̇) and, column by
-//! column, M(q) ([`Chain::mass_matrix`]), which the tests hold the articulated-body result
-//! against.
+//! Newton–Euler algorithm in body coordinates, an independent computation: it gives h(q, q̇)
+//! and, column by column, M(q) ([`Chain::mass_matrix`]), which the tests hold the
+//! articulated-body result against.
 //!
 //! Conventions: a body's frame is its joint's frame (URDF: the child link's frame); spatial
 //! vectors are (angular; linear); the base is fixed at the root link's origin, gravity g along
 //! −z of the root link.
 
+use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::model::dynamics::Dynamics;
 use crate::model::real::Real;
-use crate::model::spatial::{add, cross, dot, mm, mtv, mv, scale, splat3, sub, Inertia6, M3, V3};
+use crate::model::spatial::{
+    add, cross, dot, mm, mtv, mv, scale, splat3, sub, sym_rotated, Inertia6, Sym3, SymInertia, M3,
+    V3,
+};
 
 /// The most moving joints a chain may have.
 pub const MAX_JOINTS: usize = 12;
@@ -243,6 +247,38 @@ struct Link {
     armature: f64,
     damping: f64,
     friction: f64,
+    /// The same joint and body in the joint's *axis frame*, the joint frame turned so that
+    /// its axis is z ([`axis_frame`]), as the articulated-body algorithm reads them: the axis
+    /// frame's orientation at q = 0 in the parent's axis frame (rows), its origin there,
+    /// the centre of mass and the inertia about it (upper triangle, [`Sym3`]).
+    zr: [[f64; 3]; 3],
+    zp: [f64; 3],
+    zc: [f64; 3],
+    zic: [f64; 6],
+}
+
+/// Q, a rotation that takes z to the unit axis `s` (Q e_z = s): the joint's axis frame is its
+/// joint frame turned by Q. For an axis along ±x, ±y or ±z, Q is a signed permutation, so
+/// that the numbers of a URDF with such axes go through it without rounding.
+fn axis_frame(s: &Vector3<f64>) -> Matrix3<f64> {
+    let e = |i: usize| Vector3::from_fn(|k, _| f64::from(u8::from(k == i)));
+    for i in 0..3 {
+        for sign in [1.0, -1.0] {
+            if *s == sign * e(i) {
+                // Columns (x', y', s) with x' × y' = s.
+                let (x, y) = if sign > 0.0 {
+                    (e((i + 1) % 3), e((i + 2) % 3))
+                } else {
+                    (e((i + 2) % 3), e((i + 1) % 3))
+                };
+                return Matrix3::from_columns(&[x, y, *s]);
+            }
+        }
+    }
+    // The coordinate axis least along s, made orthogonal to it.
+    let k = s.iamin();
+    let x = (e(k) - s * s[k]).normalize();
+    Matrix3::from_columns(&[x, s.cross(&x), *s])
 }
 
 /// A [`ChainModel`] of up to N joints ready for the loop: the spatial inertias precomputed.
@@ -272,10 +308,27 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 impl Link {
-    fn of(b: &Body) -> Link {
+    /// Body `b` whose parent's axis frame is the parent's joint frame turned by `parent`
+    /// ([`axis_frame`]; the identity for the base).
+    fn of(b: &Body, parent: &Matrix3<f64>) -> Link {
         let c = b.com;
         let a = b.inertia + b.mass * (Matrix3::identity() * c.norm_squared() - c * c.transpose());
+        let q = axis_frame(&b.axis);
+        let ic = q.transpose() * b.inertia * q;
+        let zc = q.transpose() * c;
+        let zp = parent.transpose() * b.translation;
         Link {
+            zr: rows(&(parent.transpose() * b.rotation * q)),
+            zp: [zp.x, zp.y, zp.z],
+            zc: [zc.x, zc.y, zc.z],
+            zic: [
+                ic[(0, 0)],
+                ic[(1, 1)],
+                ic[(2, 2)],
+                ic[(0, 1)],
+                ic[(0, 2)],
+                ic[(1, 2)],
+            ],
             revolute: b.kind == JointKind::Revolute,
             s: [b.axis.x, b.axis.y, b.axis.z],
             ro: rows(&b.rotation),
@@ -291,26 +344,21 @@ impl Link {
 }
 
 /// Reals per body in [`device_links`].
-pub const DEVICE_LINK: usize = 42;
+pub const DEVICE_LINK: usize = 27;
 
 /// The bodies' constants as the shader's `Link` reads them (shaders/chain.wgsl), the same
-/// numbers [`Chain`] computes with, [`DEVICE_LINK`] per body: s, Ro (rows), po, Ro s, the
-/// spatial inertia's A and B (rows), mass, armature, damping, friction, `limits[j]` (the
-/// torque limit, ∞ for none) and 1 for a revolute joint (0 prismatic).
+/// numbers [`Chain::articulated_body`] computes with, [`DEVICE_LINK`] per body, in the joint's
+/// axis frame: its orientation in the parent's (rows), its origin there, the centre of mass,
+/// the inertia about it (s00, s11, s22, s01, s02, s12), then mass, armature, damping,
+/// friction, `limits[j]` (the torque limit, ∞ for none) and 1 for a revolute joint (0
+/// prismatic).
 pub fn device_links(model: &ChainModel, limits: &[f64]) -> Vec<f64> {
     let mut out = Vec::with_capacity(DEVICE_LINK * model.bodies.len());
-    for (j, b) in model.bodies.iter().enumerate() {
-        let l = Link::of(b);
-        // Ro s as `Chain::placement` forms it: row by row, left to right.
-        let d: [f64; 3] = std::array::from_fn(|i| {
-            l.ro[i][0] * l.s[0] + l.ro[i][1] * l.s[1] + l.ro[i][2] * l.s[2]
-        });
-        out.extend(l.s);
-        l.ro.iter().for_each(|r| out.extend(r));
-        out.extend(l.po);
-        out.extend(d);
-        l.ia.iter().for_each(|r| out.extend(r));
-        l.ib.iter().for_each(|r| out.extend(r));
+    for (j, l) in links(model).into_iter().enumerate() {
+        l.zr.iter().for_each(|r| out.extend(r));
+        out.extend(l.zp);
+        out.extend(l.zc);
+        out.extend(l.zic);
         out.extend([
             l.mass,
             l.armature,
@@ -321,6 +369,20 @@ pub fn device_links(model: &ChainModel, limits: &[f64]) -> Vec<f64> {
         ]);
     }
     out
+}
+
+/// The bodies' constants, base to tip.
+fn links(model: &ChainModel) -> Vec<Link> {
+    let mut parent = Matrix3::identity();
+    model
+        .bodies
+        .iter()
+        .map(|b| {
+            let l = Link::of(b, &parent);
+            parent = axis_frame(&b.axis);
+            l
+        })
+        .collect()
 }
 
 impl<const N: usize> Chain<N> {
@@ -343,9 +405,14 @@ impl<const N: usize> Chain<N> {
             armature: 0.0,
             damping: 0.0,
             friction: 0.0,
+            zr: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            zp: [0.0; 3],
+            zc: [0.0; 3],
+            zic: [0.0; 6],
         };
+        let links = links(model);
         Ok(Chain {
-            links: std::array::from_fn(|i| model.bodies.get(i).map_or(pad, Link::of)),
+            links: std::array::from_fn(|i| links.get(i).copied().unwrap_or(pad)),
             n,
             gravity: model.gravity,
         })
@@ -606,10 +673,43 @@ fn aba_baseline<T: Real, const N: usize>(
     c.articulated_body(q, qdot, tau, tau_d)
 }
 
+/// Row `m` of M times Rz(q), given sin q and cos q.
+#[inline(always)]
+fn turned<T: Real>(m: &V3<T>, sn: T, cs: T) -> V3<T> {
+    [m[0] * cs + m[1] * sn, m[1] * cs - m[0] * sn, m[2]]
+}
+
+/// What the articulated-body algorithm's first pass leaves for the others, per body, in world
+/// coordinates about the world's origin: the joint's motion subspace S = (s_a; s_l), the
+/// velocity-product acceleration c = v × S q̇, the bias force p = v ×* I v, and the rigid
+/// body's inertia by its parts (m c and A; B = m [c]×, C = m 1).
+#[derive(Clone, Copy, Default)]
+struct Pass1<T> {
+    sa: V3<T>,
+    sl: V3<T>,
+    ca: V3<T>,
+    cl: V3<T>,
+    pa: V3<T>,
+    pl: V3<T>,
+    mc: V3<T>,
+    a: Sym3<T>,
+}
+
+/// What the second pass leaves for the third: U = I^A S, 1/D and u.
+#[derive(Clone, Copy, Default)]
+struct Pass2<T> {
+    ut: V3<T>,
+    ub: V3<T>,
+    dinv: T,
+    u: T,
+}
+
 impl<const N: usize> Chain<N> {
-    /// q̈ by the articulated-body algorithm (Featherstone, RBDA Table 7.1) in body
-    /// coordinates, with the armature on each joint's articulated inertia and damping and
-    /// friction in the joint force.
+    /// q̈ by the articulated-body algorithm (Featherstone, RBDA Table 7.1), in world
+    /// coordinates about the world's origin, as Pinocchio computes it: an articulated inertia
+    /// is added to its parent's as it is, with no change of frame, and each joint turns about
+    /// its axis frame's z, so that its rotation is one sine and cosine. The armature is on
+    /// each joint's articulated inertia, damping and friction in the joint force.
     #[inline(always)]
     pub fn articulated_body<T: Real>(
         &self,
@@ -619,114 +719,123 @@ impl<const N: usize> Chain<N> {
         tau_d: &[T; N],
     ) -> [T; N] {
         let z = T::splat(0.0);
+        let one = T::splat(1.0);
         let u_net = self.net_force(qdot, tau, tau_d);
-        let zm = [[z; 3]; 3];
-        let mut place = [(zm, [z; 3]); N];
-        // c_i (the velocity-product acceleration), I^A_i, p^A_i.
-        let mut cacc = [([z; 3], [z; 3]); N];
-        let mut ia = [Inertia6 {
-            a: zm,
-            b: zm,
-            c: zm,
-        }; N];
-        let mut pa = [([z; 3], [z; 3]); N];
+        // Written body by body and read back (ArrayVec: no N-long zeroing per call).
+        let mut p1 = ArrayVec::<Pass1<T>, N>::new();
+        // The parent's axis frame (rotation into world coordinates, origin) and velocity.
+        let mut or = [[one, z, z], [z, one, z], [z, z, one]];
+        let mut op = [z; 3];
         let mut w = [z; 3];
-        let mut v = [z; 3];
+        let mut vo = [z; 3];
         for i in 0..self.n {
-            let (e, r) = self.placement(i, q[i]);
-            let s = splat3::<T>(&self.links[i].s);
-            let mut wi = mv(&e, &w);
-            let mut vi = mv(&e, &sub(&v, &cross(&r, &w)));
-            let sq = scale(&s, qdot[i]);
-            if self.links[i].revolute {
-                wi = add(&wi, &sq);
-                cacc[i] = (cross(&wi, &sq), cross(&vi, &sq));
+            let l = &self.links[i];
+            let zr: M3<T> = [splat3(&l.zr[0]), splat3(&l.zr[1]), splat3(&l.zr[2])];
+            let m = mm(&or, &zr);
+            let mut o = add(&op, &mv(&or, &splat3(&l.zp)));
+            let (r, sa, sl);
+            if l.revolute {
+                // R = M Rz(q).
+                let (sn, cs) = q[i].sin_cos();
+                r = [
+                    turned(&m[0], sn, cs),
+                    turned(&m[1], sn, cs),
+                    turned(&m[2], sn, cs),
+                ];
+                sa = [m[0][2], m[1][2], m[2][2]];
+                sl = cross(&o, &sa);
             } else {
-                vi = add(&vi, &sq);
-                cacc[i] = ([z; 3], cross(&wi, &sq));
+                r = m;
+                sa = [z; 3];
+                sl = [m[0][2], m[1][2], m[2][2]];
+                o = add(&o, &scale(&sl, q[i]));
             }
-            let inertia = self.inertia::<T>(i);
-            let (ha, hl) = inertia.times(&wi, &vi);
-            pa[i] = (add(&cross(&wi, &ha), &cross(&vi, &hl)), cross(&wi, &hl));
-            ia[i] = inertia;
-            place[i] = (e, r);
-            w = wi;
-            v = vi;
+            // v = v_parent + S q̇, c = v × S q̇ with (ω, v) × (ω', v') = (ω × ω', ω × v' + v × ω').
+            let (ja, jl) = (scale(&sa, qdot[i]), scale(&sl, qdot[i]));
+            w = add(&w, &ja);
+            vo = add(&vo, &jl);
+            let ca = cross(&w, &ja);
+            let cl = add(&cross(&w, &jl), &cross(&vo, &ja));
+            let com = add(&o, &mv(&r, &splat3(&l.zc)));
+            let zic = &l.zic;
+            let zic: Sym3<T> = [
+                T::splat(zic[0]),
+                T::splat(zic[1]),
+                T::splat(zic[2]),
+                T::splat(zic[3]),
+                T::splat(zic[4]),
+                T::splat(zic[5]),
+            ];
+            let ic = sym_rotated(&r, &zic);
+            let y = SymInertia::rigid(T::splat(l.mass), &com, &ic);
+            let (ha, hl) = y.times(&w, &vo);
+            // p = v ×* h with (ω, v) ×* (n, f) = (ω × n + v × f, ω × f).
+            p1.push(Pass1 {
+                sa,
+                sl,
+                ca,
+                cl,
+                pa: add(&cross(&w, &ha), &cross(&vo, &hl)),
+                pl: cross(&w, &hl),
+                mc: [y.b[2][1], y.b[0][2], y.b[1][0]],
+                a: y.a,
+            });
+            or = r;
+            op = o;
         }
-        // U_i = I^A_i S_i, D_i = S_iᵀ U_i + a_i, u_i = τ_i − S_iᵀ p^A_i.
-        let mut uvec = [([z; 3], [z; 3]); N];
-        let mut dinv = [z; N];
-        let mut u = [z; N];
+        // I^A = I + the child's I^a, p^A = p + the child's p^a; U = I^A S, D = Sᵀ U + a,
+        // u = τ − Sᵀ p^A; I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c + U u / D.
+        // Written tip to base: p2[n − 1 − i] is body i's.
+        let mut p2 = ArrayVec::<Pass2<T>, N>::new();
+        let mut ia = SymInertia::<T>::default();
+        let (mut pa, mut pl) = ([z; 3], [z; 3]);
         for i in (0..self.n).rev() {
             let l = &self.links[i];
-            let s = splat3::<T>(&l.s);
-            let art = ia[i];
-            let (ut, ub, d, ui) = if l.revolute {
-                let ut = mv(&art.a, &s);
-                let ub = mtv(&art.b, &s);
-                let d = dot(&s, &ut) + T::splat(l.armature);
-                (ut, ub, d, u_net[i] - dot(&s, &pa[i].0))
-            } else {
-                let ut = mv(&art.b, &s);
-                let ub = mv(&art.c, &s);
-                let d = dot(&s, &ub) + T::splat(l.armature);
-                (ut, ub, d, u_net[i] - dot(&s, &pa[i].1))
+            let b = &p1[i];
+            let m = T::splat(l.mass);
+            let mc = b.mc;
+            let rigid = SymInertia {
+                a: b.a,
+                b: [[z, -mc[2], mc[1]], [mc[2], z, -mc[0]], [-mc[1], mc[0], z]],
+                c: [m, m, m, z, z, z],
             };
-            let di = T::splat(1.0) / d;
-            uvec[i] = (ut, ub);
-            dinv[i] = di;
-            u[i] = ui;
+            let art = rigid.plus(&ia);
+            let (ta, tl) = (add(&b.pa, &pa), add(&b.pl, &pl));
+            let (ut, ub) = art.times(&b.sa, &b.sl);
+            let (d, ui) = if l.revolute {
+                (
+                    dot(&b.sa, &ut) + dot(&b.sl, &ub),
+                    u_net[i] - dot(&b.sa, &ta) - dot(&b.sl, &tl),
+                )
+            } else {
+                (dot(&b.sl, &ub), u_net[i] - dot(&b.sl, &tl))
+            };
+            let dinv = one / (d + T::splat(l.armature));
+            p2.push(Pass2 {
+                ut,
+                ub,
+                dinv,
+                u: ui,
+            });
             if i > 0 {
-                // I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c + U u / D, carried to the parent.
-                let mut a = art;
-                for r in 0..3 {
-                    let utr = ut[r] * di;
-                    let ubr = ub[r] * di;
-                    for c in 0..3 {
-                        a.a[r][c] = a.a[r][c] - utr * ut[c];
-                        a.b[r][c] = a.b[r][c] - utr * ub[c];
-                        a.c[r][c] = a.c[r][c] - ubr * ub[c];
-                    }
-                }
-                let (ca, cl) = a.times(&cacc[i].0, &cacc[i].1);
-                let k = ui * di;
-                let pn = add(&add(&pa[i].0, &ca), &scale(&ut, k));
-                let pf = add(&add(&pa[i].1, &cl), &scale(&ub, k));
-                let (e, r) = &place[i];
-                let parent = a.seen_from_parent(e, r);
-                let fp = mtv(e, &pf);
-                let np = add(&mtv(e, &pn), &cross(r, &fp));
-                let p = &mut ia[i - 1];
-                for rr in 0..3 {
-                    for cc in 0..3 {
-                        p.a[rr][cc] = p.a[rr][cc] + parent.a[rr][cc];
-                        p.b[rr][cc] = p.b[rr][cc] + parent.b[rr][cc];
-                        p.c[rr][cc] = p.c[rr][cc] + parent.c[rr][cc];
-                    }
-                }
-                pa[i - 1] = (add(&pa[i - 1].0, &np), add(&pa[i - 1].1, &fp));
+                ia = art.less_outer(&ut, &ub, dinv);
+                let (xa, xl) = ia.times(&b.ca, &b.cl);
+                let k = ui * dinv;
+                pa = add(&add(&ta, &xa), &scale(&ut, k));
+                pl = add(&add(&tl, &xl), &scale(&ub, k));
             }
         }
-        // a'_i = X_i a_{i−1} + c_i, q̈_i = (u_i − U_iᵀ a'_i) / D_i, a_i = a'_i + S_i q̈_i; the
-        // base accelerates at −gravity.
-        let mut dw = [z; 3];
-        let mut dv = [z, z, T::splat(self.gravity)];
+        // a = a_parent + c, q̈ = (u − Uᵀ a) / D, a += S q̈; the base accelerates at −gravity.
+        let mut aa = [z; 3];
+        let mut al = [z, z, T::splat(self.gravity)];
         let mut qddot = [z; N];
         for i in 0..self.n {
-            let (e, r) = &place[i];
-            let dwi = add(&mv(e, &dw), &cacc[i].0);
-            let dvi = add(&mv(e, &sub(&dv, &cross(r, &dw))), &cacc[i].1);
-            let (ut, ub) = &uvec[i];
-            let qdd = (u[i] - dot(ut, &dwi) - dot(ub, &dvi)) * dinv[i];
-            let s = splat3::<T>(&self.links[i].s);
-            let sq = scale(&s, qdd);
-            if self.links[i].revolute {
-                dw = add(&dwi, &sq);
-                dv = dvi;
-            } else {
-                dw = dwi;
-                dv = add(&dvi, &sq);
-            }
+            let (b, c) = (&p1[i], &p2[self.n - 1 - i]);
+            aa = add(&aa, &b.ca);
+            al = add(&al, &b.cl);
+            let qdd = (c.u - dot(&c.ut, &aa) - dot(&c.ub, &al)) * c.dinv;
+            aa = add(&aa, &scale(&b.sa, qdd));
+            al = add(&al, &scale(&b.sl, qdd));
             qddot[i] = qdd;
         }
         qddot

@@ -74,46 +74,6 @@ pub(crate) fn mm<T: Real>(a: &M3<T>, b: &M3<T>) -> M3<T> {
     r
 }
 
-/// Eᵀ m E.
-#[inline(always)]
-pub(crate) fn congruence<T: Real>(e: &M3<T>, m: &M3<T>) -> M3<T> {
-    let me = mm(m, e);
-    let mut r = [[T::default(); 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] = e[0][i] * me[0][j] + e[1][i] * me[1][j] + e[2][i] * me[2][j];
-        }
-    }
-    r
-}
-
-/// m [r]×: column j of the result is m (r × e_j).
-#[inline(always)]
-pub(crate) fn times_cross<T: Real>(m: &M3<T>, r: &V3<T>) -> M3<T> {
-    let mut o = [[T::default(); 3]; 3];
-    for i in 0..3 {
-        // (m [r]×)_i = row_i(m) [r]× = −(r × row_i)ᵀ ... written out:
-        o[i][0] = m[i][1] * r[2] - m[i][2] * r[1];
-        o[i][1] = m[i][2] * r[0] - m[i][0] * r[2];
-        o[i][2] = m[i][0] * r[1] - m[i][1] * r[0];
-    }
-    o
-}
-
-/// [r]× m: column j of the result is r × (column j of m).
-#[inline(always)]
-pub(crate) fn cross_times<T: Real>(r: &V3<T>, m: &M3<T>) -> M3<T> {
-    let mut o = [[T::default(); 3]; 3];
-    for j in 0..3 {
-        let c = [m[0][j], m[1][j], m[2][j]];
-        let x = cross(r, &c);
-        o[0][j] = x[0];
-        o[1][j] = x[1];
-        o[2][j] = x[2];
-    }
-    o
-}
-
 /// A spatial inertia [A B; Bᵀ C] (angular; linear), acting on a motion (ω, v) as
 /// (A ω + B v, Bᵀ ω + C v).
 #[derive(Clone, Copy, Debug)]
@@ -131,35 +91,132 @@ impl<T: Real> Inertia6<T> {
             add(&mtv(&self.b, w), &mv(&self.c, v)),
         )
     }
+}
 
-    /// Xᵀ I X for X = [E 0; −E [r]× E], the motion transform from the parent frame to this
-    /// body's (E rotates parent coordinates into the body's, r is the body's origin in the
-    /// parent frame): the same inertia seen from the parent.
+/// A symmetric 3×3 matrix by its upper triangle: (s00, s11, s22, s01, s02, s12).
+pub(crate) type Sym3<T> = [T; 6];
+
+/// The symmetric matrix's entry (i, j).
+#[inline(always)]
+pub(crate) fn sym_at<T: Copy>(s: &Sym3<T>, i: usize, j: usize) -> T {
+    const IDX: [[usize; 3]; 3] = [[0, 3, 4], [3, 1, 5], [4, 5, 2]];
+    s[IDX[i][j]]
+}
+
+/// s v for a symmetric s.
+#[inline(always)]
+pub(crate) fn sym_mv<T: Real>(s: &Sym3<T>, v: &V3<T>) -> V3<T> {
+    [
+        s[0] * v[0] + s[3] * v[1] + s[4] * v[2],
+        s[3] * v[0] + s[1] * v[1] + s[5] * v[2],
+        s[4] * v[0] + s[5] * v[1] + s[2] * v[2],
+    ]
+}
+
+/// R s Rᵀ for a symmetric s: the symmetric matrix s in the frame R rotates into.
+#[inline(always)]
+pub(crate) fn sym_rotated<T: Real>(r: &M3<T>, s: &Sym3<T>) -> Sym3<T> {
+    // t = R s, then (t Rᵀ)_ij = row_i(t) · row_j(R) for the upper triangle.
+    let mut t = [[T::default(); 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] =
+                r[i][0] * sym_at(s, 0, j) + r[i][1] * sym_at(s, 1, j) + r[i][2] * sym_at(s, 2, j);
+        }
+    }
+    [
+        dot(&t[0], &r[0]),
+        dot(&t[1], &r[1]),
+        dot(&t[2], &r[2]),
+        dot(&t[0], &r[1]),
+        dot(&t[0], &r[2]),
+        dot(&t[1], &r[2]),
+    ]
+}
+
+/// s − xk xᵀ, symmetric (xk a multiple of x).
+#[inline(always)]
+fn sym_less_outer<T: Real>(s: &Sym3<T>, x: &V3<T>, xk: &V3<T>) -> Sym3<T> {
+    [
+        s[0] - xk[0] * x[0],
+        s[1] - xk[1] * x[1],
+        s[2] - xk[2] * x[2],
+        s[3] - xk[0] * x[1],
+        s[4] - xk[0] * x[2],
+        s[5] - xk[1] * x[2],
+    ]
+}
+
+/// A spatial inertia [A B; Bᵀ C] with A and C symmetric (angular; linear), acting on a motion
+/// (ω, v) as (A ω + B v, Bᵀ ω + C v): a rigid body's or an articulated body's, in world
+/// coordinates about the world's origin.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct SymInertia<T> {
+    pub a: Sym3<T>,
+    pub b: M3<T>,
+    pub c: Sym3<T>,
+}
+
+impl<T: Real> SymInertia<T> {
+    /// The rigid body of mass m whose centre of mass is at `com` and whose inertia about it is
+    /// `ic`: A = I_c + m(|c|²1 − c cᵀ), B = m [c]×, C = m 1.
     #[inline(always)]
-    pub fn seen_from_parent(&self, e: &M3<T>, r: &V3<T>) -> Inertia6<T> {
-        let a = congruence(e, &self.a);
-        let b = congruence(e, &self.b);
-        let c = congruence(e, &self.c);
-        // A'' = A − B[r]× + [r]×Bᵀ − [r]×C[r]×, B'' = B + [r]×C, C'' = C.
-        let rc = cross_times(r, &c);
-        let b2 = {
-            let mut o = b;
-            for i in 0..3 {
-                for j in 0..3 {
-                    o[i][j] = b[i][j] + rc[i][j];
-                }
-            }
-            o
-        };
-        let b_rx = times_cross(&b, r);
-        let rcr = times_cross(&rc, r);
-        let mut a2 = a;
-        for i in 0..3 {
-            for j in 0..3 {
-                // [r]×Bᵀ = −(B[r]×)ᵀ.
-                a2[i][j] = a[i][j] - b_rx[i][j] - b_rx[j][i] - rcr[i][j];
+    pub fn rigid(m: T, com: &V3<T>, ic: &Sym3<T>) -> SymInertia<T> {
+        let mc = scale(com, m);
+        let d = dot(&mc, com);
+        let z = T::splat(0.0);
+        SymInertia {
+            a: [
+                ic[0] + d - mc[0] * com[0],
+                ic[1] + d - mc[1] * com[1],
+                ic[2] + d - mc[2] * com[2],
+                ic[3] - mc[0] * com[1],
+                ic[4] - mc[0] * com[2],
+                ic[5] - mc[1] * com[2],
+            ],
+            b: [[z, -mc[2], mc[1]], [mc[2], z, -mc[0]], [-mc[1], mc[0], z]],
+            c: [m, m, m, z, z, z],
+        }
+    }
+
+    #[inline(always)]
+    pub fn times(&self, w: &V3<T>, v: &V3<T>) -> (V3<T>, V3<T>) {
+        (
+            add(&sym_mv(&self.a, w), &mv(&self.b, v)),
+            add(&mtv(&self.b, w), &sym_mv(&self.c, v)),
+        )
+    }
+
+    /// The inertia less (ut; ub)(ut; ub)ᵀ · k.
+    #[inline(always)]
+    pub fn less_outer(&self, ut: &V3<T>, ub: &V3<T>, k: T) -> SymInertia<T> {
+        let (tk, bk) = (scale(ut, k), scale(ub, k));
+        let mut b = self.b;
+        for (r, row) in b.iter_mut().enumerate() {
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = *x - tk[r] * ub[c];
             }
         }
-        Inertia6 { a: a2, b: b2, c }
+        SymInertia {
+            a: sym_less_outer(&self.a, ut, &tk),
+            b,
+            c: sym_less_outer(&self.c, ub, &bk),
+        }
+    }
+
+    /// The sum of two inertias (of bodies about the same point, in the same axes).
+    #[inline(always)]
+    pub fn plus(&self, o: &SymInertia<T>) -> SymInertia<T> {
+        let mut r = *self;
+        for k in 0..6 {
+            r.a[k] = r.a[k] + o.a[k];
+            r.c[k] = r.c[k] + o.c[k];
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                r.b[i][j] = r.b[i][j] + o.b[i][j];
+            }
+        }
+        r
     }
 }
