@@ -788,7 +788,6 @@ impl<const N: usize> Chain<N> {
         // Written tip to base: p2[n − 1 − i] is body i's.
         let mut p2 = ArrayVec::<Pass2<T>, N>::new();
         let mut ia = SymInertia::<T>::default();
-        let (mut pa, mut pl) = ([z; 3], [z; 3]);
         for i in (0..self.n).rev() {
             let l = &self.links[i];
             let b = &p1[i];
@@ -799,9 +798,11 @@ impl<const N: usize> Chain<N> {
                 b: [[z, -mc[2], mc[1]], [mc[2], z, -mc[0]], [-mc[1], mc[0], z]],
                 c: [m, m, m, z, z, z],
             };
-            let art = rigid.plus(&ia);
-            let (ta, tl) = (add(&b.pa, &pa), add(&b.pl, &pl));
-            let (ut, ub) = art.times(&b.sa, &b.sl);
+            // ia becomes I^A in place, then I^a.
+            ia.add_to(&rigid);
+            // p^A: the child's p^a is in p1[i] already.
+            let (ta, tl) = (b.pa, b.pl);
+            let (ut, ub) = ia.times(&b.sa, &b.sl);
             let (d, ui) = if l.revolute {
                 (
                     dot(&b.sa, &ut) + dot(&b.sl, &ub),
@@ -818,11 +819,14 @@ impl<const N: usize> Chain<N> {
                 u: ui,
             });
             if i > 0 {
-                ia = art.less_outer(&ut, &ub, dinv);
+                ia.less_outer(&ut, &ub, dinv);
                 let (xa, xl) = ia.times(&b.ca, &b.cl);
                 let k = ui * dinv;
-                pa = add(&add(&ta, &xa), &scale(&ut, k));
-                pl = add(&add(&tl, &xl), &scale(&ub, k));
+                let pa = add(&add(&ta, &xa), &scale(&ut, k));
+                let pl = add(&add(&tl, &xl), &scale(&ub, k));
+                let parent = &mut p1[i - 1];
+                parent.pa = add(&parent.pa, &pa);
+                parent.pl = add(&parent.pl, &pl);
             }
         }
         // a = a_parent + c, q̈ = (u − Uᵀ a) / D, a += S q̈; the base accelerates at −gravity.

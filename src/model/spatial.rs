@@ -187,36 +187,31 @@ impl<T: Real> SymInertia<T> {
         )
     }
 
-    /// The inertia less (ut; ub)(ut; ub)ᵀ · k.
+    /// Takes (ut; ub)(ut; ub)ᵀ · k from the inertia, in place.
     #[inline(always)]
-    pub fn less_outer(&self, ut: &V3<T>, ub: &V3<T>, k: T) -> SymInertia<T> {
+    pub fn less_outer(&mut self, ut: &V3<T>, ub: &V3<T>, k: T) {
         let (tk, bk) = (scale(ut, k), scale(ub, k));
-        let mut b = self.b;
-        for (r, row) in b.iter_mut().enumerate() {
+        self.a = sym_less_outer(&self.a, ut, &tk);
+        for (r, row) in self.b.iter_mut().enumerate() {
             for (c, x) in row.iter_mut().enumerate() {
                 *x = *x - tk[r] * ub[c];
             }
         }
-        SymInertia {
-            a: sym_less_outer(&self.a, ut, &tk),
-            b,
-            c: sym_less_outer(&self.c, ub, &bk),
-        }
+        self.c = sym_less_outer(&self.c, ub, &bk);
     }
 
-    /// The sum of two inertias (of bodies about the same point, in the same axes).
+    /// Makes the inertia `o` + itself (of bodies about the same point, in the same axes),
+    /// in place.
     #[inline(always)]
-    pub fn plus(&self, o: &SymInertia<T>) -> SymInertia<T> {
-        let mut r = *self;
+    pub fn add_to(&mut self, o: &SymInertia<T>) {
         for k in 0..6 {
-            r.a[k] = r.a[k] + o.a[k];
-            r.c[k] = r.c[k] + o.c[k];
+            self.a[k] = o.a[k] + self.a[k];
+            self.c[k] = o.c[k] + self.c[k];
         }
         for i in 0..3 {
             for j in 0..3 {
-                r.b[i][j] = r.b[i][j] + o.b[i][j];
+                self.b[i][j] = o.b[i][j] + self.b[i][j];
             }
         }
-        r
     }
 }
