@@ -104,8 +104,11 @@ fn static_torque(g: GainLanes, e1: J3, e1_dot: J3) -> J3 {
 // closed_loop_rhs with the real arm: continuous control clamped where limited (sim/step.rs's
 // Live with Clamped), a stateless law (Live with a StaticLaw), or a held torque, its deviation
 // `held` at this stage (Held).
+// The rate, and the torque deviation `tau` the arm receives at this stage.
+struct StageRate { k: Rate, tau: J3 }
+
 fn arm_rhs(law: RiseLaw, g: GainLanes, r: RefTrig, qd_dot: vec3<real>, qd_ddot: vec3<real>,
-           tau_nom: vec3<real>, held: J3, x: Stage) -> Rate {
+           tau_nom: vec3<real>, held: J3, x: Stage) -> StageRate {
     var tau = held;
     var nu = j3(vec3<real>(ZERO));
     if (!SAMPLED && KIND != 0u) {
@@ -128,31 +131,53 @@ fn arm_rhs(law: RiseLaw, g: GainLanes, r: RefTrig, qd_dot: vec3<real>, qd_ddot: 
         }
     }
     let e1_ddot = error_dynamics(kinematics(r, x.e1), x.qdot, qd_dot, qd_ddot, tau);
-    return Rate(x.e1_dot, e1_ddot, nu);
+    return StageRate(Rate(x.e1_dot, e1_ddot, nu), tau);
 }
+
+// The deviation from τ_nom(t_{i+1}) of the torque the arm received over a step: the stages'
+// deviations (each from τ_nom at its own time) weighted as RK4 weighs the stages, with τ_nom's
+// offsets from τ_nom(t_{i+1}): (d1 + 2d2 + 2d3 + d4 + 4Δτ_nom(h/2) − 5Δτ_nom(h))/6.
+fn stage_average_dev(d1: J3, d2: J3, d3: J3, d4: J3, dtau_nom_h: vec3<real>,
+                     dtau_nom_1: vec3<real>) -> J3 {
+    let offset = 4.0 * dtau_nom_h - 5.0 * dtau_nom_1;
+    let sum = ref_add(offset, rk4_sum3(d1, d2, d3, d4));
+    let six = lane(SIX);
+    return J3(sum.x / six, sum.y / six, sum.z / six);
+}
+
+// The step's increment, and the stage average of the torque deviation (continuous control).
+struct ArmStep { d: Increment, dev: J3 }
 
 // rk4_step with arm_rhs: τ_nom at the stage times for the limits, and the held torque's
 // deviation, which changes by −Δτ_nom within the step.
 fn arm_rk4_step(law: RiseLaw, g: GainLanes, r: StepReference, tau_nom0: vec3<real>, held: J3,
-                x: Stage, h: real, sixth: vec2<real>) -> Increment {
+                x: Stage, h: real, sixth: vec2<real>) -> ArmStep {
     let hh = HALF * h;
     let tau_nom_h = tau_nom0 + r.dtau_nom_h;
     let held_h = sub_ref(held, r.dtau_nom_h);
-    let k1 = arm_rhs(law, g, r.trig0, r.qd_dot0, r.qd_ddot0, tau_nom0, held, x);
+    let s1 = arm_rhs(law, g, r.trig0, r.qd_dot0, r.qd_ddot0, tau_nom0, held, x);
+    let k1 = s1.k;
     let x2 = stage(x, increment(hh, k1, r.de2, r.dd2, r.dtau_nom_h), r.qd_doth);
-    let k2 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x2);
+    let s2 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x2);
+    let k2 = s2.k;
     let x3 = stage(x, increment(hh, k2, r.de3, r.dd3, r.dtau_nom_h), r.qd_doth);
-    let k3 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x3);
+    let s3 = arm_rhs(law, g, r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, x3);
+    let k3 = s3.k;
     let x4 = stage(x, increment(h, k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
-    let k4 = arm_rhs(law, g, r.trig1, r.qd_dot1, r.qd_ddot1, r.tau_nom1,
+    let s4 = arm_rhs(law, g, r.trig1, r.qd_dot1, r.qd_ddot1, r.tau_nom1,
                      sub_ref(held, r.dtau_nom_1), x4);
+    let k4 = s4.k;
     let k = Rate(
         rk4_sum3(k1.e1_dot, k2.e1_dot, k3.e1_dot, k4.e1_dot),
         rk4_sum3(k1.e1_ddot, k2.e1_ddot, k3.e1_ddot, k4.e1_ddot),
         rk4_sum3(k1.nu, k2.nu, k3.nu, k4.nu),
     );
     let d = increment(sixth.x, k, r.de5, r.dd5, r.dtau_nom_1);
-    return Increment(d.e1, d.e1_dot, add(d.mu, scale(lane(sixth.y), k.nu)));
+    var dev = sub_ref(held, r.dtau_nom_1);
+    if (!SAMPLED) {
+        dev = stage_average_dev(s1.tau, s2.tau, s3.tau, s4.tau, r.dtau_nom_h, r.dtau_nom_1);
+    }
+    return ArmStep(Increment(d.e1, d.e1_dot, add(d.mu, scale(lane(sixth.y), k.nu))), dev);
 }
 
 // What a sample leaves: the held torque's deviation and μ after ν += Ts·ν̇_k.
@@ -316,7 +341,11 @@ fn arm_advance(law: RiseLaw, g: GainLanes, a: ArmLoop, r: StepReference, tau_nom
     let h = params.dt_bound_inv_n.x;
     let s = a.s;
     let x = Stage(ref_sub(r.qd_dot0, s.e1_dot.x), s.e1.x, s.e1_dot.x, s.mu.x);
-    let d = arm_rk4_step(law, g, r, tau_nom0, a.held, x, h, params.sixth.xy);
+    let st = arm_rk4_step(law, g, r, tau_nom0, a.held, x, h, params.sixth.xy);
+    let d = st.d;
+    // τ − τ_nom(t_{i+1}) of the torque the arm received over the step: the one held since the
+    // last sample, or the stages' average of the live law.
+    let dev = st.dev;
     let e1 = accumulate(s.e1, d.e1);
     let e1_dot = accumulate(s.e1_dot, d.e1_dot);
     var mu = accumulate(s.mu, d.mu);
@@ -336,21 +365,6 @@ fn arm_advance(law: RiseLaw, g: GainLanes, a: ArmLoop, r: StepReference, tau_nom
     let en = norm(e1.x);
     let y = en - s.comp;
     let t = s.sum + y;
-    // τ(t_{i+1}) − τ_nom(t_{i+1}): the held torque, or the law at the new state.
-    var dev = held;
-    if (!SAMPLED && KIND != 0u) {
-        let absolute = static_torque(g, e1.x, e1_dot.x);
-        dev = sub_ref(absolute, r.tau_nom1);
-        if (LIMITED) {
-            dev = applied_dev(dev, absolute, r.tau_nom1);
-        }
-    }
-    if (!SAMPLED && KIND == 0u) {
-        dev = torque(law, add(e1_dot.x, scale(law.alpha1, e1.x)), mu.x);
-        if (LIMITED) {
-            dev = applied_dev(dev, ref_add(r.tau_nom1, dev), r.tau_nom1);
-        }
-    }
     let tau = ref_add(r.tau_nom1, dev);
     let ysq = (tau.x * tau.x + tau.y * tau.y + tau.z * tau.z) - a.sq_c;
     let sq = a.sq + ysq;

@@ -378,14 +378,16 @@ fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
 // x = [q, q̇, ν].
 struct X { q: J, qdot: J, nu: J }
 
-// ẋ under the live law (`Live`) or a held torque (`Held`).
-fn rhs(law: Law, held: J, r: Ref, x: X) -> X {
+// ẋ under the live law (`Live`) or a held torque (`Held`), and the torque the arm receives.
+struct Rate { k: X, tau: J }
+
+fn rhs(law: Law, held: J, r: Ref, x: X) -> Rate {
     if (SAMPLED) {
         var zero: J;
-        return X(x.qdot, forward_dynamics(x.q, x.qdot, held, r.tau_d), zero);
+        return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, held, r.tau_d), zero), held);
     }
     let c = command(law, r, x.q, x.qdot, x.nu);
-    return X(x.qdot, forward_dynamics(x.q, x.qdot, c.tau, r.tau_d), c.rate);
+    return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, c.tau, r.tau_d), c.rate), c.tau);
 }
 
 fn plus(x: X, h: real, k: X) -> X {
@@ -413,20 +415,30 @@ fn acc(a: Sum2, d: real) -> Sum2 {
     return Sum2(t, (t - a.s) - y);
 }
 
-struct Stepped { x: X, c: Comp }
+// The state after a step, its compensations, and the torque the arm received over the step
+// (step.rs's stage_average of the live law's stages; the held torque when SAMPLED).
+struct Stepped { x: X, c: Comp, tau: J }
 
 // One classic RK4 step (step.rs's rk4): x + (h/6)(k1 + 2k2 + 2k3 + k4).
 fn rk4(law: Law, held: J, r0: Ref, rh: Ref, r1: Ref, x: X, c: Comp) -> Stepped {
     let h = params.step.x;
     let half = params.step.y;
-    let k1 = rhs(law, held, r0, x);
-    let k2 = rhs(law, held, rh, plus(x, half, k1));
-    let k3 = rhs(law, held, rh, plus(x, half, k2));
-    let k4 = rhs(law, held, r1, plus(x, h, k3));
+    let s1 = rhs(law, held, r0, x);
+    let k1 = s1.k;
+    let s2 = rhs(law, held, rh, plus(x, half, k1));
+    let k2 = s2.k;
+    let s3 = rhs(law, held, rh, plus(x, half, k2));
+    let k3 = s3.k;
+    let s4 = rhs(law, held, r1, plus(x, h, k3));
+    let k4 = s4.k;
     let sixth = params.step.z;
     var y = x;
     var yc = c;
+    var tau = held;
     for (var j = 0u; j < NJ; j++) {
+        if (METRICS && !SAMPLED) {
+            tau[j] = (s1.tau[j] + TWO * s2.tau[j] + TWO * s3.tau[j] + s4.tau[j]) / SIX;
+        }
         let q = acc(Sum2(x.q[j], c.q[j]),
                     sixth * (k1.q[j] + TWO * k2.q[j] + TWO * k3.q[j] + k4.q[j]));
         let qd = acc(Sum2(x.qdot[j], c.qdot[j]),
@@ -440,7 +452,7 @@ fn rk4(law: Law, held: J, r0: Ref, rh: Ref, r1: Ref, x: X, c: Comp) -> Stepped {
         y.nu[j] = nu.s;
         yc.nu[j] = nu.c;
     }
-    return Stepped(y, yc);
+    return Stepped(y, yc, tau);
 }
 
 struct Sample { held: J, x: X, c: Comp }
@@ -648,10 +660,7 @@ fn closed_loop_chain(@builtin(workgroup_id) wid: vec3<u32>,
         }
         let norm = sqrt(ss);
         if (METRICS) {
-            var tau = l.held;
-            if (!SAMPLED) {
-                tau = command(law_e, r1, x.q, x.qdot, x.nu).tau;
-            }
+            let tau = st.tau;
             var sq = tau[0] * tau[0];
             var pk = abs(tau[0]);
             var l1 = abs(tau[0] - l.tau_prev[0]);

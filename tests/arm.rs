@@ -116,7 +116,7 @@ fn static_law(kind: Kind, g: &[f64; 4], e1: f64, e1_dot: f64) -> f64 {
     }
 }
 
-/// Everything of one scalar run: the metrics and τ(t_i), i = 1..N.
+/// Everything of one scalar run: the metrics and the torque over each step i = 0..N − 1.
 struct Run {
     metrics: Metrics,
     tau: Vec<[f64; 3]>,
@@ -194,8 +194,8 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
     if s.sample_steps.is_some() {
         held = sample(0.0, &q, &w, &mut nu, 0);
     }
-    // ẋ of x = [q, q̇, ν] at t.
-    let rhs = |t: f64, x: &[f64; 9], held: &[f64; 3]| -> [f64; 9] {
+    // ẋ of x = [q, q̇, ν] at t, and the torque the arm receives there.
+    let rhs = |t: f64, x: &[f64; 9], held: &[f64; 3]| -> ([f64; 9], [f64; 3]) {
         let (q, w, nu) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]], [x[6], x[7], x[8]]);
         let (_, _, tau_d) = reference(t);
         let mut tau = *held;
@@ -214,28 +214,39 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
             }
         }
         let a = arm.qddot(q, w, tau, tau_d);
-        [
-            w[0], w[1], w[2], a[0], a[1], a[2], rate[0], rate[1], rate[2],
-        ]
+        (
+            [
+                w[0], w[1], w[2], a[0], a[1], a[2], rate[0], rate[1], rate[2],
+            ],
+            tau,
+        )
     };
     let mut x = [q[0], q[1], q[2], w[0], w[1], w[2], nu[0], nu[1], nu[2]];
     let (mut sum, mut sq, mut peak, mut tv, mut max_e) = (0.0, 0.0, 0.0f64, 0.0, 0.0f64);
     let mut taus = Vec::with_capacity(n);
     for i in 0..n {
         let t = i as f64 * h;
-        let k1 = rhs(t, &x, &held);
-        let k2 = rhs(
+        let (k1, tau1) = rhs(t, &x, &held);
+        let (k2, tau2) = rhs(
             t + h / 2.0,
             &std::array::from_fn(|v| x[v] + h / 2.0 * k1[v]),
             &held,
         );
-        let k3 = rhs(
+        let (k3, tau3) = rhs(
             t + h / 2.0,
             &std::array::from_fn(|v| x[v] + h / 2.0 * k2[v]),
             &held,
         );
-        let k4 = rhs(t + h, &std::array::from_fn(|v| x[v] + h * k3[v]), &held);
+        let (k4, tau4) = rhs(t + h, &std::array::from_fn(|v| x[v] + h * k3[v]), &held);
         x = std::array::from_fn(|v| x[v] + h / 6.0 * (k1[v] + 2.0 * k2[v] + 2.0 * k3[v] + k4[v]));
+        // The torque the arm received over this step: held since the last sample, or the
+        // stages' torques weighted as RK4 weighs the stages.
+        let tau: [f64; 3] = match s.sample_steps {
+            Some(_) => held,
+            None => {
+                std::array::from_fn(|j| (tau1[j] + 2.0 * tau2[j] + 2.0 * tau3[j] + tau4[j]) / 6.0)
+            }
+        };
         let t1 = (i + 1) as f64 * h;
         (q, w, nu) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]], [x[6], x[7], x[8]]);
         if let Some(m) = s.sample_steps {
@@ -252,14 +263,6 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
         }
         let (qd, _, _) = reference(t1);
         let e = (0..3).map(|j| (qd[j] - q[j]).powi(2)).sum::<f64>().sqrt();
-        let tau: [f64; 3] = match (s.sample_steps, static_tau(t1, &q, &w, [0.0; 6])) {
-            (Some(_), _) => held,
-            (None, Some(law)) => law,
-            (None, None) => {
-                let e2 = e2_of(t1, &q, &w, [0.0; 6]);
-                std::array::from_fn(|j| clamp(ks1 * (e2[j] - e2_0[j]) + nu[j]))
-            }
-        };
         sum += e;
         max_e = max_e.max(e);
         sq += tau.iter().map(|v| v * v).sum::<f64>();
@@ -397,9 +400,10 @@ fn sampled_controller_matches_a_hand_stepped_discrete_loop() {
                     }
                 }
                 // Held: constant between samples.
+                // Held: the torque of sample 0 over steps 0..m − 1 (records 1..=m), then sample 1's.
                 if sample_steps > 1 {
-                    assert_eq!(samples[1].tau, samples[sample_steps - 1].tau, "{what}");
-                    assert_ne!(samples[sample_steps - 1].tau, samples[sample_steps].tau);
+                    assert_eq!(samples[1].tau, samples[sample_steps].tau, "{what}");
+                    assert_ne!(samples[sample_steps].tau, samples[sample_steps + 1].tau);
                 }
                 eprintln!("{what}: {got:?}");
                 if std::env::var_os("ARM_DEBUG").is_some() {

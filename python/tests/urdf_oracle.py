@@ -345,7 +345,8 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
 
     The plant: (M(q) + diag(a)) qdd + h(q, qdot) + b qdot + f sgn(qdot) + tau_d(t) = tau, qdd
     from pinocchio.aba. The law is evaluated at every RK4 stage; the metrics sample t_i = i dt,
-    i = 1..N (N = T/dt), with tau(t_i) the law's (limited) torque at the state after step i.
+    i = 1..N (N = T/dt), with the torque of step i the one the arm received over it: the
+    stages' (limited) torques weighted as RK4 weighs the stages, (tau1 + 2 tau2 + 2 tau3 + tau4)/6.
     """
     n = model.nv
     data = model.createData()
@@ -448,7 +449,7 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
         q, qdot, nu = x
         tau, rate = applied(r, x)
         qdd = qddot(q, qdot, tau - r[2])
-        return (qdot, qdd, rate)
+        return (qdot, qdd, rate), tau
 
     x = (q0, qdot0, np.zeros(n))
     r0 = ref(0.0)
@@ -466,17 +467,17 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
         t1 = (i + 1) * h
         rh = ref(t0 + 0.5 * h)
         r1 = ref(t1)
-        k1 = rhs(r0, x)
-        k2 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k1)))
-        k3 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k2)))
-        k4 = rhs(r1, tuple(xs + h * ks_ for xs, ks_ in zip(x, k3)))
+        k1, tau1 = rhs(r0, x)
+        k2, tau2 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k1)))
+        k3, tau3 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k2)))
+        k4, tau4 = rhs(r1, tuple(xs + h * ks_ for xs, ks_ in zip(x, k3)))
         x = tuple(
             xs + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             for xs, a1, a2, a3, a4 in zip(x, k1, k2, k3, k4)
         )
         e = r1[0] - x[0]
         norm = math.sqrt(float(np.dot(e, e)))
-        tau, _ = applied(r1, x)
+        tau = (tau1 + 2.0 * tau2 + 2.0 * tau3 + tau4) / 6.0
         tau_sq += float(np.dot(tau, tau))
         m = float(np.max(np.abs(tau)))
         if m > peak:

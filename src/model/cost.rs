@@ -1,12 +1,14 @@
 //! What a closed-loop run is scored by: the metrics of one run and the weights that make them
 //! one fitness (`[cost]` in the configuration).
 //!
-//! With τ(t_i) the torque applied at t_i = i·dt, i = 1..N (continuous control: the law at the
-//! state after step i; sampled control: the torque held from t_i on):
+//! With τ_i the torque the arm receives over step i, from t_{i−1} to t_i = i·dt, i = 1..N
+//! (continuous control: the law at the four RK4 stages averaged as RK4 weighs them,
+//! (τ1 + 2τ2 + 2τ3 + τ4)/6; sampled control: the torque held over the step, from the last
+//! sample at or before t_{i−1}):
 //! - `mrse` = (1/N) Σ ‖e1(t_i)‖ (eq. 10);
-//! - `rms_tau` = sqrt((1/N) Σ ‖τ(t_i)‖²) [N m];
-//! - `peak_tau` = max over i and j of |τ_j(t_i)| [N m];
-//! - `tv_tau` = (1/T) Σ_{i=1}^{N−1} ‖τ(t_{i+1}) − τ(t_i)‖₁ [N m/s], the chattering index;
+//! - `rms_tau` = sqrt((1/N) Σ ‖τ_i‖²) [N m];
+//! - `peak_tau` = max over i and j of |τ_{i,j}| [N m];
+//! - `tv_tau` = (1/T) Σ_{i=1}^{N−1} ‖τ_{i+1} − τ_i‖₁ [N m/s], the chattering index;
 //! - `max_e` = max_i ‖e1(t_i)‖ \[rad\].
 
 use serde::{Deserialize, Serialize};

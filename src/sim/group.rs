@@ -15,8 +15,8 @@ use crate::model::rise::{errors, RiseLaw};
 
 pub use super::gains::GainSets;
 use super::step::{
-    applied_torque, l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, AnyLaw, Clamped,
-    Held, Law, Limit, Live, Ref, State, Unlimited,
+    l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, AnyLaw, Clamped, Held, Law, Limit,
+    Live, Ref, State, Unlimited,
 };
 
 /// Lane vectors integrated in lockstep; the reference, the same for all of them, is computed
@@ -440,34 +440,33 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
             if alive[b] == zero {
                 continue;
             }
-            let mut xn = if sampled {
+            // The torque the arm received over this step, where a metric or the record reads
+            // it: the one held since the last sample, or the live law's stages averaged.
+            let torque = with_metrics || (b == 0 && observe.is_some());
+            let (mut xn, stage_tau) = if sampled {
                 let f = Held {
                     dynamics: p.dynamics,
                     tau: &held[b],
                 };
-                rk4(&f, &ref0, &refh, &ref1, &x[b], hl)
+                rk4(&f, &ref0, &refh, &ref1, &x[b], hl, false)
             } else {
                 let f = Live {
                     dynamics: p.dynamics,
                     law: &laws[b],
                     limit: &limit,
                 };
-                rk4(&f, &ref0, &refh, &ref1, &x[b], hl)
+                rk4(&f, &ref0, &refh, &ref1, &x[b], hl, torque)
+            };
+            let tau = if sampled && torque {
+                held[b]
+            } else {
+                stage_tau
             };
             if let Some(k) = sample_k {
                 let (n_q, n_qdot) = noise_at::<V, D, N>(p, k as usize);
                 held[b] = sample(&laws[b], &limit, ts, &ref1, &n_q, &n_qdot, &mut xn);
             }
             let norm = tracking_error_norm(&ref1, &xn);
-            let tau = if with_metrics || (b == 0 && observe.is_some()) {
-                if sampled {
-                    held[b]
-                } else {
-                    applied_torque(&laws[b], &limit, &ref1, &xn)
-                }
-            } else {
-                [zero; N]
-            };
             if with_metrics {
                 let m = &mut sums[b];
                 m.tau_sq = m.tau_sq + sum_sq(&tau);

@@ -361,7 +361,7 @@ mod tests {
             limit: &Unlimited,
         };
         take();
-        let xn = step::rk4(&f, &r0, &rh, &r1, &x, Counted(1e-3));
+        let (xn, _) = step::rk4(&f, &r0, &rh, &r1, &x, Counted(1e-3), false);
         let step = take();
         step::tracking_error_norm(&r1, &xn);
         let sample = take();

@@ -164,8 +164,8 @@ impl<T: Real, const N: usize> Limit<T, N> for Clamped<T, N> {
 
 /// ẋ = f(r, x): a right-hand side [`rk4`] integrates.
 pub trait Rhs<T: Real, const N: usize> {
-    /// ẋ at reference r and state x.
-    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> State<T, N>;
+    /// ẋ at reference r and state x, and the torque the arm receives there.
+    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> (State<T, N>, [T; N]);
 }
 
 /// The closed loop under a law evaluated at every RK4 stage (the paper's continuous control):
@@ -183,17 +183,18 @@ impl<T: Real, const N: usize, D: Dynamics<N>, C: Law<T, N>, L: Limit<T, N>> Rhs<
     for Live<'_, D, C, L>
 {
     #[inline(always)]
-    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> State<T, N> {
+    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> (State<T, N>, [T; N]) {
         let (tau, rate) = self.law.command(r, &x.q, &x.qdot, &x.nu);
         let (applied, rate) = self.limit.apply(tau, rate);
         let qddot = self
             .dynamics
             .forward_dynamics(&x.q, &x.qdot, &applied, &r.tau_d);
-        State {
+        let k = State {
             q: x.qdot,
             qdot: qddot,
             nu: rate,
-        }
+        };
+        (k, applied)
     }
 }
 
@@ -207,15 +208,16 @@ pub struct Held<'a, D, T, const N: usize> {
 
 impl<T: Real, const N: usize, D: Dynamics<N>> Rhs<T, N> for Held<'_, D, T, N> {
     #[inline(always)]
-    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> State<T, N> {
+    fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> (State<T, N>, [T; N]) {
         let qddot = self
             .dynamics
             .forward_dynamics(&x.q, &x.qdot, self.tau, &r.tau_d);
-        State {
+        let k = State {
             q: x.qdot,
             qdot: qddot,
             nu: [T::splat(0.0); N],
-        }
+        };
+        (k, *self.tau)
     }
 }
 
@@ -226,6 +228,10 @@ impl<T: Real, const N: usize, D: Dynamics<N>> Rhs<T, N> for Held<'_, D, T, N> {
 /// rather than four times (a quarter of the code, and of the compile time); the arithmetic is
 /// that of the unrolled form: x2 = x + (h/2)k1, x3 = x + (h/2)k2, x4 = x + h·k3,
 /// x + (h/6)(k1 + 2k2 + 2k3 + k4).
+///
+/// With `torque`, also returns the torque the arm received over the step: the stages' torques
+/// weighted as the stages' rates are, (τ1 + 2τ2 + 2τ3 + τ4)/6, summed in the stages' loop;
+/// without, zeros (the MRSE alone does not compute it).
 #[inline(always)]
 pub fn rk4<T: Real, const N: usize>(
     f: &impl Rhs<T, N>,
@@ -234,19 +240,28 @@ pub fn rk4<T: Real, const N: usize>(
     r1: &Ref<T, N>,
     x: &State<T, N>,
     h: T,
-) -> State<T, N> {
+    torque: bool,
+) -> (State<T, N>, [T; N]) {
     let half = T::splat(0.5) * h;
     let two = T::splat(2.0);
     let refs = [r0, rh, rh, r1];
     let steps = [half, half, h];
+    let weights = [T::splat(1.0), two, two, T::splat(1.0)];
     let mut k = [*x; 4];
+    let mut tau = [T::splat(0.0); N];
     for s in 0..4 {
         let xs = if s == 0 {
             *x
         } else {
             x.plus(steps[s - 1], &k[s - 1])
         };
-        k[s] = f.rhs(refs[s], &xs);
+        let (ks, applied) = f.rhs(refs[s], &xs);
+        k[s] = ks;
+        if torque {
+            for j in 0..N {
+                tau[j] = tau[j] + weights[s] * applied[j];
+            }
+        }
     }
     let [k1, k2, k3, k4] = k;
     let sixth = h / T::splat(6.0);
@@ -257,7 +272,13 @@ pub fn rk4<T: Real, const N: usize>(
             x.qdot[j] + sixth * (k1.qdot[j] + two * k2.qdot[j] + two * k3.qdot[j] + k4.qdot[j]);
         y.nu[j] = x.nu[j] + sixth * (k1.nu[j] + two * k2.nu[j] + two * k3.nu[j] + k4.nu[j]);
     }
-    y
+    if torque {
+        let six = T::splat(6.0);
+        for j in 0..N {
+            tau[j] = tau[j] / six;
+        }
+    }
+    (y, tau)
 }
 
 /// One sample t_k of a zero-order-hold controller: it measures q + n_q and q̇ + n_q̇ and

@@ -103,7 +103,7 @@ fn arm_rhs<L: Lane>(
     tau_nom: V3,
     held: J3<L>,
     x: &Stage<L>,
-) -> Rate<L> {
+) -> (Rate<L>, J3<L>) {
     let mut tau = held;
     let mut nu = j3([ZERO; 3]);
     if !f.sampled && f.kind != 0 {
@@ -125,10 +125,25 @@ fn arm_rhs<L: Lane>(
             tau = applied_dev(f, tau, absolute, tau_nom);
         }
     }
-    dynamics_rate(p, r, qd_dot, qd_ddot, tau, nu, x)
+    (dynamics_rate(p, r, qd_dot, qd_ddot, tau, nu, x), tau)
 }
 
-/// rk4_step with arm_rhs.
+/// The deviation from τ_nom(t_{i+1}) of the torque the arm received over a step: the stages'
+/// deviations `d` (each from τ_nom at its own time) weighted as RK4 weighs the stages, with
+/// τ_nom's offsets from τ_nom(t_{i+1}): (d1 + 2d2 + 2d3 + d4 + 4Δτ_nom(h/2) − 5Δτ_nom(h))/6.
+#[inline(always)]
+fn stage_average_dev<L: Lane>(d: &[J3<L>; 4], dtau_nom_h: V3, dtau_nom_1: V3) -> J3<L> {
+    let offset: V3 = std::array::from_fn(|j| 4.0 * dtau_nom_h[j] - 5.0 * dtau_nom_1[j]);
+    let sum = ref_add(offset, rk4_sum3(d[0], d[1], d[2], d[3]));
+    let six = L::splat(SIX);
+    J3 {
+        x: sum.x / six,
+        y: sum.y / six,
+        z: sum.z / six,
+    }
+}
+
+/// rk4_step with arm_rhs; also the stages' torque deviations.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn arm_rk4_step<L: Lane>(
@@ -142,11 +157,11 @@ fn arm_rk4_step<L: Lane>(
     x: &Stage<L>,
     h: f32,
     sixth: [f32; 2],
-) -> Increment<L> {
+) -> (Increment<L>, [J3<L>; 4]) {
     let hh = HALF * h;
     let tau_nom_h: V3 = std::array::from_fn(|j| tau_nom0[j] + r.dtau_nom_h[j]);
     let held_h = sub_ref(held, r.dtau_nom_h);
-    let k1 = arm_rhs(
+    let (k1, d1) = arm_rhs(
         f, p, law, g, &r.trig0, r.qd_dot0, r.qd_ddot0, tau_nom0, held, x,
     );
     let x2 = stage(
@@ -154,7 +169,7 @@ fn arm_rk4_step<L: Lane>(
         &increment(hh, &k1, r.de2, r.dd2, r.dtau_nom_h),
         r.qd_doth,
     );
-    let k2 = arm_rhs(
+    let (k2, d2) = arm_rhs(
         f, p, law, g, &r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, &x2,
     );
     let x3 = stage(
@@ -162,15 +177,15 @@ fn arm_rk4_step<L: Lane>(
         &increment(hh, &k2, r.de3, r.dd3, r.dtau_nom_h),
         r.qd_doth,
     );
-    let k3 = arm_rhs(
+    let (k3, d3) = arm_rhs(
         f, p, law, g, &r.trigh, r.qd_doth, r.qd_ddoth, tau_nom_h, held_h, &x3,
     );
     let x4 = stage(x, &increment(h, &k3, r.de4, r.dd4, r.dtau_nom_1), r.qd_dot1);
     let held_1 = sub_ref(held, r.dtau_nom_1);
-    let k4 = arm_rhs(
+    let (k4, d4) = arm_rhs(
         f, p, law, g, &r.trig1, r.qd_dot1, r.qd_ddot1, r.tau_nom1, held_1, &x4,
     );
-    rk4_update(r, &k1, &k2, &k3, &k4, sixth)
+    (rk4_update(r, &k1, &k2, &k3, &k4, sixth), [d1, d2, d3, d4])
 }
 
 /// What a sample leaves: the held torque's deviation and μ after ν += Ts·ν̇_k.
@@ -361,7 +376,7 @@ pub(super) fn arm_advance<L: Lane>(
         e1_dot: s.e1_dot.x,
         mu: s.mu.x,
     };
-    let d = arm_rk4_step(
+    let (d, stage_devs) = arm_rk4_step(
         f,
         &t.plant,
         law,
@@ -377,6 +392,13 @@ pub(super) fn arm_advance<L: Lane>(
     let e1_dot = accumulate(s.e1_dot, d.e1_dot);
     let mut mu = accumulate(s.mu, d.mu);
     let mut held = sub_ref(a.held, r.dtau_nom_1);
+    // τ − τ_nom(t_{i+1}) of the torque the arm received over the step: the one held since the
+    // last sample, or the stages' average of the live law.
+    let dev = if f.sampled {
+        held
+    } else {
+        stage_average_dev(&stage_devs, r.dtau_nom_h, r.dtau_nom_1)
+    };
     if f.sampled && (i + 1).is_multiple_of(f.sample_steps) {
         let k = (i + 1) / f.sample_steps;
         let sm = sample_at(f, law, g, e1.x, e1_dot.x, mu, r.tau_nom1, noise.get(k));
@@ -392,20 +414,6 @@ pub(super) fn arm_advance<L: Lane>(
     let en = norm(e1.x);
     let y = en - s.comp;
     let tt = s.sum + y;
-    let mut dev = held;
-    if !f.sampled && f.kind != 0 {
-        let absolute = static_torque(f, g, e1.x, e1_dot.x);
-        dev = sub_ref(absolute, r.tau_nom1);
-        if f.limited {
-            dev = applied_dev(f, dev, absolute, r.tau_nom1);
-        }
-    }
-    if !f.sampled && f.kind == 0 {
-        dev = torque(law, add(e1_dot.x, scale(law.alpha1, e1.x)), mu.x);
-        if f.limited {
-            dev = applied_dev(f, dev, ref_add(r.tau_nom1, dev), r.tau_nom1);
-        }
-    }
     let tau = ref_add(r.tau_nom1, dev);
     let ysq = (tau.x * tau.x + tau.y * tau.y + tau.z * tau.z) - a.sq_c;
     let sq = a.sq + ysq;

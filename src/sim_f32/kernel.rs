@@ -654,7 +654,7 @@ fn rk4_sum<L: Lane>(k1: L, k2: L, k3: L, k4: L) -> L {
     k1 + k2 * TWO + k3 * TWO + k4
 }
 #[inline(always)]
-fn rk4_sum3<L: Lane>(k1: J3<L>, k2: J3<L>, k3: J3<L>, k4: J3<L>) -> J3<L> {
+pub(super) fn rk4_sum3<L: Lane>(k1: J3<L>, k2: J3<L>, k3: J3<L>, k4: J3<L>) -> J3<L> {
     J3 {
         x: rk4_sum(k1.x, k2.x, k3.x, k4.x),
         y: rk4_sum(k1.y, k2.y, k3.y, k4.y),
