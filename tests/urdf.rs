@@ -385,7 +385,7 @@ fn bad_urdfs_are_one_line_errors() {
         ),
         (
             &*format!("<robot><link name=\"base\"/><link name=\"l1\"/>{ok_joint}</robot>"),
-            "inertia about its axis",
+            "moves link 'l1' (with the links fixed to it), which has mass 0 kg",
         ),
     ];
     for (text, expect) in cases {

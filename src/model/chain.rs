@@ -22,6 +22,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::model::dynamics::Dynamics;
+use crate::model::inertia;
 use crate::model::real::Real;
 use crate::model::spatial::{
     add, cross, dot, mm, mtv, mv, scale, splat3, sub, sym_rotated, Inertia6, Sym3, SymInertia, M3,
@@ -88,6 +89,10 @@ pub struct ChainModel {
     pub payload: f64,
     /// The origin of the tip link's frame in the last body's frame \[m\].
     pub tip_origin: Vector3<f64>,
+    /// What the reader accepted but no physical robot has (a link's inertia that breaks the
+    /// triangle inequality), one line each, naming the file and the link: for the front end
+    /// to show.
+    pub warnings: Vec<String>,
 }
 
 impl Body {
@@ -173,8 +178,10 @@ impl ChainModel {
     }
 
     /// Refuses a chain of no or more than [`MAX_JOINTS`] joints, a negative or non-finite
-    /// mass, armature, damping or friction, an inertia that is not finite, and a body whose
-    /// articulated inertia about its own axis can be zero (a massless chain end without armature).
+    /// mass, armature, damping or friction, an inertia that is not finite, a body that cannot
+    /// move (a mass or a principal moment of inertia of at most [`inertia::MIN_VALUE`], as
+    /// MuJoCo's compiler refuses it: [`inertia::immovable`]) and a joint whose lower limit is
+    /// above its upper one.
     pub fn validate(&self) -> Result<()> {
         let n = self.bodies.len();
         if n == 0 || n > MAX_JOINTS {
@@ -205,26 +212,16 @@ impl ChainModel {
                     "joint '{name}': its body's inertia is not finite"
                 )));
             }
-        }
-        // The last body's own inertia about its axis (plus armature) is the articulated
-        // inertia D of the articulated-body algorithm there: it must not vanish.
-        let last = &self.bodies[n - 1];
-        let d = last.armature
-            + match last.kind {
-                JointKind::Revolute => {
-                    let s = last.axis;
-                    let c = last.com;
-                    (s.transpose() * last.inertia * s)[0]
-                        + last.mass * (c.norm_squared() - c.dot(&s).powi(2))
+            if let Some(p) = inertia::immovable(b.mass, &b.com, &b.inertia) {
+                return Err(Error::config(format!("joint '{name}': its body {p}")));
+            }
+            if let Some((lo, hi)) = b.limits {
+                if lo.is_nan() || hi.is_nan() || lo > hi {
+                    return Err(Error::config(format!(
+                        "joint '{name}': the lower limit {lo} is above the upper limit {hi}"
+                    )));
                 }
-                JointKind::Prismatic => last.mass,
-            };
-        if d.is_nan() || d <= 0.0 {
-            return Err(Error::config(format!(
-                "joint '{}': nothing it moves has inertia about its axis (give the tip link \
-                 mass and inertia, or robot.armature > 0)",
-                last.joint
-            )));
+            }
         }
         Ok(())
     }

@@ -11,6 +11,7 @@ pub mod chain;
 pub mod controller;
 pub mod cost;
 pub mod dynamics;
+pub mod inertia;
 pub mod noise;
 pub mod real;
 pub mod rise;

@@ -15,6 +15,12 @@
 //! from, with the joint's transform; so is every link behind a moving joint off the chain (a
 //! gripper's fingers), locked at q = 0. Links before the first moving joint are the base.
 //! `payload` is a point mass at the origin of the tip link's frame.
+//!
+//! What no physical robot has is refused in one line naming the link or joint
+//! ([`crate::model::inertia`]): a link's negative principal moment, a joint's lower limit
+//! above its upper one, a moving body (after lumping) without mass or with an inertia that is
+//! not positive definite. A link whose principal moments break the triangle inequality is
+//! accepted with a warning in [`ChainModel::warnings`].
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -23,6 +29,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 use crate::model::chain::{Body, ChainModel, JointKind};
+use crate::model::inertia;
 
 /// What the URDF does not say: the tip, gravity, whether damping and friction count, the
 /// armature and a payload.
@@ -300,8 +307,12 @@ pub fn parse(text: &str, source: &str, options: &UrdfOptions) -> Result<ChainMod
         }
     }
     let mut lumps = vec![Lump::ZERO; chain.len()];
+    let mut warnings = Vec::new();
     for l in &links {
         if let (Some((Some(b), pose)), Some(i)) = (placed.get(l), inertials.get(l)) {
+            if let Some(w) = inertia::breaks_triangle(&i.inertia) {
+                warnings.push(format!("{source}: link '{l}': {w}"));
+            }
             lumps[*b].add(
                 i.mass,
                 pose.r * i.com + pose.p,
@@ -337,7 +348,14 @@ pub fn parse(text: &str, source: &str, options: &UrdfOptions) -> Result<ChainMod
         .map(|(i, &k)| {
             let j = &joints[k];
             let (mass, com, inertia) = lumps[i].finish();
-            Body {
+            if let Some(p) = inertia::immovable(mass, &com, &inertia) {
+                return Err(err(format!(
+                    "joint '{}' moves link '{}' (with the links fixed to it), which {p}: give \
+                     it an <inertial> with a mass and an inertia",
+                    j.name, j.child
+                )));
+            }
+            Ok(Body {
                 joint: j.name.clone(),
                 kind: if j.kind == "prismatic" {
                     JointKind::Prismatic
@@ -359,9 +377,9 @@ pub fn parse(text: &str, source: &str, options: &UrdfOptions) -> Result<ChainMod
                 } else {
                     j.limits
                 },
-            }
+            })
         })
-        .collect();
+        .collect::<Result<Vec<Body>>>()?;
     let model = ChainModel {
         name,
         root,
@@ -370,6 +388,7 @@ pub fn parse(text: &str, source: &str, options: &UrdfOptions) -> Result<ChainMod
         gravity: options.gravity,
         payload: options.payload,
         tip_origin: tip_pose.p,
+        warnings,
     };
     model.validate()?;
     Ok(model)
@@ -463,6 +482,9 @@ fn inertial(n: &roxmltree::Node, link: &str) -> std::result::Result<Inertial, St
         }
         None => Matrix3::zeros(),
     };
+    if let Some(p) = inertia::negative(&i) {
+        return Err(format!("{what}: {p}"));
+    }
     Ok(Inertial {
         mass,
         com: pose.p,
@@ -502,6 +524,14 @@ fn joint(n: &roxmltree::Node) -> std::result::Result<Joint, String> {
                 (None, None) => None,
                 (lo, hi) => Some((lo.unwrap_or(0.0), hi.unwrap_or(0.0))),
             };
+            if let Some((lo, hi)) = limits.filter(|_| kind != "continuous" && kind != "fixed") {
+                if lo > hi {
+                    return Err(format!(
+                        "{what}: the lower limit {lo} is above the upper limit {hi} (an absent \
+                         one is 0)"
+                    ));
+                }
+            }
             let effort = optional(&l, "effort", &format!("{what} limit effort"))?;
             if effort.is_some_and(|e| e < 0.0) {
                 return Err(format!("{what}: effort < 0"));
