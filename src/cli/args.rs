@@ -8,6 +8,8 @@ use clap::{Args, ValueEnum};
 use clap::builder::PossibleValue;
 
 use crate::choice::Choice;
+use crate::config::urdf::Setup;
+use crate::error::Result;
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
 use crate::model::scenario::Start;
@@ -47,6 +49,21 @@ pub enum Format {
     /// JSON on one line.
     #[value(help = None::<&str>)]
     Json,
+}
+
+/// The setup `o` names (the paper's arm or a URDF robot), with its reader's warnings on
+/// stderr.
+pub fn load_setup(o: &ScenarioOptions) -> Result<Setup> {
+    let setup = o.load_setup()?;
+    warn(setup.warnings());
+    Ok(setup)
+}
+
+/// Each warning on stderr, one line each.
+pub fn warn(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("rise-pso: warning: {w}");
+    }
 }
 
 /// What is simulated: `--config` and the flags that override the file's scenario,

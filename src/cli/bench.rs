@@ -57,7 +57,7 @@ const MAX_BENCH_PARTICLES: usize = 100_000_000;
 pub fn exec(a: BenchArgs) -> Result<()> {
     // Unless told otherwise, a scenario in which no gain set of the box diverges, so every
     // particle-step is work on every backend and peer.
-    let setup = a.scenario.options().load_setup()?;
+    let setup = super::args::load_setup(&a.scenario.options())?;
     check_sizes(&a)?;
     let mut cfg = match setup {
         Setup::Paper(c) => *c,

@@ -53,6 +53,7 @@ pub fn exec(a: CompareArgs, quiet: bool) -> Result<()> {
         out: a.out.clone(),
     };
     let c = run_any(&o, &pso::never, quiet)?;
+    super::args::warn(&c.warnings);
     match a.format {
         Format::Json => print_stdout(&c.json()?),
         Format::Text => print_stdout(&c.text()),

@@ -40,6 +40,7 @@ pub fn exec(a: ConfigArgs) -> Result<()> {
             ..UrdfOptions::default()
         };
         let model = crate::model::urdf::load(urdf, &options)?;
+        super::args::warn(&model.warnings);
         return print_stdout(&urdf_template(urdf, &model));
     }
     if a.tip.is_some() {

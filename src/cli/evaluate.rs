@@ -149,7 +149,7 @@ fn exec_urdf(a: &EvaluateArgs, u: &UrdfConfig) -> Result<()> {
 /// Prints `ks,beta1,alpha2,mrse` (eq. 10) for every gain set given, one CSV row each (per
 /// plant with `--per-plant`).
 pub fn exec(a: EvaluateArgs) -> Result<()> {
-    let cfg = match a.scenario.options().load_setup()? {
+    let cfg = match super::args::load_setup(&a.scenario.options())? {
         Setup::Paper(c) => *c,
         Setup::Urdf(u) => return exec_urdf(&a, &u),
     };

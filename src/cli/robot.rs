@@ -42,7 +42,7 @@ struct State {
 
 /// Prints the robot, and its dynamics at the states of `--states`.
 pub fn exec(a: RobotArgs) -> Result<()> {
-    let u = match a.scenario.options().load_setup()? {
+    let u = match super::args::load_setup(&a.scenario.options())? {
         Setup::Urdf(u) => u,
         Setup::Paper(_) => {
             return Err(Error::config(

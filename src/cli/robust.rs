@@ -48,6 +48,7 @@ pub fn exec(a: RobustArgs, quiet: bool) -> Result<()> {
         out_dir = a.out.as_deref().map(prepare_dir).transpose()?;
         Ok(())
     })?;
+    super::args::warn(&done.warnings);
     let rep = done.report();
     let text = report::robust::text(&rep);
     if let Some(dir) = &out_dir {

@@ -77,7 +77,7 @@ fn exec_urdf(a: &SimulateArgs, u: &UrdfConfig) -> Result<()> {
 /// Simulates one gain set ([`crate::sim::simulate_recorded`]) and prints or writes its
 /// trajectory as CSV.
 pub fn exec(a: SimulateArgs) -> Result<()> {
-    let cfg = match a.scenario.options().load_setup()? {
+    let cfg = match super::args::load_setup(&a.scenario.options())? {
         Setup::Paper(c) => *c,
         Setup::Urdf(u) => return exec_urdf(&a, &u),
     };

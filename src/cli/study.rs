@@ -69,7 +69,7 @@ impl StudyArgs {
 /// Runs `study`.
 pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
     let o = a.options();
-    let setup = o.scenario.load_setup()?;
+    let setup = super::args::load_setup(&o.scenario)?;
     // SIGTERM (a Slurm requeue or preemption) or Ctrl-C: stop before the next iteration, keep
     // the finished runs.
     let signals = StopOnSignal::install()?;

@@ -29,7 +29,7 @@ pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
         backend: a.backend.options(),
         pso: a.pso.options(),
     };
-    let (json, text) = match o.scenario.load_setup()? {
+    let (json, text) = match super::args::load_setup(&o.scenario)? {
         Setup::Paper(cfg) => {
             let t = run(&o, *cfg, &crate::pso::never, quiet)?;
             (t.json(), t.text())

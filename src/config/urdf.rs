@@ -38,6 +38,17 @@ pub enum Setup {
     Urdf(Box<UrdfConfig>),
 }
 
+impl Setup {
+    /// What the robot's reader accepted but found odd, one line each, for the front end to
+    /// show ([`crate::model::chain::ChainModel::warnings`]); none for the paper's arm.
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            Setup::Paper(_) => &[],
+            Setup::Urdf(u) => &u.closed_loop.model.warnings,
+        }
+    }
+}
+
 /// A URDF robot's configuration.
 #[derive(Clone, Debug)]
 pub struct UrdfConfig {

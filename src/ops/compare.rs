@@ -64,6 +64,8 @@ pub struct Compared {
     pub describe: String,
     /// A URDF robot as read (None: the paper's arm).
     pub robot: Option<RobotSummary>,
+    /// What the robot's reader found odd, for the caller to show (`Setup::warnings`).
+    pub warnings: Vec<String>,
 }
 
 /// The configuration of one kind: the file (or the paper's defaults) with the kind set, the
@@ -199,6 +201,7 @@ pub fn run_urdf(
     let mut trajectories = Vec::with_capacity(kinds.len());
     let mut about = None;
     let robot = RobotSummary::of(&setups[0].2.urdf, &setups[0].2.closed_loop);
+    let warnings = setups[0].2.closed_loop.model.warnings.clone();
     for (kind, cfg, u) in setups {
         bar.set_message(format!("compare {kind}"));
         let mut ev = chain_evaluator(&a.backend, u.ensemble()?)?;
@@ -271,6 +274,7 @@ pub fn run_urdf(
         device,
         describe,
         robot: Some(robot),
+        warnings,
     };
     if let Some(dir) = &a.out {
         report::compare::write_outputs(dir, &c.report(), &c.text(), &trajectories)?;
@@ -392,6 +396,7 @@ pub fn run(
         device,
         describe,
         robot: None,
+        warnings: Vec::new(),
     };
     if let Some(dir) = &a.out {
         let trajectories = c

@@ -61,6 +61,8 @@ pub struct Robusted {
     pub test_set: HeldOut,
     /// A URDF robot as read (None: the paper's arm).
     pub robot: Option<RobotSummary>,
+    /// What the robot's reader found odd, for the caller to show (`Setup::warnings`).
+    pub warnings: Vec<String>,
     /// The names of a gain set's values, in order.
     pub gain_names: Vec<String>,
     /// See [`RobustReport`].
@@ -186,6 +188,7 @@ pub fn run(
                 settings: cfg,
                 test_set: HeldOut::Paper(test_set),
                 robot: None,
+                warnings: Vec::new(),
                 methods,
             })
         }
@@ -228,6 +231,7 @@ pub fn run(
                 settings: cfg,
                 test_set: HeldOut::Chain(test_set),
                 robot: Some(RobotSummary::of(&u.urdf, &u.closed_loop)),
+                warnings: u.closed_loop.model.warnings.clone(),
                 methods,
             })
         }
