@@ -13,7 +13,7 @@
 //! `cargo bench --bench throughput -- kernel` on the old tree, then on the new one.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use rise_pso::bench::bench_gains;
+use rise_pso::drive::throughput::bench_gains;
 use rise_pso::eval::cpu::CpuEvaluator;
 use rise_pso::eval::gpu::{list_adapters, GpuEvaluator, GpuOptions, Precision};
 use rise_pso::model::controller::ControllerParams;

@@ -27,10 +27,11 @@
 //! - [`eval`]: the [`Evaluator`] seam, with the CPU reference [`eval::cpu::CpuEvaluator`] and the
 //!   wgpu backend [`eval::gpu::GpuEvaluator`];
 //! - [`pso`]: the swarm of Section IV (eq. 9), ask/tell: a pure optimizer of positions and
-//!   costs; [`tune`] drives it with an evaluator;
-//! - [`study`], [`robust`], [`compare`], [`bench`](mod@bench): many seeded runs in one batch,
-//!   nominal against robust tuning on held-out plants, the controllers against each other, and
-//!   the throughput benchmark;
+//!   costs;
+//! - [`drive`]: what drives an evaluator: the PSO over gain sets ([`drive::swarm`]), the
+//!   controllers against each other ([`drive::kinds`]), nominal against robust tuning on
+//!   held-out plants ([`drive::nominal_robust`]) and the throughput benchmark
+//!   ([`drive::throughput`]); [`study`]: many seeded runs in one batch;
 //! - [`config`], [`files`], [`signals`], [`error`]: the TOML configuration, the files read and
 //!   written, stopping on SIGTERM/SIGINT, and the error type.
 //!
@@ -42,7 +43,8 @@
 //! ```
 //! use rise_pso::config::Config;
 //! use rise_pso::eval::cpu::CpuEvaluator;
-//! use rise_pso::{tune, Evaluator, Gains};
+//! use rise_pso::drive::swarm;
+//! use rise_pso::{Evaluator, Gains};
 //!
 //! # fn main() -> rise_pso::Result<()> {
 //! let mut cfg = Config::default(); // Table 1, Section V, Table 2
@@ -63,7 +65,7 @@
 //! // A PSO of 10 particles and 5 iterations (Table 2 has 20 and 50): one batch per iteration.
 //! cfg.pso.particles = 10;
 //! cfg.pso.iterations = 5;
-//! let r = tune::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
+//! let r = swarm::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
 //! let best = Gains::from_slice(&r.best);
 //! println!("best (ks, beta1, alpha2) = ({best}), MRSE {:.4e}", r.best_cost);
 //!
@@ -80,11 +82,10 @@
 //! Any other optimizer can drive an [`Evaluator`] the same way: `examples/own_optimizer.rs`
 //! is a seeded random search in a few lines.
 
-pub mod bench;
 pub mod choice;
 pub mod cli;
-pub mod compare;
 pub mod config;
+pub mod drive;
 pub mod error;
 pub mod eval;
 pub mod files;
@@ -92,12 +93,10 @@ pub mod model;
 pub mod ops;
 pub mod pso;
 pub mod report;
-pub mod robust;
 pub mod signals;
 pub mod sim;
 pub mod sim_f32;
 pub mod study;
-pub mod tune;
 
 pub use error::{Error, Result};
 pub use eval::{Ensemble, Evaluator};

@@ -3,11 +3,11 @@
 use clap::Args;
 
 use super::args::{BackendArgs, Format, ScenarioArgs};
-use crate::bench::{
-    bench_gains, bench_gains_of, check, real_arm_variants, time_batches, time_variant,
-};
 use crate::config::urdf::{Setup, UrdfConfig};
 use crate::config::Config;
+use crate::drive::throughput::{
+    bench_gains, bench_gains_of, check, real_arm_variants, time_batches, time_variant,
+};
 use crate::error::{Error, Result};
 use crate::model::controller::Gains;
 use crate::model::controller::Kind;
@@ -156,7 +156,9 @@ fn exec_urdf(a: &BenchArgs, u: UrdfConfig) -> Result<()> {
     let check = match reference {
         Some(p) => {
             let mut r = crate::eval::chain::ChainEvaluator::with_plants(p, a.backend.threads)?;
-            Some(crate::bench::check_against(&mut r, &gains, &mrse)?)
+            Some(crate::drive::throughput::check_against(
+                &mut r, &gains, &mrse,
+            )?)
         }
         None => None,
     };

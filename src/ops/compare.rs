@@ -7,9 +7,11 @@ use std::path::PathBuf;
 use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
 use super::robust::HeldOut;
 use super::{chain_evaluator, progress, Backends};
-use crate::compare::{gain_names, parse_kinds, summarize, tune_kind, KindEvaluators, KindResult};
 use crate::config::urdf::{load_setup, names_a_urdf, setup_from_json, Setup, UrdfConfig};
 use crate::config::Config;
+use crate::drive::kinds::{
+    gain_names, parse_kinds, summarize, tune_kind, KindEvaluators, KindResult,
+};
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::files::prepare_dir;

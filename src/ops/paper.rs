@@ -45,9 +45,10 @@ fn paper_row(
         num(cfg.controller.alpha1)
     );
     let bar = progress(quiet, cfg.pso.iterations as u64, &label);
-    let r: PsoResult = crate::tune::tune_until(&cfg.pso, seed, ev.as_mut(), None, stop, |k, _| {
-        bar.set_position(k as u64)
-    })?;
+    let r: PsoResult =
+        crate::drive::swarm::tune_until(&cfg.pso, seed, ev.as_mut(), None, stop, |k, _| {
+            bar.set_position(k as u64)
+        })?;
     bar.finish_and_clear();
     let paper_gains_cost = ev.evaluate(&[Gains::PAPER])?[0];
     let g = Gains::from_slice(&r.best);

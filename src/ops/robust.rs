@@ -1,5 +1,5 @@
 //! `robust`: the same seeds tuned on the nominal plant and on a training uncertainty set, and
-//! every result evaluated on held-out plants ([`crate::robust::compare`]), for the paper's arm
+//! every result evaluated on held-out plants ([`crate::drive::nominal_robust::compare`]), for the paper's arm
 //! or a URDF robot.
 
 use std::path::PathBuf;
@@ -9,13 +9,13 @@ use super::tune::urdf_pso;
 use super::{chain_evaluator, progress, Backends};
 use crate::config::urdf::Setup;
 use crate::config::Config;
+use crate::drive::nominal_robust::{Evaluators, Method};
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 use crate::model::controller::{Gains, Kind};
 use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
 use crate::report::robot::RobotSummary;
 use crate::report::robust::{RobustReport, TestSet};
-use crate::robust::{Evaluators, Method};
 use crate::sim::chain::ChainEnsemble;
 
 /// What `robust` is asked.
@@ -130,7 +130,8 @@ pub fn run(
                    ev: Evaluators|
      -> Result<Vec<Method>> {
         let bar = progress(quiet, 1, "robust comparison");
-        let methods = crate::robust::compare(&cfg.pso, &seeds, reference, ev, train_name)?;
+        let methods =
+            crate::drive::nominal_robust::compare(&cfg.pso, &seeds, reference, ev, train_name)?;
         bar.finish_and_clear();
         Ok(methods)
     };

@@ -93,11 +93,12 @@ pub fn run(
     // chattering.
     if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
         // RISE's three gains as they always were (alpha1, when tuned, is not a column).
-        let names: Vec<String> = crate::compare::gain_names(base.controller.kind, base.pso.dim())
-            .iter()
-            .take(3)
-            .map(|n| n.to_string())
-            .collect();
+        let names: Vec<String> =
+            crate::drive::kinds::gain_names(base.controller.kind, base.pso.dim())
+                .iter()
+                .take(3)
+                .map(|n| n.to_string())
+                .collect();
         report::study::write_tradeoff(dir, &names, &Studied::points(&summaries))?;
     }
     Ok(Studied::Sweep(summaries))
@@ -520,7 +521,7 @@ fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<Swe
         points = next;
     }
     for (_, c) in &points {
-        crate::tune::check_gain_dim(&c.pso)?;
+        crate::drive::swarm::check_gain_dim(&c.pso)?;
         c.pso.validate(c.pso.dim())?;
         c.ensemble()?;
     }

@@ -54,7 +54,7 @@ pub struct Tuned {
 
 /// Runs `tune` on `cfg` (what `a.scenario` describes, or a configuration from elsewhere):
 /// `a.pso` over its PSO settings, `a.backend`'s evaluator; `stop` is asked before every
-/// iteration (see [`crate::tune::tune_until`]). A progress bar unless `quiet`.
+/// iteration (see [`crate::drive::swarm::tune_until`]). A progress bar unless `quiet`.
 pub fn run(
     a: &TuneOptions,
     mut cfg: Config,
@@ -68,7 +68,7 @@ pub fn run(
     // and gives the tuned gains' reference cost.
     let mut reference = f64_reference(ev.as_ref(), a.backend.threads)?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = crate::tune::tune_until(
+    let r = crate::drive::swarm::tune_until(
         &cfg.pso,
         a.pso.seed,
         ev.as_mut(),
@@ -188,7 +188,7 @@ pub fn urdf_pso(a: &PsoOptions, u: &UrdfConfig, cfg: &mut Config) -> Result<()> 
     if u.closed_loop.controller.per_joint {
         u.joint_box(&mut cfg.pso)
     } else {
-        crate::tune::check_gain_dim(&cfg.pso)?;
+        crate::drive::swarm::check_gain_dim(&cfg.pso)?;
         cfg.pso.validate(dim)
     }
 }
@@ -237,7 +237,7 @@ pub fn run_urdf(
         .then(|| crate::eval::chain::ChainEvaluator::with_plants(plants, a.backend.threads))
         .transpose()?;
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
-    let r = crate::tune::tune_until(
+    let r = crate::drive::swarm::tune_until(
         &cfg.pso,
         a.pso.seed,
         ev.as_mut(),

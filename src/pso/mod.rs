@@ -534,7 +534,7 @@ pub fn minimize_verified(
     minimize_until(settings, seed, cost, verify, &never, on_iteration)
 }
 
-/// A stop check that never fires: what [`minimize_verified`] and `crate::tune::tune` pass to the
+/// A stop check that never fires: what [`minimize_verified`] and `crate::drive::swarm::tune` pass to the
 /// `_until` forms.
 pub fn never() -> Result<()> {
     Ok(())

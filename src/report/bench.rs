@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use super::num;
-use crate::bench::BenchCheck;
+use crate::drive::throughput::BenchCheck;
 use crate::model::scenario::Start;
 
 /// `bench --format json`.

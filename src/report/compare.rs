@@ -10,8 +10,8 @@ use serde::Serialize;
 use super::figures::{self, MarkerSeries, TorqueRun, TorqueSeries};
 use super::robot::RobotSummary;
 use super::{json_line, num};
-use crate::compare::{KindResult, KindSummary};
 use crate::config::Config;
+use crate::drive::kinds::{KindResult, KindSummary};
 use crate::error::Result;
 use crate::files::write_atomic;
 use crate::model::controller::Kind;
@@ -24,7 +24,7 @@ pub const TORQUE_WINDOW: f64 = 2.0;
 
 /// A gain vector as a JSON object, its names in the kind's order (`{"lambda": …, "k": …}`).
 pub struct NamedGains<'a> {
-    /// The names, as [`crate::compare::gain_names`] gives them (or a URDF robot's per-joint
+    /// The names, as [`crate::drive::kinds::gain_names`] gives them (or a URDF robot's per-joint
     /// names).
     pub names: &'a [String],
     /// The values, in the same order.
@@ -477,7 +477,7 @@ mod tests {
 
     #[test]
     fn named_gains_keep_the_kinds_order() {
-        use crate::compare::gain_names;
+        use crate::drive::kinds::gain_names;
         let v = [30.0, 25.0, 29.5, 0.001];
         let names: Vec<String> = gain_names(Kind::SmcSat, v.len())
             .iter()

@@ -7,11 +7,11 @@ use serde::Serialize;
 use super::figures::{self, CdfSeries};
 use super::{alpha1_label, json_line, num};
 use crate::config::Config;
+use crate::drive::nominal_robust::{Method, TestedGains};
 use crate::error::Result;
 use crate::files::write_atomic;
 use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
 use crate::report::robot::RobotSummary;
-use crate::robust::{Method, TestedGains};
 
 /// The held-out plants of either model, as read.
 #[derive(Serialize)]

@@ -9,13 +9,13 @@
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::drive::nominal_robust::median;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
 use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::pso::PsoSettings;
-use crate::robust::median;
 use crate::sim::{simulate_recorded, Sample};
 use crate::study::{run_waves, Waves};
 
