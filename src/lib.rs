@@ -2,11 +2,15 @@
 #![allow(clippy::needless_range_loop)]
 #![warn(missing_docs)]
 
-//! rise-pso: tunes the gains (ks, β1, α2) of a RISE feedback controller for a 3-DOF planar
-//! arm by particle swarm optimization, evaluating every particle's closed loop in one batch.
+//! rise-pso: tunes the gains of a serial robot arm's feedback controller by particle swarm
+//! optimization, evaluating every particle's closed loop in one batch. The arm is the paper's
+//! planar three-link arm in its closed form, or any serial chain read from a URDF file (1 to
+//! 12 joints, by the articulated-body algorithm); the controller is RISE, PD or a sliding mode
+//! (SMC, SMC-sat); the closed loops run on the CPU in f64 (the reference) or f32, or in WGSL
+//! compute shaders on a GPU through wgpu.
 //!
-//! It reproduces *Optimal Design of a RISE Feedback Controller for a 3-DOF Robot Manipulator
-//! Using Particle Swarm Optimization*: the arm M(q)q̈ + C(q,q̇)q̇ + G(q) + τ_d = τ (eq. 1) with
+//! It starts from, and reproduces, *Optimal Design of a RISE Feedback Controller for a 3-DOF
+//! Robot Manipulator Using Particle Swarm Optimization*: the arm M(q)q̈ + C(q,q̇)q̇ + G(q) + τ_d = τ (eq. 1) with
 //! the parameters of Table 1, tracking q_d = [sin t, cos t, sin(t + π/3)] under the
 //! disturbance τ_d = [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t] (Section V), driven by the RISE law
 //! τ = (ks+1)(e2 − e2(0)) + ∫[(ks+1)α2 e2 + β1 sgn(e2)] (eq. 8); a PSO with the constriction
@@ -21,8 +25,9 @@
 //! which prints and writes them; the Python binding builds the same options from keyword
 //! arguments.
 //!
-//! - [`model`]: the arm (Section II), the controller (Section III), the scenario (Section V)
-//!   and the perturbed plants of an uncertainty set, as plain data and pure functions;
+//! - [`model`]: the paper's arm (Section II) and a chain read from a URDF, the controllers
+//!   (Section III and its rivals), the scenario (Section V) and the perturbed plants of an
+//!   uncertainty set, as plain data and pure functions;
 //! - [`sim`]: the closed loop integrated by RK4, and its MRSE (eq. 10), in f64;
 //! - [`eval`]: the [`Evaluator`] seam, with the CPU reference [`eval::cpu::CpuEvaluator`] and the
 //!   wgpu backend [`eval::gpu::GpuEvaluator`];

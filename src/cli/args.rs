@@ -104,9 +104,10 @@ pub struct BackendArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// Arithmetic precision [default: f32 on a GPU, f64 on the CPU]. On the GPU, f64 needs an
-    /// adapter with SHADER_F64. On the CPU, f64 is the reference (`paper`'s table) and f32 the
-    /// shader's deviation form compiled natively on 16 AVX-512 lanes (8 with AVX2), for large
-    /// tunes and studies on a machine without a GPU (tune and study also give the f64 cost of
+    /// adapter with SHADER_F64. On the CPU, f64 is the reference (`paper`'s table) and f32 runs
+    /// on 16 AVX-512 lanes (8 with AVX2): the paper's arm in the shader's deviation form, a URDF
+    /// robot in the f64 reference's own loop; for large tunes and studies on a machine without a
+    /// GPU (tune and study also give the f64 cost of
     /// their best gains; see --verify-best).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,

@@ -27,7 +27,7 @@ pub use args::BackendArgs;
 #[command(
     name = "rise-pso",
     version,
-    about = "Tune a RISE controller for a 3-DOF planar arm by particle swarm optimization"
+    about = "Tune a robot arm's controller (RISE, PD, sliding modes) by particle swarm optimization: the paper's 3-DOF arm or any serial arm from a URDF"
 )]
 pub struct Cli {
     /// No progress bars on stderr (they are also hidden when stderr is not a terminal).
