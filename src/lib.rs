@@ -2,11 +2,15 @@
 #![allow(clippy::needless_range_loop)]
 #![warn(missing_docs)]
 
-//! rise-pso: tunes the gains (ks, β1, α2) of a RISE feedback controller for a 3-DOF planar
-//! arm by particle swarm optimization, evaluating every particle's closed loop in one batch.
+//! rise-pso: tunes the gains of a serial robot arm's feedback controller by particle swarm
+//! optimization, evaluating every particle's closed loop in one batch. The arm is the paper's
+//! planar three-link arm in its closed form, or any serial chain read from a URDF file (1 to
+//! 12 joints, by the articulated-body algorithm); the controller is RISE, PD or a sliding mode
+//! (SMC, SMC-sat); the closed loops run on the CPU in f64 (the reference) or f32, or in WGSL
+//! compute shaders on a GPU through wgpu.
 //!
-//! It reproduces *Optimal Design of a RISE Feedback Controller for a 3-DOF Robot Manipulator
-//! Using Particle Swarm Optimization*: the arm M(q)q̈ + C(q,q̇)q̇ + G(q) + τ_d = τ (eq. 1) with
+//! It starts from, and reproduces, *Optimal Design of a RISE Feedback Controller for a 3-DOF
+//! Robot Manipulator Using Particle Swarm Optimization*: the arm M(q)q̈ + C(q,q̇)q̇ + G(q) + τ_d = τ (eq. 1) with
 //! the parameters of Table 1, tracking q_d = [sin t, cos t, sin(t + π/3)] under the
 //! disturbance τ_d = [0.2 sin 2t, 0.1 cos 2t, 0.1 sin t] (Section V), driven by the RISE law
 //! τ = (ks+1)(e2 − e2(0)) + ∫[(ks+1)α2 e2 + β1 sgn(e2)] (eq. 8); a PSO with the constriction
@@ -21,16 +25,18 @@
 //! which prints and writes them; the Python binding builds the same options from keyword
 //! arguments.
 //!
-//! - [`model`]: the arm (Section II), the controller (Section III), the scenario (Section V)
-//!   and the perturbed plants of an uncertainty set, as plain data and pure functions;
+//! - [`model`]: the paper's arm (Section II) and a chain read from a URDF, the controllers
+//!   (Section III and its rivals), the scenario (Section V) and the perturbed plants of an
+//!   uncertainty set, as plain data and pure functions;
 //! - [`sim`]: the closed loop integrated by RK4, and its MRSE (eq. 10), in f64;
 //! - [`eval`]: the [`Evaluator`] seam, with the CPU reference [`eval::cpu::CpuEvaluator`] and the
 //!   wgpu backend [`eval::gpu::GpuEvaluator`];
 //! - [`pso`]: the swarm of Section IV (eq. 9), ask/tell: a pure optimizer of positions and
-//!   costs; [`tune`] drives it with an evaluator;
-//! - [`study`], [`robust`], [`compare`], [`bench`](mod@bench): many seeded runs in one batch,
-//!   nominal against robust tuning on held-out plants, the controllers against each other, and
-//!   the throughput benchmark;
+//!   costs;
+//! - [`drive`]: what drives an evaluator: the PSO over gain sets ([`drive::swarm`]), the
+//!   controllers against each other ([`drive::kinds`]), nominal against robust tuning on
+//!   held-out plants ([`drive::nominal_robust`]) and the throughput benchmark
+//!   ([`drive::throughput`]); [`study`]: many seeded runs in one batch;
 //! - [`config`], [`files`], [`signals`], [`error`]: the TOML configuration, the files read and
 //!   written, stopping on SIGTERM/SIGINT, and the error type.
 //!
@@ -42,7 +48,8 @@
 //! ```
 //! use rise_pso::config::Config;
 //! use rise_pso::eval::cpu::CpuEvaluator;
-//! use rise_pso::{tune, Evaluator, Gains};
+//! use rise_pso::drive::swarm;
+//! use rise_pso::{Evaluator, Gains};
 //!
 //! # fn main() -> rise_pso::Result<()> {
 //! let mut cfg = Config::default(); // Table 1, Section V, Table 2
@@ -63,7 +70,7 @@
 //! // A PSO of 10 particles and 5 iterations (Table 2 has 20 and 50): one batch per iteration.
 //! cfg.pso.particles = 10;
 //! cfg.pso.iterations = 5;
-//! let r = tune::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
+//! let r = swarm::tune(&cfg.pso, 7, &mut ev, None, |_, _| {})?;
 //! let best = Gains::from_slice(&r.best);
 //! println!("best (ks, beta1, alpha2) = ({best}), MRSE {:.4e}", r.best_cost);
 //!
@@ -80,11 +87,10 @@
 //! Any other optimizer can drive an [`Evaluator`] the same way: `examples/own_optimizer.rs`
 //! is a seeded random search in a few lines.
 
-pub mod bench;
 pub mod choice;
 pub mod cli;
-pub mod compare;
 pub mod config;
+pub mod drive;
 pub mod error;
 pub mod eval;
 pub mod files;
@@ -92,12 +98,10 @@ pub mod model;
 pub mod ops;
 pub mod pso;
 pub mod report;
-pub mod robust;
 pub mod signals;
 pub mod sim;
 pub mod sim_f32;
 pub mod study;
-pub mod tune;
 
 pub use error::{Error, Result};
 pub use eval::{Ensemble, Evaluator};
