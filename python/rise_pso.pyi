@@ -54,7 +54,7 @@ class Evaluator:
     def metrics(self, gains: GainsLike) -> Dict[str, npt.NDArray[np.float64]]:
         """mrse, rms_tau, peak_tau, tv_tau, max_e of each gain set on each plant: (P, M) each."""
     def simulate(self, gains: GainsLike, plant: Optional[int] = None) -> Dict[str, Any]:
-        """One run, recorded: arrays t (S+1,), q, q_d, e1, tau (S+1, N joints), and the floats
+        """One run, recorded: arrays t (S+1,), q, q_des (the desired position), e1, tau (S+1, N joints), and the floats
         mrse, rms_tau, peak_tau, tv_tau, max_e."""
     @property
     def backend(self) -> str:

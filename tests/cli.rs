@@ -297,7 +297,7 @@ fn simulate_writes_a_trajectory() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,q1,q2,q3,qd1,qd2,qd3,e1_1,e1_2,e1_3,tau1,tau2,tau3"
+        "t,q_1,q_2,q_3,q_des_1,q_des_2,q_des_3,e1_1,e1_2,e1_3,tau_1,tau_2,tau_3"
     );
     assert_eq!(lines.count(), 1001);
 }
@@ -436,7 +436,11 @@ fn tune_alpha1_as_a_fourth_gain() {
     assert!((1.0..=4.0).contains(&a1), "{a1}");
     assert_eq!(v["settings"]["pso"]["lower"].as_array().unwrap().len(), 4);
     // The reported cost is that of the reported four gains.
-    let g = format!("{},{},{},{}", v["ks"], v["beta1"], v["alpha2"], a1);
+    let g = &v["gains"];
+    let names: Vec<&String> = g.as_object().unwrap().keys().collect();
+    assert_eq!(names, ["ks", "beta1", "alpha2", "alpha1"]);
+    assert_eq!(g["alpha1"], v["alpha1"]);
+    let g = format!("{},{},{},{}", g["ks"], g["beta1"], g["alpha2"], a1);
     let e = run(&[
         "evaluate",
         "--backend",

@@ -116,7 +116,7 @@ fn compare_is_reproducible_and_complete() {
         "controller,run,seed,ks,beta1,alpha2,lambda,k,eta,phi,kp,kd,cost,mrse,rms_tau,peak_tau,tv_tau,max_e,test_mrse_mean,test_mrse_worst,test_diverged\n"
     ));
     let tau = String::from_utf8(read(&dirs[0], "tau-smc.csv")).unwrap();
-    assert_eq!(tau.lines().next(), Some("t,tau1,tau2,tau3"));
+    assert_eq!(tau.lines().next(), Some("t,tau_1,tau_2,tau_3"));
     assert_eq!(tau.lines().count(), 1 + 2001);
 }
 
@@ -149,14 +149,10 @@ fn compare_equals_separate_tunes() {
             assert_eq!(r["history"], tune["history"], "{kind} run {i}");
             let gains = r["gains"].as_object().unwrap();
             for (name, v) in gains {
-                let want = if kind == "rise" {
-                    &tune[name.as_str()]
-                } else {
-                    &tune["gains"][name.as_str()]
-                };
+                let want = &tune["gains"][name.as_str()];
                 assert_eq!(bits(v), bits(want), "{kind} run {i} {name}");
             }
-            assert_eq!(r["metrics"], tune["metrics"][0], "{kind} run {i}");
+            assert_eq!(r["metrics"], tune["metrics"], "{kind} run {i}");
         }
     }
 }

@@ -505,7 +505,8 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
     assert_eq!(r["precision"], "f32");
     let f32_cost = r["best_cost"].as_f64().unwrap();
     let f64_cost = r["best_cost_f64"].as_f64().unwrap();
-    let gains = format!("{},{},{}", r["ks"], r["beta1"], r["alpha2"]);
+    let g = &r["gains"];
+    let gains = format!("{},{},{}", g["ks"], g["beta1"], g["alpha2"]);
     let o = common::run(&["evaluate", "--backend", "cpu", "--gains", &gains]);
     assert!(o.status.success(), "{}", common::stderr(&o));
     let evaluated = common::mrse_column(&common::stdout(&o));
@@ -527,7 +528,7 @@ fn tune_in_f32_reports_the_f64_cost_of_its_gains() {
         tune(&["--backend", "cpu", "--verify-best"]),
     );
     assert_eq!(plain["history"], checked["history"]);
-    assert_eq!(plain["ks"], checked["ks"]);
+    assert_eq!(plain["gains"], checked["gains"]);
 }
 
 /// The paper's table on the GPU in f64 equals the CPU's: same PSO path, costs to 1e-7.
@@ -653,7 +654,7 @@ fn gpu_study_equals_separate_tunes() {
             assert!(o.status.success(), "{}", common::stderr(&o));
             let tune: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
             assert_eq!(r["history"], tune["history"], "run {i} {verify:?}");
-            assert_eq!(r["best"][1], tune["beta1"], "run {i} {verify:?}");
+            assert_eq!(r["best"][1], tune["gains"]["beta1"], "run {i} {verify:?}");
             // Both give the best gains' cost on the f64 reference, the same number.
             assert!(r["best_cost_f64"].is_f64(), "run {i}");
             assert_eq!(

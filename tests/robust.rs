@@ -281,9 +281,9 @@ fn robust_tune_is_reproducible_and_recorded() {
     // The best cost is the worst plant's MRSE of the best gains.
     let g = format!(
         "{},{},{}",
-        v["ks"].as_f64().unwrap(),
-        v["beta1"].as_f64().unwrap(),
-        v["alpha2"].as_f64().unwrap()
+        v["gains"]["ks"].as_f64().unwrap(),
+        v["gains"]["beta1"].as_f64().unwrap(),
+        v["gains"]["alpha2"].as_f64().unwrap()
     );
     let o = run(&[
         "evaluate",

@@ -50,9 +50,9 @@ fn study_equals_separate_tunes() {
         assert_eq!(r["run"], i);
         assert_eq!(r["best_cost"], tune["best_cost"], "run {i}");
         assert_eq!(r["history"], tune["history"], "run {i}");
-        assert_eq!(r["best"][0], tune["ks"]);
-        assert_eq!(r["best"][1], tune["beta1"]);
-        assert_eq!(r["best"][2], tune["alpha2"]);
+        assert_eq!(r["best"][0], tune["gains"]["ks"]);
+        assert_eq!(r["best"][1], tune["gains"]["beta1"]);
+        assert_eq!(r["best"][2], tune["gains"]["alpha2"]);
     }
     // The summary is over those runs.
     let mut finals: Vec<f64> = results

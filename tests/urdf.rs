@@ -563,7 +563,9 @@ fn every_urdf_command_on_the_paper_arm_equals_the_built_in_arm() {
     );
     assert!((c1 - c2).abs() <= 1e-9 * c2, "{c1} vs {c2}");
     assert_eq!(t1["robot"]["joints"].as_array().unwrap().len(), 3);
-    assert!((t1["gains"]["ks"].as_f64().unwrap() - t2["ks"].as_f64().unwrap()).abs() < 1e-6);
+    assert!(
+        (t1["gains"]["ks"].as_f64().unwrap() - t2["gains"]["ks"].as_f64().unwrap()).abs() < 1e-6
+    );
 }
 
 #[test]

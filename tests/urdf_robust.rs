@@ -484,7 +484,7 @@ fn compare_with_held_out_plants_and_per_joint_gains_on_the_paper_arm_as_urdf() {
         assert!(out.join(f).is_file(), "{f}");
     }
     let tau = std::fs::read_to_string(out.join("tau-rise.csv")).unwrap();
-    assert!(tau.starts_with("t,tau1,tau2,tau3\n"), "{tau}");
+    assert!(tau.starts_with("t,tau_1,tau_2,tau_3\n"), "{tau}");
     assert_eq!(tau.lines().count(), 502);
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     assert!(

@@ -381,7 +381,7 @@ impl PyEvaluator {
     }
 
     /// One gain set's closed loop, sample by sample, on the CPU in f64 (as `rise-pso
-    /// simulate`): a dict of arrays `t` (S+1,), `q`, `q_d`, `e1`, `tau` (S+1, N: N = 3 for
+    /// simulate`): a dict of arrays `t` (S+1,), `q`, `q_des` (the desired position q_d), `e1`, `tau` (S+1, N: N = 3 for
     /// the paper's arm, the URDF robot's joints; `tau` is the torque the arm receives), and
     /// the floats `mrse`, `rms_tau`, `peak_tau`, `tv_tau`, `max_e`.
     ///
@@ -413,7 +413,7 @@ impl PyEvaluator {
                 )?;
                 let columns: [(&str, Column); 4] = [
                     ("q", |s| s.q),
-                    ("q_d", |s| s.qd),
+                    ("q_des", |s| s.qd),
                     ("e1", |s| s.e1),
                     ("tau", |s| s.tau),
                 ];
@@ -460,7 +460,7 @@ impl PyEvaluator {
                 )?;
                 let columns: [(&str, ChainColumn); 4] = [
                     ("q", |s| &s.q),
-                    ("q_d", |s| &s.qd),
+                    ("q_des", |s| &s.qd),
                     ("e1", |s| &s.e1),
                     ("tau", |s| &s.tau),
                 ];

@@ -10,7 +10,7 @@ import time
 import pytest
 
 import rise_pso
-from conftest import CONFIGS, cli_json, gpu_adapter
+from conftest import CONFIGS, DATA, cli_json, gpu_adapter
 from test_errors import refused
 
 SMALL = dict(particles=8, iterations=5, horizon=1.0)
@@ -23,6 +23,25 @@ def test_tune_equals_cli():
     assert got == want
     assert len(got["history"]) == 5 and got["best_cost"] == got["history"][-1]
     assert got["seed"] == 7 and got["backend"] == "cpu"
+
+
+def test_one_shape_for_every_robot():
+    """The paper's arm and a URDF robot (its twin, tests/data/urdf/paper_arm.urdf) give the same
+    keys: gains by name in the law's order, a robot, metrics on the nominal plant."""
+    urdf = str(DATA / "urdf" / "paper_arm.urdf")
+    small = dict(particles=4, iterations=2, horizon=0.2, backend="cpu")
+    paper, chain = rise_pso.tune(**small), rise_pso.tune(urdf=urdf, **small)
+    assert paper.keys() == chain.keys()
+    assert list(paper["gains"]) == list(chain["gains"]) == ["ks", "beta1", "alpha2"]
+    assert paper["robot"].keys() == chain["robot"].keys()
+    assert (paper["robot"]["model"], chain["robot"]["model"]) == ("closed-form", "urdf")
+    assert paper["metrics"].keys() == chain["metrics"].keys()
+    robust = dict(small, uncertainty=str(CONFIGS / "uncertainty-train.toml"))
+    assert "metrics_per_plant" in rise_pso.tune(**robust)
+    a = rise_pso.Evaluator(backend="cpu", horizon=0.01).simulate([10.0, 1.0, 5.0])
+    b = rise_pso.Evaluator(urdf=urdf, backend="cpu", horizon=0.01).simulate([10.0, 1.0, 5.0])
+    assert a.keys() == b.keys()
+    assert a["q_des"].shape == b["q_des"].shape == (11, 3)
 
 
 @pytest.mark.parametrize(

@@ -138,12 +138,12 @@ def test_simulate_equals_cli_simulate():
     tr = ev.simulate([25.32, 16.7, 29.3])
     rows = cli_csv("simulate", "--gains", "25.32,16.7,29.3", "--horizon", "1")
     assert tr["t"].shape == (1001,)
-    for k in ("q", "q_d", "e1", "tau"):
+    for k in ("q", "q_des", "e1", "tau"):
         assert tr[k].shape == (1001, 3)
     assert tr["t"].tolist() == [r["t"] for r in rows]
-    for key, col in (("q", "q"), ("q_d", "qd"), ("e1", "e1_"), ("tau", "tau")):
+    for key in ("q", "q_des", "e1", "tau"):
         for j in range(3):
-            assert tr[key][:, j].tolist() == [r[f"{col}{j + 1}"] for r in rows], key
+            assert tr[key][:, j].tolist() == [r[f"{key}_{j + 1}"] for r in rows], key
     assert tr["mrse"] == ev.evaluate([[25.32, 16.7, 29.3]])[0]
     # A plant of an uncertainty set, as --plant K.
     unc = CONFIGS / "uncertainty-train.toml"

@@ -105,7 +105,7 @@ def test_simulate_equals_cli(robot, tmp_path):
     g = GAINS[0]
     s = ev.simulate(g)
     steps = round(robot["task"]["horizon"] / robot["task"]["dt"])
-    for k in ("q", "q_d", "e1", "tau"):
+    for k in ("q", "q_des", "e1", "tau"):
         assert s[k].shape == (steps + 1, n), k
     assert s["t"].shape == (steps + 1,)
     m = ev.metrics(g[None, :])
@@ -113,8 +113,8 @@ def test_simulate_equals_cli(robot, tmp_path):
         assert s[k] == m[k][0, 0], k
     rows = cli_csv("simulate", "--config", robot["cfg"], "--gains", ",".join(repr(float(x)) for x in g))
     assert len(rows) == steps + 1
-    for name, prefix in (("q", "q"), ("q_d", "qd"), ("e1", "e1_"), ("tau", "tau")):
-        want = np.array([[r[f"{prefix}{j + 1}"] for j in range(n)] for r in rows])
+    for name in ("q", "q_des", "e1", "tau"):
+        want = np.array([[r[f"{name}_{j + 1}"] for j in range(n)] for r in rows])
         assert np.array_equal(s[name], want), name
     with pytest.raises(ValueError, match="plant needs an uncertainty set"):
         ev.simulate(g, plant=0)
@@ -238,7 +238,7 @@ def test_desired_from_a_csv_file_equals_the_scipy_spline_oracle(robot, tmp_path)
             assert e <= LOOP_TOL, f"{robot['name']} {g}: {k} = {m[k][i, 0]!r}, oracle {want[k]!r} (rel {e:.2e})"
     # The file's samples are what q_d passes through.
     s = ev.simulate(GAINS[0])
-    assert np.allclose(s["q_d"][::10][: len(ts)], qs[: len(s["q_d"][::10])], rtol=0, atol=1e-12)
+    assert np.allclose(s["q_des"][::10][: len(ts)], qs[: len(s["q_des"][::10])], rtol=0, atol=1e-12)
     # Samples that end before the horizon are refused in one line.
     short = tmp_path / "short.csv"
     short.write_text("\n".join(lines[:20]) + "\n")

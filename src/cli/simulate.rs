@@ -36,7 +36,7 @@ pub struct SimulateArgs {
     plant: Option<usize>,
 }
 
-/// `simulate` of a URDF robot: columns t, q1..qN, qd1..qdN, e1_1..e1_N, tau1..tauN.
+/// `simulate` of a URDF robot: the columns of [`crate::report::simulate::trajectory_header`].
 fn exec_urdf(a: &SimulateArgs, u: &UrdfConfig) -> Result<()> {
     let plants;
     let cl = match (a.plant, &u.uncertainty) {
@@ -87,9 +87,7 @@ pub fn exec(a: SimulateArgs) -> Result<()> {
     let (samples, metrics) = simulate_recorded(&cl, &gains);
     let csv = trajectory_csv(&samples);
     eprintln!("rise-pso: mrse = {}", num(metrics.mrse));
-    if !cl.is_paper_loop() {
-        eprintln!("rise-pso: {}", metrics_line(&metrics));
-    }
+    eprintln!("rise-pso: {}", metrics_line(&metrics));
     match out_dir {
         Some(dir) => write_atomic(&dir.join("trajectory.csv"), csv.as_bytes()),
         None => print_stdout(&csv),

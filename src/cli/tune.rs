@@ -29,18 +29,12 @@ pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
         backend: a.backend.options(),
         pso: a.pso.options(),
     };
-    let (json, text) = match o.scenario.load_setup()? {
-        Setup::Paper(cfg) => {
-            let t = run(&o, *cfg, &crate::pso::never, quiet)?;
-            (t.json(), t.text())
-        }
-        Setup::Urdf(u) => {
-            let t = run_urdf(&o, *u, &crate::pso::never, quiet)?;
-            (t.json(), t.text())
-        }
+    let t = match o.scenario.load_setup()? {
+        Setup::Paper(cfg) => run(&o, *cfg, &crate::pso::never, quiet)?,
+        Setup::Urdf(u) => run_urdf(&o, *u, &crate::pso::never, quiet)?,
     };
     match a.format {
-        Format::Json => print_stdout(&json?),
-        Format::Text => print_stdout(&text),
+        Format::Json => print_stdout(&t.json()?),
+        Format::Text => print_stdout(&t.text()),
     }
 }

@@ -63,7 +63,7 @@ pub struct Compared {
     /// See `backend`.
     pub describe: String,
     /// A URDF robot as read (None: the paper's arm).
-    pub robot: Option<RobotSummary>,
+    pub robot: RobotSummary,
 }
 
 /// The configuration of one kind: the file (or the paper's defaults) with the kind set, the
@@ -270,7 +270,7 @@ pub fn run_urdf(
         precision,
         device,
         describe,
-        robot: Some(robot),
+        robot,
     };
     if let Some(dir) = &a.out {
         report::compare::write_outputs(dir, &c.report(), &c.text(), &trajectories)?;
@@ -381,6 +381,7 @@ pub fn run(
     bar.finish_and_clear();
     let (backend, precision, device, describe, train_plants) =
         about.ok_or_else(|| Error::config("no controllers to compare"))?;
+    let robot = RobotSummary::paper(&kinds_out[0].settings);
     let c = Compared {
         kinds: kinds_out,
         runs: a.runs,
@@ -391,7 +392,7 @@ pub fn run(
         precision,
         device,
         describe,
-        robot: None,
+        robot,
     };
     if let Some(dir) = &a.out {
         let trajectories = c
@@ -417,7 +418,7 @@ impl Compared {
             train_plants: self.train_plants,
             controllers: self.kinds.iter().map(|k| k.kind).collect(),
             test_set: self.test_set.as_ref().map(HeldOut::as_test_set),
-            robot: self.robot.as_ref(),
+            robot: &self.robot,
             kinds: self.kinds.iter().map(KindReport::of).collect(),
         }
     }

@@ -60,7 +60,7 @@ pub struct Robusted {
     /// The held-out plants.
     pub test_set: HeldOut,
     /// A URDF robot as read (None: the paper's arm).
-    pub robot: Option<RobotSummary>,
+    pub robot: RobotSummary,
     /// The names of a gain set's values, in order.
     pub gain_names: Vec<String>,
     /// See [`RobustReport`].
@@ -86,7 +86,7 @@ impl Robusted {
     pub fn report(&self) -> RobustReport<'_> {
         RobustReport {
             version: env!("CARGO_PKG_VERSION"),
-            robot: self.robot.as_ref(),
+            robot: &self.robot,
             backend: self.backend,
             precision: self.precision,
             adapter: self.adapter.clone(),
@@ -183,9 +183,9 @@ pub fn run(
                 train_plants,
                 test_plants,
                 aggregate,
+                robot: RobotSummary::paper(&cfg),
                 settings: cfg,
                 test_set: HeldOut::Paper(test_set),
-                robot: None,
                 methods,
             })
         }
@@ -227,7 +227,7 @@ pub fn run(
                 aggregate,
                 settings: cfg,
                 test_set: HeldOut::Chain(test_set),
-                robot: Some(RobotSummary::of(&u.urdf, &u.closed_loop)),
+                robot: RobotSummary::of(&u.urdf, &u.closed_loop),
                 methods,
             })
         }

@@ -296,7 +296,10 @@ fn study_point(
     // Every setting that shapes a run's result, the backend and precision included; for a
     // URDF robot also the closed loop read from it (its chain, task and controller, every
     // number printed so that it reads back exactly).
-    let robot = urdf.map(|u| RobotSummary::of(&u.urdf, &u.closed_loop));
+    let robot = urdf.map_or_else(
+        || RobotSummary::paper(&cfg),
+        |u| RobotSummary::of(&u.urdf, &u.closed_loop),
+    );
     let gain_names = urdf
         .filter(|u| u.closed_loop.controller.per_joint)
         .map(|u| u.gain_names(cfg.pso.dim()));
@@ -367,7 +370,7 @@ fn study_point(
             adapter: ev.device(),
             shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
             settings: &cfg,
-            robot: robot.as_ref(),
+            robot: &robot,
             gain_names: gain_names.as_deref(),
         };
         let path = dir.join(STUDY_FILE);

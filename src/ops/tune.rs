@@ -9,9 +9,9 @@ use crate::eval::cpu::f64_reference;
 use crate::eval::{Ensemble, Evaluator};
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
-use crate::pso::PsoResult;
-use crate::report::tune::{BestChecks, RobotSummary, TuneReport, UrdfTuneReport};
-use crate::report::{self, json_line};
+use crate::report::tune::{RobotSummary, TuneReport};
+use crate::report::{self, json_line, num, GainMap};
+use crate::sim::chain::ChainEnsemble;
 
 /// What `tune` takes: the scenario, the backend and the PSO's overrides.
 #[derive(Clone, Debug, Default)]
@@ -24,32 +24,47 @@ pub struct TuneOptions {
     pub pso: PsoOptions,
 }
 
-/// What one `tune` found, before it is printed: the report's content.
+/// What one `tune` found, before it is printed: the report (one shape for every robot) and
+/// the evaluator as it describes itself.
 pub struct Tuned {
-    /// Every setting, the flags applied.
-    pub cfg: Config,
-    /// The PSO's seed.
-    pub seed: u64,
-    /// The best gains (with α1 when it was tuned).
-    pub gains: Gains,
-    /// The run: best position and cost, history, evaluations, why it stopped.
-    pub result: PsoResult,
-    /// With an f32 backend: the best gains' cost on the f64 CPU reference.
-    pub best_cost_f64: Option<f64>,
-    /// The best gains' metrics on each plant (`model::cost`), computed by the evaluator; None
-    /// when every evaluation diverged.
-    pub metrics: Option<Vec<Metrics>>,
-    /// The evaluator's backend (`cpu`, `gpu`), precision and device, and how it describes
-    /// itself.
-    pub backend: &'static str,
-    /// See `backend`.
-    pub precision: &'static str,
-    /// See `backend`.
-    pub device: String,
-    /// See `backend`.
+    /// `tune --format json`'s content.
+    pub report: TuneReport,
+    /// The evaluator as it describes itself.
     pub describe: String,
-    /// The plants the fitness was taken over.
-    pub ensemble: Ensemble,
+}
+
+impl Tuned {
+    /// What `tune --format json` prints.
+    pub fn json(&self) -> Result<String> {
+        json_line(&self.report)
+    }
+
+    /// What `tune` prints.
+    pub fn text(&self) -> String {
+        self.report.text(&self.describe)
+    }
+}
+
+/// `fitness` of the report: what the fitness is over an uncertainty set of `plants` plants.
+fn fitness_over(cfg: &Config, aggregate: impl std::fmt::Display, plants: usize) -> String {
+    let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
+    format!("{aggregate} {what} over {plants} plants")
+}
+
+/// `metrics` and `metrics_per_plant` of the report: the metrics on the nominal plant (`nominal`
+/// evaluates them, given with an uncertainty set; without one the fitness's single plant is
+/// the nominal one), and with an uncertainty set those on each plant (`each`).
+fn split_metrics(
+    each: Option<Vec<Metrics>>,
+    nominal: Option<&mut dyn FnMut() -> Result<Metrics>>,
+) -> Result<(Option<Metrics>, Option<Vec<Metrics>>)> {
+    let Some(each) = each else {
+        return Ok((None, None));
+    };
+    Ok(match nominal {
+        None => (each.first().copied(), None),
+        Some(f) => (Some(f()?), Some(each)),
+    })
 }
 
 /// Runs `tune` on `cfg` (what `a.scenario` describes, or a configuration from elsewhere):
@@ -87,96 +102,47 @@ pub fn run(
     } else {
         None
     };
-    Ok(Tuned {
-        seed: a.pso.seed,
-        gains: g,
-        result: r,
-        best_cost_f64,
+    let kind = cfg.controller.kind;
+    let mut names: Vec<&str> = kind.gain_names().to_vec();
+    if kind.is_rise() && g.alpha1.is_some() {
+        names.push("alpha1");
+    }
+    let robust = cfg.uncertainty.is_some();
+    let mut nominal = || -> Result<Metrics> {
+        let mut ev = make_evaluator(&a.backend, Ensemble::nominal(cfg.closed_loop()?))?;
+        Ok(ev.evaluate_metrics(std::slice::from_ref(&g))?[0])
+    };
+    let (metrics, metrics_per_plant) = split_metrics(
         metrics,
+        robust.then_some(&mut nominal as &mut dyn FnMut() -> _),
+    )?;
+    let report = TuneReport {
+        seed: a.pso.seed,
         backend: ev.backend(),
         precision: ev.precision(),
         device: ev.device(),
+        robot: RobotSummary::paper(&cfg),
+        controller: kind,
+        start: cfg.scenario.start,
+        alpha1: g.alpha1_or(cfg.controller.alpha1),
+        gains: GainMap::new(&names, &kind.values(&g)),
+        best_cost: r.best_cost,
+        best_cost_f64,
+        fitness: robust.then(|| fitness_over(&cfg, ensemble.aggregate, ensemble.plants())),
+        metrics,
+        metrics_per_plant,
+        evaluations: r.evaluations,
+        stop: r.stop,
+        history: r.history,
+        warning: None,
+        version: env!("CARGO_PKG_VERSION"),
+        alpha1_label: report::alpha1_label(&cfg),
+        settings: cfg,
+    };
+    Ok(Tuned {
+        report,
         describe: ev.describe(),
-        ensemble,
-        cfg,
     })
-}
-
-impl Tuned {
-    /// `tune --format json`'s content.
-    pub fn report(&self) -> TuneReport<'_> {
-        let (g, r, cfg) = (&self.gains, &self.result, &self.cfg);
-        let kind = cfg.controller.kind;
-        TuneReport {
-            seed: self.seed,
-            backend: self.backend,
-            start: cfg.scenario.start,
-            alpha1: g.alpha1_or(cfg.controller.alpha1),
-            controller: (!kind.is_rise()).then_some(kind),
-            ks: kind.is_rise().then_some(g.ks),
-            beta1: kind.is_rise().then_some(g.beta1),
-            alpha2: kind.is_rise().then_some(g.alpha2),
-            gains: (!kind.is_rise()).then(|| {
-                kind.gain_names()
-                    .iter()
-                    .copied()
-                    .zip(kind.values(g))
-                    .collect()
-            }),
-            best_cost: r.best_cost,
-            best_cost_f64: self.best_cost_f64,
-            metrics: self.metrics.as_deref(),
-            evaluations: r.evaluations,
-            stop: r.stop,
-            history: &r.history,
-            precision: self.precision,
-            adapter: self.device.clone(),
-            version: env!("CARGO_PKG_VERSION"),
-            settings: cfg,
-        }
-    }
-
-    /// What `tune --format json` prints.
-    pub fn json(&self) -> Result<String> {
-        json_line(&self.report())
-    }
-
-    /// What `tune` prints.
-    pub fn text(&self) -> String {
-        report::tune::text(
-            &self.cfg,
-            self.seed,
-            &self.describe,
-            &self.ensemble,
-            &self.gains,
-            &self.result,
-            &BestChecks {
-                best_cost_f64: self.best_cost_f64,
-                metrics: self.metrics.as_deref(),
-            },
-        )
-    }
-}
-
-/// What `tune` found for a URDF robot: the report (the robot's summary in place of the paper
-/// arm's settings) and the evaluator's description.
-pub struct UrdfTuned {
-    /// `tune --format json`'s content.
-    pub report: UrdfTuneReport,
-    /// The evaluator as it describes itself.
-    pub describe: String,
-}
-
-impl UrdfTuned {
-    /// What `tune --format json` prints.
-    pub fn json(&self) -> Result<String> {
-        json_line(&self.report)
-    }
-
-    /// What `tune` prints.
-    pub fn text(&self) -> String {
-        self.report.text(&self.describe)
-    }
 }
 
 /// The PSO's overrides over a URDF robot's `[pso]` (`cfg`, its sections read as for the
@@ -215,7 +181,7 @@ pub fn run_urdf(
     u: UrdfConfig,
     stop: &dyn Fn() -> Result<()>,
     quiet: bool,
-) -> Result<UrdfTuned> {
+) -> Result<Tuned> {
     let mut cfg = u.base.clone();
     let kind = cfg.controller.kind;
     urdf_pso(&a.pso, &u, &mut cfg)?;
@@ -264,57 +230,66 @@ pub fn run_urdf(
     }
     let dim = r.best.len();
     let metrics = if r.best_cost.is_finite() {
-        Some(ev.evaluate_positions_metrics(&r.best, dim)?[0])
+        Some(ev.evaluate_positions_metrics(&r.best, dim)?)
     } else {
         None
     };
     let cl = &first;
     let names = u.gain_names(dim);
-    let (alpha1, gains) = if per_joint {
+    let (alpha1, alpha1_label) = if per_joint {
+        let tuned = dim > kind.dim() * cl.joints();
+        let a1 = cl.controller.alpha1;
         (
-            cl.controller.alpha1,
-            names.iter().cloned().zip(r.best.iter().copied()).collect(),
+            a1,
+            if tuned {
+                "tuned per joint".to_string()
+            } else {
+                num(a1)
+            },
         )
     } else {
         let g = Gains::from_slice(&r.best);
-        let values = kind.values(&g);
         (
             g.alpha1_or(cl.controller.alpha1),
-            kind.gain_names()
-                .iter()
-                .map(|n| n.to_string())
-                .zip(values)
-                .collect(),
+            report::alpha1_label(&cfg),
         )
     };
-    let report = UrdfTuneReport {
+    let robust = u.uncertainty.is_some();
+    let mut nominal = || -> Result<Metrics> {
+        let mut ev = chain_evaluator(&a.backend, ChainEnsemble::nominal(u.closed_loop.clone()))?;
+        Ok(ev.evaluate_positions_metrics(&r.best, dim)?[0])
+    };
+    let (metrics, metrics_per_plant) = split_metrics(
+        metrics,
+        robust.then_some(&mut nominal as &mut dyn FnMut() -> _),
+    )?;
+    let report = TuneReport {
         seed: a.pso.seed,
         backend: ev.backend(),
         precision: ev.precision(),
         device: ev.device(),
         robot: RobotSummary::of(&u.urdf, cl),
         controller: kind,
+        start: cfg.scenario.start,
         alpha1,
-        gain_order: if per_joint {
-            names
-        } else {
-            kind.gain_names().iter().map(|n| n.to_string()).collect()
-        },
-        gains,
+        gains: GainMap::new(&names, &r.best),
         best_cost: r.best_cost,
         best_cost_f64,
-        fitness: u.uncertainty.as_ref().map(|x| {
-            let what = if cfg.cost.is_mrse() { "MRSE" } else { "cost" };
-            format!("{} {what} over {} plants", x.aggregate, ev.plants())
-        }),
+        fitness: u
+            .uncertainty
+            .as_ref()
+            .map(|x| fitness_over(&cfg, x.aggregate, ev.plants())),
         metrics,
+        metrics_per_plant,
         evaluations: r.evaluations,
         stop: r.stop,
-        history: r.history.clone(),
+        history: r.history,
         warning,
         version: env!("CARGO_PKG_VERSION"),
+        alpha1_label,
+        settings: cfg,
     };
-    Ok(UrdfTuned {
+    Ok(Tuned {
         describe: ev.describe(),
         report,
     })

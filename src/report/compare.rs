@@ -150,9 +150,8 @@ pub struct CompareReport<'a> {
     pub test_set: Option<TestSet<'a>>,
     /// Each controller's box, runs and summary.
     pub kinds: Vec<KindReport<'a>>,
-    /// A URDF robot as read (absent for the paper's arm).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub robot: Option<&'a RobotSummary>,
+    /// The robot: a URDF robot as read, or the paper's arm.
+    pub robot: &'a RobotSummary,
 }
 
 /// A number with four significant digits: fixed from 0.01 to 1e5, else in e-notation; `inf`.
@@ -231,7 +230,7 @@ fn setup_line(rep: &CompareReport, describe: &str) -> String {
 /// nominal arm: medians over the runs, the worst MRSE, the divergences), with `--test` one row
 /// per controller on the held-out plants, and each controller's best run's gains.
 pub fn text(rep: &CompareReport, describe: &str) -> String {
-    let mut t = rep.robot.map_or(String::new(), |r| r.headline());
+    let mut t = rep.robot.headline();
     t.push_str(&setup_line(rep, describe));
     t.push_str(&format!(
         "each run's best gains on the nominal arm: medians over the {} runs (mrse worst: the largest)\n",
@@ -371,7 +370,7 @@ pub fn csv(rep: &CompareReport) -> String {
 
 /// A recorded run's torque as CSV: t, τ1, .., τN per sample.
 pub fn tau_csv(run: &TorqueRun) -> String {
-    let head: Vec<String> = (1..=run.joints()).map(|j| format!("tau{j}")).collect();
+    let head: Vec<String> = (1..=run.joints()).map(|j| format!("tau_{j}")).collect();
     let mut t = format!("t,{}\n", head.join(","));
     for (time, tau) in run.t.iter().zip(&run.tau) {
         let v: Vec<String> = tau.iter().map(|x| num(*x)).collect();

@@ -20,6 +20,35 @@ pub mod simulate;
 pub mod study;
 pub mod tune;
 
+/// Gains as a JSON object, by name in the law's order (`{"ks": …, "beta1": …, "alpha2": …}`;
+/// per joint `ks_1`, …, `alpha2_N`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GainMap(pub Vec<(String, f64)>);
+
+impl GainMap {
+    /// `names` and `values` paired, in order.
+    pub fn new<S: ToString>(names: &[S], values: &[f64]) -> GainMap {
+        GainMap(
+            names
+                .iter()
+                .map(|n| n.to_string())
+                .zip(values.iter().copied())
+                .collect(),
+        )
+    }
+}
+
+impl Serialize for GainMap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (n, v) in &self.0 {
+            m.serialize_entry(n, v)?;
+        }
+        m.end()
+    }
+}
+
 /// A number as CSV and text print it: shortest round-trip form, `inf` for +∞.
 pub fn num(x: f64) -> String {
     format!("{x}")

@@ -5,6 +5,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::num;
+use crate::config::Config;
 use crate::model::chain::JointKind;
 use crate::sim::chain::{ChainLoop, DynamicsAt};
 
@@ -32,13 +33,17 @@ pub struct JointSummary {
     pub friction: f64,
 }
 
-/// A URDF robot as read: file, names, chain.
+/// The robot a command ran on: a URDF robot as read (file, names, chain), or the paper's
+/// closed-form arm in the same words.
 #[derive(Serialize)]
 pub struct RobotSummary {
-    /// The robot's name in the URDF.
+    /// The robot's name in the URDF; `paper` for the paper's arm.
     pub name: String,
-    /// The file.
-    pub urdf: String,
+    /// Where its dynamics come from: `urdf` (the chain's articulated-body algorithm) or
+    /// `closed-form` (the paper's arm, Section II).
+    pub model: &'static str,
+    /// The URDF file (null for the paper's arm).
+    pub urdf: Option<String>,
     /// The root link (fixed base) and the tip link.
     pub root: String,
     /// See `root`.
@@ -56,9 +61,42 @@ impl RobotSummary {
             "robot '{}' ({} joints, {}, tip {})\n",
             self.name,
             self.joints.len(),
-            self.urdf,
+            self.source(),
             self.tip
         )
+    }
+
+    /// The URDF file, or `the paper's closed form`.
+    pub fn source(&self) -> &str {
+        self.urdf.as_deref().unwrap_or("the paper's closed form")
+    }
+
+    /// The paper's arm of `cfg` in a URDF robot's words: three revolute joints from `base` to
+    /// `link3` (the names of its URDF twin, tests/data/urdf/paper_arm.urdf), each moving its
+    /// link's mass (the third with the payload), no limits, armature, damping or friction.
+    pub fn paper(cfg: &Config) -> RobotSummary {
+        let r = &cfg.robot;
+        RobotSummary {
+            name: "paper".to_string(),
+            model: "closed-form",
+            urdf: None,
+            root: "base".to_string(),
+            tip: "link3".to_string(),
+            gravity: r.gravity,
+            joints: (0..3)
+                .map(|j| JointSummary {
+                    name: format!("joint{}", j + 1),
+                    kind: "revolute",
+                    mass: r.masses[j] + if j == 2 { r.payload } else { 0.0 },
+                    limits: None,
+                    effort: None,
+                    torque_limit: cfg.controller.torque_limit.map(|l| l[j]),
+                    armature: 0.0,
+                    damping: 0.0,
+                    friction: 0.0,
+                })
+                .collect(),
+        }
     }
 
     /// The summary of `cl`'s chain, read from `urdf`.
@@ -66,7 +104,8 @@ impl RobotSummary {
         let m = &cl.model;
         RobotSummary {
             name: m.name.clone(),
-            urdf: urdf.display().to_string(),
+            model: "urdf",
+            urdf: Some(urdf.display().to_string()),
             root: m.root.clone(),
             tip: m.tip.clone(),
             gravity: m.gravity,
@@ -102,7 +141,7 @@ impl RobotSummary {
         let mut s = format!(
             "robot '{}' ({}): {} joints from '{}' to '{}', gravity {}\n",
             self.name,
-            self.urdf,
+            self.source(),
             self.joints.len(),
             self.root,
             self.tip,

@@ -28,9 +28,8 @@ pub enum TestSet<'a> {
 pub struct RobustReport<'a> {
     /// The crate version that produced it (`CARGO_PKG_VERSION`).
     pub version: &'a str,
-    /// A URDF robot as read (absent: the paper's arm).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub robot: Option<&'a RobotSummary>,
+    /// The robot: a URDF robot as read, or the paper's arm.
+    pub robot: &'a RobotSummary,
     /// The backend as the CLI spells it: `cpu` or `gpu`.
     pub backend: &'a str,
     /// The backend's precision: `f64` or `f32`.
@@ -67,7 +66,7 @@ pub fn text(rep: &RobustReport) -> String {
         }
     };
     let s = &rep.settings;
-    let mut t = rep.robot.map_or(String::new(), |r| r.headline());
+    let mut t = rep.robot.headline();
     t.push_str(&format!(
         "backend {} ({}), start {}, alpha1 {}, horizon {} s; seeds {}..{}; training: {} plants, fitness {}; held out: {} plants\n",
         rep.backend, rep.adapter, s.scenario.start, alpha1_label(s),

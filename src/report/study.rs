@@ -37,9 +37,8 @@ pub struct StudyRecord<'a> {
     pub shard: Option<String>,
     /// Every setting, after the flags.
     pub settings: &'a Config,
-    /// A URDF robot as read (absent for the paper's arm).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub robot: Option<&'a RobotSummary>,
+    /// The robot: a URDF robot as read, or the paper's arm.
+    pub robot: &'a RobotSummary,
     /// The gains' names when the kind's alone do not say them (per-joint gains).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gain_names: Option<&'a [String]>,
