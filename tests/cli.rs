@@ -437,8 +437,15 @@ fn tune_alpha1_as_a_fourth_gain() {
     assert_eq!(v["settings"]["pso"]["lower"].as_array().unwrap().len(), 4);
     // The reported cost is that of the reported four gains.
     let g = &v["gains"];
-    let names: Vec<&String> = g.as_object().unwrap().keys().collect();
-    assert_eq!(names, ["ks", "beta1", "alpha2", "alpha1"]);
+    // In the law's order, α1 fourth (serde_json's map sorts them: read the text).
+    assert!(
+        stdout(&o).contains(&format!(
+            "\"gains\":{{\"ks\":{},\"beta1\":{},\"alpha2\":{},\"alpha1\":{}}}",
+            g["ks"], g["beta1"], g["alpha2"], g["alpha1"]
+        )),
+        "{}",
+        stdout(&o)
+    );
     assert_eq!(g["alpha1"], v["alpha1"]);
     let g = format!("{},{},{},{}", g["ks"], g["beta1"], g["alpha2"], a1);
     let e = run(&[

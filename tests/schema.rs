@@ -22,6 +22,11 @@ fn keys(v: &Value, path: &str, out: &mut BTreeSet<String>) {
                 let p = format!("{path}.{k}");
                 out.insert(p.clone());
                 if GAIN_OBJECTS.contains(&k.as_str()) {
+                    // robust's runs still list their gains in the law's order (docs/usage.md).
+                    if p == ".methods[].runs[].gains" {
+                        assert!(x.is_array(), "{p}: {x}");
+                        continue;
+                    }
                     assert!(x.is_object(), "{p} is not an object: {x}");
                     assert!(!x.as_object().unwrap().is_empty(), "{p} is empty");
                     continue;
@@ -201,10 +206,19 @@ fn every_command_has_one_shape_for_every_robot() {
     }
     // tune's gains and metrics, the same on both: an object in the law's order.
     let mut tunes = Vec::new();
-    each(&json_cases[0].1, &mut |a, r| tunes.push(json(a, r)));
+    each(&json_cases[0].1, &mut |a, r| {
+        let (text, _) = out(a, r);
+        let t: Value = serde_json::from_str(&text).unwrap();
+        // In the law's order (serde_json's map sorts them: read the text).
+        let g = &t["gains"];
+        let want = format!(
+            "\"gains\":{{\"ks\":{},\"beta1\":{},\"alpha2\":{}}}",
+            g["ks"], g["beta1"], g["alpha2"]
+        );
+        assert!(text.contains(&want), "{text}");
+        tunes.push(t);
+    });
     for t in &tunes {
-        let names: Vec<&String> = t["gains"].as_object().unwrap().keys().collect();
-        assert_eq!(names, ["ks", "beta1", "alpha2"], "{t}");
         assert!(t["metrics"]["mrse"].is_number(), "{t}");
         assert!(t["robot"]["joints"].as_array().unwrap().len() == 3, "{t}");
     }
@@ -231,9 +245,16 @@ fn every_command_has_one_shape_for_every_robot() {
     ] {
         let mut got = Vec::new();
         each(&args, &mut |a, r| got.push(out(a, r).0));
+        // The paper's gains are a reference method of the paper's arm alone (`robust`).
+        let heads = |t: &str| -> Vec<String> {
+            line_heads(t)
+                .into_iter()
+                .filter(|h| h != "paper's")
+                .collect()
+        };
         assert_eq!(
-            line_heads(&got[0]),
-            line_heads(&got[1]),
+            heads(&got[0]),
+            heads(&got[1]),
             "{args:?}:\n{}\n{}",
             got[0],
             got[1]

@@ -57,6 +57,8 @@ pub struct Robusted {
     /// Every setting, the training set included (a URDF robot's sections read as for the
     /// paper's arm).
     pub settings: Config,
+    /// A URDF robot's training set (the paper's arm's is in `settings`).
+    pub urdf_uncertainty: Option<crate::model::uncertainty::ChainUncertainty>,
     /// The held-out plants.
     pub test_set: HeldOut,
     /// A URDF robot as read (None: the paper's arm).
@@ -94,7 +96,10 @@ impl Robusted {
             train_plants: self.train_plants,
             test_plants: self.test_plants,
             aggregate: self.aggregate.clone(),
-            settings: &self.settings,
+            settings: crate::report::Settings {
+                config: &self.settings,
+                uncertainty: self.urdf_uncertainty.clone(),
+            },
             test_set: self.test_set.as_test_set(),
             methods: &self.methods,
             gain_names: self.gain_names.clone(),
@@ -185,6 +190,7 @@ pub fn run(
                 aggregate,
                 robot: RobotSummary::paper(&cfg),
                 settings: cfg,
+                urdf_uncertainty: None,
                 test_set: HeldOut::Paper(test_set),
                 methods,
             })
@@ -226,6 +232,7 @@ pub fn run(
                 test_plants,
                 aggregate,
                 settings: cfg,
+                urdf_uncertainty: u.uncertainty.clone(),
                 test_set: HeldOut::Chain(test_set),
                 robot: RobotSummary::of(&u.urdf, &u.closed_loop),
                 methods,

@@ -369,7 +369,10 @@ fn study_point(
             precision: ev.precision(),
             adapter: ev.device(),
             shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
-            settings: &cfg,
+            settings: crate::report::Settings {
+                config: &cfg,
+                uncertainty: urdf.and_then(|u| u.uncertainty.clone()),
+            },
             robot: &robot,
             gain_names: gain_names.as_deref(),
         };

@@ -10,7 +10,7 @@ use crate::eval::{Ensemble, Evaluator};
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::report::tune::{RobotSummary, TuneReport};
-use crate::report::{self, json_line, num, GainMap};
+use crate::report::{self, json_line, num, GainMap, Settings};
 use crate::sim::chain::ChainEnsemble;
 
 /// What `tune` takes: the scenario, the backend and the PSO's overrides.
@@ -137,7 +137,10 @@ pub fn run(
         warning: None,
         version: env!("CARGO_PKG_VERSION"),
         alpha1_label: report::alpha1_label(&cfg),
-        settings: cfg,
+        settings: Settings {
+            config: cfg,
+            uncertainty: None,
+        },
     };
     Ok(Tuned {
         report,
@@ -287,7 +290,10 @@ pub fn run_urdf(
         warning,
         version: env!("CARGO_PKG_VERSION"),
         alpha1_label,
-        settings: cfg,
+        settings: Settings {
+            config: cfg,
+            uncertainty: u.uncertainty.clone(),
+        },
     };
     Ok(Tuned {
         describe: ev.describe(),

@@ -45,7 +45,7 @@ pub struct RobustReport<'a> {
     /// The training set's fitness over its plants, e.g. `mean` or `mean+2std`.
     pub aggregate: String,
     /// Every setting, the training set included.
-    pub settings: &'a Config,
+    pub settings: super::Settings<&'a Config>,
     /// The held-out plants.
     pub test_set: TestSet<'a>,
     /// Nominal-tuned, robust-tuned and (when given) the reference gains, on the test set.
@@ -65,7 +65,7 @@ pub fn text(rep: &RobustReport) -> String {
             "inf".to_string()
         }
     };
-    let s = &rep.settings;
+    let s = rep.settings.config;
     let mut t = rep.robot.headline();
     t.push_str(&format!(
         "backend {} ({}), start {}, alpha1 {}, horizon {} s; seeds {}..{}; training: {} plants, fitness {}; held out: {} plants\n",
@@ -134,7 +134,7 @@ pub fn heldout_csv(methods: &[Method], names: &[String]) -> String {
 /// `robust --out DIR`: heldout.csv, robust.json, robust.txt (`text`) and the figure
 /// heldout-cdf.{svg,png}.
 pub fn write_outputs(dir: &Path, rep: &RobustReport, text: &str) -> Result<()> {
-    let cfg = rep.settings;
+    let cfg = rep.settings.config;
     let methods = rep.methods;
     let csv = heldout_csv(methods, &rep.gain_names);
     write_atomic(&dir.join("heldout.csv"), csv.as_bytes())?;

@@ -65,7 +65,7 @@ pub struct TuneReport {
     pub version: &'static str,
     /// Every setting, after the flags (a URDF robot's: the sections read as for the paper's
     /// arm; the robot itself is `robot`).
-    pub settings: Config,
+    pub settings: super::Settings<Config>,
     /// α1 as the text says it: its value, `tuned in [LO, HI]`, or `unused (...)`.
     #[serde(skip)]
     pub alpha1_label: String,
@@ -76,7 +76,7 @@ impl TuneReport {
     fn fitness_text(&self) -> String {
         match &self.fitness {
             Some(f) => f.clone(),
-            None if self.settings.cost.is_mrse() => "MRSE".to_string(),
+            None if self.settings.config.cost.is_mrse() => "MRSE".to_string(),
             None => "cost".to_string(),
         }
     }
@@ -107,7 +107,7 @@ impl TuneReport {
         }
         if let Some(m) = &self.metrics {
             let on = if self.metrics_per_plant.is_some() {
-                " on plant 0"
+                " on the nominal plant"
             } else {
                 ""
             };
