@@ -65,7 +65,7 @@ pub struct Compared {
     /// See `backend`.
     pub describe: String,
     /// A URDF robot as read (None: the paper's arm).
-    pub robot: Option<RobotSummary>,
+    pub robot: RobotSummary,
     /// What the robot's reader found odd, for the caller to show (`Setup::warnings`).
     pub warnings: Vec<String>,
 }
@@ -275,7 +275,7 @@ pub fn run_urdf(
         precision,
         device,
         describe,
-        robot: Some(robot),
+        robot,
         warnings,
     };
     if let Some(dir) = &a.out {
@@ -387,6 +387,7 @@ pub fn run(
     bar.finish_and_clear();
     let (backend, precision, device, describe, train_plants) =
         about.ok_or_else(|| Error::config("no controllers to compare"))?;
+    let robot = RobotSummary::paper(&kinds_out[0].settings);
     let c = Compared {
         kinds: kinds_out,
         runs: a.runs,
@@ -397,7 +398,7 @@ pub fn run(
         precision,
         device,
         describe,
-        robot: None,
+        robot,
         warnings: Vec::new(),
     };
     if let Some(dir) = &a.out {
@@ -424,7 +425,7 @@ impl Compared {
             train_plants: self.train_plants,
             controllers: self.kinds.iter().map(|k| k.kind).collect(),
             test_set: self.test_set.as_ref().map(HeldOut::as_test_set),
-            robot: self.robot.as_ref(),
+            robot: &self.robot,
             kinds: self.kinds.iter().map(KindReport::of).collect(),
         }
     }

@@ -57,10 +57,12 @@ pub struct Robusted {
     /// Every setting, the training set included (a URDF robot's sections read as for the
     /// paper's arm).
     pub settings: Config,
+    /// A URDF robot's training set (the paper's arm's is in `settings`).
+    pub urdf_uncertainty: Option<crate::model::uncertainty::ChainUncertainty>,
     /// The held-out plants.
     pub test_set: HeldOut,
     /// A URDF robot as read (None: the paper's arm).
-    pub robot: Option<RobotSummary>,
+    pub robot: RobotSummary,
     /// What the robot's reader found odd, for the caller to show (`Setup::warnings`).
     pub warnings: Vec<String>,
     /// The names of a gain set's values, in order.
@@ -88,7 +90,7 @@ impl Robusted {
     pub fn report(&self) -> RobustReport<'_> {
         RobustReport {
             version: env!("CARGO_PKG_VERSION"),
-            robot: self.robot.as_ref(),
+            robot: &self.robot,
             backend: self.backend,
             precision: self.precision,
             adapter: self.adapter.clone(),
@@ -96,7 +98,10 @@ impl Robusted {
             train_plants: self.train_plants,
             test_plants: self.test_plants,
             aggregate: self.aggregate.clone(),
-            settings: &self.settings,
+            settings: crate::report::Settings {
+                config: &self.settings,
+                uncertainty: self.urdf_uncertainty.clone(),
+            },
             test_set: self.test_set.as_test_set(),
             methods: &self.methods,
             gain_names: self.gain_names.clone(),
@@ -186,9 +191,10 @@ pub fn run(
                 train_plants,
                 test_plants,
                 aggregate,
+                robot: RobotSummary::paper(&cfg),
                 settings: cfg,
+                urdf_uncertainty: None,
                 test_set: HeldOut::Paper(test_set),
-                robot: None,
                 warnings: Vec::new(),
                 methods,
             })
@@ -230,8 +236,9 @@ pub fn run(
                 test_plants,
                 aggregate,
                 settings: cfg,
+                urdf_uncertainty: u.uncertainty.clone(),
                 test_set: HeldOut::Chain(test_set),
-                robot: Some(RobotSummary::of(&u.urdf, &u.closed_loop)),
+                robot: RobotSummary::of(&u.urdf, &u.closed_loop),
                 warnings: u.closed_loop.model.warnings.clone(),
                 methods,
             })
