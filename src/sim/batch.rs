@@ -13,7 +13,8 @@ use crate::sim::ClosedLoop;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
-    /// 32-bit: every GPU has it; on the CPU, the shader's deviation form on 16 (or 8) lanes.
+    /// 32-bit: every GPU has it; on the CPU, 16 (or 8) f32 lanes: the shader's deviation form for
+    /// the paper's arm, the reference's own loop for a URDF robot.
     F32,
     /// 64-bit: needs SHADER_F64 on the adapter; on the CPU, the reference.
     F64,
@@ -26,7 +27,7 @@ impl Choice for Precision {
     }
     fn help(self) -> Option<&'static str> {
         Some(match self {
-            Precision::F32 => "32-bit: every GPU has it; on the CPU, the shader's deviation form on 16 (or 8) lanes",
+            Precision::F32 => "32-bit: every GPU has it; on the CPU, 16 (or 8) f32 lanes (the paper's arm: the shader's deviation form; a URDF robot: the reference's loop)",
             Precision::F64 => "64-bit: needs SHADER_F64 on the adapter; on the CPU, the reference",
         })
     }
