@@ -88,6 +88,7 @@ pub mod config;
 pub mod error;
 pub mod eval;
 pub mod files;
+mod isa;
 pub mod model;
 pub mod ops;
 pub mod pso;

@@ -164,8 +164,8 @@ pub use x86::{L16, L8};
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     //! The vector lanes. Their methods are inlined into the kernel, which is compiled with
-    //! the features they need (`run_chunk_avx512`, `run_chunk_avx2` in the parent module),
-    //! and called only where those features were detected.
+    //! the features they need (the AVX-512 and AVX2 copies of `run_chunk_lanes` in the parent
+    //! module), and called only where those features were detected.
     // SAFETY (every `unsafe` block below): these intrinsics need AVX-512F (L16) or AVX (L8);
     // the lanes are constructed only in code compiled for and run on CPUs with them.
     #![allow(unsafe_code)]

@@ -18,6 +18,7 @@ mod arm;
 mod kernel;
 pub mod lanes;
 
+use crate::isa::multiversion;
 use crate::model::controller::{AntiWindup, Gains};
 use crate::model::cost::Metrics;
 use crate::sim::batch::{Ensemble, Precision};
@@ -195,48 +196,35 @@ pub fn run_chunk(setup: &Setup, w: &Window, m: usize, gains: &[Gains], out: Chun
     run_chunk_lanes(lanes(), setup, w, m, gains, out);
 }
 
-/// [`run_chunk`] on lanes of `width` loops: 16 (AVX-512), 8 (AVX2) or 1; false where this CPU
-/// lacks the width's features. The widths give the same bits (a test checks).
-pub fn run_chunk_lanes(
-    width: usize,
-    setup: &Setup,
-    w: &Window,
-    m: usize,
-    gains: &[Gains],
-    out: ChunkOut,
-) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if width == 16 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the feature was detected.
-            unsafe { run_chunk_avx512(setup, w, m, gains, out) };
+// The same code compiled for wider registers, each with the one feature its lane type needs
+// (Rust never contracts a·b + c into an FMA, and the shader has none).
+multiversion! {
+    /// [`run_chunk`] on lanes of `width` loops: 16 (AVX-512), 8 (AVX2) or 1; false where this CPU
+    /// lacks the width's features. The widths give the same bits (a test checks).
+    pub fn run_chunk_lanes[](
+        width: usize,
+        setup: &Setup,
+        w: &Window,
+        m: usize,
+        gains: &[Gains],
+        out: ChunkOut,
+    ) -> bool;
+    avx512: "avx512f" if (width == 16) && ["avx512f"] => {
+        run_chunk_body::<L16>(setup, w, m, gains, out);
+        true
+    }
+    avx2: "avx2" if (width == 8) && ["avx2"] => {
+        run_chunk_body::<L8>(setup, w, m, gains, out);
+        true
+    }
+    #[inline(always)]
+    _ => {
+        if width == 1 {
+            run_chunk_body::<L1>(setup, w, m, gains, out);
             return true;
         }
-        if width == 8 && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the feature was detected.
-            unsafe { run_chunk_avx2(setup, w, m, gains, out) };
-            return true;
-        }
+        false
     }
-    if width == 1 {
-        run_chunk_body::<L1>(setup, w, m, gains, out);
-        return true;
-    }
-    false
-}
-
-// The same code compiled for wider registers, each with the one feature its lane type needs and
-// run_chunk detects (Rust never contracts a·b + c into an FMA, and the shader has none).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_chunk_avx512(setup: &Setup, w: &Window, m: usize, gains: &[Gains], out: ChunkOut) {
-    run_chunk_body::<L16>(setup, w, m, gains, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_chunk_avx2(setup: &Setup, w: &Window, m: usize, gains: &[Gains], out: ChunkOut) {
-    run_chunk_body::<L8>(setup, w, m, gains, out)
 }
 
 #[inline(always)]

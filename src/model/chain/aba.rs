@@ -5,6 +5,7 @@
 use arrayvec::ArrayVec;
 
 use super::Chain;
+use crate::isa::multiversion;
 use crate::model::dynamics::Dynamics;
 use crate::model::real::Real;
 use crate::model::spatial::{
@@ -47,59 +48,22 @@ impl<const N: usize> Dynamics<N> for Chain<N> {
         tau: &[T; N],
         tau_d: &[T; N],
     ) -> [T; N] {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the features were detected above.
-                return unsafe { aba_avx512(self, q, qdot, tau, tau_d) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the features were detected above.
-                return unsafe { aba_avx2(self, q, qdot, tau, tau_d) };
-            }
-        }
-        aba_baseline(self, q, qdot, tau, tau_d)
+        aba(self, q, qdot, tau, tau_d)
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn aba_avx512<T: Real, const N: usize>(
-    c: &Chain<N>,
-    q: &[T; N],
-    qdot: &[T; N],
-    tau: &[T; N],
-    tau_d: &[T; N],
-) -> [T; N] {
-    c.articulated_body(q, qdot, tau, tau_d)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn aba_avx2<T: Real, const N: usize>(
-    c: &Chain<N>,
-    q: &[T; N],
-    qdot: &[T; N],
-    tau: &[T; N],
-    tau_d: &[T; N],
-) -> [T; N] {
-    c.articulated_body(q, qdot, tau, tau_d)
-}
-
-#[inline(never)]
-fn aba_baseline<T: Real, const N: usize>(
-    c: &Chain<N>,
-    q: &[T; N],
-    qdot: &[T; N],
-    tau: &[T; N],
-    tau_d: &[T; N],
-) -> [T; N] {
-    c.articulated_body(q, qdot, tau, tau_d)
+multiversion! {
+    /// [`Chain::articulated_body`] compiled per instruction set (AVX-512, AVX2, each with FMA,
+    /// and a baseline never inlined), the widest this CPU has.
+    #[inline(always)]
+    fn aba[T: Real, const N: usize](
+        c: &Chain<N>,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+    ) -> [T; N];
+    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d) }
 }
 
 /// Row `m` of M times Rz(q), given sin q and cos q.
