@@ -1,12 +1,9 @@
-//! The articulated-body algorithm in world coordinates ([`Chain::articulated_body`]) and the
-//! [`Dynamics`] impl that runs it, compiled per instruction set
-//! ([`multiversion!`](crate::isa::multiversion)).
+//! The articulated-body algorithm in world coordinates ([`Chain::articulated_body`]), which
+//! the chain's `Dynamics` impl (in the parent module) runs.
 
 use arrayvec::ArrayVec;
 
 use super::Chain;
-use crate::isa::multiversion;
-use crate::model::dynamics::Dynamics;
 use crate::model::real::Real;
 use crate::model::spatial::{
     add, cross, dot, mm, mv, scale, splat3, sym_rotated, Sym3, SymInertia, M3, V3,
@@ -30,40 +27,6 @@ impl<const N: usize> Chain<N> {
         }
         u
     }
-}
-
-impl<const N: usize> Dynamics<N> for Chain<N> {
-    /// q̈ by the articulated-body algorithm ([`Chain::articulated_body`]), compiled for the
-    /// widest registers this CPU has.
-    ///
-    /// Unlike the paper arm's closed form, the algorithm is not inlined into the loop: it is a
-    /// function of its own, compiled once per instruction set with that set's target features
-    /// (a function inlined into the loop would be compiled into every copy of the loop, and
-    /// one called without target features would run on SSE2 alone).
-    #[inline(always)]
-    fn forward_dynamics<T: Real>(
-        &self,
-        q: &[T; N],
-        qdot: &[T; N],
-        tau: &[T; N],
-        tau_d: &[T; N],
-    ) -> [T; N] {
-        aba(self, q, qdot, tau, tau_d)
-    }
-}
-
-multiversion! {
-    /// [`Chain::articulated_body`] compiled per instruction set (AVX-512, AVX2, each with FMA,
-    /// and a baseline never inlined), the widest this CPU has.
-    #[inline(always)]
-    fn aba[T: Real, const N: usize](
-        c: &Chain<N>,
-        q: &[T; N],
-        qdot: &[T; N],
-        tau: &[T; N],
-        tau_d: &[T; N],
-    ) -> [T; N];
-    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d) }
 }
 
 /// Row `m` of M times Rz(q), given sin q and cos q.

@@ -18,9 +18,11 @@
 //! −z of the root link.
 //!
 //! One algorithm a file, as Pinocchio splits them: this module the model and [`Chain`]'s
-//! construction, `aba` the articulated-body algorithm and the `Dynamics` impl, `rnea` the
+//! construction and its `Dynamics` impl, `aba` the articulated-body algorithm, `rnea` the
 //! recursive Newton–Euler algorithm and the mass matrix, `device` the bodies' constants and
-//! the GPU's link table.
+//! the GPU's link table. The impl and its per-instruction-set copies stay here: the module a
+//! function is defined in decides its codegen unit, and with the copies in `aba` LLVM
+//! compiled the algorithm to twice the instructions (callgrind, Panda, 64 x 200).
 
 mod aba;
 mod device;
@@ -29,6 +31,9 @@ mod rnea;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
+use crate::isa::multiversion;
+use crate::model::dynamics::Dynamics;
+use crate::model::real::Real;
 
 pub use device::{device_links, DEVICE_LINK};
 use device::{links, Link};
@@ -281,4 +286,38 @@ impl<const N: usize> Chain<N> {
             gravity: model.gravity,
         })
     }
+}
+
+impl<const N: usize> Dynamics<N> for Chain<N> {
+    /// q̈ by the articulated-body algorithm ([`Chain::articulated_body`]), compiled for the
+    /// widest registers this CPU has.
+    ///
+    /// Unlike the paper arm's closed form, the algorithm is not inlined into the loop: it is a
+    /// function of its own, compiled once per instruction set with that set's target features
+    /// (a function inlined into the loop would be compiled into every copy of the loop, and
+    /// one called without target features would run on SSE2 alone).
+    #[inline(always)]
+    fn forward_dynamics<T: Real>(
+        &self,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+    ) -> [T; N] {
+        aba(self, q, qdot, tau, tau_d)
+    }
+}
+
+multiversion! {
+    /// [`Chain::articulated_body`] compiled per instruction set (AVX-512, AVX2, each with FMA,
+    /// and a baseline never inlined), the widest this CPU has.
+    #[inline(always)]
+    fn aba[T: Real, const N: usize](
+        c: &Chain<N>,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+    ) -> [T; N];
+    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d) }
 }
