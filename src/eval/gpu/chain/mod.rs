@@ -10,7 +10,7 @@
 
 use std::sync::Arc;
 
-use wgpu::util::DeviceExt;
+mod setup;
 
 use super::buffers::{read_back, METRICS};
 use super::context::GpuContext;
@@ -22,10 +22,8 @@ use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
-use crate::sim::records::{reals, ChainCounts, ChainParams, Segment};
-
-/// Bytes the reference tables may take together (they are refilled beyond it).
-const TABLE_BUDGET: u64 = 64 << 20;
+use crate::sim::records::{ChainCounts, Segment};
+use setup::{check_options, chunk_capacity, sensor_noise, table_steps, Buffers, Shared};
 
 /// Steps per dispatch on a CPU adapter. llvmpipe (lavapipe) ends every loop of an invocation
 /// once the invocation has run 65535 loop iterations in all (`LP_MAX_TGSI_LOOP_ITERATIONS`,
@@ -43,17 +41,6 @@ fn cpu_adapter_steps(n: usize) -> u64 {
 struct Pipeline {
     pipeline: wgpu::ComputePipeline,
     bgl: wgpu::BindGroupLayout,
-}
-
-/// What a chunk needs; grown on demand.
-struct Buffers {
-    capacity: usize,
-    gains: wgpu::Buffer,
-    state: wgpu::Buffer,
-    fitness: wgpu::Buffer,
-    staging: wgpu::Buffer,
-    /// One bind group per pipeline layout (fitness, metrics), made when first needed.
-    groups: [Option<wgpu::BindGroup>; 2],
 }
 
 /// A URDF robot's closed loops in WGSL, in f32 or f64.
@@ -90,136 +77,20 @@ impl ChainGpuEvaluator {
         plants: ChainEnsemble,
         opts: GpuOptions,
     ) -> Result<ChainGpuEvaluator> {
-        let p = opts.precision;
-        if p == Precision::F64 && !ctx.f64 {
-            return Err(Error::device(format!(
-                "{} was opened without f64 shaders",
-                ctx.adapter.name
-            )));
-        }
-        if opts.loops_per_invocation.is_some_and(|k| k != 1) {
-            return Err(Error::config(
-                "--loops-per-invocation: a URDF robot's kernel steps one closed loop per invocation",
-            ));
-        }
-        dispatch::workgroup_size(&ctx, opts.workgroup_size)?;
+        check_options(&ctx, &opts)?;
+        let table_steps = table_steps(&ctx, &plants, &opts)?;
+        let (noise, noise_samples) = sensor_noise(&ctx, &plants, opts.precision.bytes())?;
+        let Shared {
+            params,
+            segment,
+            counts,
+            table,
+            plant_buf,
+            disturbance,
+            noise,
+        } = Shared::new(&ctx, &plants, opts.precision, table_steps, &noise)?;
         let cl = plants.first();
-        let n = cl.joints();
-        let m = plants.plants();
-        let steps = cl.steps();
-        let bytes = p.bytes();
-        let disturbed = cl.disturbed();
-        // The reference window: q_d, q̇_d (4N per step) and each plant's τ_d (2N per step).
-        let per_step = (4 * n as u64
-            + if disturbed {
-                2 * n as u64 * m as u64
-            } else {
-                0
-            })
-            * bytes;
-        let cap = TABLE_BUDGET.min(ctx.limits.max_storage_buffer_binding_size);
-        let mut table_steps = (cap / per_step).saturating_sub(1).min(steps);
-        if let Some(t) = opts.max_table_steps {
-            table_steps = table_steps.min(t.max(1));
-        }
-        if table_steps == 0 {
-            return Err(Error::config(format!(
-                "{m} plants are too many for this adapter's storage buffers"
-            )));
-        }
-        let plant_data: Vec<f64> = plants.loops.iter().flat_map(|l| l.device_plant()).collect();
-        let noise: Vec<f64> = if cl.device_noise().is_some() {
-            plants
-                .loops
-                .iter()
-                .flat_map(|l| l.device_noise().unwrap_or_default())
-                .collect()
-        } else {
-            vec![0.0]
-        };
-        let noise_samples = cl.device_noise().map_or(0, |z| (z.len() / (2 * n)) as u64);
-        if noise.len() as u64 * bytes > ctx.limits.max_storage_buffer_binding_size {
-            return Err(Error::config(format!(
-                "the sensor-noise realization ({noise_samples} samples on {m} plants) is more than this adapter binds at once; shorten the horizon, lengthen the sample period or use fewer plants"
-            )));
-        }
-        let h = cl.task.dt;
-        let params = ChainParams {
-            step: [h, 0.5 * h, h / 6.0, cl.task.divergence_bound],
-            run: [
-                steps as f64,
-                1.0 / cl.task.horizon,
-                cl.controller.sample_period.unwrap_or(0.0),
-                0.0,
-            ],
-            weights: [cl.cost.mrse, cl.cost.rms_tau, cl.cost.tv_tau, 0.0],
-        };
-        let made = ctx.scoped("allocating GPU buffers", || {
-            let init = |label, contents: &[u8], usage| {
-                ctx.device
-                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(label),
-                        contents,
-                        usage,
-                    })
-            };
-            let empty = |label, size, usage| {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size,
-                    usage,
-                    mapped_at_creation: false,
-                })
-            };
-            let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
-            let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-            (
-                init(
-                    "chain params",
-                    &p.pack(reals(std::slice::from_ref(&params))),
-                    wgpu::BufferUsages::UNIFORM,
-                ),
-                empty("segment", std::mem::size_of::<Segment>() as u64, uniform),
-                empty(
-                    "chain counts",
-                    std::mem::size_of::<ChainCounts>() as u64,
-                    uniform,
-                ),
-                empty(
-                    "reference",
-                    (table_steps + 1) * 4 * n as u64 * bytes,
-                    storage,
-                ),
-                init("plants", &p.pack(&plant_data), wgpu::BufferUsages::STORAGE),
-                empty(
-                    "disturbance",
-                    if disturbed {
-                        (table_steps + 1) * 2 * n as u64 * m as u64 * bytes
-                    } else {
-                        bytes
-                    },
-                    storage,
-                ),
-                init("noise", &p.pack(&noise), wgpu::BufferUsages::STORAGE),
-            )
-        })?;
-        let (params, segment, counts, table, plant_buf, disturbance, noise) = made;
-        // Gain sets per chunk: the state and fitness of P × M loops within the binding limits,
-        // ⌈P / workgroup⌉ × M workgroups within the dispatch limit.
-        let state = (9 * n as u64 + 9).max(4 * n as u64) * bytes * m as u64;
-        let by_binding = ctx.limits.max_storage_buffer_binding_size / state;
-        let by_buffer = ctx.limits.max_buffer_size / state;
-        let by_groups = u64::from(ctx.limits.max_compute_workgroups_per_dimension) / m as u64
-            * u64::from(opts.workgroup_size);
-        let mut chunk_cap = by_binding.min(by_buffer).min(by_groups) as usize;
-        if let Some(c) = opts.max_chunk {
-            chunk_cap = chunk_cap.min(c.max(1));
-        }
-        if chunk_cap == 0 {
-            return Err(Error::config(format!(
-                "{m} plants are too many for this adapter's dispatch limits"
-            )));
-        }
+        let chunk_cap = chunk_capacity(&ctx, &opts, cl.joints(), plants.plants())?;
         let mut ev = ChainGpuEvaluator {
             ctx,
             plants,
@@ -329,34 +200,7 @@ impl ChainGpuEvaluator {
         let p = self.opts.precision;
         let j = self.plants.first().joints() as u64;
         let loops = n as u64 * self.plants.plants() as u64;
-        let ctx = &self.ctx;
-        let buffers = ctx.scoped("allocating GPU buffers", || {
-            let storage = |label, size| {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size,
-                    usage: wgpu::BufferUsages::STORAGE
-                        | wgpu::BufferUsages::COPY_DST
-                        | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                })
-            };
-            let out = loops * (1 + METRICS) * p.bytes();
-            Buffers {
-                capacity: n,
-                gains: storage("gains", n as u64 * 4 * j * p.bytes()),
-                state: storage("state", loops * (9 * j + 9) * p.bytes()),
-                fitness: storage("fitness", out),
-                staging: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("staging"),
-                    size: out,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }),
-                groups: [None, None],
-            }
-        })?;
-        self.buffers = Some(buffers);
+        self.buffers = Some(Buffers::new(&self.ctx, p, n, j, loops)?);
         Ok(())
     }
 
