@@ -94,6 +94,7 @@ pub mod drive;
 pub mod error;
 pub mod eval;
 pub mod files;
+mod isa;
 pub mod model;
 pub mod ops;
 pub mod pso;
