@@ -26,18 +26,8 @@
 #import state
 #import dispatch
 
-// ArmParams and ArmCounts: mirrored field for field by the Pod types of src/sim/records.rs.
-struct ArmParams {
-    limit_ts: vec4<real>, // torque limits L1, L2, L3 [N m], sample period Ts [s]
-    cost: vec4<real>,     // weights of mrse, rms_tau, tv_tau; 1/T
-}
-
-struct ArmCounts {
-    sample_steps: u32,  // Ts/dt
-    noise_samples: u32, // noise records per plant: N/(Ts/dt) + 1
-    total_loops: u32,   // closed loops in this chunk (plants × gain sets): where metrics start
-    unused: u32,
-}
+// ArmParams, ArmCounts and ARM_FIELDS: generated from src/sim/records.rs.
+#import arm_records
 
 @group(0) @binding(8) var<uniform> arm: ArmParams;
 @group(0) @binding(9) var<uniform> arm_counts: ArmCounts;
@@ -201,9 +191,9 @@ struct ArmLoop {
     sq: lane, sq_c: lane, peak: lane, tv: lane, tv_c: lane, max_e: lane,
 }
 
-// vec4 per closed loop in `state`: (e1, sum), (ė1, comp), (μ, alive), (e2(0), Σ‖τ‖²),
-// (e1's compensation, peak), (ė1's, Σ‖τ‖²'s), (μ's, tv's), (held, tv), (τ_prev, max ‖e1‖).
-const ARM_FIELDS: u32 = 9u;
+// ARM_FIELDS vec4 per closed loop in `state`: (e1, sum), (ė1, comp), (μ, alive), (e2(0),
+// Σ‖τ‖²), (e1's compensation, peak), (ė1's, Σ‖τ‖²'s), (μ's, tv's), (held, tv), (τ_prev,
+// max ‖e1‖).
 
 fn arm_field(l: Lanes, f: u32) -> StateField {
     let a = state[ARM_FIELDS * (l.base + l.g[0]) + f];

@@ -10,8 +10,8 @@
 // the state is x = [q, q̇, ν] itself. With the f32 prelude every update of x and every sum is
 // Kahan-compensated (KAHAN), so that f32 rounds the increments, not the accumulated state.
 //
-// Bindings (mirrored by src/sim/records.rs's ChainParams and Segment, and by
-// src/eval/gpu/chain.rs): the numbers, the dispatch's segment, the gain sets (4·NJ slots each,
+// Bindings (ChainParams, Segment and ChainCounts generated from src/sim/records.rs; the
+// buffers as src/eval/gpu/chain.rs fills them): the numbers, the dispatch's segment, the gain sets (4·NJ slots each,
 // defaults filled in by the host), the reference table (per step n: q_d and q̇_d at t_n and at
 // t_n + h/2), the state between dispatches, the fitness and metrics, the plants' link tables,
 // the plants' disturbance tables (τ_d at t_n and t_n + h/2) and the plants' noise.
@@ -21,21 +21,8 @@
 #import prelude
 #import lanes
 
-struct ChainParams {
-    step: vec4<real>,    // h, h/2, h/6, the divergence bound
-    run: vec4<real>,     // N (steps), 1/T, Ts, unused
-    weights: vec4<real>, // the cost's weights of mrse, rms_tau, tv_tau; unused
-}
-
+#import chain_records
 #import segment
-
-
-struct ChainCounts {
-    sample_steps: u32,  // Ts/dt
-    noise_samples: u32, // noise records per plant
-    total_loops: u32,   // closed loops in this chunk: where the metrics start
-    unused: u32,
-}
 
 @group(0) @binding(0) var<uniform> params: ChainParams;
 @group(0) @binding(1) var<uniform> segment: Segment;
@@ -144,7 +131,7 @@ fn less_outer(i: SymI, ut: vec3<real>, ub: vec3<real>, k: real) -> SymI {
 // ---- model/chain.rs -----------------------------------------------------------------------
 
 // One body's constants in its joint's axis frame (`Link` of chain.rs; the host writes them
-// per plant, LINK reals each): the axis frame's orientation in the parent's (rows), its
+// per plant, LINK reals each: model::chain::DEVICE_LINK, declared by `chain_records`): the axis frame's orientation in the parent's (rows), its
 // origin, the centre of mass, the inertia about it.
 struct Link {
     zr: M3,
@@ -158,8 +145,6 @@ struct Link {
     limit: real,
     revolute: bool,
 }
-
-const LINK: u32 = 27u;
 
 // This workgroup's plant: its links, gravity and initial state, loaded once.
 var<workgroup> links: array<Link, NJ>;

@@ -1,21 +1,10 @@
 // Module `records` (assembled by src/eval/gpu/shader.rs). The records and bindings every
-// closed-loop kernel reads: Params, PlantParams and Segment (mirrored field for field by the
-// Pod types of src/sim/records.rs), the tables, state and fitness.
+// closed-loop kernel reads: Params, PlantParams (one plant of the ensemble: robot.rs's Plant
+// and the scenario's initial state) and Segment, generated from the Pod types of
+// src/sim/records.rs with the constants RECORD and TAU_NOM_RECORD; the tables, state and
+// fitness.
 
-struct Params {
-    dt_bound_inv_n: vec4<real>, // dt, divergence bound, 1/N, unused
-    sixth: vec4<real>,          // dt/6 rounded to `real` (hi), dt/6 − hi (lo), unused, unused
-}
-
-// One plant of the ensemble (robot.rs's Plant and the scenario's initial state).
-struct PlantParams {
-    d1234: vec4<real>,    // d1..d4 (eq. 3)
-    d56_gc12: vec4<real>, // d5, d6, gc1, gc2 (G(q) coefficients)
-    gc3_tau0: vec4<real>, // gc3, τ_nom(0)
-    e1_0: vec4<real>,     // e1(0) = q_d(0) − q(0)
-    e1_dot_0: vec4<real>, // ė1(0)
-}
-
+#import paper_records
 #import segment
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -38,9 +27,6 @@ struct PlantParams {
 // τ_nom(t_n+1) − τ_nom(t_n) with τ_nom(t_n+1) in their w and in the third's x, τ_nom being the
 // plant's inverse dynamics on the reference (τ_nom(0) is in PlantParams).
 @group(0) @binding(7) var<storage, read> tau_nom_table: array<vec4<real>>;
-
-const RECORD: u32 = 10u;
-const TAU_NOM_RECORD: u32 = 3u;
 
 // This invocation's plant, and where its records start in `tau_nom_table`.
 var<private> plant: PlantParams;

@@ -15,9 +15,9 @@ use crate::sim::ClosedLoop;
 /// Steps whose reference table is uploaded at once; longer horizons are refilled per dispatch.
 pub(crate) const TABLE_STEPS: u64 = 16_384;
 /// vec4 per step in the reference table (`RECORD` in the shader).
-pub(crate) const RECORD: usize = 10;
+pub const RECORD: usize = 10;
 /// vec4 per plant and step in the τ_nom table (`TAU_NOM_RECORD` in the shader).
-pub(crate) const TAU_NOM_RECORD: usize = 3;
+pub const TAU_NOM_RECORD: usize = 3;
 /// Largest τ_nom table: with many plants the table covers fewer steps.
 pub(crate) const TAU_NOM_BUDGET: u64 = 64 << 20;
 

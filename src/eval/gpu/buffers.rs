@@ -1,7 +1,7 @@
 //! The evaluator's buffers: those made once (`Fixed`), those a chunk of gain sets needs
 //! (`Buffers`, grown when a chunk needs more room), and the read-back through a staging buffer.
 
-use crate::sim::records::{reals, ArmCounts, Params, PlantParams, Segment};
+use crate::sim::records::{reals, ArmCounts, Params, PlantParams, Segment, ARM_FIELDS};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -12,11 +12,11 @@ use super::{tables, GpuEvaluator, Precision};
 use crate::error::{Error, Result};
 use crate::eval::Ensemble;
 
-/// Reals per closed loop in the state buffer: eight vec4 for the paper's kernel, nine for the
-/// real arm's (`ARM_FIELDS` in shaders/arm.wgsl).
+/// Reals per closed loop in the state buffer: eight vec4 for the paper's kernel,
+/// [`ARM_FIELDS`] for the real arm's.
 pub(super) fn state_reals(arm: bool) -> u64 {
     if arm {
-        36
+        4 * ARM_FIELDS as u64
     } else {
         32
     }

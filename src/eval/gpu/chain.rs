@@ -268,7 +268,7 @@ impl ChainGpuEvaluator {
         let c = &cl.controller;
         let flag = |b: bool| f64::from(u8::from(b));
         let p = self.opts.precision;
-        let header = format!("const NJ: u32 = {}u;\n", cl.joints());
+        let header = super::shader::constant("NJ", cl.joints());
         let (pipeline, bgl) = self.ctx.pipeline_with(
             p,
             &header,
