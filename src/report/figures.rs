@@ -2,12 +2,18 @@
 //! file: Fig. 3 (best cost per iteration, or a study's median with its 10–90 % band), Fig. 4
 //! (q and q_d per joint, and τ per joint) and Fig. 5 (e1 per joint).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::sim::Sample;
+
+mod chart;
+
+// `render!` calls `tmp_and_final`, `finish` and `fail` where it is used.
+use chart::{chart, fail, finish, legend, log_points, log_range, pow10, range, render};
+use chart::{tmp_and_final, Axes, FIGURE, PANEL};
 
 const SIZE: (u32, u32) = (1000, 640);
 const TALL: (u32, u32) = (1000, 900);
@@ -28,92 +34,6 @@ pub struct HistorySeries<'a> {
     pub band: Option<(&'a [f64], &'a [f64])>,
 }
 
-fn fail(what: &str, e: impl std::fmt::Debug) -> Error {
-    Error::input(format!(
-        "drawing {what}: {}",
-        format!("{e:?}").replace('\n', " ")
-    ))
-}
-
-fn tmp_and_final(stem: &Path, ext: &str) -> (PathBuf, PathBuf) {
-    let name = stem
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("figure");
-    let dir = stem.parent().unwrap_or(Path::new("."));
-    (
-        dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id())),
-        dir.join(format!("{name}.{ext}")),
-    )
-}
-
-fn finish(tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(tmp);
-        Error::io("cannot write", path, e)
-    })
-}
-
-/// Runs the drawing body twice, into `stem.svg` and `stem.png`, each through a temporary name.
-macro_rules! render {
-    ($stem:expr, $size:expr, $what:expr, |$root:ident| $body:block) => {{
-        let (tmp, path) = tmp_and_final($stem, "svg");
-        {
-            let $root = SVGBackend::new(&tmp, $size).into_drawing_area();
-            $root.fill(&WHITE).map_err(|e| fail($what, e))?;
-            $body;
-            $root.present().map_err(|e| fail($what, e))?;
-        }
-        finish(&tmp, &path)?;
-        let (tmp, path) = tmp_and_final($stem, "png");
-        {
-            let $root = BitMapBackend::new(&tmp, $size).into_drawing_area();
-            $root.fill(&WHITE).map_err(|e| fail($what, e))?;
-            $body;
-            $root.present().map_err(|e| fail($what, e))?;
-        }
-        finish(&tmp, &path)?;
-        Ok::<(), Error>(())
-    }};
-}
-
-/// log10 of the positive finite values' range, padded; the y axis of Fig. 3 is log10(cost) on
-/// a linear axis, so that every span gets ticks, labelled with 10^y.
-fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite() && *v > 0.0) {
-        lo = lo.min(v.log10());
-        hi = hi.max(v.log10());
-    }
-    if !lo.is_finite() {
-        return (-3.0, 0.0);
-    }
-    let pad = ((hi - lo) * 0.06).max(0.02);
-    (lo - pad, hi + pad)
-}
-
-/// (iteration, log10 value) of the finite positive entries.
-fn log_points(values: &[f64]) -> impl DoubleEndedIterator<Item = (f64, f64)> + '_ {
-    values
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| v.is_finite() && **v > 0.0)
-        .map(|(k, v)| ((k + 1) as f64, v.log10()))
-}
-
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (-1.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.08).max(1e-9);
-    (lo - pad, hi + pad)
-}
-
 /// Fig. 3: best cost (MRSE) against iteration, log scale.
 pub fn fig3_history(stem: &Path, title: &str, series: &[HistorySeries]) -> Result<()> {
     let iters = series
@@ -130,25 +50,20 @@ pub fn fig3_history(stem: &Path, title: &str, series: &[HistorySeries]) -> Resul
             .copied()
     });
     let (lo, hi) = log_range(all);
-    render!(stem, SIZE, "Fig. 3", |root| {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 26))
-            .margin(16)
-            .margin_right(30)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
-            .build_cartesian_2d(1f64..iters as f64, lo..hi)
-            .map_err(|e| fail("Fig. 3", e))?;
-        chart
-            .configure_mesh()
-            .x_desc("iteration k")
-            .y_desc("best cost E(k), MRSE [rad] (log scale)")
-            .label_style(("sans-serif", 18))
-            .axis_desc_style(("sans-serif", 20))
-            .y_labels(10)
-            .y_label_formatter(&|y| format!("{:.2e}", 10f64.powf(*y)))
-            .draw()
-            .map_err(|e| fail("Fig. 3", e))?;
+    let what = "Fig. 3";
+    let axes = Axes {
+        y_labels: Some(10),
+        y_format: Some(&|y| format!("{:.2e}", 10f64.powf(*y))),
+        ..Axes::figure(
+            title,
+            26,
+            90,
+            "iteration k",
+            "best cost E(k), MRSE [rad] (log scale)",
+        )
+    };
+    render!(stem, SIZE, what, |root| {
+        let mut chart = chart(&root, &axes, (1f64..iters as f64, lo..hi), what)?;
         for (i, s) in series.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
             if let Some((lower, upper)) = s.band {
@@ -156,7 +71,7 @@ pub fn fig3_history(stem: &Path, title: &str, series: &[HistorySeries]) -> Resul
                 poly.extend(log_points(lower).rev());
                 chart
                     .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.2).filled())))
-                    .map_err(|e| fail("Fig. 3", e))?
+                    .map_err(|e| fail(what, e))?
                     .label(format!("{} 10–90 %", s.label))
                     .legend(move |(x, y)| {
                         Rectangle::new([(x, y - 6), (x + 24, y + 6)], c.mix(0.2).filled())
@@ -164,29 +79,24 @@ pub fn fig3_history(stem: &Path, title: &str, series: &[HistorySeries]) -> Resul
             }
             chart
                 .draw_series(LineSeries::new(log_points(s.values), c.stroke_width(3)))
-                .map_err(|e| fail("Fig. 3", e))?
+                .map_err(|e| fail(what, e))?
                 .label(s.label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
                 });
         }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| fail("Fig. 3", e))?;
+        legend(&mut chart, &FIGURE, None, what)?;
     })
 }
 
 /// Fig. 4: q_j and q_d,j against time (left column), τ_j (right column), one row per joint.
 pub fn fig4_tracking(stem: &Path, title: &str, samples: &[Sample]) -> Result<()> {
     let t_end = samples.last().map_or(1.0, |s| s.t).max(1e-9);
-    render!(stem, TALL, "Fig. 4", |root| {
+    let what = "Fig. 4";
+    render!(stem, TALL, what, |root| {
         let (top, body) = root.split_vertically(40);
         top.titled(title, ("sans-serif", 26))
-            .map_err(|e| fail("Fig. 4", e))?;
+            .map_err(|e| fail(what, e))?;
         let cells = body.split_evenly((3, 2));
         for j in 0..3 {
             for col in 0..2 {
@@ -196,33 +106,20 @@ pub fn fig4_tracking(stem: &Path, title: &str, samples: &[Sample]) -> Result<()>
                 } else {
                     range(samples.iter().map(|s| s.tau[j]))
                 };
-                let mut chart = ChartBuilder::on(area)
-                    .margin(10)
-                    .margin_right(24)
-                    .x_label_area_size(40)
-                    .y_label_area_size(70)
-                    .build_cartesian_2d(0f64..t_end, lo..hi)
-                    .map_err(|e| fail("Fig. 4", e))?;
                 let ydesc = if col == 0 {
                     format!("q{} [rad]", j + 1)
                 } else {
                     format!("τ{} [N·m]", j + 1)
                 };
-                chart
-                    .configure_mesh()
-                    .x_desc("t [s]")
-                    .y_desc(ydesc)
-                    .label_style(("sans-serif", 15))
-                    .axis_desc_style(("sans-serif", 17))
-                    .draw()
-                    .map_err(|e| fail("Fig. 4", e))?;
+                let axes = Axes::panel(70, ydesc);
+                let mut chart = chart(area, &axes, (0f64..t_end, lo..hi), what)?;
                 if col == 0 {
                     chart
                         .draw_series(LineSeries::new(
                             samples.iter().map(|s| (s.t, s.qd[j])),
                             BLACK.stroke_width(2),
                         ))
-                        .map_err(|e| fail("Fig. 4", e))?
+                        .map_err(|e| fail(what, e))?
                         .label("q_d (desired)")
                         .legend(|(x, y)| {
                             PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2))
@@ -232,25 +129,19 @@ pub fn fig4_tracking(stem: &Path, title: &str, samples: &[Sample]) -> Result<()>
                             samples.iter().map(|s| (s.t, s.q[j])),
                             COLORS[1].stroke_width(2),
                         ))
-                        .map_err(|e| fail("Fig. 4", e))?
+                        .map_err(|e| fail(what, e))?
                         .label("q (arm)")
                         .legend(|(x, y)| {
                             PathElement::new(vec![(x, y), (x + 24, y)], COLORS[1].stroke_width(2))
                         });
-                    chart
-                        .configure_series_labels()
-                        .label_font(("sans-serif", 15))
-                        .background_style(WHITE.mix(0.85))
-                        .border_style(BLACK)
-                        .draw()
-                        .map_err(|e| fail("Fig. 4", e))?;
+                    legend(&mut chart, &PANEL, None, what)?;
                 } else {
                     chart
                         .draw_series(LineSeries::new(
                             samples.iter().map(|s| (s.t, s.tau[j])),
                             COLORS[0].stroke_width(2),
                         ))
-                        .map_err(|e| fail("Fig. 4", e))?;
+                        .map_err(|e| fail(what, e))?;
                 }
             }
         }
@@ -260,41 +151,32 @@ pub fn fig4_tracking(stem: &Path, title: &str, samples: &[Sample]) -> Result<()>
 /// Fig. 5: the tracking error e1,j against time, one row per joint.
 pub fn fig5_errors(stem: &Path, title: &str, samples: &[Sample]) -> Result<()> {
     let t_end = samples.last().map_or(1.0, |s| s.t).max(1e-9);
-    render!(stem, TALL, "Fig. 5", |root| {
+    let what = "Fig. 5";
+    let format = |v: &f64| {
+        if v.abs() < 1e-12 {
+            "0".into()
+        } else {
+            format!("{v:.2e}")
+        }
+    };
+    render!(stem, TALL, what, |root| {
         let (top, body) = root.split_vertically(40);
         top.titled(title, ("sans-serif", 26))
-            .map_err(|e| fail("Fig. 5", e))?;
+            .map_err(|e| fail(what, e))?;
         let cells = body.split_evenly((3, 1));
         for j in 0..3 {
             let (lo, hi) = range(samples.iter().map(|s| s.e1[j]));
-            let mut chart = ChartBuilder::on(&cells[j])
-                .margin(10)
-                .margin_right(24)
-                .x_label_area_size(40)
-                .y_label_area_size(90)
-                .build_cartesian_2d(0f64..t_end, lo..hi)
-                .map_err(|e| fail("Fig. 5", e))?;
-            chart
-                .configure_mesh()
-                .x_desc("t [s]")
-                .y_desc(format!("e1,{} [rad]", j + 1))
-                .label_style(("sans-serif", 15))
-                .axis_desc_style(("sans-serif", 17))
-                .y_label_formatter(&|v| {
-                    if v.abs() < 1e-12 {
-                        "0".into()
-                    } else {
-                        format!("{v:.2e}")
-                    }
-                })
-                .draw()
-                .map_err(|e| fail("Fig. 5", e))?;
+            let axes = Axes {
+                y_format: Some(&format),
+                ..Axes::panel(90, format!("e1,{} [rad]", j + 1))
+            };
+            let mut chart = chart(&cells[j], &axes, (0f64..t_end, lo..hi), what)?;
             chart
                 .draw_series(LineSeries::new(
                     samples.iter().map(|s| (s.t, s.e1[j])),
                     COLORS[j].stroke_width(2),
                 ))
-                .map_err(|e| fail("Fig. 5", e))?;
+                .map_err(|e| fail(what, e))?;
         }
     })
 }
@@ -311,26 +193,21 @@ pub struct CdfSeries<'a> {
 /// fraction of (run, plant) pairs with MRSE ≤ x, x on a log scale. Diverged pairs never count,
 /// so a curve that stops below 1 has diverged pairs.
 pub fn fig_heldout_cdf(stem: &Path, title: &str, series: &[CdfSeries]) -> Result<()> {
+    let what = "the held-out figure";
     let (lo, hi) = log_range(series.iter().flat_map(|s| s.values.iter().copied()));
-    render!(stem, SIZE, "the held-out figure", |root| {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 24))
-            .margin(16)
-            .margin_right(30)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(lo..hi, 0f64..1.02)
-            .map_err(|e| fail("the held-out figure", e))?;
-        chart
-            .configure_mesh()
-            .x_desc("MRSE on a held-out plant [rad] (log scale)")
-            .y_desc("fraction of (run, plant) pairs <= MRSE")
-            .label_style(("sans-serif", 18))
-            .axis_desc_style(("sans-serif", 20))
-            .x_labels(10)
-            .x_label_formatter(&|x| format!("{:.1e}", 10f64.powf(*x)))
-            .draw()
-            .map_err(|e| fail("the held-out figure", e))?;
+    let axes = Axes {
+        x_labels: Some(10),
+        x_format: Some(&|x| format!("{:.1e}", 10f64.powf(*x))),
+        ..Axes::figure(
+            title,
+            24,
+            70,
+            "MRSE on a held-out plant [rad] (log scale)",
+            "fraction of (run, plant) pairs <= MRSE",
+        )
+    };
+    render!(stem, SIZE, what, |root| {
+        let mut chart = chart(&root, &axes, (lo..hi, 0f64..1.02), what)?;
         for (i, s) in series.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
             let mut v: Vec<f64> = s
@@ -351,22 +228,23 @@ pub fn fig_heldout_cdf(stem: &Path, title: &str, series: &[CdfSeries]) -> Result
             }
             chart
                 .draw_series(LineSeries::new(pts, c.stroke_width(3)))
-                .map_err(|e| fail("the held-out figure", e))?
+                .map_err(|e| fail(what, e))?
                 .label(s.label.clone())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| fail("the held-out figure", e))?;
+        legend(
+            &mut chart,
+            &FIGURE,
+            Some(SeriesLabelPosition::LowerRight),
+            what,
+        )?;
     })
 }
+
+/// The x axis of the figures of MRSE against tv_tau.
+const TV_TAU: &str = "tv_tau: total variation of the torque per second [N m/s] (log scale)";
 
 /// One point of the trade-off figure.
 pub struct TradeoffPoint {
@@ -390,25 +268,13 @@ pub fn fig_tradeoff(stem: &Path, title: &str, points: &[TradeoffPoint]) -> Resul
     let (y0, y1) = log_range(ok.iter().map(|p| p.mrse));
     // Room on the right for the labels.
     let x1 = x1 + 0.25 * (x1 - x0).max(0.1);
+    let axes = Axes {
+        x_format: Some(&pow10),
+        y_format: Some(&pow10),
+        ..Axes::figure(title, 24, 80, TV_TAU, "MRSE [rad] (log scale)")
+    };
     render!(stem, SIZE, what, |root| {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 24))
-            .margin(16)
-            .margin_right(30)
-            .x_label_area_size(50)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| fail(what, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("tv_tau: total variation of the torque per second [N m/s] (log scale)")
-            .y_desc("MRSE [rad] (log scale)")
-            .label_style(("sans-serif", 18))
-            .axis_desc_style(("sans-serif", 20))
-            .x_label_formatter(&|x| format!("{:.1e}", 10f64.powf(*x)))
-            .y_label_formatter(&|y| format!("{:.1e}", 10f64.powf(*y)))
-            .draw()
-            .map_err(|e| fail(what, e))?;
+        let mut chart = chart(&root, &axes, (x0..x1, y0..y1), what)?;
         let xy: Vec<(f64, f64)> = ok
             .iter()
             .map(|p| (p.tv_tau.log10(), p.mrse.log10()))
@@ -497,21 +363,8 @@ pub fn fig_torque(stem: &Path, title: &str, series: &[TorqueSeries], window: f64
                     .iter()
                     .flat_map(|s| s.run.points(j, window).map(|(_, y)| y)),
             );
-            let mut chart = ChartBuilder::on(&cells[j])
-                .margin(10)
-                .margin_right(24)
-                .x_label_area_size(40)
-                .y_label_area_size(80)
-                .build_cartesian_2d(0f64..window, lo..hi)
-                .map_err(|e| fail(what, e))?;
-            chart
-                .configure_mesh()
-                .x_desc("t [s]")
-                .y_desc(format!("τ{} [N·m]", j + 1))
-                .label_style(("sans-serif", 15))
-                .axis_desc_style(("sans-serif", 17))
-                .draw()
-                .map_err(|e| fail(what, e))?;
+            let axes = Axes::panel(80, format!("τ{} [N·m]", j + 1));
+            let mut chart = chart(&cells[j], &axes, (0f64..window, lo..hi), what)?;
             // The first series (RISE) last, on top. One pixel wide: plotters joins wide lines
             // with mitres, which spike far out of the panel where a chattering torque turns.
             for (i, s) in series.iter().enumerate().rev() {
@@ -525,14 +378,12 @@ pub fn fig_torque(stem: &Path, title: &str, series: &[TorqueSeries], window: f64
                     });
             }
             if j == 0 {
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .label_font(("sans-serif", 15))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(|e| fail(what, e))?;
+                legend(
+                    &mut chart,
+                    &PANEL,
+                    Some(SeriesLabelPosition::UpperRight),
+                    what,
+                )?;
             }
         }
     })
@@ -560,25 +411,19 @@ pub fn fig_mrse_tv(stem: &Path, title: &str, series: &[MarkerSeries]) -> Result<
     let (y0, y1) = log_range(all().map(|p| p.1));
     // Room at the top for the legend, above every marker.
     let y1 = y1 + 0.3 * (y1 - y0).max(0.1);
+    let axes = Axes {
+        x_format: Some(&pow10),
+        y_format: Some(&pow10),
+        ..Axes::figure(
+            title,
+            22,
+            80,
+            TV_TAU,
+            "MRSE on the nominal arm [rad] (log scale)",
+        )
+    };
     render!(stem, SIZE, what, |root| {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(16)
-            .margin_right(30)
-            .x_label_area_size(50)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| fail(what, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("tv_tau: total variation of the torque per second [N m/s] (log scale)")
-            .y_desc("MRSE on the nominal arm [rad] (log scale)")
-            .label_style(("sans-serif", 18))
-            .axis_desc_style(("sans-serif", 20))
-            .x_label_formatter(&|x| format!("{:.1e}", 10f64.powf(*x)))
-            .y_label_formatter(&|y| format!("{:.1e}", 10f64.powf(*y)))
-            .draw()
-            .map_err(|e| fail(what, e))?;
+        let mut chart = chart(&root, &axes, (x0..x1, y0..y1), what)?;
         for (i, s) in series.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
             let xy: Vec<(f64, f64)> = s
@@ -616,13 +461,11 @@ pub fn fig_mrse_tv(stem: &Path, title: &str, series: &[MarkerSeries]) -> Result<
                     .legend(move |(x, y)| Rectangle::new([(x + 6, y - 6), (x + 18, y + 6)], style)),
             };
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 18))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| fail(what, e))?;
+        legend(
+            &mut chart,
+            &FIGURE,
+            Some(SeriesLabelPosition::UpperRight),
+            what,
+        )?;
     })
 }
