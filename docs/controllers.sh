@@ -1,12 +1,12 @@
 #!/bin/bash
-# The numbers and figures of docs/controllers.md and the README's "Controllers: does RISE chatter
-# less?": RISE, SMC-sat, SMC and PD tuned alike (10 PSO runs each, seeds 1..10, the paper's PSO
+# The numbers and figures of docs/controllers.md (and the summary table of docs/usage.md):
+# RISE, SMC-sat, SMC and PD tuned alike (10 PSO runs each, seeds 1..10, the paper's PSO
 # settings: 20 particles, 50 iterations; CPU backend) on the paper's idealized arm and on
 # configs/real-arm-1ms.toml (1 kHz sampled controller, 50 N m limits, sensor noise), from both
 # starts; then RISE with alpha1 tuned as a fourth gain (as the sliding modes tune their lambda),
 # and the real arm with a weight of 1e-5 on the chattering index tv_tau in the cost. Every run's
 # compare.txt is printed; the figures and CSVs of the four main cases go to
-# docs/figures/controllers-*. About 8 minutes on a 2-core machine.
+# docs/figures/controllers-*. About 5-6 minutes on 2 vCPUs of an AMD EPYC.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
