@@ -1,5 +1,5 @@
 //! A serial chain of N joints (a robot read from its URDF, [`crate::model::urdf`]) behind the
-//! [`Dynamics`](crate::model::dynamics::Dynamics) seam: the plant (M(q) + diag(a)) q̈ + h(q, q̇) + b q̇ + f sgn(q̇) + τ_d = τ.
+//! [`Dynamics`] seam: the plant (M(q) + diag(a)) q̈ + h(q, q̇) + b q̇ + f sgn(q̇) + τ_d = τ.
 //!
 //! [`ChainModel`] is plain data: per moving joint its type, axis, the placement of its frame
 //! in the parent body's frame, and the rigid body it moves (every link fixed to it lumped in),
@@ -7,7 +7,7 @@
 //! the spatial inertias precomputed, for a joint count N known at compile time.
 //!
 //! Forward dynamics is Featherstone's articulated-body algorithm in world coordinates
-//! ([`Chain::forward_dynamics`]), written once over [`Real`](crate::model::real::Real) so that one closed loop or a lane
+//! ([`Chain::forward_dynamics`]), written once over [`Real`] so that one closed loop or a lane
 //! vector of them runs the same code. [`Chain::inverse_dynamics`] is the recursive
 //! Newton–Euler algorithm in body coordinates, an independent computation: it gives h(q, q̇)
 //! and, column by column, M(q) ([`Chain::mass_matrix`]), which the tests hold the
