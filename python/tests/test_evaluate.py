@@ -152,7 +152,7 @@ def test_simulate_equals_cli_simulate():
     g = float(np.float32(25.32)), float(np.float32(16.7)), float(np.float32(29.3))
     rows = cli_csv("simulate", "--gains", ",".join(map(repr, g)), "--horizon", "0.5",
                    "--uncertainty", unc, "--plant", "3")
-    assert tr["q"][:, 0].tolist() == [r["q1"] for r in rows]
+    assert tr["q"][:, 0].tolist() == [r["q_1"] for r in rows]
     assert tr["mrse"] == ev.evaluate_each([g])[0, 3]
 
 
