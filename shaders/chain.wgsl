@@ -401,7 +401,7 @@ fn acc(a: Sum2, d: real) -> Sum2 {
 }
 
 // The state after a step, its compensations, and the torque the arm received over the step
-// (step.rs's stage_average of the live law's stages; the held torque when SAMPLED).
+// (step.rs's rk4 with torque: the live law's stages averaged; the held torque when SAMPLED).
 struct Stepped { x: X, c: Comp, tau: J }
 
 // One classic RK4 step (step.rs's rk4): x + (h/6)(k1 + 2k2 + 2k3 + k4).
