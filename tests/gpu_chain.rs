@@ -9,7 +9,7 @@ mod common;
 
 use std::path::Path;
 
-use rise_pso::config::urdf::{load_setup, RobotFlags, Setup, UrdfConfig};
+use rise_pso::config::urdf::{load_setup, RobotFlags, Source, UrdfConfig};
 use rise_pso::eval::chain::ChainEvaluator;
 use rise_pso::eval::gpu::{list_adapters, ChainGpuEvaluator, GpuOptions, Precision};
 use rise_pso::sim::chain::ChainEnsemble;
@@ -47,10 +47,8 @@ fn setup_with(dir: &Path, robot: &str, scenario: &str, extra: &str) -> UrdfConfi
 }
 
 fn load(path: &Path) -> UrdfConfig {
-    match load_setup(Some(path), RobotFlags::default(), Ok).unwrap() {
-        Setup::Urdf(u) => *u,
-        Setup::Paper(_) => panic!("{}: not a URDF setup", path.display()),
-    }
+    let setup = load_setup(Source::File(path), RobotFlags::default(), Ok).unwrap();
+    setup.chain("this test").unwrap().clone()
 }
 
 fn write_config(dir: &Path, robot: &str, scenario: &str, extra: &str) -> std::path::PathBuf {

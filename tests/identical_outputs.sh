@@ -15,6 +15,7 @@
 #                     a cold build). To reuse a warm build, point it at a copy of target/:
 #                       cp -a target /tmp/target-base
 #                       BASE_TARGET_DIR=/tmp/target-base tests/identical_outputs.sh d818fe1
+#   BASE_BIN          a release rise-pso already built at BASE_REV (skips that build).
 #   CARGO_TARGET_DIR  the current tree's build, as cargo reads it (default: target/).
 #   KEEP=1            keep the temporary directory with both sides' outputs.
 set -euo pipefail
@@ -41,11 +42,15 @@ trap cleanup EXIT
 # Both binaries, copied out of their target directories under the same name (clap's usage
 # lines print the name the binary was run by).
 echo "== building $base_rev" >&2
-git -C "$root" worktree add --quiet --detach "$worktree" "$base_rev"
-base_target=${BASE_TARGET_DIR:-$tmp/base-target}
-(cd "$worktree" && CARGO_TARGET_DIR="$base_target" cargo build --release --quiet --bin rise-pso)
 mkdir -p "$tmp/bin-base" "$tmp/bin-cur"
-cp "$base_target/release/rise-pso" "$tmp/bin-base/rise-pso"
+if [ -n "${BASE_BIN:-}" ]; then
+    cp "$BASE_BIN" "$tmp/bin-base/rise-pso"
+else
+    git -C "$root" worktree add --quiet --detach "$worktree" "$base_rev"
+    base_target=${BASE_TARGET_DIR:-$tmp/base-target}
+    (cd "$worktree" && CARGO_TARGET_DIR="$base_target" cargo build --release --quiet --bin rise-pso)
+    cp "$base_target/release/rise-pso" "$tmp/bin-base/rise-pso"
+fi
 echo "== building the working tree" >&2
 cur_target=${CARGO_TARGET_DIR:-$root/target}
 (cd "$root" && cargo build --release --quiet --bin rise-pso)
@@ -172,6 +177,31 @@ FILTER='s/in [0-9.]+ s = [0-9.e+-]+ particle-steps\/s/in T s = R particle-steps\
     run bench-text bench --backend cpu --particles 64 --steps 200 --check
 run devices-json devices --format json
 run devices-text devices
+
+# A robot from a URDF file (the paper's arm as a chain; per-joint gains; a training and a
+# held-out set of its plants): the same commands.
+arm="$root/tests/data/urdf/paper_arm.urdf"
+utrain="$root/configs/uncertainty-urdf-train.toml"
+utest="$root/configs/uncertainty-urdf-test.toml"
+run urdf-tune tune --backend cpu --urdf "$arm" --format json "${small[@]}"
+run urdf-tune-text tune --backend cpu --urdf "$arm" "${small[@]}"
+run urdf-tune-f32 tune --backend cpu --precision f32 --urdf "$arm" --format json "${small[@]}"
+run urdf-tune-per-joint tune --backend cpu --urdf "$arm" --per-joint --format json "${small[@]}"
+run urdf-tune-robust tune --backend cpu --urdf "$arm" --uncertainty "$utrain" --format json "${small[@]}"
+run urdf-study study --backend cpu --urdf "$arm" --runs 3 --particles 6 --iterations 3 --horizon 0.5 --format json --out out
+run urdf-sweep study --backend cpu --urdf "$arm" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --sweep alpha1=1,2 --sweep torque_limit=50,100 --format json
+run urdf-evaluate evaluate --backend cpu --urdf "$arm" --gains 1,2,3 --gains 30,30,30 --metrics --horizon 1
+run urdf-evaluate-robust evaluate --backend cpu --urdf "$arm" --uncertainty "$utrain" --gains 1,2,3 --per-plant --horizon 1
+run urdf-evaluate-per-joint evaluate --backend cpu --urdf "$arm" --per-joint --gains 1,2,3,4,5,6,7,8,9 --horizon 1
+run urdf-simulate simulate --urdf "$arm" --gains 10,10,10 --horizon 0.5
+run urdf-simulate-plant simulate --urdf "$arm" --uncertainty "$utrain" --plant 2 --gains 10,10,10 --horizon 0.5
+run urdf-compare compare --backend cpu --urdf "$arm" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --test "$utest" --format json --out out
+run urdf-robust robust --backend cpu --urdf "$arm" --uncertainty "$utrain" --test "$utest" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --format json
+run urdf-robot robot --urdf "$arm" --format json
+FILTER='s/"seconds":[^,]*,//; s/"particle_steps_per_second":[^,]*,//' \
+    run urdf-bench bench --backend cpu --urdf "$arm" --particles 64 --steps 200 --check --format json
+run urdf-refused-real-arm bench --backend cpu --urdf "$arm" --real-arm
+run urdf-refused-plant simulate --urdf "$arm" --gains 1,2,3 --plant 0
 
 # Refused inputs: the message and the exit status.
 run refused-no-gains evaluate --backend cpu

@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use rise_pso::config::urdf::Setup;
 use rise_pso::error::Error;
 use rise_pso::files::prepare_dir;
 use rise_pso::ops::compare::CompareOptions;
@@ -86,16 +85,13 @@ pub(crate) fn tune<'py>(
     s: Settings<'_, 'py>,
     p: Pso<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (setup, scenario, backend) = s.resolve(py)?;
+    let (setup, scenario, backend) = s.resolve()?;
     let o = TuneOptions {
         scenario,
         backend,
         pso: p.options()?,
     };
-    let json = interruptible(py, |stop| match setup {
-        Setup::Paper(cfg) => tune::run(&o, *cfg, stop, true)?.json(),
-        Setup::Urdf(u) => tune::run_urdf(&o, *u, stop, true)?.json(),
-    })?;
+    let json = interruptible(py, |stop| tune::run(&o, setup, stop, true)?.json())?;
     json_loads(py, &json)
 }
 
@@ -157,7 +153,7 @@ pub(crate) fn study<'py>(
     p: Pso<'_, 'py>,
     st: Study<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (setup, scenario, backend) = s.resolve(py)?;
+    let (setup, scenario, backend) = s.resolve()?;
     if st.resume && st.out.is_none() {
         return Err(to_py(Error::config(
             "resume needs out (the study's folder)",
@@ -175,7 +171,7 @@ pub(crate) fn study<'py>(
         sweep: sweep_specs(st.sweep)?,
     };
     let json = interruptible(py, |stop| {
-        study::run_setup(&o, setup, &|_kept| stop(), true)?.json()
+        study::run(&o, setup, &|_kept| stop(), true)?.json()
     })?;
     json_loads(py, &json)
 }
@@ -194,8 +190,7 @@ pub(crate) fn compare<'py>(
     p: Pso<'_, 'py>,
     c: Compare<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (setup, scenario, backend) = s.resolve(py)?;
-    let dict = s.config_json(py)?;
+    let (_, scenario, backend) = s.resolve()?;
     let o = CompareOptions {
         scenario,
         backend,
@@ -206,11 +201,7 @@ pub(crate) fn compare<'py>(
         out: c.out,
     };
     let json = interruptible(py, |stop| {
-        match setup {
-            Setup::Paper(cfg) => rise_pso::ops::compare::run(&o, *cfg, stop, true),
-            Setup::Urdf(_) => rise_pso::ops::compare::run_urdf(&o, dict.as_deref(), stop, true),
-        }?
-        .json()
+        rise_pso::ops::compare::run(&o, stop, true)?.json()
     })?;
     json_loads(py, &json)
 }
@@ -222,7 +213,7 @@ pub(crate) fn paper<'py>(
     out: Option<PathBuf>,
     s: Settings<'_, 'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (_, _, backend) = s.resolve_paper(py, "paper")?;
+    let (_, _, backend) = s.resolve_paper("paper")?;
     let o = PaperOptions {
         seed: seed(seed_)?,
         backend,

@@ -8,17 +8,12 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use rise_pso::config::urdf::{Setup, UrdfConfig};
-use rise_pso::config::Config;
 use rise_pso::error::Error;
 use rise_pso::model::controller::{Gains, Kind};
 use rise_pso::model::cost::Metrics;
-use rise_pso::ops::options::needs_uncertainty;
-use rise_pso::report::robot::RobotSummary;
+use rise_pso::ops::{Backends, Setup, Which};
 use rise_pso::report::to_json;
 use rise_pso::sim::chain::ChainSample;
-use rise_pso::sim::group::GainSets;
-use rise_pso::sim::{simulate_recorded, ClosedLoop};
 
 use crate::settings::{self, Settings};
 use crate::{json_loads, to_py};
@@ -182,7 +177,7 @@ impl Batch {
 #[pyclass(module = "rise_pso", name = "Evaluator", frozen)]
 pub(crate) struct PyEvaluator {
     inner: Mutex<Box<dyn rise_pso::eval::Evaluator>>,
-    setup: Held,
+    setup: Setup,
     describe: String,
     backend: &'static str,
     device: String,
@@ -190,42 +185,18 @@ pub(crate) struct PyEvaluator {
     plants: usize,
 }
 
-/// What an Evaluator evaluates: the paper's arm, or a robot from its URDF.
-enum Held {
-    Paper(Box<Config>),
-    Urdf(Box<UrdfConfig>),
-}
-
-impl Held {
-    /// With per-joint gains, the lengths of a gain set (k·N, and 4·N for RISE with α1) and
-    /// their names.
-    fn per_joint(&self) -> Option<(Vec<usize>, String)> {
-        let Held::Urdf(u) = self else { return None };
-        let c = &u.closed_loop.controller;
-        if !c.per_joint {
-            return None;
-        }
-        let n = u.closed_loop.joints();
-        let mut dims = vec![c.kind.dim() * n];
-        if c.kind.is_rise() {
-            dims.push(4 * n);
-        }
-        Some((dims, u.gain_names(c.kind.dim() * n).join(", ")))
-    }
-
-    /// The controller whose gains the rows are.
-    fn kind(&self) -> Kind {
-        match self {
-            Held::Paper(c) => c.controller.kind,
-            Held::Urdf(u) => u.base.controller.kind,
-        }
-    }
+/// With per-joint gains, the lengths of a gain set (k·N, and 4·N for RISE with α1) and their
+/// names.
+fn per_joint(setup: &Setup) -> Option<(Vec<usize>, String)> {
+    let dims = setup.per_joint_dims()?;
+    let names = setup.gain_names(dims[0]).join(", ");
+    Some((dims, names))
 }
 
 impl PyEvaluator {
     /// The gain sets of `gains` (a row alone with `row`).
     fn batch(&self, py: Python<'_>, gains: &Bound<'_, PyAny>, row: bool) -> PyResult<Batch> {
-        match self.setup.per_joint() {
+        match per_joint(&self.setup) {
             Some((dims, names)) => {
                 let (rows, dim) = rows_from(py, gains, row, &dims, &names)?;
                 Ok(Batch::PerJoint(rows, dim))
@@ -297,20 +268,9 @@ impl PyEvaluator {
             adapter,
             threads,
         };
-        let (setup, _, backend) = s.resolve(py)?;
-        let (ev, setup) = py
-            .detach(|| -> rise_pso::Result<_> {
-                Ok(match setup {
-                    Setup::Paper(cfg) => {
-                        let ev = rise_pso::ops::make_evaluator(&backend, cfg.ensemble()?)?;
-                        (ev, Held::Paper(cfg))
-                    }
-                    Setup::Urdf(u) => {
-                        let ev = rise_pso::ops::chain_evaluator(&backend, u.ensemble()?)?;
-                        (ev, Held::Urdf(u))
-                    }
-                })
-            })
+        let (setup, _, backend) = s.resolve()?;
+        let ev = py
+            .detach(|| setup.evaluator(&Backends::new(&backend), Which::Fitness))
             .map_err(to_py)?;
         Ok(PyEvaluator {
             describe: ev.describe(),
@@ -396,84 +356,34 @@ impl PyEvaluator {
     ) -> PyResult<Bound<'py, PyDict>> {
         let b = self.batch(py, gains, true)?;
         let plant = plant.map(|k| settings::size("plant", k)).transpose()?;
-        let d = PyDict::new(py);
-        let metrics = match &self.setup {
-            Held::Paper(cfg) => {
-                let cl: ClosedLoop = py
-                    .detach(|| rise_pso::ops::simulate::closed_loop(cfg, plant))
-                    .map_err(to_py)?;
-                let Batch::Shared(g) = &b else {
-                    unreachable!("the paper's arm shares its gains")
-                };
-                let (samples, metrics) = py.detach(|| simulate_recorded(&cl, &g[0]));
-                let n = samples.len();
-                d.set_item(
-                    "t",
-                    PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
-                )?;
-                let columns: [(&str, Column); 4] = [
-                    ("q", |s| s.q),
-                    ("q_des", |s| s.qd),
-                    ("e1", |s| s.e1),
-                    ("tau", |s| s.tau),
-                ];
-                for (name, get) in columns {
-                    let v: Vec<f64> = samples.iter().flat_map(get).collect();
-                    d.set_item(name, PyArray1::from_vec(py, v).reshape([n, 3])?)?;
-                }
-                metrics
-            }
-            Held::Urdf(u) => {
-                let plants = match (plant, &u.uncertainty) {
-                    (None, _) => None,
-                    (Some(_), None) => return Err(to_py(needs_uncertainty("plant"))),
-                    (Some(k), Some(_)) => {
-                        let e = py.detach(|| u.ensemble()).map_err(to_py)?;
-                        if k >= e.plants() {
-                            return Err(to_py(Error::config(format!(
-                                "plant {k}: the uncertainty set has plants 0..{}",
-                                e.plants() - 1
-                            ))));
-                        }
-                        Some((e, k))
-                    }
-                };
-                let cl = match &plants {
-                    Some((e, k)) => &e.loops[*k],
-                    None => &u.closed_loop,
-                };
-                let sets = match &b {
-                    Batch::Shared(g) => GainSets::Shared(g),
-                    Batch::PerJoint(rows, dim) => GainSets::PerJoint {
-                        rows,
-                        dim: *dim,
-                        joints: cl.joints(),
-                    },
-                };
-                let (samples, metrics) = py
-                    .detach(|| cl.simulate_recorded_set(sets))
-                    .map_err(to_py)?;
-                let (n, joints) = (samples.len(), cl.joints());
-                d.set_item(
-                    "t",
-                    PyArray1::from_vec(py, samples.iter().map(|s| s.t).collect()),
-                )?;
-                let columns: [(&str, ChainColumn); 4] = [
-                    ("q", |s| &s.q),
-                    ("q_des", |s| &s.qd),
-                    ("e1", |s| &s.e1),
-                    ("tau", |s| &s.tau),
-                ];
-                for (name, get) in columns {
-                    let v: Vec<f64> = samples
-                        .iter()
-                        .flat_map(|s| get(s).iter().copied())
-                        .collect();
-                    d.set_item(name, PyArray1::from_vec(py, v).reshape([n, joints])?)?;
-                }
-                metrics
-            }
+        let values = match &b {
+            Batch::Shared(g) => self.setup.kind().values(&g[0]),
+            Batch::PerJoint(rows, _) => rows.clone(),
         };
+        let r = py
+            .detach(|| self.setup.record(&values, plant, "plant"))
+            .map_err(to_py)?;
+        let d = PyDict::new(py);
+        let (n, joints) = (r.samples.len(), r.joints);
+        d.set_item(
+            "t",
+            PyArray1::from_vec(py, r.samples.iter().map(|s| s.t).collect()),
+        )?;
+        let columns: [(&str, Column); 4] = [
+            ("q", |s| &s.q),
+            ("q_des", |s| &s.qd),
+            ("e1", |s| &s.e1),
+            ("tau", |s| &s.tau),
+        ];
+        for (name, get) in columns {
+            let v: Vec<f64> = r
+                .samples
+                .iter()
+                .flat_map(|s| get(s).iter().copied())
+                .collect();
+            d.set_item(name, PyArray1::from_vec(py, v).reshape([n, joints])?)?;
+        }
+        let metrics = r.metrics;
         for (name, v) in Metrics::NAMES.iter().zip(metrics.values()) {
             d.set_item(*name, v)?;
         }
@@ -504,17 +414,13 @@ impl PyEvaluator {
     /// `robot` is the robot as read (name, file, root, tip, gravity, joints).
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let d = match &self.setup {
-            Held::Paper(cfg) => json_loads(py, &to_json(cfg).map_err(to_py)?)?,
-            Held::Urdf(u) => {
-                // The sections read as for the paper's arm, and the robot as read in place
-                // of the paper arm's [robot].
-                let d = json_loads(py, &to_json(&u.base).map_err(to_py)?)?;
-                let robot = RobotSummary::of(&u.urdf, &u.closed_loop);
-                d.set_item("robot", json_loads(py, &to_json(&robot).map_err(to_py)?)?)?;
-                d
-            }
-        };
+        // The sections every robot reads alike; a robot from a file as read in place of the
+        // paper arm's [robot].
+        let d = json_loads(py, &to_json(self.setup.config()).map_err(to_py)?)?;
+        let robot = self.setup.robot();
+        if robot.urdf.is_some() {
+            d.set_item("robot", json_loads(py, &to_json(&robot).map_err(to_py)?)?)?;
+        }
         Ok(d)
     }
 
@@ -528,7 +434,5 @@ impl PyEvaluator {
     }
 }
 
-/// One 3-vector column of a recorded sample.
-type Column = fn(&rise_pso::sim::Sample) -> [f64; 3];
-/// One N-vector column of a URDF robot's recorded sample.
-type ChainColumn = fn(&ChainSample) -> &Vec<f64>;
+/// One N-vector column of a recorded sample.
+type Column = fn(&ChainSample) -> &Vec<f64>;

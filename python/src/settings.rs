@@ -6,13 +6,13 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use rise_pso::choice::{parse_choice, Choice};
-use rise_pso::config::urdf::{setup_from_json, Setup};
+
 use rise_pso::error::Error;
 use rise_pso::eval::gpu::Precision;
-use rise_pso::ops::{Backend, BackendOptions, ScenarioOptions};
+use rise_pso::ops::{Backend, BackendOptions, Notify, ScenarioOptions, Setup};
 
 use crate::to_py;
 
@@ -81,33 +81,80 @@ pub(crate) fn value_enum<T: Choice>(name: &str, s: &str) -> PyResult<T> {
 }
 
 /// A config dict as JSON text (the TOML's sections and keys).
-fn dict_json(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<String> {
-    py.import("json")?
-        .call_method1("dumps", (d,))
-        .map_err(|e| to_py(Error::config(format!("config dict: {e}"))))?
-        .extract()
+/// A Python value of a configuration dict as TOML's: a dict is a table, a list or tuple an
+/// array, and bool, int, float and str themselves; anything else (None included: TOML has no
+/// null) is refused, naming its key.
+fn toml_value(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
+    let bad = |what: String| to_py(Error::config(format!("config dict: {key}: {what}")));
+    if let Ok(d) = v.cast::<PyDict>() {
+        return Ok(toml::Value::Table(toml_table(d, key)?));
+    }
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        let n: i64 = v.extract().map_err(|_| {
+            bad(format!(
+                "{} is too large",
+                v.str().map_or_else(|_| "?".to_string(), |s| s.to_string())
+            ))
+        })?;
+        return Ok(toml::Value::Integer(n));
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(v.extract()?));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        return v
+            .try_iter()?
+            .map(|x| toml_value(&x?, key))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array);
+    }
+    let shown = v.repr().map_or_else(|_| "?".to_string(), |r| r.to_string());
+    Err(bad(format!(
+        "{shown} is no configuration value (give a dict, list, bool, int, float or str)"
+    )))
+}
+
+/// A configuration dict (the TOML's sections and keys) as a TOML table; `at` is where it is
+/// (empty at the top).
+fn toml_table(d: &Bound<'_, PyDict>, at: &str) -> PyResult<toml::Table> {
+    let mut t = toml::Table::new();
+    for (k, v) in d.iter() {
+        let Ok(k) = k.extract::<String>() else {
+            return Err(to_py(Error::config(format!(
+                "config dict: the keys of {} must be strings",
+                if at.is_empty() { "the dict" } else { at }
+            ))));
+        };
+        let key = if at.is_empty() {
+            k.clone()
+        } else {
+            format!("{at}.{k}")
+        };
+        t.insert(k, toml_value(&v, &key)?);
+    }
+    Ok(t)
 }
 
 impl Settings<'_, '_> {
-    /// The config dict as JSON text, when the config is a dict.
-    pub fn config_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        match self.config {
-            Some(c) if c.is_instance_of::<PyDict>() => Ok(Some(dict_json(py, c)?)),
-            _ => Ok(None),
-        }
-    }
-
     /// What is simulated (the config file or dict, a URDF robot, then the overrides), the
     /// scenario options, and the backend options.
-    pub fn resolve(&self, py: Python<'_>) -> PyResult<(Setup, ScenarioOptions, BackendOptions)> {
+    pub fn resolve(&self) -> PyResult<(Setup, ScenarioOptions, BackendOptions)> {
         let (path, dict) = match self.config {
             None => (None, None),
             Some(c) if c.is_none() => (None, None),
             Some(c) if c.is_instance_of::<PyDict>() => (None, Some(c)),
             Some(c) => (Some(c.extract::<PathBuf>()?), None),
         };
+        let table = dict.map(|d| toml_table(d.cast()?, "")).transpose()?;
         let scenario = ScenarioOptions {
             config: path,
+            table,
             urdf: self.urdf.clone(),
             tip: self.tip.clone(),
             per_joint: self.per_joint,
@@ -119,14 +166,7 @@ impl Settings<'_, '_> {
             uncertainty: self.uncertainty.clone(),
             aggregate: parsed("aggregate", self.aggregate.clone(), str::parse)?,
         };
-        let setup = match dict {
-            None => scenario.load_setup(),
-            Some(d) => {
-                let text = dict_json(py, d)?;
-                setup_from_json(&text, scenario.robot_flags(), |base| scenario.over(base))
-            }
-        }
-        .map_err(to_py)?;
+        let setup = scenario.load_setup().map_err(to_py)?;
         let backend = BackendOptions {
             backend: value_enum::<Backend>("backend", self.backend)?,
             threads: self.threads.map(|t| size("threads", t)).transpose()?,
@@ -135,6 +175,7 @@ impl Settings<'_, '_> {
                 .map(|p| value_enum::<Precision>("precision", p))
                 .transpose()?,
             adapter: self.adapter.clone(),
+            notify: Notify(|line| eprintln!("rise-pso: {line}")),
             ..BackendOptions::default()
         };
         Ok((setup, scenario, backend))
@@ -144,16 +185,12 @@ impl Settings<'_, '_> {
     /// in one line naming what does take one.
     pub fn resolve_paper(
         &self,
-        py: Python<'_>,
         what: &str,
     ) -> PyResult<(rise_pso::config::Config, ScenarioOptions, BackendOptions)> {
-        let (setup, scenario, backend) = self.resolve(py)?;
-        match setup {
-            Setup::Paper(c) => Ok((*c, scenario, backend)),
-            Setup::Urdf(_) => Err(to_py(Error::config(format!(
-                "{what} does not take a URDF robot yet (Evaluator, tune and study do; the command line's compare does)"
-            )))),
-        }
+        let (setup, scenario, backend) = self.resolve()?;
+        let refusal = format!("{what} takes the paper's arm only (its tables are the paper's)");
+        let c = setup.closed_form(&refusal).map_err(to_py)?.clone();
+        Ok((c, scenario, backend))
     }
 }
 

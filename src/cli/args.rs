@@ -8,13 +8,13 @@ use clap::{Args, ValueEnum};
 use clap::builder::PossibleValue;
 
 use crate::choice::Choice;
-use crate::config::urdf::Setup;
 use crate::error::Result;
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
 use crate::model::scenario::Start;
 use crate::model::uncertainty::Aggregate;
-use crate::ops::options::{BackendOptions, PsoOptions, ScenarioOptions};
+use crate::ops::options::{BackendOptions, Notify, PsoOptions, ScenarioOptions};
+use crate::ops::Setup;
 use crate::pso;
 
 pub use crate::ops::options::Backend;
@@ -62,8 +62,13 @@ pub fn load_setup(o: &ScenarioOptions) -> Result<Setup> {
 /// Each warning on stderr, one line each.
 pub fn warn(warnings: &[String]) {
     for w in warnings {
-        eprintln!("rise-pso: warning: {w}");
+        note(&format!("warning: {w}"));
     }
+}
+
+/// What an operation tells while it runs ([`Notify`]), on stderr after the tool's name.
+pub fn note(line: &str) {
+    eprintln!("rise-pso: {line}");
 }
 
 /// What is simulated: `--config` and the flags that override the file's scenario,
@@ -196,6 +201,7 @@ impl ScenarioArgs {
     pub fn options(&self) -> ScenarioOptions {
         ScenarioOptions {
             config: self.config.clone(),
+            table: None,
             urdf: self.urdf.clone(),
             tip: self.tip.clone(),
             per_joint: self.per_joint,
@@ -220,6 +226,7 @@ impl BackendArgs {
             adapter: self.adapter.clone(),
             workgroup_size: self.workgroup_size,
             loops_per_invocation: self.loops_per_invocation,
+            notify: Notify(note),
         }
     }
 }

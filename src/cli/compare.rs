@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use crate::error::Result;
-use crate::ops::compare::{run_any, CompareOptions};
+use crate::ops::compare::{run, CompareOptions};
 use crate::pso;
 use crate::report::print_stdout;
 
@@ -52,7 +52,7 @@ pub fn exec(a: CompareArgs, quiet: bool) -> Result<()> {
         test: a.test.clone(),
         out: a.out.clone(),
     };
-    let c = run_any(&o, &pso::never, quiet)?;
+    let c = run(&o, &pso::never, quiet)?;
     super::args::warn(&c.warnings);
     match a.format {
         Format::Json => print_stdout(&c.json()?),

@@ -8,7 +8,6 @@ use clap::Args;
 use serde::Deserialize;
 
 use super::args::{Format, ScenarioArgs};
-use crate::config::urdf::Setup;
 use crate::error::{Error, Result};
 use crate::report::robot::{RobotReport, RobotSummary, StateDynamics};
 use crate::report::{json_line, print_stdout};
@@ -42,14 +41,8 @@ struct State {
 
 /// Prints the robot, and its dynamics at the states of `--states`.
 pub fn exec(a: RobotArgs) -> Result<()> {
-    let u = match super::args::load_setup(&a.scenario.options())? {
-        Setup::Urdf(u) => u,
-        Setup::Paper(_) => {
-            return Err(Error::config(
-                "robot needs a URDF robot (--urdf FILE or robot.urdf in the config)",
-            ))
-        }
-    };
+    let setup = super::args::load_setup(&a.scenario.options())?;
+    let u = setup.chain("robot")?;
     let cl = &u.closed_loop;
     let states = match &a.states {
         None => Vec::new(),

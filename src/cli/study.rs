@@ -7,7 +7,7 @@ use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
 use crate::error::Result;
-use crate::ops::study::{run_setup, StudyOptions};
+use crate::ops::study::{run, StudyOptions};
 use crate::report::{self, json_line, print_stdout};
 use crate::signals::StopOnSignal;
 use crate::study::Summary;
@@ -73,7 +73,7 @@ pub fn exec(a: StudyArgs, quiet: bool) -> Result<()> {
     // SIGTERM (a Slurm requeue or preemption) or Ctrl-C: stop before the next iteration, keep
     // the finished runs.
     let signals = StopOnSignal::install()?;
-    let s = run_setup(&o, setup, &|kept| signals.check(kept), quiet)?;
+    let s = run(&o, setup, &|kept| signals.check(kept), quiet)?;
     match a.format {
         Format::Json => print_stdout(&s.json()?),
         Format::Text => print_stdout(&s.text()),

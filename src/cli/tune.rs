@@ -3,9 +3,8 @@
 use clap::Args;
 
 use super::args::{BackendArgs, Format, PsoArgs, ScenarioArgs};
-use crate::config::urdf::Setup;
 use crate::error::Result;
-use crate::ops::tune::{run, run_urdf, TuneOptions};
+use crate::ops::tune::{run, TuneOptions};
 use crate::report::print_stdout;
 
 /// `tune`'s flags.
@@ -29,10 +28,8 @@ pub fn exec(a: TuneArgs, quiet: bool) -> Result<()> {
         backend: a.backend.options(),
         pso: a.pso.options(),
     };
-    let t = match super::args::load_setup(&o.scenario)? {
-        Setup::Paper(cfg) => run(&o, *cfg, &crate::pso::never, quiet)?,
-        Setup::Urdf(u) => run_urdf(&o, *u, &crate::pso::never, quiet)?,
-    };
+    let setup = super::args::load_setup(&o.scenario)?;
+    let t = run(&o, setup, &crate::pso::never, quiet)?;
     match a.format {
         Format::Json => print_stdout(&t.json()?),
         Format::Text => print_stdout(&t.text()),

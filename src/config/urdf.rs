@@ -38,15 +38,17 @@ pub enum Setup {
     Urdf(Box<UrdfConfig>),
 }
 
-impl Setup {
-    /// What the robot's reader accepted but found odd, one line each, for the front end to
-    /// show ([`crate::model::chain::ChainModel::warnings`]); none for the paper's arm.
-    pub fn warnings(&self) -> &[String] {
-        match self {
-            Setup::Paper(_) => &[],
-            Setup::Urdf(u) => &u.closed_loop.model.warnings,
-        }
-    }
+/// Where a configuration comes from.
+#[derive(Clone, Copy, Debug, Default)]
+pub enum Source<'a> {
+    /// None: the paper's defaults.
+    #[default]
+    Defaults,
+    /// A TOML file (relative paths in it are taken from its folder).
+    File(&'a Path),
+    /// Its sections as a table (the Python binding's dict; relative paths are taken from the
+    /// current directory).
+    Table(&'a toml::Table),
 }
 
 /// A URDF robot's configuration.
@@ -243,81 +245,60 @@ impl RobotFlags<'_> {
     }
 }
 
-/// The setup of `config` (a TOML file, or none: the defaults) with `flags` (the command
-/// line's `--urdf`, `--tip`, `--per-joint`) over it; `over` applies the other flags to the
-/// sections read as for the paper's arm.
+/// The setup of `source` with `flags` (the command line's `--urdf`, `--tip`, `--per-joint`,
+/// `--uncertainty`, `--aggregate`) over it; `over` applies the other flags to the sections
+/// read as for the paper's arm. A file is read once; its errors name it (a table's: "config
+/// dict").
 pub fn load_setup(
-    config: Option<&Path>,
+    source: Source,
     flags: RobotFlags,
     over: impl FnOnce(Config) -> Result<Config>,
 ) -> Result<Setup> {
-    let (text, dir) = match config {
-        Some(p) => (
+    let (text, dir) = match source {
+        Source::File(p) => (
             std::fs::read_to_string(p).map_err(|e| Error::io("cannot read config", p, e))?,
             p.parent().unwrap_or(Path::new("")).to_path_buf(),
         ),
-        None => (String::new(), PathBuf::new()),
+        _ => (String::new(), PathBuf::new()),
     };
-    let named = |e: Error| match (config, e) {
-        (Some(p), Error::Config(m)) => Error::config(format!("{}: {m}", p.display())),
+    let named = |e: Error| match (source, e) {
+        (Source::File(p), Error::Config(m)) => Error::config(format!("{}: {m}", p.display())),
+        (Source::Table(_), Error::Config(m)) => Error::config(format!("config dict: {m}")),
         (_, e) => e,
     };
-    let mut table: toml::Table = match toml::from_str(&text) {
-        Ok(t) => t,
+    let mut table: toml::Table = match source {
+        Source::Table(t) => t.clone(),
         // The paper's parser gives the error with its line.
-        Err(_) => {
-            return match config {
-                Some(p) => Config::load(p).map(|c| Setup::Paper(Box::new(c))),
-                None => Err(Error::config("the configuration is not TOML")),
+        _ => match toml::from_str(&text) {
+            Ok(t) => t,
+            Err(_) => {
+                let e = paper_config(source, &text, &dir).err();
+                return Err(named(
+                    e.unwrap_or_else(|| Error::config("the configuration is not TOML")),
+                ));
             }
-        }
+        },
     };
     let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
     if flags.urdf.is_none() && !in_file {
         flags.refuse_for_the_paper_arm()?;
-        let c = match config {
-            Some(p) => Config::load(p)?,
-            None => Config::default(),
-        };
+        let c = paper_config(source, &text, &dir).map_err(named)?;
         return Ok(Setup::Paper(Box::new(flags.with_uncertainty(over(c)?)?)));
     }
     let u = load_urdf(table, &dir, flags, over).map_err(named)?;
     Ok(Setup::Urdf(Box::new(flags.with_chain_uncertainty(u)?)))
 }
 
-/// Whether the TOML file `config` names a URDF robot (`[robot] urdf`); false when it cannot
-/// be read or parsed (the caller's own loading then says why).
-pub fn names_a_urdf(config: &Path) -> bool {
-    std::fs::read_to_string(config)
-        .ok()
-        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
-        .is_some_and(|mut t| section(&mut t, "robot").is_some_and(|r| r.contains_key("urdf")))
-}
-
-/// The setup of a configuration given as JSON (the Python binding's dict: the TOML's sections
-/// and keys), with `urdf` and `tip` over it, as [`load_setup`] does for a file; a relative
-/// robot.urdf is taken from the current directory.
-pub fn setup_from_json(
-    json: &str,
-    flags: RobotFlags,
-    over: impl FnOnce(Config) -> Result<Config>,
-) -> Result<Setup> {
-    let bad = |m: String| Error::config(format!("config dict: {m}"));
-    let value: toml::Value = serde_json::from_str(json).map_err(|e| bad(e.to_string()))?;
-    let toml::Value::Table(mut table) = value else {
-        return Err(bad("not a dict of sections".to_string()));
-    };
-    let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
-    if flags.urdf.is_none() && !in_file {
-        flags.refuse_for_the_paper_arm()?;
-        let c = Config::parse_json(json).map_err(bad)?;
-        return Ok(Setup::Paper(Box::new(flags.with_uncertainty(over(c)?)?)));
+/// The paper arm's configuration from `source` (`text`: a file's text, read in `dir`).
+fn paper_config(source: Source, text: &str, dir: &Path) -> Result<Config> {
+    match source {
+        Source::Defaults => Ok(Config::default()),
+        Source::File(_) => crate::model::trajectory::with_base_dir(dir, || Config::parse(text))
+            .map_err(Error::config),
+        Source::Table(t) => toml::Value::Table(t.clone())
+            .try_into::<Config>()
+            .map_err(|e| Error::config(e.message().trim().replace('\n', " "))),
     }
-    let u = load_urdf(table, Path::new(""), flags, over).map_err(|e| match e {
-        Error::Config(m) => bad(m),
-        e => e,
-    })?;
-    Ok(Setup::Urdf(Box::new(flags.with_chain_uncertainty(u)?)))
 }
 
 fn load_urdf(

@@ -210,6 +210,15 @@ impl Evaluator for ChainEvaluator {
     fn plants(&self) -> usize {
         self.plants.plants()
     }
+    fn f64_reference(&self, threads: Option<usize>) -> Result<Option<Box<dyn Evaluator>>> {
+        match self.precision {
+            Precision::F32 => Ok(Some(Box::new(ChainEvaluator::with_plants(
+                self.plants.clone(),
+                threads,
+            )?))),
+            Precision::F64 => Ok(None),
+        }
+    }
     fn check_dim(&self, dim: usize) -> Result<()> {
         check_dim(&self.cl, dim)
     }

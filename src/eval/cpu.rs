@@ -126,6 +126,15 @@ impl Evaluator for CpuEvaluator {
     fn ensemble(&self) -> Option<&Ensemble> {
         Some(&self.ensemble)
     }
+    fn f64_reference(&self, threads: Option<usize>) -> Result<Option<Box<dyn Evaluator>>> {
+        match self.f32 {
+            Some(_) => Ok(Some(Box::new(CpuEvaluator::with_ensemble(
+                self.ensemble.clone(),
+                threads,
+            )?))),
+            None => Ok(None),
+        }
+    }
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         if let Some(path) = &self.f32 {
             let (fitness, _) = self.each_f32(path, gains, false);
@@ -294,17 +303,12 @@ pub fn cpu_name() -> String {
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
-/// With an f32 evaluator, the f64 CPU reference on the same plants (same aggregate); `None`
-/// when `ev` computes in f64 already. f32 costs differ from f64 by up to about 1 % near the
-/// optimum, and a swarm keeps its luckiest evaluation (docs/accuracy.md, "What f32 means for a PSO"), so tuned
-/// gains are also given, or checked, as the reference computes them.
-pub fn f64_reference(ev: &dyn Evaluator, threads: Option<usize>) -> Result<Option<CpuEvaluator>> {
-    match ev.ensemble() {
-        Some(e) if ev.precision() == "f32" => {
-            Ok(Some(CpuEvaluator::with_ensemble(e.clone(), threads)?))
-        }
-        _ => Ok(None),
-    }
+/// With an f32 evaluator, its f64 CPU reference ([`Evaluator::f64_reference`]).
+pub fn f64_reference(
+    ev: &dyn Evaluator,
+    threads: Option<usize>,
+) -> Result<Option<Box<dyn Evaluator>>> {
+    ev.f64_reference(threads)
 }
 
 /// The fitness of `gains` on [`f64_reference`], if `ev` has one.

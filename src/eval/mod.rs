@@ -8,12 +8,14 @@
 pub mod chain;
 pub mod cpu;
 pub mod gpu;
+pub mod plants;
+
+pub use plants::Plants;
 
 use crate::error::Result;
 use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
 use crate::model::cost::Metrics;
 pub use crate::sim::batch::{Ensemble, Precision};
-
 /// Evaluates the fitness (MRSE, eq. 10, or the `[cost]`'s weighted sum) of many gain sets at
 /// once.
 ///
@@ -42,6 +44,14 @@ pub trait Evaluator: Send {
     /// [`Evaluator::evaluate_each`]).
     fn plants(&self) -> usize {
         self.ensemble().map_or(1, Ensemble::plants)
+    }
+    /// With an f32 backend, the f64 CPU reference on the same plants (same aggregate), on
+    /// `threads` threads; None when this one computes in f64 already. f32 costs differ from
+    /// f64 by up to about 1 % near the optimum, and a swarm keeps its luckiest evaluation
+    /// (docs/accuracy.md, "What f32 means for a PSO"), so tuned gains are also given, or
+    /// checked, as the reference computes them.
+    fn f64_reference(&self, _threads: Option<usize>) -> Result<Option<Box<dyn Evaluator>>> {
+        Ok(None)
     }
     /// Allocates what a batch of `n` gain sets needs, so that a timed call measures the
     /// evaluation alone.

@@ -463,6 +463,17 @@ impl Uncertainty {
     }
 }
 
+/// An uncertainty set of a setup's robot (a training set, or held-out plants): the paper
+/// arm's parameters, or lists of one value per joint for a chain.
+#[derive(Clone, Debug, serde::Serialize)]
+#[serde(untagged)]
+pub enum PlantSet {
+    /// The paper arm's.
+    ClosedForm(Uncertainty),
+    /// A chain's.
+    Chain(ChainUncertainty),
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

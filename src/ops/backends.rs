@@ -1,67 +1,17 @@
 //! The evaluators an operation asks for: [`Backends`] builds each one the [`BackendOptions`]
-//! describe, sharing one GPU context between them; a URDF robot's is [`chain_evaluator`].
+//! describe, of any robot's [`Plants`], sharing one GPU context between them.
 
 use std::cell::RefCell;
 use std::sync::Arc;
 
 use super::options::{Backend, BackendOptions};
 use crate::error::Result;
-use crate::eval::chain::ChainEvaluator;
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::gpu::{
-    list_adapters, ChainGpuEvaluator, GpuContext, GpuEvaluator, GpuOptions, Precision,
-};
-use crate::eval::{Ensemble, Evaluator};
-use crate::sim::chain::ChainEnsemble;
+use crate::eval::gpu::{list_adapters, GpuContext, GpuOptions, Precision};
+use crate::eval::{Evaluator, Plants};
 
-/// One evaluator of the backend `b` asks for (see [`Backends::make`]).
-pub fn make_evaluator(b: &BackendOptions, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
-    Backends::new(b).make(cl)
-}
-
-/// The evaluator of a URDF robot: the CPU loop (f64, the reference, or f32 with `--precision
-/// f32`), or the chain's WGSL kernel with `--backend gpu` (f32 or f64); `auto` takes a real
-/// GPU where there is one and the CPU otherwise, as [`Backends::make`] does.
-pub fn chain_evaluator(b: &BackendOptions, plants: ChainEnsemble) -> Result<Box<dyn Evaluator>> {
-    let gpu = |plants| -> Result<ChainGpuEvaluator> {
-        ChainGpuEvaluator::new(
-            plants,
-            GpuOptions {
-                precision: b.gpu_precision(),
-                adapter: b.adapter.clone(),
-                workgroup_size: b.workgroup_size,
-                loops_per_invocation: b.loops_per_invocation,
-                ..GpuOptions::default()
-            },
-        )
-    };
-    let cpu = |plants| -> Result<Box<dyn Evaluator>> {
-        Ok(Box::new(ChainEvaluator::with_precision(
-            plants,
-            b.threads,
-            b.cpu_precision(),
-        )?))
-    };
-    match b.backend {
-        Backend::Gpu => Ok(Box::new(gpu(plants)?)),
-        Backend::Cpu => cpu(plants),
-        Backend::Auto => {
-            let found = list_adapters();
-            let real = found.iter().any(|a| a.device_type != "Cpu")
-                && (b.gpu_precision() == Precision::F32
-                    || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
-            if real || b.adapter.is_some() {
-                match gpu(plants.clone()) {
-                    Ok(e) => {
-                        eprintln!("rise-pso: backend auto -> {}", e.describe());
-                        return Ok(Box::new(e));
-                    }
-                    Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
-                }
-            }
-            cpu(plants)
-        }
-    }
+/// One evaluator of `plants` on the backend `b` asks for (see [`Backends::make`]).
+pub fn make_evaluator(b: &BackendOptions, plants: &dyn Plants) -> Result<Box<dyn Evaluator>> {
+    Backends::new(b).make(plants)
 }
 
 /// The evaluators of one command (paper's two rows, robust's three plant sets, a sweep's
@@ -85,7 +35,7 @@ impl<'a> Backends<'a> {
         }
     }
 
-    fn gpu(&self, cl: Ensemble) -> Result<GpuEvaluator> {
+    fn gpu(&self, plants: &dyn Plants) -> Result<Box<dyn Evaluator>> {
         let b = self.args;
         let shared = self.gpu.borrow().clone();
         let ctx = match shared {
@@ -99,9 +49,8 @@ impl<'a> Backends<'a> {
                 ctx
             }
         };
-        GpuEvaluator::on(
+        plants.gpu(
             ctx,
-            cl,
             GpuOptions {
                 precision: b.gpu_precision(),
                 adapter: b.adapter.clone(),
@@ -117,32 +66,28 @@ impl<'a> Backends<'a> {
     /// `auto` takes a real GPU (discrete, integrated or virtual) when one is found; a software
     /// adapter (lavapipe, llvmpipe) is no faster than the CPU backend, so `auto` then uses
     /// `cpu`, in f64 unless `--precision f32` is given.
-    pub fn make(&self, cl: Ensemble) -> Result<Box<dyn Evaluator>> {
+    pub fn make(&self, plants: &dyn Plants) -> Result<Box<dyn Evaluator>> {
         let b = self.args;
         let chosen = *self.chosen.borrow();
         match chosen.unwrap_or(b.backend) {
-            Backend::Cpu => Ok(Box::new(CpuEvaluator::with_precision(
-                cl,
-                b.threads,
-                b.cpu_precision(),
-            )?)),
-            Backend::Gpu => Ok(Box::new(self.gpu(cl)?)),
+            Backend::Cpu => plants.cpu(b.threads, b.cpu_precision()),
+            Backend::Gpu => self.gpu(plants),
             Backend::Auto => {
                 let found = list_adapters();
                 let real = found.iter().any(|a| a.device_type != "Cpu")
                     && (b.gpu_precision() == Precision::F32
                         || found.iter().any(|a| a.f64 && a.device_type != "Cpu"));
                 if real || b.adapter.is_some() {
-                    match self.gpu(cl.clone()) {
+                    match self.gpu(plants) {
                         Ok(e) => {
-                            eprintln!("rise-pso: backend auto -> {}", e.describe());
+                            b.notify.say(&format!("backend auto -> {}", e.describe()));
                             *self.chosen.borrow_mut() = Some(Backend::Gpu);
-                            return Ok(Box::new(e));
+                            return Ok(e);
                         }
-                        Err(err) => eprintln!("rise-pso: backend auto: {err}; using cpu"),
+                        Err(err) => b.notify.say(&format!("backend auto: {err}; using cpu")),
                     }
                 }
-                let e = CpuEvaluator::with_precision(cl, b.threads, b.cpu_precision())?;
+                let e = plants.cpu(b.threads, b.cpu_precision())?;
                 let why = if found.is_empty() {
                     "no GPU adapter found".to_string()
                 } else if real {
@@ -153,9 +98,10 @@ impl<'a> Backends<'a> {
                         found[0].name
                     )
                 };
-                eprintln!("rise-pso: backend auto -> {} ({why})", e.describe());
+                b.notify
+                    .say(&format!("backend auto -> {} ({why})", e.describe()));
                 *self.chosen.borrow_mut() = Some(Backend::Cpu);
-                Ok(Box::new(e))
+                Ok(e)
             }
         }
     }

@@ -6,16 +6,20 @@
 //! ([`crate::report`]) or hands it to Python. Nothing here parses flags.
 
 pub mod backends;
+pub mod bench;
 pub mod compare;
+pub mod evaluate;
 pub mod options;
 pub mod paper;
 pub mod robust;
+pub mod setup;
 pub mod simulate;
 pub mod study;
 pub mod tune;
 
-pub use backends::{chain_evaluator, make_evaluator, Backends};
-pub use options::{Backend, BackendOptions, PsoOptions, ScenarioOptions};
+pub use backends::{make_evaluator, Backends};
+pub use options::{Backend, BackendOptions, Notify, PsoOptions, ScenarioOptions};
+pub use setup::{Setup, Which};
 
 /// A progress bar on stderr, or a hidden one with --quiet or when stderr is not a terminal.
 pub fn progress(quiet: bool, len: u64, what: &str) -> indicatif::ProgressBar {

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use crate::choice::Choice;
-use crate::config::urdf::{load_setup, RobotFlags, Setup};
+use crate::config::urdf::{load_setup, RobotFlags, Setup, Source};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
@@ -51,6 +51,9 @@ impl Choice for Backend {
 pub struct ScenarioOptions {
     /// TOML configuration (robot, scenario, controller, pso).
     pub config: Option<PathBuf>,
+    /// The configuration's sections as a table instead of a file (the Python binding's
+    /// dict).
+    pub table: Option<toml::Table>,
     /// A robot from its URDF file instead of the paper's arm (over the config's robot.urdf).
     pub urdf: Option<PathBuf>,
     /// The link the URDF robot's chain ends at (over robot.tip).
@@ -76,22 +79,21 @@ pub struct ScenarioOptions {
 pub use crate::config::needs_uncertainty;
 
 impl ScenarioOptions {
-    /// The configuration of the paper's arm: the file (or the paper's defaults) with the
-    /// overrides; a URDF robot is refused in one line (the commands that take one call
-    /// [`ScenarioOptions::load_setup`]).
-    pub fn load_config(&self) -> Result<Config> {
-        match self.load_setup()? {
-            Setup::Paper(c) => Ok(*c),
-            Setup::Urdf(_) => Err(Error::config(
-                "this command does not take a URDF robot yet (evaluate, simulate, tune, study, merge, compare, bench and robot do)",
-            )),
-        }
+    /// The robot (the paper's arm, or a URDF robot: `urdf`, or robot.urdf in the config),
+    /// its plants and controller, with the overrides applied.
+    pub fn load_setup(&self) -> Result<Setup> {
+        self.load_setup_with(|c| self.over(c))
     }
 
-    /// The paper's arm or a URDF robot (`urdf`, or robot.urdf in the config), the overrides
-    /// applied.
-    pub fn load_setup(&self) -> Result<Setup> {
-        load_setup(self.config.as_deref(), self.robot_flags(), |c| self.over(c))
+    /// The same with `over` instead of [`ScenarioOptions::over`] on the sections read as for
+    /// the paper's arm (`compare` sets each kind and its box there first).
+    pub fn load_setup_with(&self, over: impl FnOnce(Config) -> Result<Config>) -> Result<Setup> {
+        let source = match (&self.table, &self.config) {
+            (Some(t), _) => Source::Table(t),
+            (None, Some(p)) => Source::File(p),
+            (None, None) => Source::Defaults,
+        };
+        load_setup(source, self.robot_flags(), over)
     }
 
     /// The robot flags over the configuration.
@@ -107,8 +109,7 @@ impl ScenarioOptions {
 
     /// The overrides of the scenario and controller over the configuration `c` (the `config`
     /// path aside), for the sections the paper's arm and a URDF robot share; the uncertainty
-    /// set is the robot's ([`RobotFlags`]; [`ScenarioOptions::over_paper`] applies both to the
-    /// paper's arm).
+    /// set is the robot's ([`RobotFlags`]).
     pub fn over(&self, mut c: Config) -> Result<Config> {
         if let Some(v) = self.start {
             c.scenario.start = v;
@@ -128,12 +129,6 @@ impl ScenarioOptions {
         c.resolve_controller_box()?;
         Ok(c)
     }
-
-    /// What [`ScenarioOptions::load_config`] applies to the paper arm's file: the overrides
-    /// and the uncertainty set.
-    pub fn over_paper(&self, c: Config) -> Result<Config> {
-        self.robot_flags().with_uncertainty(self.over(c)?)
-    }
 }
 
 /// Which backend evaluates, on which device, and how the GPU kernel is shaped.
@@ -151,11 +146,44 @@ pub struct BackendOptions {
     pub workgroup_size: u32,
     /// Closed loops each GPU invocation steps side by side (None: the adapter's default).
     pub loops_per_invocation: Option<u32>,
+    /// Where the operation's notes go while it runs.
+    pub notify: Notify,
+}
+
+/// How an operation tells its caller something while it runs (the backend `auto` chose, a
+/// warning about the setup): a line without the tool's name, which the front end shows as it
+/// likes (the CLI on stderr, after `rise-pso: `). The default drops it.
+#[derive(Clone, Copy)]
+pub struct Notify(pub fn(&str));
+
+impl Notify {
+    /// Tells the caller `line`.
+    pub fn say(&self, line: &str) {
+        (self.0)(line)
+    }
+
+    /// A warning line (`warning: ...`).
+    pub fn warn(&self, w: &str) {
+        self.say(&format!("warning: {w}"))
+    }
+}
+
+impl Default for Notify {
+    fn default() -> Self {
+        Notify(|_| {})
+    }
+}
+
+impl std::fmt::Debug for Notify {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Notify")
+    }
 }
 
 impl Default for BackendOptions {
     fn default() -> Self {
         BackendOptions {
+            notify: Notify::default(),
             backend: Backend::Auto,
             threads: None,
             precision: None,

@@ -38,7 +38,7 @@ fn paper_row(
     quiet: bool,
 ) -> Result<(PaperRow, String, &'static str)> {
     let b = backends.args;
-    let mut ev = backends.make(Ensemble::nominal(cfg.closed_loop()?))?;
+    let mut ev = backends.make(&Ensemble::nominal(cfg.closed_loop()?))?;
     let start = cfg.scenario.start;
     let label = format!(
         "paper, start {start}, alpha1 {}",

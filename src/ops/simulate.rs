@@ -1,28 +1,10 @@
-//! `simulate`: which closed loop one gain set is recorded on.
+//! `simulate`: one gain set's closed loop recorded step by step, on any robot.
 
-use super::options::needs_uncertainty;
-use crate::config::Config;
-use crate::error::{Error, Result};
-use crate::sim::ClosedLoop;
+use super::setup::{Recorded, Setup};
+use crate::error::Result;
 
-/// The closed loop `simulate` records: the nominal arm of `cfg`, or plant `plant` (0-based) of
-/// its uncertainty set (`--plant K`).
-pub fn closed_loop(cfg: &Config, plant: Option<usize>) -> Result<ClosedLoop> {
-    Ok(match plant {
-        None => cfg.closed_loop()?,
-        Some(k) => {
-            if cfg.uncertainty.is_none() {
-                return Err(needs_uncertainty("--plant"));
-            }
-            let mut e = cfg.ensemble()?;
-            let m = e.plants();
-            if k >= m {
-                return Err(Error::config(format!(
-                    "--plant {k}: the uncertainty set has plants 0..{}",
-                    m - 1
-                )));
-            }
-            e.loops.swap_remove(k)
-        }
-    })
+/// One gain set (the controller's values, or with per-joint gains each of them per joint)
+/// recorded on the nominal plant of `setup` or on plant `plant` of its uncertainty set.
+pub fn run(setup: &Setup, gains: &[f64], plant: Option<usize>) -> Result<Recorded> {
+    setup.record(gains, plant, "--plant")
 }

@@ -6,20 +6,18 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
-use super::{chain_evaluator, progress, Backends};
-use crate::config::urdf::{Setup, UrdfConfig};
+use super::setup::{Setup, Which};
+use super::{progress, Backends};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
 use crate::files::{prepare_dir, write_atomic};
 use crate::pso;
-use crate::report::robot::RobotSummary;
 use crate::report::study::StudyRecord;
 use crate::report::{self, json_line, to_json};
-use crate::sim::chain::ChainLoop;
 use crate::study::{
-    append_run, drop_unfinished_line, fingerprint, read_runs, run_waves, summarize, DirLock, Shard,
-    StudyHead, Summary, Waves, STUDY_FILE,
+    append_run, drop_unfinished_line, fingerprint, read_runs, run_waves, summarize, DirLock,
+    RunResult, Shard, StudyHead, Summary, Waves, STUDY_FILE,
 };
 
 /// What `study` takes.
@@ -53,21 +51,23 @@ pub enum Studied {
     Sweep(Vec<(Vec<(String, String)>, Summary)>),
 }
 
-/// Runs `study` on `base` (what `a.scenario` describes, or a configuration from elsewhere) with
-/// the rest of `a`. `stop(kept)` is asked before every iteration (see [`Waves::stop`]); `kept`
+/// Runs `study` on `setup` (what `a.scenario` describes, or a setup from elsewhere) with the
+/// rest of `a`. `stop(kept)` is asked before every iteration (see [`Waves::stop`]); `kept`
 /// says what an interruption there keeps (the CLI's signal check puts it in its message).
 /// Progress bars unless `quiet`.
 pub fn run(
     a: &StudyOptions,
-    mut base: Config,
+    mut setup: Setup,
     stop: &dyn Fn(&str) -> Result<()>,
     quiet: bool,
 ) -> Result<Studied> {
-    a.pso.dim_for(base.controller.kind)?;
-    a.pso.apply(&mut base.pso)?;
+    setup.apply_pso(&a.pso)?;
     let axes = parse_sweeps(&a.sweep)?;
-    let points = sweep_points(&base, &axes)?;
+    let points = sweep_points(&setup, &axes)?;
     let shard = check_study(a)?;
+    if let Some(w) = setup.stiffness_warning() {
+        a.backend.notify.warn(&w);
+    }
     let backends = Backends::new(&a.backend);
     let ctx = Ctx {
         a,
@@ -77,148 +77,65 @@ pub fn run(
         quiet,
     };
     if axes.is_empty() {
-        let s = study_point(&ctx, &base, None, a.out.as_deref())?;
+        let s = study_point(&ctx, &setup, a.out.as_deref())?;
         return Ok(Studied::One(Box::new(s)));
     }
     let mut summaries = Vec::new();
-    for (labels, cfg) in points {
+    for (labels, point) in points {
         let dir = a
             .out
             .as_ref()
             .map(|d| d.join(report::study::point_dir_name(&labels)));
-        let s = study_point(&ctx, &cfg, None, dir.as_deref())?;
+        let s = study_point(&ctx, &point, dir.as_deref())?;
         summaries.push((labels, s));
     }
     // The whole sweep (not a shard of it): each point's best tuning, tracking against
     // chattering.
     if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
-        // RISE's three gains as they always were (alpha1, when tuned, is not a column).
-        let names: Vec<String> =
-            crate::drive::kinds::gain_names(base.controller.kind, base.pso.dim())
-                .iter()
-                .take(3)
-                .map(|n| n.to_string())
-                .collect();
+        // The gains' names (the paper arm's RISE: its three gains, as they always were;
+        // alpha1, when tuned, is not a column).
+        let mut names = setup.gain_names(setup.config().pso.dim());
+        if !setup.per_joint() {
+            names.truncate(3);
+        }
         report::study::write_tradeoff(dir, &names, &Studied::points(&summaries))?;
     }
     Ok(Studied::Sweep(summaries))
 }
 
-/// Runs `study` on what `setup` describes: the paper's arm ([`run`]) or a URDF robot
-/// ([`run_urdf`]).
-pub fn run_setup(
-    a: &StudyOptions,
-    setup: Setup,
-    stop: &dyn Fn(&str) -> Result<()>,
-    quiet: bool,
-) -> Result<Studied> {
-    match setup {
-        Setup::Paper(c) => run(a, *c, stop, quiet),
-        Setup::Urdf(u) => run_urdf(a, *u, stop, quiet),
-    }
-}
+/// A grid point: its (key, value) pairs and its setup.
+type SweepPoint = (Vec<(String, String)>, Setup);
 
-/// Runs `study` on a URDF robot, on the CPU reference: the same runs, folder, lock, resume,
-/// shards and sweeps as [`run`] (`torque_limit` sweeps one limit on every joint).
-pub fn run_urdf(
-    a: &StudyOptions,
-    u: UrdfConfig,
-    stop: &dyn Fn(&str) -> Result<()>,
-    quiet: bool,
-) -> Result<Studied> {
-    let mut cfg = u.base.clone();
-    super::tune::urdf_pso(&a.pso, &u, &mut cfg)?;
-    let axes = parse_sweeps(&a.sweep)?;
-    let points = urdf_sweep_points(&cfg, &u, &axes)?;
-    let shard = check_study(a)?;
-    if let Some(w) = cfg
-        .controller
-        .kind
-        .is_rise()
-        .then(|| {
-            let ks = super::tune::ks_upper(&cfg.pso.upper, &u.closed_loop);
-            u.closed_loop.stiffness_warning(Some(ks))
-        })
-        .flatten()
-    {
-        eprintln!("rise-pso: warning: {w}");
-    }
-    let backends = Backends::new(&a.backend);
-    let ctx = Ctx {
-        a,
-        backends: &backends,
-        shard,
-        stop,
-        quiet,
-    };
-    if axes.is_empty() {
-        let s = study_point(&ctx, &cfg, Some(&u), a.out.as_deref())?;
-        return Ok(Studied::One(Box::new(s)));
-    }
-    let mut summaries = Vec::new();
-    for (labels, cfg, u) in points {
-        let dir = a
-            .out
-            .as_ref()
-            .map(|d| d.join(report::study::point_dir_name(&labels)));
-        let s = study_point(&ctx, &cfg, Some(&u), dir.as_deref())?;
-        summaries.push((labels, s));
-    }
-    if let Some(dir) = a.out.as_deref().filter(|_| shard == Shard::ALL) {
-        let names = u.gain_names(cfg.pso.dim());
-        report::study::write_tradeoff(dir, &names, &Studied::points(&summaries))?;
-    }
-    Ok(Studied::Sweep(summaries))
-}
-
-/// A URDF robot's grid point: its (key, value) pairs, the sections read as for the paper's
-/// arm, and the robot's configuration with its closed loop rebuilt from them.
-type UrdfPoint = (Vec<(String, String)>, Config, UrdfConfig);
-
-/// Every point of a URDF robot's grid, all validated: each key swept as for the paper's arm
-/// ([`apply_sweep`]), then the chain's task, controller and cost taken from it.
-fn urdf_sweep_points(
-    cfg: &Config,
-    u: &UrdfConfig,
-    axes: &[(String, Vec<String>)],
-) -> Result<Vec<UrdfPoint>> {
-    let mut points = vec![(Vec::new(), cfg.clone(), u.clone())];
+/// Every point of the grid, all validated: each key swept in the sections every robot reads
+/// alike ([`apply_sweep`]), then taken into the robot's closed loop ([`Setup::with_config`]).
+fn sweep_points(setup: &Setup, axes: &[(String, Vec<String>)]) -> Result<Vec<SweepPoint>> {
+    let mut points = vec![(Vec::new(), setup.config().clone())];
     for (k, values) in axes {
         let mut next = Vec::new();
-        for (labels, c, uc) in &points {
+        for (labels, cfg) in &points {
             for v in values {
-                let mut c = c.clone();
+                let mut c: Config = cfg.clone();
                 apply_sweep(&mut c, k, v)?;
-                let mut cl = uc.closed_loop.clone();
-                cl.controller.alpha1 = c.controller.alpha1;
-                cl.controller.sample_period = c.controller.sample_period;
-                cl.task.horizon = c.scenario.horizon;
-                cl.task.dt = c.scenario.dt;
-                cl.task.start = c.scenario.start;
-                if k == "torque_limit" {
-                    let l = c.controller.torque_limit.map_or(f64::INFINITY, |l| l[0]);
-                    cl.controller.torque_limit = Some(vec![l; cl.joints()]);
-                }
-                let cl =
-                    ChainLoop::new(cl.model, cl.task, cl.controller, c.cost).map_err(
-                        |e| match e {
-                            Error::Config(m) => Error::config(format!("--sweep {k}={v}: {m}")),
-                            e => e,
-                        },
-                    )?;
-                let mut point = uc.clone();
-                point.closed_loop = cl;
-                point.base = c.clone();
-                point.ensemble()?;
-                c.pso.validate(c.pso.dim())?;
-                let mut l = labels.clone();
+                let mut l: Vec<(String, String)> = labels.clone();
                 l.push((k.clone(), v.clone()));
-                next.push((l, c, point));
+                next.push((l, c));
             }
         }
         points = next;
     }
-    Ok(points)
+    points
+        .into_iter()
+        .map(|(labels, c)| {
+            // A swept torque limit is taken into the chain; errors name the last key swept.
+            let (k, v) = labels.last().cloned().unwrap_or_default();
+            let key = match labels.iter().any(|(k, _)| k == "torque_limit") {
+                true => "torque_limit",
+                false => &k,
+            };
+            let point = setup.with_config(c, key, &v)?;
+            Ok((labels, point))
+        })
+        .collect()
 }
 
 impl Studied {
@@ -254,29 +171,17 @@ struct Ctx<'a> {
 
 /// One study: the runs of the shard not yet in its folder under `out`, then the summary of
 /// all runs there.
-///
-/// `urdf`: a URDF robot's closed loop, evaluated on the CPU reference (`cfg` is then its
-/// configuration's other sections: the PSO, the controller's kind and box).
-fn study_point(
-    ctx: &Ctx,
-    cfg: &Config,
-    urdf: Option<&UrdfConfig>,
-    out: Option<&Path>,
-) -> Result<Summary> {
+fn study_point(ctx: &Ctx, setup: &Setup, out: Option<&Path>) -> Result<Summary> {
     let (a, shard) = (ctx.a, ctx.shard);
-    let cfg = cfg.clone();
+    let cfg = setup.config();
     if a.runs_per_batch.saturating_mul(cfg.pso.particles) > pso::MAX_PARTICLES {
         return Err(Error::config(format!(
             "--runs-per-batch x particles must be at most {}",
             pso::MAX_PARTICLES
         )));
     }
-
     // Every input refused before the folder is touched.
-    let (ensemble, mut chain) = match urdf {
-        None => (Some(cfg.ensemble()?), None),
-        Some(u) => (None, Some(chain_evaluator(&a.backend, u.ensemble()?)?)),
-    };
+    let plants = setup.plants(Which::Fitness)?;
     let out = out.map(|d| shard.dir(d));
     // Held until this point's runs are written: a second process on the same folder (the same
     // shard started twice) is refused.
@@ -289,77 +194,13 @@ fn study_point(
         }
         None => None,
     };
-    let mut ev: Box<dyn Evaluator> = match (ensemble, chain.take()) {
-        (Some(e), _) => ctx.backends.make(e)?,
-        (None, Some(c)) => c,
-        (None, None) => unreachable!("one of the two was built above"),
-    };
-    // Every setting that shapes a run's result, the backend and precision included; for a
-    // URDF robot also the closed loop read from it (its chain, task and controller, every
-    // number printed so that it reads back exactly).
-    let robot = urdf.map_or_else(
-        || RobotSummary::paper(&cfg),
-        |u| RobotSummary::of(&u.urdf, &u.closed_loop),
-    );
-    let gain_names = urdf
-        .filter(|u| u.closed_loop.controller.per_joint)
-        .map(|u| u.gain_names(cfg.pso.dim()));
-    let fp = match urdf {
-        None => fingerprint(&to_json(&(
-            &cfg,
-            a.runs,
-            a.pso.seed,
-            ev.backend(),
-            ev.precision(),
-        ))?),
-        Some(u) => {
-            // The uncertainty set too (a URDF robot's is not in `cfg`); none leaves the
-            // fingerprint of a study without one as it was.
-            let mut read = format!("{:?}", u.closed_loop);
-            if let Some(x) = &u.uncertainty {
-                read.push_str(&format!("{x:?}"));
-            }
-            fingerprint(&to_json(&(
-                &cfg,
-                a.runs,
-                a.pso.seed,
-                ev.backend(),
-                ev.precision(),
-                read,
-            ))?)
-        }
-    };
-
+    let mut ev = ctx.backends.make(plants.as_ref())?;
+    let fp = study_fingerprint(a, setup, ev.as_ref())?;
+    let gain_names = setup.per_joint_names(cfg.pso.dim());
     let mut done = Vec::new();
     if let Some(dir) = &out {
         done = read_runs(dir)?;
-        if !done.is_empty() && !a.resume {
-            return Err(Error::input(format!(
-                "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
-                dir.display(),
-                done.len()
-            )));
-        }
-        let head = std::fs::read_to_string(dir.join(STUDY_FILE))
-            .ok()
-            .and_then(|t| serde_json::from_str::<StudyHead>(&t).ok());
-        if let Some(h) = head.filter(|h| h.fingerprint != fp) {
-            return Err(Error::input(format!(
-                "{} holds a study with other settings (fingerprint {}, this one {fp}); nothing was changed",
-                dir.display(),
-                h.fingerprint
-            )));
-        }
-        if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
-            return Err(Error::input(format!(
-                "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
-                dir.display(),
-                r.run,
-                r.fingerprint
-            )));
-        }
-    }
-    if let Some(dir) = &out {
+        check_folder(dir, &done, &fp, a.resume)?;
         // Provenance: every setting, the seeds, the backend and adapter, the tool's version.
         let record = StudyRecord {
             version: env!("CARGO_PKG_VERSION"),
@@ -370,11 +211,8 @@ fn study_point(
             precision: ev.precision(),
             adapter: ev.device(),
             shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
-            settings: crate::report::Settings {
-                config: &cfg,
-                uncertainty: urdf.and_then(|u| u.uncertainty.clone()),
-            },
-            robot: &robot,
+            settings: setup.settings(),
+            robot: &setup.robot(),
             gain_names: gain_names.as_deref(),
         };
         let path = dir.join(STUDY_FILE);
@@ -422,6 +260,48 @@ fn study_point(
         report::study::write_outputs(dir, &summary)?;
     }
     Ok(summary)
+}
+
+/// Every setting that shapes a run's result, the backend and precision included; for a robot
+/// read from a file also its closed loop as read ([`Setup::fingerprint_extra`]).
+fn study_fingerprint(a: &StudyOptions, setup: &Setup, ev: &dyn Evaluator) -> Result<String> {
+    let cfg = setup.config();
+    let head = (cfg, a.runs, a.pso.seed, ev.backend(), ev.precision());
+    Ok(match setup.fingerprint_extra() {
+        None => fingerprint(&to_json(&head)?),
+        Some(read) => fingerprint(&to_json(&(head.0, head.1, head.2, head.3, head.4, read))?),
+    })
+}
+
+/// Refuses a folder that holds runs without `resume`, or runs or a head of other settings
+/// than `fp`'s.
+fn check_folder(dir: &Path, done: &[RunResult], fp: &str, resume: bool) -> Result<()> {
+    if !done.is_empty() && !resume {
+        return Err(Error::input(format!(
+            "{} already holds {} runs of a study; pass --resume to continue it, or choose another --out",
+            dir.display(),
+            done.len()
+        )));
+    }
+    let head = std::fs::read_to_string(dir.join(STUDY_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<StudyHead>(&t).ok());
+    if let Some(h) = head.filter(|h| h.fingerprint != fp) {
+        return Err(Error::input(format!(
+            "{} holds a study with other settings (fingerprint {}, this one {fp}); nothing was changed",
+            dir.display(),
+            h.fingerprint
+        )));
+    }
+    if let Some(r) = done.iter().find(|r| r.fingerprint != fp) {
+        return Err(Error::input(format!(
+            "{} holds a study with other settings (run {} has fingerprint {}, this one {fp}); nothing was changed",
+            dir.display(),
+            r.run,
+            r.fingerprint
+        )));
+    }
+    Ok(())
 }
 
 /// The run count, batch size and shard of `a` checked; the shard this process runs.
@@ -505,31 +385,4 @@ fn apply_sweep(cfg: &mut Config, key: &str, value: &str) -> Result<()> {
         _ => return Err(bad("a sweepable key")),
     }
     Ok(())
-}
-
-/// A grid point: its (key, value) pairs and its configuration.
-type SweepPointConfig = (Vec<(String, String)>, Config);
-
-/// Every point of the grid, all validated.
-fn sweep_points(base: &Config, axes: &[(String, Vec<String>)]) -> Result<Vec<SweepPointConfig>> {
-    let mut points = vec![(Vec::new(), base.clone())];
-    for (k, values) in axes {
-        let mut next = Vec::new();
-        for (labels, cfg) in &points {
-            for v in values {
-                let mut c: Config = cfg.clone();
-                apply_sweep(&mut c, k, v)?;
-                let mut l: Vec<(String, String)> = labels.clone();
-                l.push((k.clone(), v.clone()));
-                next.push((l, c));
-            }
-        }
-        points = next;
-    }
-    for (_, c) in &points {
-        crate::drive::swarm::check_gain_dim(&c.pso)?;
-        c.pso.validate(c.pso.dim())?;
-        c.ensemble()?;
-    }
-    Ok(points)
 }

@@ -16,7 +16,7 @@ use crate::error::Result;
 use crate::files::write_atomic;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
-use crate::report::robust::TestSet;
+use crate::model::uncertainty::PlantSet;
 
 /// How much of the horizon `fig-torque` shows \[s\]: the transient and enough samples of the
 /// steady state that chattering shows as a band and a smooth law as a line.
@@ -147,7 +147,7 @@ pub struct CompareReport<'a> {
     pub controllers: Vec<Kind>,
     /// The held-out plants, with `--test`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub test_set: Option<TestSet<'a>>,
+    pub test_set: Option<&'a PlantSet>,
     /// Each controller's box, runs and summary.
     pub kinds: Vec<KindReport<'a>>,
     /// The robot: a URDF robot as read, or the paper's arm.

@@ -10,18 +10,8 @@ use crate::config::Config;
 use crate::drive::nominal_robust::{Method, TestedGains};
 use crate::error::Result;
 use crate::files::write_atomic;
-use crate::model::uncertainty::{ChainUncertainty, Uncertainty};
+use crate::model::uncertainty::PlantSet;
 use crate::report::robot::RobotSummary;
-
-/// The held-out plants of either model, as read.
-#[derive(Serialize)]
-#[serde(untagged)]
-pub enum TestSet<'a> {
-    /// The paper arm's.
-    Paper(&'a Uncertainty),
-    /// A URDF robot's (lists of one value per joint).
-    Chain(&'a ChainUncertainty),
-}
 
 /// `robust --format json`, and robust.json.
 #[derive(Serialize)]
@@ -45,9 +35,9 @@ pub struct RobustReport<'a> {
     /// The training set's fitness over its plants, e.g. `mean` or `mean+2std`.
     pub aggregate: String,
     /// Every setting, the training set included.
-    pub settings: super::Settings<&'a Config>,
+    pub settings: &'a super::Settings<Config>,
     /// The held-out plants.
-    pub test_set: TestSet<'a>,
+    pub test_set: &'a PlantSet,
     /// Nominal-tuned, robust-tuned and (when given) the reference gains, on the test set.
     pub methods: &'a [Method],
     /// The names of a gain set's values (heldout.csv's columns).
@@ -65,7 +55,7 @@ pub fn text(rep: &RobustReport) -> String {
             "inf".to_string()
         }
     };
-    let s = rep.settings.config;
+    let s = &rep.settings.config;
     let mut t = rep.robot.headline();
     t.push_str(&format!(
         "backend {} ({}), start {}, alpha1 {}, horizon {} s; seeds {}..{}; training: {} plants, fitness {}; held out: {} plants\n",
@@ -134,7 +124,7 @@ pub fn heldout_csv(methods: &[Method], names: &[String]) -> String {
 /// `robust --out DIR`: heldout.csv, robust.json, robust.txt (`text`) and the figure
 /// heldout-cdf.{svg,png}.
 pub fn write_outputs(dir: &Path, rep: &RobustReport, text: &str) -> Result<()> {
-    let cfg = rep.settings.config;
+    let cfg = &rep.settings.config;
     let methods = rep.methods;
     let csv = heldout_csv(methods, &rep.gain_names);
     write_atomic(&dir.join("heldout.csv"), csv.as_bytes())?;

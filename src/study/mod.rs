@@ -147,7 +147,7 @@ pub fn run_waves(
                 .collect();
             let mut costs = evaluator.evaluate_positions(&positions, dim)?;
             if let Some(r) = reference.as_mut().filter(|_| settings.verify_best) {
-                verify_candidates(&swarms, &active, &mut costs, dim, r)?;
+                verify_candidates(&swarms, &active, &mut costs, dim, r.as_mut())?;
             }
             for (&i, c) in active.iter().zip(costs.chunks_exact(settings.particles)) {
                 swarms[i].tell(c);

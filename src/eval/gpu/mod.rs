@@ -34,6 +34,7 @@ pub use chain::ChainGpuEvaluator;
 pub use context::GpuContext;
 
 use crate::error::{Error, Result};
+use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Ensemble, Evaluator};
 use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
@@ -267,6 +268,15 @@ impl Evaluator for GpuEvaluator {
     }
     fn ensemble(&self) -> Option<&Ensemble> {
         Some(&self.ensemble)
+    }
+    fn f64_reference(&self, threads: Option<usize>) -> Result<Option<Box<dyn Evaluator>>> {
+        match self.opts.precision {
+            Precision::F32 => Ok(Some(Box::new(CpuEvaluator::with_ensemble(
+                self.ensemble.clone(),
+                threads,
+            )?))),
+            Precision::F64 => Ok(None),
+        }
     }
     fn prepare(&mut self, n: usize) -> Result<()> {
         self.ensure_capacity(n.min(self.chunk_cap))

@@ -412,6 +412,14 @@ impl Evaluator for ChainGpuEvaluator {
     fn plants(&self) -> usize {
         self.plants.plants()
     }
+    fn f64_reference(&self, threads: Option<usize>) -> Result<Option<Box<dyn Evaluator>>> {
+        match self.opts.precision {
+            Precision::F32 => Ok(Some(Box::new(
+                crate::eval::chain::ChainEvaluator::with_plants(self.plants.clone(), threads)?,
+            ))),
+            Precision::F64 => Ok(None),
+        }
+    }
     fn prepare(&mut self, n: usize) -> Result<()> {
         self.ensure_capacity(n.min(self.chunk_cap))
     }

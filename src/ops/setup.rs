@@ -1,0 +1,453 @@
+//! The one place above `sim/` where it matters which file a robot came from: a [`Setup`]
+//! (the paper's closed-form arm, or a chain read from a URDF file) gives every operation what
+//! it needs — its plants as [`Plants`] (so an evaluator of any backend), its gain names, its
+//! summary, its settings, a swept copy, a recorded run — and is matched here alone.
+
+use std::path::Path;
+
+use super::backends::Backends;
+use super::options::{needs_uncertainty, PsoOptions};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::eval::{Ensemble, Evaluator, Plants};
+use crate::model::controller::{GainValues, Gains, Kind};
+use crate::model::cost::Metrics;
+use crate::model::uncertainty::{Aggregate, ChainUncertainty, PlantSet, Uncertainty};
+use crate::report::robot::RobotSummary;
+use crate::report::{self, num, Settings};
+use crate::sim::chain::{ChainEnsemble, ChainLoop, ChainSample};
+use crate::sim::group::GainSets;
+use crate::sim::simulate_recorded;
+
+pub use crate::config::urdf::{Setup, UrdfConfig};
+
+/// Which plants of a setup an evaluator is built on.
+#[derive(Clone, Copy, Debug)]
+pub enum Which<'a> {
+    /// Those the fitness is taken over: the nominal plant, or the setup's uncertainty set.
+    Fitness,
+    /// The nominal plant alone.
+    Nominal,
+    /// Another uncertainty set around the nominal plant (held-out plants).
+    Set(&'a PlantSet),
+}
+
+/// A recorded closed loop: one sample per step, and its metrics.
+pub struct Recorded {
+    /// The joints.
+    pub joints: usize,
+    /// t_i = i·dt, i = 0..N.
+    pub samples: Vec<ChainSample>,
+    /// The run's metrics.
+    pub metrics: Metrics,
+}
+
+impl Setup {
+    /// What the robot's reader accepted but found odd, one line each, for the front end to
+    /// show ([`crate::model::chain::ChainModel::warnings`]); none for the paper's arm.
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            Setup::Paper(_) => &[],
+            Setup::Urdf(u) => &u.closed_loop.model.warnings,
+        }
+    }
+
+    /// The sections every robot reads alike, with the flags applied: `[pso]`, the
+    /// controller's kind and box, the scenario's scalars, `[cost]` (the paper's arm: its
+    /// whole configuration).
+    pub fn config(&self) -> &Config {
+        match self {
+            Setup::Paper(c) => c,
+            Setup::Urdf(u) => &u.base,
+        }
+    }
+
+    /// The controller whose gains are tuned.
+    pub fn kind(&self) -> Kind {
+        self.config().controller.kind
+    }
+
+    /// Whether each joint has gains of its own (`--per-joint`; a chain only).
+    pub fn per_joint(&self) -> bool {
+        match self {
+            Setup::Paper(_) => false,
+            Setup::Urdf(u) => u.closed_loop.controller.per_joint,
+        }
+    }
+
+    /// The robot's joint count.
+    pub fn joints(&self) -> usize {
+        match self {
+            Setup::Paper(_) => 3,
+            Setup::Urdf(u) => u.closed_loop.joints(),
+        }
+    }
+
+    /// The uncertainty set the fitness is taken over, if any.
+    pub fn training_set(&self) -> Option<PlantSet> {
+        match self {
+            Setup::Paper(c) => c.uncertainty.clone().map(PlantSet::ClosedForm),
+            Setup::Urdf(u) => u.uncertainty.clone().map(PlantSet::Chain),
+        }
+    }
+
+    /// How the training set's costs become one fitness; None without one.
+    pub fn aggregate(&self) -> Option<Aggregate> {
+        match self {
+            Setup::Paper(c) => c.uncertainty.as_ref().map(|u| u.aggregate),
+            Setup::Urdf(u) => u.uncertainty.as_ref().map(|x| x.aggregate),
+        }
+    }
+
+    /// An uncertainty file of this robot (held-out plants), checked against it; errors name
+    /// the file.
+    pub fn load_plant_set(&self, path: &Path) -> Result<PlantSet> {
+        let set = match self {
+            Setup::Paper(_) => PlantSet::ClosedForm(Uncertainty::load(path)?),
+            Setup::Urdf(_) => PlantSet::Chain(ChainUncertainty::load(path)?),
+        };
+        self.plants(Which::Set(&set)).map_err(|e| match e {
+            Error::Config(m) if !m.contains(&path.display().to_string()) => {
+                Error::config(format!("{}: {m}", path.display()))
+            }
+            e => e,
+        })?;
+        Ok(set)
+    }
+
+    /// The plants `which` names, for any backend.
+    pub fn plants(&self, which: Which) -> Result<Box<dyn Plants>> {
+        Ok(match (self, which) {
+            (Setup::Paper(c), Which::Fitness) => Box::new(c.ensemble()?),
+            (Setup::Paper(c), Which::Nominal) => Box::new(Ensemble::nominal(c.closed_loop()?)),
+            (Setup::Paper(c), Which::Set(PlantSet::ClosedForm(set))) => Box::new(
+                Config {
+                    uncertainty: Some(set.clone()),
+                    ..(**c).clone()
+                }
+                .ensemble()?,
+            ),
+            (Setup::Urdf(u), Which::Fitness) => Box::new(u.ensemble()?),
+            (Setup::Urdf(u), Which::Nominal) => {
+                Box::new(ChainEnsemble::nominal(u.closed_loop.clone()))
+            }
+            (Setup::Urdf(u), Which::Set(PlantSet::Chain(set))) => {
+                Box::new(ChainEnsemble::new(&u.closed_loop, set)?)
+            }
+            (_, Which::Set(_)) => {
+                return Err(Error::config(
+                    "the uncertainty set is of another robot than the configuration's",
+                ))
+            }
+        })
+    }
+
+    /// The evaluator of `which`'s plants that `backends` build.
+    pub fn evaluator(&self, backends: &Backends, which: Which) -> Result<Box<dyn Evaluator>> {
+        backends.make(self.plants(which)?.as_ref())
+    }
+
+    /// The PSO's overrides over `[pso]`, checked: the box of a gain set the joints share, or
+    /// with per-joint gains one bound per gain (repeated for each joint) or one per gain and
+    /// joint ([`UrdfConfig::joint_box`]).
+    pub fn apply_pso(&mut self, a: &PsoOptions) -> Result<()> {
+        match self {
+            Setup::Paper(c) => a.apply_checked(c),
+            Setup::Urdf(u) => {
+                let dim = a.dim_for(u.base.controller.kind)?;
+                a.apply(&mut u.base.pso)?;
+                if u.closed_loop.controller.per_joint {
+                    let mut pso = u.base.pso.clone();
+                    u.joint_box(&mut pso)?;
+                    u.base.pso = pso;
+                    Ok(())
+                } else {
+                    crate::drive::swarm::check_gain_dim(&u.base.pso)?;
+                    u.base.pso.validate(dim)
+                }
+            }
+        }
+    }
+
+    /// With RISE on a chain, whether the box's largest ks is too stiff for RK4 at dt
+    /// ([`ChainLoop::stiffness_warning`]); the paper's arm is not.
+    pub fn stiffness_warning(&self) -> Option<String> {
+        let Setup::Urdf(u) = self else { return None };
+        if !u.base.controller.kind.is_rise() {
+            return None;
+        }
+        let cl = &u.closed_loop;
+        let n = if cl.controller.per_joint {
+            cl.joints()
+        } else {
+            1
+        };
+        let upper = &u.base.pso.upper;
+        let ks = upper[..n.min(upper.len())]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        cl.stiffness_warning(Some(ks))
+    }
+
+    /// The names of a gain set of `dim` values, in order: the controller's (RISE's alpha1 as
+    /// a fourth), or with per-joint gains each of them per joint, `ks_1..ks_N, ...`.
+    pub fn gain_names(&self, dim: usize) -> Vec<String> {
+        match self {
+            Setup::Paper(c) => {
+                let kind = c.controller.kind;
+                let mut names: Vec<String> =
+                    kind.gain_names().iter().map(|n| n.to_string()).collect();
+                if kind.is_rise() && dim == 4 {
+                    names.push("alpha1".to_string());
+                }
+                names
+            }
+            Setup::Urdf(u) => u.gain_names(dim),
+        }
+    }
+
+    /// Per-joint gains' names in the reports (None where a gain set's values are the
+    /// controller's own names).
+    pub fn per_joint_names(&self, dim: usize) -> Option<Vec<String>> {
+        self.per_joint().then(|| self.gain_names(dim))
+    }
+
+    /// The gain-set lengths this robot's evaluators take with per-joint gains (k·N, and 4·N
+    /// for RISE with α1); None where the joints share them.
+    pub fn per_joint_dims(&self) -> Option<Vec<usize>> {
+        if !self.per_joint() {
+            return None;
+        }
+        let (kind, n) = (self.kind(), self.joints());
+        let mut dims = vec![kind.dim() * n];
+        if kind.is_rise() {
+            dims.push(4 * n);
+        }
+        Some(dims)
+    }
+
+    /// alpha1 of a tuned gain set (its fourth value, or the configuration's) and how the
+    /// text report names it.
+    pub fn alpha1_of(&self, best: &[f64]) -> (f64, String) {
+        let cfg = self.config();
+        let a1 = cfg.controller.alpha1;
+        if self.per_joint() {
+            let tuned = best.len() > self.kind().dim() * self.joints();
+            let label = if tuned {
+                "tuned per joint".to_string()
+            } else {
+                num(a1)
+            };
+            return (a1, label);
+        }
+        let g = Gains::from_slice(best);
+        (g.alpha1_or(a1), report::alpha1_label(cfg))
+    }
+
+    /// The paper's gains (Table 3's RISE gains with the configuration's alpha1) where they
+    /// mean something: RISE on the paper's arm; None otherwise.
+    pub fn paper_gains(&self) -> Option<Gains> {
+        match self {
+            Setup::Paper(c) if c.controller.kind.is_rise() => Some(Gains {
+                alpha1: Some(c.controller.alpha1),
+                ..Gains::PAPER
+            }),
+            _ => None,
+        }
+    }
+
+    /// The robot as the reports describe it.
+    pub fn robot(&self) -> RobotSummary {
+        match self {
+            Setup::Paper(c) => RobotSummary::paper(c),
+            Setup::Urdf(u) => RobotSummary::of(&u.urdf, &u.closed_loop),
+        }
+    }
+
+    /// `settings` in the reports.
+    pub fn settings(&self) -> Settings<Config> {
+        Settings {
+            config: self.config().clone(),
+            uncertainty: match self {
+                Setup::Paper(_) => None,
+                Setup::Urdf(u) => u.uncertainty.clone(),
+            },
+        }
+    }
+
+    /// What a study's fingerprint holds beyond the settings: a chain's closed loop as read
+    /// (every number printed so that it reads back exactly) and its uncertainty set; None for
+    /// the paper's arm, whose configuration says all.
+    pub fn fingerprint_extra(&self) -> Option<String> {
+        let Setup::Urdf(u) = self else { return None };
+        let mut read = format!("{:?}", u.closed_loop);
+        if let Some(x) = &u.uncertainty {
+            read.push_str(&format!("{x:?}"));
+        }
+        Some(read)
+    }
+
+    /// A copy with `cfg` (this setup's sections with swept settings: `--sweep KEY=V`) taken
+    /// into the robot's closed loop and checked; `key` (with its value `value`) names it in
+    /// errors. A swept torque_limit is one limit on every joint.
+    pub fn with_config(&self, cfg: Config, key: &str, value: &str) -> Result<Setup> {
+        let point = match self {
+            Setup::Paper(_) => {
+                crate::drive::swarm::check_gain_dim(&cfg.pso)?;
+                cfg.pso.validate(cfg.pso.dim())?;
+                cfg.ensemble()?;
+                Setup::Paper(Box::new(cfg))
+            }
+            Setup::Urdf(u) => {
+                let mut cl = u.closed_loop.clone();
+                cl.controller.alpha1 = cfg.controller.alpha1;
+                cl.controller.sample_period = cfg.controller.sample_period;
+                cl.task.horizon = cfg.scenario.horizon;
+                cl.task.dt = cfg.scenario.dt;
+                cl.task.start = cfg.scenario.start;
+                if key == "torque_limit" {
+                    let l = cfg.controller.torque_limit.map_or(f64::INFINITY, |l| l[0]);
+                    cl.controller.torque_limit = Some(vec![l; cl.joints()]);
+                }
+                let cl = ChainLoop::new(cl.model, cl.task, cl.controller, cfg.cost).map_err(
+                    |e| match e {
+                        Error::Config(m) => Error::config(format!("--sweep {key}={value}: {m}")),
+                        e => e,
+                    },
+                )?;
+                let mut point = (**u).clone();
+                point.closed_loop = cl;
+                point.ensemble()?;
+                cfg.pso.validate(cfg.pso.dim())?;
+                point.base = cfg;
+                Setup::Urdf(Box::new(point))
+            }
+        };
+        Ok(point)
+    }
+
+    /// The same setup over `steps` steps of its dt (`bench --steps`); the paper's arm from
+    /// the trajectory's start with `trajectory_start`, with alpha1 = 1 with `alpha1_one` (what
+    /// `bench` takes without a configuration file: a scenario in which no gain set of RISE's
+    /// box diverges).
+    pub fn for_bench(&self, steps: u64, trajectory_start: bool, alpha1_one: bool) -> Result<Setup> {
+        Ok(match self {
+            Setup::Paper(c) => {
+                let mut c = (**c).clone();
+                if trajectory_start {
+                    c.scenario.start = crate::model::scenario::Start::Trajectory;
+                }
+                if alpha1_one {
+                    c.controller.alpha1 = 1.0;
+                }
+                c.scenario.horizon = steps as f64 * c.scenario.dt;
+                Setup::Paper(Box::new(c))
+            }
+            Setup::Urdf(u) => {
+                let mut u = (**u).clone();
+                let mut cl = u.closed_loop;
+                cl.task.horizon = steps as f64 * cl.task.dt;
+                u.base.scenario.horizon = cl.task.horizon;
+                u.closed_loop = ChainLoop::new(cl.model, cl.task, cl.controller, cl.cost)?;
+                Setup::Urdf(Box::new(u))
+            }
+        })
+    }
+
+    /// The paper arm's configuration, for what only it has (the real arm's variants of
+    /// `bench --real-arm`, the paper's tables); any other robot is refused with `refusal`.
+    pub fn closed_form(&self, refusal: &str) -> Result<&Config> {
+        match self {
+            Setup::Paper(c) => Ok(c),
+            Setup::Urdf(_) => Err(Error::config(refusal)),
+        }
+    }
+
+    /// A chain's configuration, for what only a chain read from a file has (`robot`); `what`
+    /// names the command in the refusal.
+    pub fn chain(&self, what: &str) -> Result<&UrdfConfig> {
+        match self {
+            Setup::Urdf(u) => Ok(u),
+            Setup::Paper(_) => Err(Error::config(format!(
+                "{what} needs a URDF robot (--urdf FILE or robot.urdf in the config)"
+            ))),
+        }
+    }
+
+    /// One gain set (`--gains`: the controller's values, or with per-joint gains each of
+    /// them per joint), recorded step by step on the nominal plant or on plant `plant` of the
+    /// uncertainty set (the f64 CPU reference).
+    /// `flag` names the plant's setting in errors (`--plant`, or Python's `plant`).
+    pub fn record(&self, x: &[f64], plant: Option<usize>, flag: &str) -> Result<Recorded> {
+        let joints = self.joints();
+        let shared = match self.per_joint() {
+            true => Gains::default(),
+            false => GainValues(x.to_vec()).of(self.kind())?,
+        };
+        if let Some(k) = plant {
+            let m = self
+                .training_set()
+                .map(|_| self.plants(Which::Fitness).map(|p| p.count()))
+                .transpose()?
+                .ok_or_else(|| needs_uncertainty(flag))?;
+            if k >= m {
+                return Err(Error::config(format!(
+                    "{flag} {k}: the uncertainty set has plants 0..{}",
+                    m - 1
+                )));
+            }
+        }
+        match self {
+            Setup::Paper(c) => {
+                let cl = match plant {
+                    None => c.closed_loop()?,
+                    Some(k) => c.ensemble()?.loops.swap_remove(k),
+                };
+                let (samples, metrics) = simulate_recorded(&cl, &shared);
+                let samples = samples
+                    .into_iter()
+                    .map(|s| ChainSample {
+                        t: s.t,
+                        q: s.q.to_vec(),
+                        qd: s.qd.to_vec(),
+                        e1: s.e1.to_vec(),
+                        tau: s.tau.to_vec(),
+                    })
+                    .collect();
+                Ok(Recorded {
+                    joints,
+                    samples,
+                    metrics,
+                })
+            }
+            Setup::Urdf(u) => {
+                let plants;
+                let cl = match plant {
+                    None => &u.closed_loop,
+                    Some(k) => {
+                        plants = u.ensemble()?;
+                        &plants.loops[k]
+                    }
+                };
+                let shared = [shared];
+                let sets = if cl.controller.per_joint {
+                    crate::eval::chain::check_dim(cl, x.len())?;
+                    GainSets::PerJoint {
+                        rows: x,
+                        dim: x.len(),
+                        joints,
+                    }
+                } else {
+                    GainSets::Shared(&shared)
+                };
+                let (samples, metrics) = cl.simulate_recorded_set(sets)?;
+                Ok(Recorded {
+                    joints,
+                    samples,
+                    metrics,
+                })
+            }
+        }
+    }
+}
