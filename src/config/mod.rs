@@ -47,6 +47,19 @@ pub fn needs_uncertainty(flag: &str) -> Error {
     ))
 }
 
+/// `settings` in the reports: every setting after the flags, and a URDF robot's uncertainty
+/// set (lists of one value per joint) where the paper's arm has its own, so that both robots'
+/// `settings` have the same keys.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Settings<C> {
+    /// The configuration (a URDF robot's: the sections read as for the paper's arm).
+    #[serde(flatten)]
+    pub config: C,
+    /// A URDF robot's uncertainty set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<crate::model::uncertainty::ChainUncertainty>,
+}
+
 impl Config {
     /// Reads a TOML file; a missing field takes the paper's default, an unknown one is an error.
     /// A relative `[scenario.desired]` `file` is taken from the file's folder.

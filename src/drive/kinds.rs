@@ -8,15 +8,13 @@
 
 use serde::Serialize;
 
-use crate::config::Config;
+use crate::config::{Config, Settings};
 use crate::drive::nominal_robust::median;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
-use crate::model::controller::Gains;
 use crate::model::controller::Kind;
 use crate::model::cost::Metrics;
 use crate::pso::PsoSettings;
-use crate::sim::{simulate_recorded, Sample};
 use crate::study::{run_waves, Waves};
 
 /// The order `compare` tunes in when no list is given: RISE first, then its rivals from the
@@ -80,8 +78,8 @@ impl KindRun {
 pub struct KindResult {
     /// The controller.
     pub kind: Kind,
-    /// Every setting its runs were tuned with.
-    pub settings: Config,
+    /// Every setting its runs were tuned with (a chain's training set too).
+    pub settings: Settings<Config>,
     /// The runs, by index.
     pub runs: Vec<KindRun>,
     /// Their summary.
@@ -95,13 +93,6 @@ impl KindResult {
     /// The run [`KindSummary::best_run`] names.
     pub fn best(&self) -> &KindRun {
         &self.runs[self.summary.best_run]
-    }
-
-    /// The best run's gains on the nominal arm, recorded (the f64 CPU reference,
-    /// [`simulate_recorded`]): t_i = i·dt, i = 0..N.
-    pub fn best_trajectory(&self) -> Result<Vec<Sample>> {
-        let cl = self.settings.closed_loop()?;
-        Ok(simulate_recorded(&cl, &Gains::from_slice(&self.best().gains)).0)
     }
 }
 

@@ -1,10 +1,8 @@
 //! The CPU backend for a robot read from its URDF: the f64 reference loop with the chain's
 //! articulated-body dynamics ([`crate::sim::chain`]), in groups of gain sets over a thread pool.
 
-use rayon::prelude::*;
-
 use crate::error::{Error, Result};
-use crate::eval::cpu::{cpu_name, thread_count};
+use crate::eval::cpu::{cpu_name, plant_major, thread_count};
 use crate::eval::Evaluator;
 use crate::eval::Precision;
 use crate::model::controller::{check_shared_dim, positions_to_gains, Gains};
@@ -120,12 +118,7 @@ impl ChainEvaluator {
         fill: T,
         outputs: impl Fn(&mut [T]) -> Outputs + Sync,
     ) -> Result<Vec<T>> {
-        let p = gains.len();
-        let m = self.plants.plants();
-        let mut out = vec![fill; p * m];
-        if p == 0 {
-            return Ok(out);
-        }
+        let (p, m) = (gains.len(), self.plants.plants());
         let threads = self.pool.current_num_threads();
         let width = match self.precision {
             Precision::F64 => LANES,
@@ -136,34 +129,15 @@ impl ChainEvaluator {
             .next_multiple_of(width)
             .clamp(width, BLOCKS * width);
         let precision = self.precision;
-        // Plant-major work items (plant, first gain set, its outputs), over the pool together.
-        let mut by_plant = vec![fill; p * m];
-        let items: Vec<(usize, usize, &mut [T])> = by_plant
-            .chunks_mut(p)
-            .enumerate()
-            .flat_map(|(plant, o)| {
-                o.chunks_mut(chunk)
-                    .enumerate()
-                    .map(move |(k, o)| (plant, k * chunk, o))
-            })
-            .collect();
-        self.pool.install(|| {
-            items.into_par_iter().try_for_each(|(plant, at, o)| {
-                let sets = gains.range(at, at + o.len());
-                let cl = &self.plants.loops[plant];
-                match precision {
-                    Precision::F64 => cl.simulate_group_as::<Lanes>(sets, outputs(o)),
-                    Precision::F32 => cl.simulate_group_as::<Lanes32>(sets, outputs(o)),
-                }
-            })
-        })?;
-        if m == 1 {
-            return Ok(by_plant);
-        }
-        for (k, v) in by_plant.into_iter().enumerate() {
-            out[(k % p) * m + k / p] = v;
-        }
-        Ok(out)
+        let run = |plant: usize, at: usize, o: &mut [T]| {
+            let sets = gains.range(at, at + o.len());
+            let cl = &self.plants.loops[plant];
+            match precision {
+                Precision::F64 => cl.simulate_group_as::<Lanes>(sets, outputs(o)),
+                Precision::F32 => cl.simulate_group_as::<Lanes32>(sets, outputs(o)),
+            }
+        };
+        plant_major(&self.pool, p, m, chunk, fill, run)
     }
 
     /// One fitness per gain set from the gain-major costs.

@@ -185,24 +185,15 @@ impl CpuEvaluator {
         if p == 0 {
             return Vec::new();
         }
-        let mut by_plant = vec![fill; p * m];
         let threads = self.pool.current_num_threads();
         let chunk = chunk_size(p, m, threads, LANES, GROUP);
         let loops = &self.ensemble.loops;
-        self.pool.install(|| {
-            by_plant
-                .par_chunks_mut(p)
-                .zip(loops.par_iter())
-                .for_each(|(o, cl)| {
-                    o.par_chunks_mut(chunk)
-                        .zip(gains.par_chunks(chunk))
-                        .for_each(|(o, g)| simulate_group_into(cl, g, outputs(o), None));
-                });
-        });
-        if m == 1 {
-            return by_plant;
-        }
-        gain_major(&by_plant, p, m)
+        let run = |plant: usize, at: usize, o: &mut [T]| {
+            let g = &gains[at..at + o.len()];
+            simulate_group_into(&loops[plant], g, outputs(o), None);
+            Ok(())
+        };
+        plant_major(&self.pool, p, m, chunk, fill, run).unwrap_or_default()
     }
 
     /// The f32 path: the fitness (and with `metrics` the metrics) of every gain set on every
@@ -260,6 +251,42 @@ impl CpuEvaluator {
         let met = if metrics { gain_major(&met, p, m) } else { met };
         (gain_major(&fitness, p, m), met)
     }
+}
+
+/// The CPU backends' thread driver: every plant's `p` gain sets in chunks of `chunk`, one
+/// work item per (plant, chunk) over `pool`; `run(plant, first gain set, outputs)` integrates
+/// one chunk (the kernel: the paper arm's loop, a chain's). The results gain-major (entry
+/// g·M + m), `fill` where nothing was written.
+pub(crate) fn plant_major<T: Copy + Send + Sync>(
+    pool: &rayon::ThreadPool,
+    p: usize,
+    m: usize,
+    chunk: usize,
+    fill: T,
+    run: impl Fn(usize, usize, &mut [T]) -> Result<()> + Sync,
+) -> Result<Vec<T>> {
+    let mut by_plant = vec![fill; p * m];
+    if p == 0 {
+        return Ok(by_plant);
+    }
+    let items: Vec<(usize, usize, &mut [T])> = by_plant
+        .chunks_mut(p)
+        .enumerate()
+        .flat_map(|(plant, o)| {
+            o.chunks_mut(chunk)
+                .enumerate()
+                .map(move |(k, o)| (plant, k * chunk, o))
+        })
+        .collect();
+    pool.install(|| {
+        items
+            .into_par_iter()
+            .try_for_each(|(plant, at, o)| run(plant, at, o))
+    })?;
+    if m == 1 {
+        return Ok(by_plant);
+    }
+    Ok(gain_major(&by_plant, p, m))
 }
 
 /// Per plant (`m` blocks of `p` entries), chunks of `chunk` entries of `v`; as many empty

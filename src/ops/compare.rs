@@ -158,7 +158,7 @@ pub fn run(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Re
             .as_ref()
             .map(|t| setup.evaluator(&backends, Which::Set(t)))
             .transpose()?;
-        let cfg = setup.config().clone();
+        let cfg = setup.config();
         let runs = tune_kind(
             &cfg.pso,
             &seeds,
@@ -183,14 +183,12 @@ pub fn run(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Re
         if a.out.is_some() {
             // The best run's gains on the nominal robot, recorded (the f64 CPU reference).
             let best = &runs[summary.best_run].gains;
-            trajectories.push(TorqueRun::of_chain(
-                &setup.record(best, None, "--plant")?.samples,
-            ));
+            trajectories.push(TorqueRun::of(&setup.record(best, None, "--plant")?.samples));
         }
         kinds_out.push(KindResult {
             kind,
             gain_names: setup.gain_names(cfg.pso.dim()),
-            settings: cfg,
+            settings: setup.settings(),
             runs,
             summary,
         });

@@ -8,12 +8,12 @@ use super::options::{check_runs, BackendOptions, PsoOptions, ScenarioOptions};
 use super::setup::Which;
 use super::{progress, Backends};
 use crate::config::Config;
+use crate::config::Settings;
 use crate::drive::nominal_robust::{Evaluators, Method};
 use crate::error::{Error, Result};
 use crate::model::uncertainty::PlantSet;
 use crate::report::robot::RobotSummary;
 use crate::report::robust::RobustReport;
-use crate::report::Settings;
 
 /// What `robust` is asked.
 #[derive(Clone, Debug)]

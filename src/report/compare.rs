@@ -87,7 +87,7 @@ pub struct KindReport<'a> {
     /// Every run, by index.
     pub runs: Vec<RunReport<'a>>,
     /// Every setting its runs were tuned with.
-    pub settings: &'a Config,
+    pub settings: &'a crate::config::Settings<Config>,
 }
 
 impl<'a> KindReport<'a> {
@@ -97,8 +97,8 @@ impl<'a> KindReport<'a> {
         KindReport {
             controller: k.kind,
             gain_names: &k.gain_names,
-            lower: &k.settings.pso.lower,
-            upper: &k.settings.pso.upper,
+            lower: &k.settings.config.pso.lower,
+            upper: &k.settings.config.pso.upper,
             summary: &k.summary,
             best_gains: NamedGains {
                 names: &k.gain_names,
@@ -182,7 +182,7 @@ fn e4(x: f64) -> String {
 /// The setup in one line: the backend, the task, the real arm's features, what the PSO
 /// minimized over, the seeds and the PSO's size.
 fn setup_line(rep: &CompareReport, describe: &str) -> String {
-    let s = rep.kinds[0].settings;
+    let s = &rep.kinds[0].settings.config;
     let mut t = format!(
         "compare: {describe}; start {}, horizon {} s, dt {} s",
         s.scenario.start,
@@ -398,7 +398,7 @@ pub fn write_outputs(
             tau_csv(samples).as_bytes(),
         )?;
     }
-    let s = rep.kinds[0].settings;
+    let s = &rep.kinds[0].settings.config;
     let arm = arm_label(s);
     let window = TORQUE_WINDOW.min(s.scenario.horizon);
     let series: Vec<TorqueSeries> = rep

@@ -306,16 +306,8 @@ pub struct TorqueRun {
 }
 
 impl TorqueRun {
-    /// The paper arm's recorded run.
-    pub fn of(samples: &[Sample]) -> TorqueRun {
-        TorqueRun {
-            t: samples.iter().map(|s| s.t).collect(),
-            tau: samples.iter().map(|s| s.tau.to_vec()).collect(),
-        }
-    }
-
-    /// A URDF robot's recorded run.
-    pub fn of_chain(samples: &[crate::sim::chain::ChainSample]) -> TorqueRun {
+    /// A recorded run.
+    pub fn of(samples: &[crate::sim::chain::ChainSample]) -> TorqueRun {
         TorqueRun {
             t: samples.iter().map(|s| s.t).collect(),
             tau: samples.iter().map(|s| s.tau.clone()).collect(),

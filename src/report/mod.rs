@@ -49,19 +49,6 @@ impl Serialize for GainMap {
     }
 }
 
-/// `settings` in the reports: every setting after the flags, and a URDF robot's uncertainty
-/// set (lists of one value per joint) where the paper's arm has its own, so that both robots'
-/// `settings` have the same keys.
-#[derive(Clone, Debug, Serialize)]
-pub struct Settings<C> {
-    /// The configuration (a URDF robot's: the sections read as for the paper's arm).
-    #[serde(flatten)]
-    pub config: C,
-    /// A URDF robot's uncertainty set.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub uncertainty: Option<crate::model::uncertainty::ChainUncertainty>,
-}
-
 /// A number as CSV and text print it: shortest round-trip form, `inf` for +∞.
 pub fn num(x: f64) -> String {
     format!("{x}")

@@ -35,7 +35,7 @@ pub struct RobustReport<'a> {
     /// The training set's fitness over its plants, e.g. `mean` or `mean+2std`.
     pub aggregate: String,
     /// Every setting, the training set included.
-    pub settings: &'a super::Settings<Config>,
+    pub settings: &'a crate::config::Settings<Config>,
     /// The held-out plants.
     pub test_set: &'a PlantSet,
     /// Nominal-tuned, robust-tuned and (when given) the reference gains, on the test set.

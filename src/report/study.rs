@@ -36,7 +36,7 @@ pub struct StudyRecord<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shard: Option<String>,
     /// Every setting, after the flags.
-    pub settings: super::Settings<Config>,
+    pub settings: crate::config::Settings<Config>,
     /// The robot: a URDF robot as read, or the paper's arm.
     pub robot: &'a RobotSummary,
     /// The gains' names when the kind's alone do not say them (per-joint gains).

@@ -65,7 +65,7 @@ pub struct TuneReport {
     pub version: &'static str,
     /// Every setting, after the flags (a URDF robot's: the sections read as for the paper's
     /// arm; the robot itself is `robot`).
-    pub settings: super::Settings<Config>,
+    pub settings: crate::config::Settings<Config>,
     /// α1 as the text says it: its value, `tuned in [LO, HI]`, or `unused (...)`.
     #[serde(skip)]
     pub alpha1_label: String,

@@ -67,6 +67,127 @@ pub(super) fn chunk_capacity(
     Ok(chunk_cap)
 }
 
+/// What the segment driver ([`run_horizon`]) asks of a kernel's evaluator: every GPU
+/// evaluator (the paper's arm's kernels, a chain's) runs its chunks' horizons through it, so
+/// the windows of the reference tables, the segments, the dispatches and the read-back are
+/// written once.
+pub(super) trait Kernel {
+    /// The context the kernel runs on.
+    fn ctx(&self) -> &GpuContext;
+    /// The longest wait for one dispatch.
+    fn timeout(&self) -> std::time::Duration;
+    /// The steps the reference tables hold, and the step they start at (None: not filled).
+    fn window(&self) -> (u64, Option<u64>);
+    /// Makes the tables hold steps step0..=step0 + the window's steps.
+    fn fill_table(&mut self, step0: u64) -> Result<()>;
+    /// The uniform buffer of the dispatch's [`Segment`].
+    fn segment(&self) -> &wgpu::Buffer;
+    /// Sets the pipeline of kernel `k` and its bind group on `pass`.
+    fn bind(&self, pass: &mut wgpu::ComputePass<'_>, k: usize) -> Result<()>;
+    /// The fitness buffer and its staging buffer.
+    fn results(&self) -> Result<(&wgpu::Buffer, &wgpu::Buffer)>;
+}
+
+/// One chunk's horizon on a kernel.
+pub(super) struct Horizon {
+    /// Which of the evaluator's kernels (pipelines) runs.
+    pub kernel: usize,
+    /// N, the steps of every closed loop.
+    pub steps: u64,
+    /// The most steps one dispatch runs.
+    pub per_dispatch: u64,
+    /// Gain sets of the chunk (each on every plant).
+    pub gain_count: usize,
+    /// Workgroups per plant.
+    pub groups_per_plant: u32,
+    /// M, the plants.
+    pub plants: usize,
+    /// Bytes read back after the last dispatch.
+    pub read_bytes: u64,
+    /// The compute pass's label.
+    pub label: &'static str,
+}
+
+/// Runs a chunk's horizon in dispatches of at most `h.per_dispatch` steps, the state kept on
+/// the device between them and the tables refilled where a dispatch leaves their window;
+/// returns the `h.read_bytes` bytes of the fitness buffer after the last.
+pub(super) fn run_horizon<K: Kernel + ?Sized>(k: &mut K, h: &Horizon) -> Result<Vec<u8>> {
+    let mut step0 = 0;
+    while step0 < h.steps {
+        let len = h.per_dispatch.min(h.steps - step0);
+        let (table_steps, t0) = k.window();
+        let t0 = t0.unwrap_or(0);
+        if step0 < t0 || step0 + len > t0 + table_steps {
+            k.fill_table(step0)?;
+        }
+        let last = step0 + len == h.steps;
+        let seg = Segment {
+            step0: step0 as u32,
+            steps: len as u32,
+            first: u32::from(step0 == 0),
+            last: u32::from(last),
+            gain_count: h.gain_count as u32,
+            table_step0: k.window().1.unwrap_or(0) as u32,
+            groups_per_plant: h.groups_per_plant,
+            table_len: (table_steps + 1) as u32,
+        };
+        let ctx = k.ctx();
+        ctx.queue
+            .write_buffer(k.segment(), 0, bytemuck::bytes_of(&seg));
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(h.label),
+                timestamp_writes: None,
+            });
+            k.bind(&mut pass, h.kernel)?;
+            pass.dispatch_workgroups(h.groups_per_plant * h.plants as u32, 1, 1);
+        }
+        if last {
+            let (fitness, staging) = k.results()?;
+            enc.copy_buffer_to_buffer(fitness, 0, staging, 0, h.read_bytes);
+        }
+        ctx.submit_and_wait(enc.finish(), k.timeout())?;
+        step0 += len;
+    }
+    let (_, staging) = k.results()?;
+    read_back(k.ctx(), staging, h.read_bytes, k.timeout())
+}
+
+impl Kernel for GpuEvaluator {
+    fn ctx(&self) -> &GpuContext {
+        &self.ctx
+    }
+    fn timeout(&self) -> std::time::Duration {
+        self.opts.timeout
+    }
+    fn window(&self) -> (u64, Option<u64>) {
+        (self.table_steps, self.table_step0)
+    }
+    fn fill_table(&mut self, step0: u64) -> Result<()> {
+        GpuEvaluator::fill_table(self, step0)
+    }
+    fn segment(&self) -> &wgpu::Buffer {
+        &self.fixed.segment
+    }
+    fn bind(&self, pass: &mut wgpu::ComputePass<'_>, _k: usize) -> Result<()> {
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &b.bind_group, &[]);
+        Ok(())
+    }
+    fn results(&self) -> Result<(&wgpu::Buffer, &wgpu::Buffer)> {
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        Ok((&b.fitness, &b.staging))
+    }
+}
+
 impl GpuEvaluator {
     /// Gain sets `gains` on every plant; appends their costs to `out`, and with `metrics`
     /// (the real-arm kernel) their metrics to it, gain-major.
@@ -114,58 +235,18 @@ impl GpuEvaluator {
         } else {
             loops as u64
         };
-
-        let n = self.ensemble.steps();
-        let per_dispatch = (self.opts.work_per_dispatch / loops as u64).clamp(1, self.table_steps);
-        let groups_per_plant =
-            (count as u32).div_ceil(self.loops_per_invocation * self.opts.workgroup_size);
-        let mut step0 = 0;
-        while step0 < n {
-            let steps = per_dispatch.min(n - step0);
-            let table_step0 = self.table_step0.unwrap_or(0);
-            if step0 < table_step0 || step0 + steps > table_step0 + self.table_steps {
-                self.fill_table(step0)?;
-            }
-            let last = step0 + steps == n;
-            let seg = Segment {
-                step0: step0 as u32,
-                steps: steps as u32,
-                first: u32::from(step0 == 0),
-                last: u32::from(last),
-                gain_count: count as u32,
-                table_step0: self.table_step0.unwrap_or(0) as u32,
-                groups_per_plant,
-                table_len: (self.table_steps + 1) as u32,
-            };
-            self.ctx
-                .queue
-                .write_buffer(&self.fixed.segment, 0, bytemuck::bytes_of(&seg));
-            let Some(b) = self.buffers.as_ref() else {
-                return Err(Error::device("buffers missing"));
-            };
-            let mut enc = self
-                .ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("closed_loop"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &b.bind_group, &[]);
-                pass.dispatch_workgroups(groups_per_plant * m as u32, 1, 1);
-            }
-            if last {
-                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, reals * p.bytes());
-            }
-            self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
-            step0 += steps;
-        }
-        let Some(b) = self.buffers.as_ref() else {
-            return Err(Error::device("buffers missing"));
+        let horizon = Horizon {
+            kernel: 0,
+            steps: self.ensemble.steps(),
+            per_dispatch: (self.opts.work_per_dispatch / loops as u64).clamp(1, self.table_steps),
+            gain_count: count,
+            groups_per_plant: (count as u32)
+                .div_ceil(self.loops_per_invocation * self.opts.workgroup_size),
+            plants: m,
+            read_bytes: reals * p.bytes(),
+            label: "closed_loop",
         };
-        let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
+        let bytes = run_horizon(self, &horizon)?;
         decode(p, &bytes, count, m, out, metrics);
         Ok(())
     }

@@ -12,9 +12,10 @@ use std::sync::Arc;
 
 mod setup;
 
-use super::buffers::{read_back, METRICS};
+use super::buffers::METRICS;
 use super::context::GpuContext;
-use super::{dispatch, GpuOptions, Precision};
+use super::dispatch::{self, run_horizon, Horizon, Kernel};
+use super::{GpuOptions, Precision};
 use crate::error::{Error, Result};
 use crate::eval::chain::{check_dim, positions_if_shared, sets};
 use crate::eval::Evaluator;
@@ -22,7 +23,7 @@ use crate::model::controller::Gains;
 use crate::model::cost::Metrics;
 use crate::sim::chain::{ChainEnsemble, ChainLoop};
 use crate::sim::group::GainSets;
-use crate::sim::records::{ChainCounts, Segment};
+use crate::sim::records::ChainCounts;
 use setup::{check_options, chunk_capacity, sensor_noise, table_steps, Buffers, Shared};
 
 /// Steps per dispatch on a CPU adapter. llvmpipe (lavapipe) ends every loop of an invocation
@@ -296,55 +297,17 @@ impl ChainGpuEvaluator {
         if self.ctx.adapter.device_type == "Cpu" {
             per_dispatch = per_dispatch.min(cpu_adapter_steps(n));
         }
-        let wg = self.opts.workgroup_size;
-        let groups_per_plant = (count as u32).div_ceil(wg);
-        let mut step0 = 0;
-        while step0 < steps {
-            let len = per_dispatch.min(steps - step0);
-            let t0 = self.table_step0.unwrap_or(0);
-            if step0 < t0 || step0 + len > t0 + self.table_steps {
-                self.fill_table(step0)?;
-            }
-            let last = step0 + len == steps;
-            let seg = Segment {
-                step0: step0 as u32,
-                steps: len as u32,
-                first: u32::from(step0 == 0),
-                last: u32::from(last),
-                gain_count: count as u32,
-                table_step0: self.table_step0.unwrap_or(0) as u32,
-                groups_per_plant,
-                table_len: (self.table_steps + 1) as u32,
-            };
-            self.ctx
-                .queue
-                .write_buffer(&self.segment, 0, bytemuck::bytes_of(&seg));
-            let (Some(b), Some(pl)) = (self.buffers.as_ref(), self.pipelines[k].as_ref()) else {
-                return Err(Error::device("buffers missing"));
-            };
-            let mut enc = self
-                .ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("closed_loop_chain"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&pl.pipeline);
-                pass.set_bind_group(0, b.groups[k].as_ref(), &[]);
-                pass.dispatch_workgroups(groups_per_plant * m as u32, 1, 1);
-            }
-            if last {
-                enc.copy_buffer_to_buffer(&b.fitness, 0, &b.staging, 0, reals * p.bytes());
-            }
-            self.ctx.submit_and_wait(enc.finish(), self.opts.timeout)?;
-            step0 += len;
-        }
-        let Some(b) = self.buffers.as_ref() else {
-            return Err(Error::device("buffers missing"));
+        let horizon = Horizon {
+            kernel: k,
+            steps,
+            per_dispatch,
+            gain_count: count,
+            groups_per_plant: (count as u32).div_ceil(self.opts.workgroup_size),
+            plants: m,
+            read_bytes: reals * p.bytes(),
+            label: "closed_loop_chain",
         };
-        let bytes = read_back(&self.ctx, &b.staging, reals * p.bytes(), self.opts.timeout)?;
+        let bytes = run_horizon(self, &horizon)?;
         dispatch::decode(p, &bytes, count, m, out, metrics);
         Ok(())
     }
@@ -372,6 +335,38 @@ impl ChainGpuEvaluator {
         each.chunks_exact(m)
             .map(|c| self.plants.aggregate.apply(c))
             .collect()
+    }
+}
+
+impl Kernel for ChainGpuEvaluator {
+    fn ctx(&self) -> &GpuContext {
+        &self.ctx
+    }
+    fn timeout(&self) -> std::time::Duration {
+        self.opts.timeout
+    }
+    fn window(&self) -> (u64, Option<u64>) {
+        (self.table_steps, self.table_step0)
+    }
+    fn fill_table(&mut self, step0: u64) -> Result<()> {
+        ChainGpuEvaluator::fill_table(self, step0)
+    }
+    fn segment(&self) -> &wgpu::Buffer {
+        &self.segment
+    }
+    fn bind(&self, pass: &mut wgpu::ComputePass<'_>, k: usize) -> Result<()> {
+        let (Some(b), Some(pl)) = (self.buffers.as_ref(), self.pipelines[k].as_ref()) else {
+            return Err(Error::device("buffers missing"));
+        };
+        pass.set_pipeline(&pl.pipeline);
+        pass.set_bind_group(0, b.groups[k].as_ref(), &[]);
+        Ok(())
+    }
+    fn results(&self) -> Result<(&wgpu::Buffer, &wgpu::Buffer)> {
+        let Some(b) = self.buffers.as_ref() else {
+            return Err(Error::device("buffers missing"));
+        };
+        Ok((&b.fitness, &b.staging))
     }
 }
 
