@@ -198,6 +198,7 @@ run urdf-simulate-plant simulate --urdf "$arm" --uncertainty "$utrain" --plant 2
 run urdf-compare compare --backend cpu --urdf "$arm" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --test "$utest" --format json --out out
 run urdf-robust robust --backend cpu --urdf "$arm" --uncertainty "$utrain" --test "$utest" --runs 2 --particles 6 --iterations 3 --horizon 0.5 --format json
 run urdf-robot robot --urdf "$arm" --format json
+run urdf-config config --print-default --urdf "$root/tests/data/urdf/panda.urdf" --tip panda_link8
 FILTER='s/"seconds":[^,]*,//; s/"particle_steps_per_second":[^,]*,//' \
     run urdf-bench bench --backend cpu --urdf "$arm" --particles 64 --steps 200 --check --format json
 run urdf-refused-real-arm bench --backend cpu --urdf "$arm" --real-arm

@@ -370,7 +370,47 @@ fn load_urdf(
     };
     let model = urdf::load(&path, &options)?;
     let n = model.joints();
-    let mut q_d = ChainDesired::Sinusoids(JointSinusoids::default_for(&model));
+    let q_d = desired_of(desired, &model, dir)?;
+    let tau_d = disturbance_of(disturbance, n)?;
+    let torque_limit = torque_limit_of(limit, &model)?;
+    let controller = ChainController {
+        kind: base.controller.kind,
+        alpha1: base.controller.alpha1,
+        torque_limit,
+        anti_windup: base.controller.anti_windup == AntiWindup::Conditional,
+        sample_period: base.controller.sample_period,
+        per_joint,
+    };
+    let task = ChainTask {
+        horizon: base.scenario.horizon,
+        dt: base.scenario.dt,
+        start: base.scenario.start,
+        desired: q_d,
+        disturbance: tau_d,
+        initial_offset: initial_offset.unwrap_or_default(),
+        noise,
+        divergence_bound: base.scenario.divergence_bound,
+    };
+    let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
+    Ok(UrdfConfig {
+        urdf: path,
+        options,
+        closed_loop,
+        uncertainty,
+        base,
+    })
+}
+
+/// `[scenario.desired]` of a chain of `model`'s joints: sinusoids (the defaults of
+/// [`JointSinusoids::default_for`] where a list is absent) or a file of samples (relative to
+/// `dir`).
+fn desired_of(
+    desired: Option<toml::Value>,
+    model: &crate::model::chain::ChainModel,
+    dir: &Path,
+) -> Result<ChainDesired> {
+    let n = model.joints();
+    let mut q_d = ChainDesired::Sinusoids(JointSinusoids::default_for(model));
     if let Some(v) = desired {
         let p: PartialJoints = parse_value(
             v,
@@ -403,7 +443,12 @@ fn load_urdf(
             (None, samples) => samples,
         };
     }
-    let tau_d = match disturbance {
+    Ok(q_d)
+}
+
+/// `[scenario.disturbance]` of a chain of `n` joints: sinusoids, or none.
+fn disturbance_of(disturbance: Option<toml::Value>, n: usize) -> Result<Option<JointSinusoids>> {
+    Ok(match disturbance {
         None => None,
         Some(v) => {
             let p: PartialJoints =
@@ -423,14 +468,22 @@ fn load_urdf(
                 offset: vec![0.0; n],
             })
         }
-    };
-    let torque_limit = match limit {
-        None => effort_limits(&model)?,
+    })
+}
+
+/// `[controller] torque_limit` of `model`: its `<limit effort>`s (the default, or "urdf"),
+/// none (`[]`) or one limit per joint.
+fn torque_limit_of(
+    limit: Option<toml::Value>,
+    model: &crate::model::chain::ChainModel,
+) -> Result<Option<Vec<f64>>> {
+    Ok(match limit {
+        None => effort_limits(model)?,
         Some(v) => match parse_value::<TorqueLimit>(
             v,
             "controller.torque_limit (\"urdf\", [] or one limit per joint)",
         )? {
-            TorqueLimit::Named(s) if s == "urdf" => effort_limits(&model)?,
+            TorqueLimit::Named(s) if s == "urdf" => effort_limits(model)?,
             TorqueLimit::Named(s) => {
                 return Err(Error::config(format!(
                     "controller.torque_limit = \"{s}\": give \"urdf\", [] or one limit per joint"
@@ -439,32 +492,6 @@ fn load_urdf(
             TorqueLimit::List(l) if l.is_empty() => None,
             TorqueLimit::List(l) => Some(l),
         },
-    };
-    let controller = ChainController {
-        kind: base.controller.kind,
-        alpha1: base.controller.alpha1,
-        torque_limit,
-        anti_windup: base.controller.anti_windup == AntiWindup::Conditional,
-        sample_period: base.controller.sample_period,
-        per_joint,
-    };
-    let task = ChainTask {
-        horizon: base.scenario.horizon,
-        dt: base.scenario.dt,
-        start: base.scenario.start,
-        desired: q_d,
-        disturbance: tau_d,
-        initial_offset: initial_offset.unwrap_or_default(),
-        noise,
-        divergence_bound: base.scenario.divergence_bound,
-    };
-    let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
-    Ok(UrdfConfig {
-        urdf: path,
-        options,
-        closed_loop,
-        uncertainty,
-        base,
     })
 }
 
