@@ -243,7 +243,7 @@ def armature_handling() -> dict:
 
 
 def sgn(x):
-    """sgn with sgn(0) = 0 and sgn(NaN) = 0 (src/model/real.rs)."""
+    """sgn with sgn(0) = 0 and sgn(NaN) = 0 (src/model/real/mod.rs)."""
     x = np.asarray(x, dtype=float)
     return np.where(x > 0.0, 1.0, np.where(x < 0.0, -1.0, 0.0))
 
