@@ -670,7 +670,7 @@ fn a_stiff_wrist_is_named_with_what_to_change() {
 
 #[test]
 fn the_default_trajectory_stays_inside_the_joint_limits() {
-    use rise_pso::sim::chain::JointSinusoids;
+    use rise_pso::model::chain_task::JointSinusoids;
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let text = random_urdf(&mut rng, 7);
     let m = load(

@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::model::chain::ChainModel;
+use crate::model::chain_task::JointSinusoids;
 use crate::model::urdf::UrdfOptions;
 use crate::report::print_stdout;
-use crate::sim::chain::JointSinusoids;
 
 /// The flags of `rise-pso config`.
 #[derive(Args, Debug)]

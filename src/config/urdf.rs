@@ -20,14 +20,14 @@ use serde::Deserialize;
 use super::needs_uncertainty;
 use super::Config;
 use crate::error::{Error, Result};
+use crate::model::chain_task::{
+    ChainDesired, ChainTask, JointNoise, JointOffsets, JointSamples, JointSinusoids,
+};
 use crate::model::controller::AntiWindup;
 use crate::model::uncertainty::{Aggregate, ChainUncertainty, Uncertainty};
 use crate::model::urdf::{self, UrdfOptions};
 use crate::pso::PsoSettings;
-use crate::sim::chain::{
-    ChainController, ChainDesired, ChainEnsemble, ChainLoop, ChainTask, JointNoise, JointOffsets,
-    JointSamples, JointSinusoids,
-};
+use crate::sim::chain::{ChainController, ChainEnsemble, ChainLoop};
 
 /// What a configuration describes: the paper's arm, or a robot from its URDF.
 #[derive(Debug)]

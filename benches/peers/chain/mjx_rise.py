@@ -12,7 +12,7 @@ limits from <limit effort>.
 
 The law (src/model/rise.rs, python/tests/urdf_oracle.py): e1 = q_d - q, e2 = e1_dot + alpha1 e1,
 tau = (ks+1)(e2 - e2(0)) + nu, nu_dot = (ks+1) alpha2 e2 + beta1 sgn(e2), clamp(tau, -L, L);
-the default desired trajectory of rise-pso (src/sim/chain.rs JointSinusoids::default_for); MRSE
+the default desired trajectory of rise-pso (src/model/chain_task.rs JointSinusoids::default_for); MRSE
 = mean_i ||q_d(t_i) - q(t_i)||, t_i = i dt, i = 1..N.
 
 Two integrators (--variant):
@@ -130,7 +130,7 @@ def joint_info(j: ET.Element):
 
 
 def default_desired(infos):
-    """rise-pso's default q_d,j = c_j + A_j sin(t) (src/sim/chain.rs JointSinusoids::default_for)."""
+    """rise-pso's default q_d,j = c_j + A_j sin(t) (src/model/chain_task.rs JointSinusoids::default_for)."""
     amp, off = [], []
     for kind, lo, hi, *_ in infos:
         cap = 0.05 if kind == "prismatic" else 0.5

@@ -90,7 +90,7 @@ void usage() {
       "  [--amplitude A1,..] [--frequency ..] [--phase ..] [--offset ..]\n"
       "Defaults: armature 0, gravity 9.81, dt 1e-3, horizon 2 s, alpha1 5, start zero, torque\n"
       "limit the URDF's efforts, 256 gain sets uniform in [0,30]^3 from seed 1, 1 thread, 1 repeat,\n"
-      "the default desired trajectory of rise-pso (src/sim/chain.rs JointSinusoids::default_for).\n";
+      "the default desired trajectory of rise-pso (src/model/chain_task.rs JointSinusoids::default_for).\n";
 }
 
 std::vector<double> parse_list(const std::string& s) {
@@ -337,7 +337,7 @@ struct Desired {
   VectorXd amp, freq, phase, off;
 };
 
-// rise-pso's default (src/sim/chain.rs JointSinusoids::default_for): c = 0 and
+// rise-pso's default (src/model/chain_task.rs JointSinusoids::default_for): c = 0 and
 // A = min(cap, 0.4 min(hi, -lo)) when lo < 0 < hi, else c = (lo + hi)/2 and
 // A = min(cap, 0.2 (hi - lo)); without limits c = 0, A = cap; cap 0.5 (0.05 prismatic).
 Desired default_desired(const Robot& r) {
