@@ -74,11 +74,22 @@ impl<const N: usize> Chain<N> {
         tau: &[T; N],
         tau_d: &[T; N],
     ) -> [T; N] {
-        let z = T::splat(0.0);
-        let one = T::splat(1.0);
         let u_net = self.net_force(qdot, tau, tau_d);
         // Written body by body and read back (ArrayVec: no N-long zeroing per call).
         let mut p1 = ArrayVec::<Pass1<T>, N>::new();
+        self.velocities(q, qdot, &mut p1);
+        // Written tip to base: p2[n − 1 − i] is body i's.
+        let mut p2 = ArrayVec::<Pass2<T>, N>::new();
+        self.articulated_inertias(&u_net, &mut p1, &mut p2);
+        self.accelerations(&p1, &p2)
+    }
+
+    /// The first pass, base to tip: each body's frame, motion subspace, velocity-product
+    /// acceleration, bias force and rigid inertia, into `p1`.
+    #[inline(always)]
+    fn velocities<T: Real>(&self, q: &[T; N], qdot: &[T; N], p1: &mut ArrayVec<Pass1<T>, N>) {
+        let z = T::splat(0.0);
+        let one = T::splat(1.0);
         // The parent's axis frame (rotation into world coordinates, origin) and velocity.
         let mut or = [[one, z, z], [z, one, z], [z, z, one]];
         let mut op = [z; 3];
@@ -139,10 +150,20 @@ impl<const N: usize> Chain<N> {
             or = r;
             op = o;
         }
-        // I^A = I + the child's I^a, p^A = p + the child's p^a; U = I^A S, D = Sᵀ U + a,
-        // u = τ − Sᵀ p^A; I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c + U u / D.
-        // Written tip to base: p2[n − 1 − i] is body i's.
-        let mut p2 = ArrayVec::<Pass2<T>, N>::new();
+    }
+
+    /// The second pass, tip to base: I^A = I + the child's I^a, p^A = p + the child's p^a;
+    /// U = I^A S, D = Sᵀ U + a, u = τ − Sᵀ p^A; I^a = I^A − U Uᵀ / D, p^a = p^A + I^a c +
+    /// U u / D, added to the parent's p in `p1`. U, 1/D and u into `p2`, tip first.
+    #[inline(always)]
+    fn articulated_inertias<T: Real>(
+        &self,
+        u_net: &[T; N],
+        p1: &mut ArrayVec<Pass1<T>, N>,
+        p2: &mut ArrayVec<Pass2<T>, N>,
+    ) {
+        let z = T::splat(0.0);
+        let one = T::splat(1.0);
         let mut ia = SymInertia::<T>::default();
         for i in (0..self.n).rev() {
             let l = &self.links[i];
@@ -185,7 +206,13 @@ impl<const N: usize> Chain<N> {
                 parent.pl = add(&parent.pl, &pl);
             }
         }
-        // a = a_parent + c, q̈ = (u − Uᵀ a) / D, a += S q̈; the base accelerates at −gravity.
+    }
+
+    /// The third pass, base to tip: a = a_parent + c, q̈ = (u − Uᵀ a) / D, a += S q̈; the
+    /// base accelerates at −gravity.
+    #[inline(always)]
+    fn accelerations<T: Real>(&self, p1: &[Pass1<T>], p2: &[Pass2<T>]) -> [T; N] {
+        let z = T::splat(0.0);
         let mut aa = [z; 3];
         let mut al = [z, z, T::splat(self.gravity)];
         let mut qddot = [z; N];
