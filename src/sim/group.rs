@@ -379,18 +379,12 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
     blocks: usize,
     laws: &[C; BLOCKS],
     limit: L,
-    mut out: Outputs,
+    out: Outputs,
     mut observe: Option<&mut Observer<N, V>>,
     // Whether a zero-order-hold controller holds τ between samples (`p.sample_steps`): a
     // constant in every copy but `simulate_problem_any`'s.
     sampled: bool,
 ) {
-    let n_gains = out
-        .fitness
-        .as_ref()
-        .map(|f| f.len())
-        .or(out.metrics.as_ref().map(|m| m.len()))
-        .unwrap_or(0);
     let with_metrics = out.metrics.is_some() || !p.cost.is_mrse();
     let ts = V::splat(p.ts);
     let zero = V::splat(0.0);
@@ -468,31 +462,9 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
             }
             let norm = tracking_error_norm(&ref1, &xn);
             if with_metrics {
-                let m = &mut sums[b];
-                m.tau_sq = m.tau_sq + sum_sq(&tau);
-                m.peak = m.peak.max_of(max_abs(&tau));
-                if i > 0 {
-                    m.tv = m.tv + l1_diff(&tau, &m.tau_prev);
-                }
-                m.tau_prev = tau;
-                m.max_e = m.max_e.max_of(norm);
+                sums[b].add(&tau, norm, i > 0);
             }
-            let mut died = false;
-            for l in 0..V::WIDTH {
-                let mut ok = true;
-                for j in 0..N {
-                    ok &= xn.q[j].get(l).abs() <= bound;
-                    ok &= xn.qdot[j].get(l).abs() <= bound;
-                    ok &= xn.nu[j].get(l).abs() <= bound;
-                }
-                if alive[b].get(l) == 1.0 && !ok {
-                    alive[b].set(l, 0.0);
-                    died = true;
-                }
-                if alive[b].get(l) == 1.0 {
-                    sum[b][l] += norm.get(l);
-                }
-            }
+            let died = kill_diverged(&xn, &mut alive[b], &mut sum[b], norm, bound);
             x[b] = xn;
             if b == 0 && alive[0].get(0) == 1.0 {
                 if let Some(obs) = observe.as_deref_mut() {
@@ -500,16 +472,7 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
                 }
             }
             if died {
-                // Park dead lanes at x(0): finite, and never counted again.
-                for l in 0..V::WIDTH {
-                    if alive[b].get(l) == 0.0 {
-                        for j in 0..N {
-                            x[b].q[j].set(l, x0.q[j].get(l));
-                            x[b].qdot[j].set(l, x0.qdot[j].get(l));
-                            x[b].nu[j].set(l, x0.nu[j].get(l));
-                        }
-                    }
-                }
+                park_dead(&mut x[b], &x0, &alive[b]);
                 if alive[b] == zero {
                     live_blocks -= 1;
                 }
@@ -520,6 +483,85 @@ fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V
         }
         ref0 = ref1;
     }
+    write_outputs(p, out, &sum, &alive, &sums, with_metrics);
+}
+
+impl<V: LaneVec, const N: usize> MetricSums<V, N> {
+    /// Adds the sample of one step: the torque τ(t_i) the arm received and ‖e1‖; `tv`
+    /// counts from the second sample on.
+    #[inline(always)]
+    fn add(&mut self, tau: &[V; N], norm: V, second: bool) {
+        self.tau_sq = self.tau_sq + sum_sq(tau);
+        self.peak = self.peak.max_of(max_abs(tau));
+        if second {
+            self.tv = self.tv + l1_diff(tau, &self.tau_prev);
+        }
+        self.tau_prev = *tau;
+        self.max_e = self.max_e.max_of(norm);
+    }
+}
+
+/// Marks dead the lanes of `alive` whose state `xn` left the bound (or is not finite) and adds
+/// ‖e1‖ to the MRSE sum of those still alive; whether a lane died.
+#[inline(always)]
+fn kill_diverged<V: LaneVec, const N: usize>(
+    xn: &State<V, N>,
+    alive: &mut V,
+    sum: &mut V::Sums,
+    norm: V,
+    bound: f64,
+) -> bool {
+    let mut died = false;
+    for l in 0..V::WIDTH {
+        let mut ok = true;
+        for j in 0..N {
+            ok &= xn.q[j].get(l).abs() <= bound;
+            ok &= xn.qdot[j].get(l).abs() <= bound;
+            ok &= xn.nu[j].get(l).abs() <= bound;
+        }
+        if alive.get(l) == 1.0 && !ok {
+            alive.set(l, 0.0);
+            died = true;
+        }
+        if alive.get(l) == 1.0 {
+            sum[l] += norm.get(l);
+        }
+    }
+    died
+}
+
+/// Parks the dead lanes of `x` at x(0): finite, and never counted again.
+#[inline(always)]
+fn park_dead<V: LaneVec, const N: usize>(x: &mut State<V, N>, x0: &State<V, N>, alive: &V) {
+    for l in 0..V::WIDTH {
+        if alive.get(l) == 0.0 {
+            for j in 0..N {
+                x.q[j].set(l, x0.q[j].get(l));
+                x.qdot[j].set(l, x0.qdot[j].get(l));
+                x.nu[j].set(l, x0.nu[j].get(l));
+            }
+        }
+    }
+}
+
+/// The results of the gain sets into `out`: each one's metrics from its sums (the MRSE alone
+/// without metrics), its fitness, and +∞ / [`Metrics::DIVERGED`] for a diverged run.
+#[inline(always)]
+fn write_outputs<D, const N: usize, V: LaneVec>(
+    p: &Problem<D, N>,
+    mut out: Outputs,
+    sum: &[V::Sums; BLOCKS],
+    alive: &[V; BLOCKS],
+    sums: &[MetricSums<V, N>; BLOCKS],
+    with_metrics: bool,
+) {
+    let n_gains = out
+        .fitness
+        .as_ref()
+        .map(|f| f.len())
+        .or(out.metrics.as_ref().map(|m| m.len()))
+        .unwrap_or(0);
+    let n = p.steps;
     let inv_t = 1.0 / p.horizon;
     for k in 0..n_gains {
         let (b, l) = (k / V::WIDTH, k % V::WIDTH);
