@@ -1,6 +1,6 @@
 // A URDF robot's closed loop: one invocation per (plant, gain set), NJ joints (the host
 // prepends `const NJ: u32 = n;`), the articulated-body algorithm of model/chain.rs, the laws
-// and limits of sim/step.rs and the batched loop of sim/group.rs, reduced to the fitness and the
+// and limits of sim/step.rs and the batched loop of sim/group/, reduced to the fitness and the
 // metrics on the device.
 //
 // The twin of `Chain::articulated_body`, `rk4`, `sample`, `applied_torque` and `run_body`: the
@@ -485,7 +485,7 @@ fn reference(n: u32, half: u32, dist_base: u32) -> Ref {
     return r;
 }
 
-// ---- sim/group.rs: the loop, its sums, its state between dispatches -----------------------
+// ---- sim/group/body.rs: the loop, its sums, its state between dispatches ------------------
 
 // The loop between steps: x and its compensation, the held torque, the MRSE sum, whether it
 // is alive, and the metric sums (Σ‖τ‖², max |τ_j|, Σ‖Δτ‖₁, max ‖e1‖, τ of the last step).
@@ -546,7 +546,7 @@ fn store_loop(i: u32, l: Loop) {
     state[s + 8u] = l.max_e;
 }
 
-// Gain set g's law (rise_laws, static_laws of group.rs), e2(0) from what the controller
+// Gain set g's law (rise_laws, static_laws of group/mod.rs), e2(0) from what the controller
 // measures at t = 0.
 fn law_of(g: u32, r0: Ref, noise_base: u32) -> Law {
     var law: Law;

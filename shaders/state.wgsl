@@ -16,7 +16,7 @@ fn within(x: J3, b: lane) -> lane_bool {
     return (abs(x.x) <= b) & (abs(x.y) <= b) & (abs(x.z) <= b);
 }
 
-// The divergence test of sim/group.rs, on q, q̇ and ν.
+// The divergence test of sim/group/body.rs, on q, q̇ and ν.
 fn within_bound(q: J3, qdot: J3, nu: J3, bound: real) -> lane_bool {
     let b = lane(bound);
     return within(q, b) & within(qdot, b) & within(nu, b);

@@ -2,7 +2,7 @@
 
 Imported by test_urdf_pinocchio.py; not a test file itself. It computes with Pinocchio's
 algorithms (CRBA, RNEA, ABA) what the rise-pso CLI computes with its own articulated-body
-code, and re-implements the CLI's closed loop (src/sim/step.rs, src/sim/group.rs,
+code, and re-implements the CLI's closed loop (src/sim/step.rs, src/sim/group/,
 src/model/rise.rs, src/model/controller.rs) step for step in numpy, so that the two can be
 compared to rounding:
 
@@ -281,7 +281,7 @@ def dynamics(model: pin.Model, q, qdot, tau, b, f, data: pin.Data | None = None)
 
 
 # --------------------------------------------------------------------------------------------
-# The closed loop (continuous control), as src/sim/group.rs's run_body integrates it
+# The closed loop (continuous control), as src/sim/group/body.rs's run_body integrates it
 
 KINDS = ("rise", "pd", "smc", "smc-sat")
 

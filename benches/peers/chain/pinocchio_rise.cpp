@@ -7,7 +7,7 @@
 // pinocchio::buildReducedModel, gravity (0, 0, -g), an armature per joint (model.armature,
 // which pinocchio::aba adds to the articulated inertia; checked at start-up), the URDF's
 // viscous damping b and Coulomb friction f, torque limits from the URDF's <limit effort>.
-// The loop is urdf_oracle.py's `closed_loop` (src/sim/group.rs, src/model/rise.rs):
+// The loop is urdf_oracle.py's `closed_loop` (src/sim/group/, src/model/rise.rs):
 //
 //   e1 = q_d - q, e2 = (qd_dot - qdot) + alpha1 e1,
 //   tau = (ks + 1)(e2 - e2(0)) + nu,  nu_dot = (ks + 1) alpha2 e2 + beta1 sgn(e2),
