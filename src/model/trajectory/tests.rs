@@ -267,16 +267,20 @@ fn a_file_is_read_relative_to_the_config_and_written_back_as_points() {
     .is_err());
 }
 
-/// Every bad file is refused before any simulation with one line that names the file and
-/// the problem (and the line of the file where there is one).
-#[test]
-fn bad_files_are_refused_with_one_line() {
-    let good = |n: usize, t0: f64, dt: f64| {
-        csv(&(0..n)
-            .map(|i| [t0 + i as f64 * dt, 0.0, 0.0, 0.0])
-            .collect::<Vec<_>>())
-    };
-    let cases: Vec<(&str, String, &str, Vec<&str>)> = vec![
+/// A well-formed file of `n` samples q = 0 from t0, dt apart.
+fn good(n: usize, t0: f64, dt: f64) -> String {
+    csv(&(0..n)
+        .map(|i| [t0 + i as f64 * dt, 0.0, 0.0, 0.0])
+        .collect::<Vec<_>>())
+}
+
+/// A bad file: its name, its text, the other keys of `[scenario.desired]`, and what its
+/// error says.
+type BadFile = (&'static str, String, &'static str, Vec<&'static str>);
+
+/// The bad files [`bad_files_are_refused_with_one_line`] reads.
+fn bad_files() -> Vec<BadFile> {
+    vec![
         (
             "missing",
             String::new(),
@@ -370,8 +374,14 @@ fn bad_files_are_refused_with_one_line() {
             "amplitude = [1, 1, 1]\n",
             vec!["file excludes every other key"],
         ),
-    ];
-    for (name, text, extra, want) in cases {
+    ]
+}
+
+/// Every bad file is refused before any simulation with one line that names the file and
+/// the problem (and the line of the file where there is one).
+#[test]
+fn bad_files_are_refused_with_one_line() {
+    for (name, text, extra, want) in bad_files() {
         let file = format!("{}.csv", name.replace(' ', "_"));
         let cfg = format!("[scenario.desired]\nfile = \"{file}\"\n{extra}");
         let mut files = vec![("cfg.toml", cfg.as_str())];
@@ -392,7 +402,11 @@ fn bad_files_are_refused_with_one_line() {
             assert!(e.contains(w), "{name}: want '{w}' in: {e}");
         }
     }
-    // A file that covers [0, T] just so is fine.
+}
+
+/// A file that covers [0, T] just so is fine.
+#[test]
+fn a_file_that_just_covers_the_horizon_is_fine() {
     let dir = folder(&[("ok.csv", &good(11, 0.0, 1.0))]);
     let s = Scenario {
         desired: Desired::from_csv(&dir.path().join("ok.csv")).unwrap(),
