@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::model::chain::ChainModel;
-use crate::sim::chain::JointSinusoids;
+use crate::model::chain_task::JointSinusoids;
 
 /// A list of numbers as TOML.
 fn list(v: &[f64]) -> String {

@@ -7,7 +7,7 @@
 // pinocchio::buildReducedModel, gravity (0, 0, -g), an armature per joint (model.armature,
 // which pinocchio::aba adds to the articulated inertia; checked at start-up), the URDF's
 // viscous damping b and Coulomb friction f, torque limits from the URDF's <limit effort>.
-// The loop is urdf_oracle.py's `closed_loop` (src/sim/group.rs, src/model/rise.rs):
+// The loop is urdf_oracle.py's `closed_loop` (src/sim/group/, src/model/rise.rs):
 //
 //   e1 = q_d - q, e2 = (qd_dot - qdot) + alpha1 e1,
 //   tau = (ks + 1)(e2 - e2(0)) + nu,  nu_dot = (ks + 1) alpha2 e2 + beta1 sgn(e2),
@@ -90,7 +90,7 @@ void usage() {
       "  [--amplitude A1,..] [--frequency ..] [--phase ..] [--offset ..]\n"
       "Defaults: armature 0, gravity 9.81, dt 1e-3, horizon 2 s, alpha1 5, start zero, torque\n"
       "limit the URDF's efforts, 256 gain sets uniform in [0,30]^3 from seed 1, 1 thread, 1 repeat,\n"
-      "the default desired trajectory of rise-pso (src/sim/chain.rs JointSinusoids::default_for).\n";
+      "the default desired trajectory of rise-pso (src/model/chain_task.rs JointSinusoids::default_for).\n";
 }
 
 std::vector<double> parse_list(const std::string& s) {
@@ -337,7 +337,7 @@ struct Desired {
   VectorXd amp, freq, phase, off;
 };
 
-// rise-pso's default (src/sim/chain.rs JointSinusoids::default_for): c = 0 and
+// rise-pso's default (src/model/chain_task.rs JointSinusoids::default_for): c = 0 and
 // A = min(cap, 0.4 min(hi, -lo)) when lo < 0 < hi, else c = (lo + hi)/2 and
 // A = min(cap, 0.2 (hi - lo)); without limits c = 0, A = cap; cap 0.5 (0.05 prismatic).
 Desired default_desired(const Robot& r) {
