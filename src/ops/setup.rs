@@ -228,6 +228,15 @@ impl Setup {
         Some(dims)
     }
 
+    /// Checks that gain sets of `dim` values are this robot's: 2 to 4 shared by the joints,
+    /// or with per-joint gains k·N.
+    pub fn check_dim(&self, dim: usize) -> Result<()> {
+        match self {
+            Setup::Paper(_) => crate::model::controller::check_shared_dim(dim),
+            Setup::Urdf(u) => crate::eval::chain::check_dim(&u.closed_loop, dim),
+        }
+    }
+
     /// alpha1 of a tuned gain set (its fourth value, or the configuration's) and how the
     /// text report names it.
     pub fn alpha1_of(&self, best: &[f64]) -> (f64, String) {
