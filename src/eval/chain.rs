@@ -139,17 +139,6 @@ impl ChainEvaluator {
         };
         plant_major(&self.pool, p, m, chunk, fill, run)
     }
-
-    /// One fitness per gain set from the gain-major costs.
-    fn aggregate(&self, each: Vec<f64>) -> Vec<f64> {
-        let m = self.plants.plants();
-        if m == 1 {
-            return each;
-        }
-        each.chunks_exact(m)
-            .map(|c| self.plants.aggregate.apply(c))
-            .collect()
-    }
 }
 
 impl Evaluator for ChainEvaluator {
@@ -198,7 +187,7 @@ impl Evaluator for ChainEvaluator {
     }
     fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         let each = self.evaluate_positions_each(x, dim)?;
-        Ok(self.aggregate(each))
+        Ok(self.plants.aggregate_each(&each))
     }
     fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         self.check_dim(dim)?;
@@ -211,7 +200,7 @@ impl Evaluator for ChainEvaluator {
     }
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let each = self.evaluate_each(gains)?;
-        Ok(self.aggregate(each))
+        Ok(self.plants.aggregate_each(&each))
     }
     fn evaluate_positions_metrics(&mut self, x: &[f64], dim: usize) -> Result<Vec<Metrics>> {
         self.check_dim(dim)?;

@@ -38,16 +38,8 @@ impl JointOffsets {
 
     pub(crate) fn validate(&self, name: &str, n: usize) -> Result<()> {
         for (key, v) in [("q", &self.q), ("qdot", &self.qdot)] {
-            if !v.is_empty() && v.len() != n {
-                return Err(Error::config(format!(
-                    "{name}.{key} has {} values for a robot of {n} joints",
-                    v.len()
-                )));
-            }
-            if v.iter().any(|x| !x.is_finite()) {
-                return Err(Error::config(format!(
-                    "{name}.{key}: every number must be finite"
-                )));
+            if !v.is_empty() {
+                joint_list(name, key, v, n)?;
             }
         }
         Ok(())
@@ -95,11 +87,8 @@ impl JointNoise {
 
     pub(crate) fn validate(&self, n: usize) -> Result<()> {
         for (key, v) in [("q", &self.q), ("qdot", &self.qdot)] {
-            if !v.is_empty() && v.len() != n {
-                return Err(Error::config(format!(
-                    "scenario.noise.{key} has {} values for a robot of {n} joints",
-                    v.len()
-                )));
+            if !v.is_empty() {
+                joint_count("scenario.noise", key, v, n)?;
             }
             if let Some(x) = v.iter().find(|x| !x.is_finite() || **x < 0.0) {
                 return Err(Error::config(format!(
@@ -175,17 +164,7 @@ impl JointSinusoids {
             ("phase", &self.phase),
             ("offset", &self.offset),
         ] {
-            if v.len() != n {
-                return Err(Error::config(format!(
-                    "{name}.{key} has {} values for a robot of {n} joints",
-                    v.len()
-                )));
-            }
-            if v.iter().any(|x| !x.is_finite()) {
-                return Err(Error::config(format!(
-                    "{name}.{key}: every number must be finite"
-                )));
-            }
+            joint_list(name, key, v, n)?;
         }
         Ok(())
     }
@@ -315,4 +294,26 @@ impl ChainTask {
         }
         Ok(steps)
     }
+}
+
+/// Refuses `name.key` unless it holds one value per joint of `n`.
+fn joint_count(name: &str, key: &str, v: &[f64], n: usize) -> Result<()> {
+    if v.len() != n {
+        return Err(Error::config(format!(
+            "{name}.{key} has {} values for a robot of {n} joints",
+            v.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses `name.key` unless it holds one finite number per joint of `n`.
+fn joint_list(name: &str, key: &str, v: &[f64], n: usize) -> Result<()> {
+    joint_count(name, key, v, n)?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(Error::config(format!(
+            "{name}.{key}: every number must be finite"
+        )));
+    }
+    Ok(())
 }

@@ -42,6 +42,15 @@ pub enum Aggregate {
 }
 
 impl Aggregate {
+    /// One fitness per gain set from gain-major costs on `plants` plants (entry g·M + m);
+    /// with one plant, the costs themselves.
+    pub fn each(self, costs: &[f64], plants: usize) -> Vec<f64> {
+        if plants == 1 {
+            return costs.to_vec();
+        }
+        costs.chunks_exact(plants).map(|c| self.apply(c)).collect()
+    }
+
     /// The fitness of one gain set from its costs on every plant.
     pub fn apply(self, costs: &[f64]) -> f64 {
         if costs.is_empty() || costs.iter().any(|c| !c.is_finite()) {

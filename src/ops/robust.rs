@@ -101,13 +101,12 @@ pub fn run(
     setup.apply_pso(&a.pso)?;
     check_runs(a.runs, a.pso.seed)?;
     let test_set = setup.load_plant_set(&a.test)?;
-    let train_plants = setup.plants(Which::Fitness)?.count();
-    let test_plants = setup.plants(Which::Set(&test_set))?.count();
     let backends = Backends::new(&a.backend);
     let mut ev_nominal = setup.evaluator(&backends, Which::Nominal)?;
     let mut ev_train = setup.evaluator(&backends, Which::Fitness)?;
     let mut ev_test = setup.evaluator(&backends, Which::Set(&test_set))?;
     ready()?;
+    let (train_plants, test_plants) = (ev_train.plants(), ev_test.plants());
     let train_name = format!("robust-tuned ({aggregate} of {train_plants})");
     let cfg = setup.config().clone();
     // The paper's gains are RISE's on the paper's arm: a reference there alone.

@@ -84,14 +84,6 @@ impl Setup {
         }
     }
 
-    /// The uncertainty set the fitness is taken over, if any.
-    pub fn training_set(&self) -> Option<PlantSet> {
-        match self {
-            Setup::Paper(c) => c.uncertainty.clone().map(PlantSet::ClosedForm),
-            Setup::Urdf(u) => u.uncertainty.clone().map(PlantSet::Chain),
-        }
-    }
-
     /// How the training set's costs become one fitness; None without one.
     pub fn aggregate(&self) -> Option<Aggregate> {
         match self {
@@ -395,24 +387,14 @@ impl Setup {
             true => Gains::default(),
             false => GainValues(x.to_vec()).of(self.kind())?,
         };
-        if let Some(k) = plant {
-            let m = self
-                .training_set()
-                .map(|_| self.plants(Which::Fitness).map(|p| p.count()))
-                .transpose()?
-                .ok_or_else(|| needs_uncertainty(flag))?;
-            if k >= m {
-                return Err(Error::config(format!(
-                    "{flag} {k}: the uncertainty set has plants 0..{}",
-                    m - 1
-                )));
-            }
+        if plant.is_some() && self.aggregate().is_none() {
+            return Err(needs_uncertainty(flag));
         }
         match self {
             Setup::Paper(c) => {
                 let cl = match plant {
                     None => c.closed_loop()?,
-                    Some(k) => c.ensemble()?.loops.swap_remove(k),
+                    Some(k) => plant_of(c.ensemble()?.loops, k, flag)?,
                 };
                 let (samples, metrics) = simulate_recorded(&cl, &shared);
                 let samples = samples
@@ -432,17 +414,13 @@ impl Setup {
                 })
             }
             Setup::Urdf(u) => {
-                let plants;
                 let cl = match plant {
-                    None => &u.closed_loop,
-                    Some(k) => {
-                        plants = u.ensemble()?;
-                        &plants.loops[k]
-                    }
+                    None => u.closed_loop.clone(),
+                    Some(k) => plant_of(u.ensemble()?.loops, k, flag)?,
                 };
                 let shared = [shared];
                 let sets = if cl.controller.per_joint {
-                    crate::eval::chain::check_dim(cl, x.len())?;
+                    self.check_dim(x.len())?;
                     GainSets::PerJoint {
                         rows: x,
                         dim: x.len(),
@@ -460,4 +438,15 @@ impl Setup {
             }
         }
     }
+}
+
+/// Plant `k` of an uncertainty set's `loops`, or the one-line refusal naming `flag`.
+fn plant_of<L>(mut loops: Vec<L>, k: usize, flag: &str) -> Result<L> {
+    if k >= loops.len() {
+        return Err(Error::config(format!(
+            "{flag} {k}: the uncertainty set has plants 0..{}",
+            loops.len() - 1
+        )));
+    }
+    Ok(loops.swap_remove(k))
 }

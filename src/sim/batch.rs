@@ -132,13 +132,7 @@ impl Ensemble {
 
     /// One fitness per gain set from the gain-major costs of `Evaluator::evaluate_each`.
     pub fn aggregate_each(&self, each: &[f64]) -> Vec<f64> {
-        let m = self.plants();
-        if m == 1 {
-            return each.to_vec();
-        }
-        each.chunks_exact(m)
-            .map(|c| self.aggregate.apply(c))
-            .collect()
+        self.aggregate.each(each, self.plants())
     }
 }
 

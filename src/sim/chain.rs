@@ -556,6 +556,11 @@ impl ChainEnsemble {
     pub fn first(&self) -> &ChainLoop {
         &self.loops[0]
     }
+
+    /// One fitness per gain set from the gain-major costs of `Evaluator::evaluate_each`.
+    pub fn aggregate_each(&self, each: &[f64]) -> Vec<f64> {
+        self.aggregate.each(each, self.plants())
+    }
 }
 
 /// Gain sets per batched group of a chain (as the paper's arm).

@@ -326,16 +326,6 @@ impl ChainGpuEvaluator {
         }
         Ok((out, met))
     }
-
-    fn aggregate(&self, each: Vec<f64>) -> Vec<f64> {
-        let m = self.plants.plants();
-        if m == 1 {
-            return each;
-        }
-        each.chunks_exact(m)
-            .map(|c| self.plants.aggregate.apply(c))
-            .collect()
-    }
 }
 
 impl Kernel for ChainGpuEvaluator {
@@ -423,7 +413,7 @@ impl Evaluator for ChainGpuEvaluator {
     }
     fn evaluate_positions(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         let each = self.evaluate_positions_each(x, dim)?;
-        Ok(self.aggregate(each))
+        Ok(self.plants.aggregate_each(&each))
     }
     fn evaluate_positions_each(&mut self, x: &[f64], dim: usize) -> Result<Vec<f64>> {
         self.check_dim(dim)?;
@@ -439,7 +429,7 @@ impl Evaluator for ChainGpuEvaluator {
     }
     fn evaluate(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         let each = self.evaluate_each(gains)?;
-        Ok(self.aggregate(each))
+        Ok(self.plants.aggregate_each(&each))
     }
     fn evaluate_each(&mut self, gains: &[Gains]) -> Result<Vec<f64>> {
         Ok(self.each(GainSets::Shared(gains), false)?.0)
