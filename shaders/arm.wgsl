@@ -77,9 +77,14 @@ fn sat(x: lane) -> lane {
     return select(select(x, lane(ONE), x > lane(ONE)), lane(-ONE), x < lane(-ONE));
 }
 
-fn static_torque(g: GainLanes, e1: J3, e1_dot: J3) -> J3 {
+fn static_torque(g: GainLanes, e1: J3, e1_dot: J3, qd_dot: vec3<real>) -> J3 {
     if (KIND == 1u) {
         return add(scale(g.ks, e1), scale(g.beta1, e1_dot));
+    }
+    if (KIND == 4u) {
+        // The position servo: kp e1 − kv q̇ = kp e1 + kv ė1 − kv q̇_d.
+        let pd = add(scale(g.ks, e1), scale(g.beta1, e1_dot));
+        return J3(pd.x - g.beta1 * qd_dot.x, pd.y - g.beta1 * qd_dot.y, pd.z - g.beta1 * qd_dot.z);
     }
     let s = add(e1_dot, scale(g.ks, e1));
     if (KIND == 2u) {
@@ -102,7 +107,7 @@ fn arm_rhs(law: RiseLaw, g: GainLanes, r: RefTrig, qd_dot: vec3<real>, qd_ddot: 
     var tau = held;
     var nu = j3(vec3<real>(ZERO));
     if (!SAMPLED && KIND != 0u) {
-        let absolute = static_torque(g, x.e1, x.e1_dot);
+        let absolute = static_torque(g, x.e1, x.e1_dot, qd_dot);
         tau = sub_ref(absolute, tau_nom);
         if (LIMITED) {
             tau = applied_dev(tau, absolute, tau_nom);
@@ -177,7 +182,7 @@ struct Sampled { held: J3, mu: Acc }
 // e1 − n_q and ė1 − n_q̇ (q + n_q, q̇ + n_q̇), holds τ_k = (ks+1)(e2_k − e2_0) + ν_k (clamped
 // where limited) and integrates ν.
 fn sample_at(law: RiseLaw, g: GainLanes, e1: J3, e1_dot: J3, mu: Acc, tau_nom: vec3<real>,
-             k: u32) -> Sampled {
+             qd_dot: vec3<real>, k: u32) -> Sampled {
     var e1m = e1;
     var e1_dot_m = e1_dot;
     if (NOISY) {
@@ -187,7 +192,7 @@ fn sample_at(law: RiseLaw, g: GainLanes, e1: J3, e1_dot: J3, mu: Acc, tau_nom: v
     }
     if (KIND != 0u) {
         // A stateless law (sample_static): the held torque, ν untouched.
-        let absolute = static_torque(g, e1m, e1_dot_m);
+        let absolute = static_torque(g, e1m, e1_dot_m, qd_dot);
         var held = sub_ref(absolute, tau_nom);
         if (LIMITED) {
             held = applied_dev(held, absolute, tau_nom);
@@ -262,7 +267,7 @@ fn arm_load(l: Lanes, g: GainLanes) -> ArmLoop {
         var held = zero3;
         if (SAMPLED) {
             let law = RiseLaw(g.ks + ONE, g.alpha1, g.alpha2, g.beta1, e2_0);
-            let s = sample_at(law, g, e1.x, e1_dot.x, mu, tau_nom0, 0u);
+            let s = sample_at(law, g, e1.x, e1_dot.x, mu, tau_nom0, node_at(0u).qd_dot, 0u);
             held = s.held;
             mu = s.mu;
         }
@@ -343,7 +348,7 @@ fn arm_advance(law: RiseLaw, g: GainLanes, a: ArmLoop, r: StepReference, tau_nom
     var held = sub_ref(a.held, r.dtau_nom_1);
     if (SAMPLED) {
         if ((i + 1u) % arm_counts.sample_steps == 0u) {
-            let sm = sample_at(law, g, e1.x, e1_dot.x, mu, r.tau_nom1,
+            let sm = sample_at(law, g, e1.x, e1_dot.x, mu, r.tau_nom1, r.qd_dot1,
                                (i + 1u) / arm_counts.sample_steps);
             held = sm.held;
             mu = sm.mu;

@@ -339,6 +339,8 @@ fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
             rt = law.ks1[j] * law.c[j] * e2 + law.b[j] * sgn(e2);
         } else if (KIND == 1u) {
             t = law.a[j] * e1 + law.b[j] * e1_dot;
+        } else if (KIND == 4u) {
+            t = law.a[j] * e1 - law.b[j] * qdot[j];
         } else {
             let s = e1_dot + law.a[j] * e1;
             if (KIND == 2u) {

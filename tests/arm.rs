@@ -100,10 +100,12 @@ struct Setup {
 }
 
 /// The PD and sliding-mode laws as the issue writes them, joint by joint: PD τ = Kp e1 + Kd ė1;
-/// SMC s = ė1 + λ e1, τ = k s + η sgn(s); SMC-sat τ = k s + η sat(s/φ), sat = clamp to ±1.
-fn static_law(kind: Kind, g: &[f64; 4], e1: f64, e1_dot: f64) -> f64 {
+/// SMC s = ė1 + λ e1, τ = k s + η sgn(s); SMC-sat τ = k s + η sat(s/φ), sat = clamp to ±1;
+/// MuJoCo's position servo τ = kp e1 − kv q̇ (q̇ as measured).
+fn static_law(kind: Kind, g: &[f64; 4], e1: f64, e1_dot: f64, qdot: f64) -> f64 {
     match kind {
         Kind::Pd => g[0] * e1 + g[1] * e1_dot,
+        Kind::Position => g[0] * e1 - g[1] * qdot,
         Kind::Smc => {
             let s = e1_dot + g[0] * e1;
             g[1] * s + g[2] * sgn(s)
@@ -158,6 +160,7 @@ fn scalar_run(arm: &Arm, g: Gains, a1: f64, s: Setup, noise: Option<&[[f64; 6]]>
                 &g,
                 qd[j] - (q[j] + n[j]),
                 qd_dot[j] - (w[j] + n[3 + j]),
+                w[j] + n[3 + j],
             ))
         }))
     };
@@ -424,15 +427,19 @@ fn sampled_controller_matches_a_hand_stepped_discrete_loop() {
     }
 }
 
-/// PD, SMC and SMC-sat against the scalar loop: continuous, torque-limited, and sampled at
+/// PD, the position servo, SMC and SMC-sat against the scalar loop: continuous, torque-limited, and sampled at
 /// 1 kHz with limits and noise; τ(t_i) step by step for the first 50 steps to 1e-10 (the
 /// boundary layer's k/φ, up to 600, amplifies the last bits of the state), then the whole
 /// run's metrics.
 #[test]
 fn each_controller_matches_a_scalar_loop() {
     let noise = "[scenario.noise]\nq = [1e-3, 2e-3, 1e-3]\nqdot = [1e-2, 1e-2, 2e-2]\nseed = 5\n";
-    let laws: [(Kind, [[f64; 4]; 2]); 3] = [
+    let laws: [(Kind, [[f64; 4]; 2]); 4] = [
         (Kind::Pd, [[150.0, 30.0, 0.0, 0.0], [400.0, 20.0, 0.0, 0.0]]),
+        (
+            Kind::Position,
+            [[150.0, 30.0, 0.0, 0.0], [400.0, 20.0, 0.0, 0.0]],
+        ),
         (Kind::Smc, [[5.0, 30.0, 10.0, 0.0], [10.0, 20.0, 5.0, 0.0]]),
         (
             Kind::SmcSat,
@@ -633,7 +640,7 @@ fn bad_real_arm_settings_are_refused_at_once() {
 /// gains by name.
 #[test]
 fn each_controller_tunes_in_its_own_box() {
-    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+    for kind in [Kind::Pd, Kind::Position, Kind::Smc, Kind::SmcSat] {
         let v = run_json(&[
             "tune",
             "--controller",

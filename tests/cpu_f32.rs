@@ -72,7 +72,7 @@ fn real_arm_f32_cpu_matches_cpu_reference() {
 
 #[test]
 fn controllers_f32_cpu_match_cpu_reference() {
-    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+    for kind in [Kind::Pd, Kind::Position, Kind::Smc, Kind::SmcSat] {
         let (loops, gains) = controller_loops(kind);
         check_gains_with(&backend(), accepted(ARM_VERDICT_FLIPS), &loops, &gains, 0);
     }

@@ -149,7 +149,7 @@ fn real_arm_f32_shader_matches_cpu_reference() {
 
 #[test]
 fn controllers_f64_shader_matches_cpu_reference() {
-    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+    for kind in [Kind::Pd, Kind::Position, Kind::Smc, Kind::SmcSat] {
         let (loops, gains) = controller_loops(kind);
         let tol = Tolerance {
             worst: 1e-7,
@@ -165,7 +165,7 @@ fn controllers_f64_shader_matches_cpu_reference() {
 
 #[test]
 fn controllers_f32_shader_matches_cpu_reference() {
-    for kind in [Kind::Pd, Kind::Smc, Kind::SmcSat] {
+    for kind in [Kind::Pd, Kind::Position, Kind::Smc, Kind::SmcSat] {
         let (loops, gains) = controller_loops(kind);
         let tol = Tolerance {
             worst: 5e-3,

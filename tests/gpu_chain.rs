@@ -210,6 +210,13 @@ fn every_feature_of_the_f64_kernel_equals_the_cpu_reference() {
     .unwrap();
     let cases = [
         ("pd", "[controller]\nkind = \"pd\"\n".to_string(), 2),
+        (
+            "per-joint position servo, limited and sampled",
+            "[controller]\nkind = \"position\"\nper_joint = true\nsample_period = 0.002\n\
+             torque_limit = [30.0, 30.0, 30.0, 30.0, 5.0, 5.0, 5.0]\n"
+                .to_string(),
+            14,
+        ),
         ("smc", "[controller]\nkind = \"smc\"\n".to_string(), 3),
         ("smc-sat", "[controller]\nkind = \"smc-sat\"\n".to_string(), 4),
         (
@@ -539,6 +546,7 @@ fn cpu_f32_is_deterministic_and_has_every_feature() {
     let dir = tempfile::tempdir().unwrap();
     for (what, extra, dim) in [
         ("pd", "[controller]\nkind = \"pd\"\n", 2),
+        ("position", "[controller]\nkind = \"position\"\n", 2),
         (
             "sampled, limited, noisy, with a cost",
             "[controller]\nsample_period = 0.002\ntorque_limit = [30.0, 30.0, 30.0, 30.0, 5.0, 5.0, 5.0]\nanti_windup = \"conditional\"\n\

@@ -236,7 +236,7 @@ fn study<'py>(
 /// Every controller tuned alike and compared (as `rise-pso compare --format json`): a dict
 /// with each kind's runs (gains by name, cost, metrics on the nominal arm and, with `test`, on
 /// the held-out plants) and summaries. `controllers`: a comma-separated list of rise, smc-sat,
-/// smc, pd; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
+/// smc, pd, position; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, controllers="rise,smc-sat,smc,pd".to_string(), runs=None,
     test=None, out=None, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,

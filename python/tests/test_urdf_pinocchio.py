@@ -373,6 +373,9 @@ def loop_config(path, urdf, task, robot_keys):
         "torque_limit": None if limit == URDF_DEFAULT else limit,
         "anti_windup": "conditional" if task.get("anti_windup") else None,
     }
+    if task.get("setpoint_steps"):
+        controller["sample_period"] = task["setpoint_steps"] * task["dt"]
+        controller["hold"] = "setpoint"
     tables = {
         "robot": {"urdf": relative(urdf, path.parent), **robot_keys},
         "controller": controller,
@@ -457,7 +460,15 @@ def test_arm_closed_loop_equals_oracle(tmp_path, name, limit):
                         check_header=limit == "none")
     pd = compare_loop(tmp_path, f"{name}-{limit}-pd", urdf, (model, b, f), dict(task, kind="pd", anti_windup=False),
                       PD_GAINS)
-    runs = rise + pd
+    position = compare_loop(tmp_path, f"{name}-{limit}-position", urdf, (model, b, f),
+                            dict(task, kind="position", anti_windup=False), PD_GAINS)
+    # A setpoint streamed every 4 ms to a drive whose loop is closed continuously (hold =
+    # "setpoint"): the position servo and RISE.
+    held = dict(task, kind="position", anti_windup=False, setpoint_steps=4)
+    position += compare_loop(tmp_path, f"{name}-{limit}-position-held", urdf, (model, b, f), held, PD_GAINS)
+    rise += compare_loop(tmp_path, f"{name}-{limit}-rise-held", urdf, (model, b, f),
+                         dict(task, kind="rise", setpoint_steps=4), RISE_GAINS[:1])
+    runs = rise + pd + position
     assert all(math.isfinite(r["mrse"]) for r in runs), runs
     if limit != "none":
         # The limits bite: some run's peak torque is a joint's limit.
@@ -488,6 +499,7 @@ def test_panda_default_torque_limit_is_urdf(tmp_path):
 PENDULUM_LOOPS = [
     ("rise", [[1.0, 0.05, 5.0], [3.0, 0.2, 10.0]]),
     ("pd", [[5.0, 0.5]]),
+    ("position", [[5.0, 0.5]]),
     ("smc", [[5.0, 0.5, 0.02]]),
 ]
 
@@ -536,6 +548,8 @@ def builtin_metrics(gain_sets, *args):
     ("rise", [25.32, 16.7, 29.3], "zero"),
     ("rise", [30.0, 30.0, 30.0], "trajectory"),
     ("pd", [100.0, 10.0], "zero"),
+    ("position", [100.0, 10.0], "zero"),
+    ("position", [400.0, 30.0], "trajectory"),
 ])
 def test_paper_arm_oracle_equals_builtin(kind, gains, start):
     """The oracle on paper_arm.urdf, the paper's task (T = 10 s), against the CLI's built-in

@@ -283,7 +283,7 @@ def dynamics(model: pin.Model, q, qdot, tau, b, f, data: pin.Data | None = None)
 # --------------------------------------------------------------------------------------------
 # The closed loop (continuous control), as src/sim/group/body.rs's run_body integrates it
 
-KINDS = ("rise", "pd", "smc", "smc-sat")
+KINDS = ("rise", "pd", "smc", "smc-sat", "position")
 
 
 def _sines(spec, n, offset=True):
@@ -337,11 +337,13 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
 
     task: horizon T, dt, alpha1 (the a of alpha1 = a I, RISE only; default 5), gains (RISE:
     ks, beta1, alpha2 [, alpha1]; PD: kp, kd; SMC: lambda, k, eta; SMC-sat: lambda, k, eta,
-    phi; with per_joint true, N values of each, gain by gain), kind (rise, pd, smc, smc-sat), torque_limit (None or one L per joint: the arm
+    phi; with per_joint true, N values of each, gain by gain), kind (rise, pd, smc, smc-sat, position), torque_limit (None or one L per joint: the arm
     receives clamp(tau, -L, L)), anti_windup (conditional: nu_dot_j = 0 while |tau_j| > L_j
     and tau_j nu_dot_j > 0), desired {amplitude, frequency, phase, offset}, disturbance
     {amplitude, frequency, phase} or None, start (zero or trajectory), initial_offset
-    {q, qdot} (optional), divergence_bound (default 1e6).
+    {q, qdot} (optional), divergence_bound (default 1e6), setpoint_steps (optional: a
+    setpoint held over that many steps, the law evaluated at every stage on q_d and qdot_d of
+    the last sample while tau_d follows the stage's time: `hold = "setpoint"`).
 
     The plant: (M(q) + diag(a)) qdd + h(q, qdot) + b qdot + f sgn(qdot) + tau_d(t) = tau, qdd
     from pinocchio.aba. The law is evaluated at every RK4 stage; the metrics sample t_i = i dt,
@@ -427,6 +429,9 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
             e1_dot = qd_dot - qdot
             if kind == "pd":
                 tau = a * e1 + bb * e1_dot
+            elif kind == "position":
+                # MuJoCo's <position kp kv>: the damping acts on qdot itself.
+                tau = a * e1 - bb * qdot
             else:
                 s = e1_dot + a * e1
                 if kind == "smc":
@@ -462,15 +467,22 @@ def closed_loop(model: pin.Model, b, f, task: dict) -> dict:
     tv = 0.0
     max_e = 0.0
     tau_prev = None
+    setpoint_steps = task.get("setpoint_steps")
+    setpoint = r0
     for i in range(steps):
         t0 = i * h
         t1 = (i + 1) * h
         rh = ref(t0 + 0.5 * h)
         r1 = ref(t1)
-        k1, tau1 = rhs(r0, x)
-        k2, tau2 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k1)))
-        k3, tau3 = rhs(rh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k2)))
-        k4, tau4 = rhs(r1, tuple(xs + h * ks_ for xs, ks_ in zip(x, k3)))
+        s0, sh, s1 = r0, rh, r1
+        if setpoint_steps:
+            s0, sh, s1 = ((setpoint[0], setpoint[1], r[2]) for r in (r0, rh, r1))
+        k1, tau1 = rhs(s0, x)
+        k2, tau2 = rhs(sh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k1)))
+        k3, tau3 = rhs(sh, tuple(xs + half * ks_ for xs, ks_ in zip(x, k2)))
+        k4, tau4 = rhs(s1, tuple(xs + h * ks_ for xs, ks_ in zip(x, k3)))
+        if setpoint_steps and (i + 1) % setpoint_steps == 0:
+            setpoint = r1
         x = tuple(
             xs + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             for xs, a1, a2, a3, a4 in zip(x, k1, k2, k3, k4)

@@ -97,8 +97,9 @@ pub struct ScenarioArgs {
     /// The scalar a of α1 = a·I.
     #[arg(long, allow_negative_numbers = true)]
     pub alpha1: Option<f64>,
-    /// The control law: rise (the paper's), pd, smc or smc-sat (sliding mode with a boundary
-    /// layer); its gains and search box as the README's "Controllers" says.
+    /// The control law: rise (the paper's), pd, smc, smc-sat (sliding mode with a boundary
+    /// layer) or position (MuJoCo's position actuator, kp e1 - kv qdot); its gains and search
+    /// box as docs/controllers.md says.
     #[arg(long, value_name = "KIND")]
     pub controller: Option<Kind>,
     /// Horizon T [s].

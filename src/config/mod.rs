@@ -208,11 +208,12 @@ const UNCERTAINTY_EXAMPLE: &str = "
 /// What `to_commented_toml` says about the optional real-arm keys.
 const REAL_ARM_EXAMPLE: &str = "
 # Optional: a real arm (see \"Tuning for a real arm\" in the README). In [controller]:
-# kind = \"rise\"                     # or \"pd\", \"smc\", \"smc-sat\"; their search boxes in
+# kind = \"rise\"                     # or \"pd\", \"smc\", \"smc-sat\", \"position\"; boxes in
 #                                   # [controller.pd] etc. (lower, upper), not [pso]
 # torque_limit = [50.0, 50.0, 50.0]  # |tau_j| <= L_j [N m] (absent: unlimited)
 # anti_windup = \"conditional\"      # hold nu_j at 0 while tau_j is clamped and nu_j pushes further
 # sample_period = 0.001             # zero-order-hold controller at Ts [s], a multiple of dt
+# hold = \"torque\"                   # held over Ts: \"torque\", or \"setpoint\" (q_d, qdot_d; feedback live)
 # [scenario.noise]                  # needs sample_period: noise on what the controller measures
 # q = [1e-3, 1e-3, 1e-3]            # standard deviation per joint [rad]
 # qdot = [1e-2, 1e-2, 1e-2]         # [rad/s]
@@ -261,15 +262,17 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario.desired.phase" | "scenario.disturbance.phase" => "Phases [rad].",
         "controller" => "The RISE controller (eqs. 5-8).",
         "controller.alpha1" => "a in alpha1 = a I (eq. 6); the paper does not give it.",
-        "controller.kind" => "The control law: \"rise\" (the paper's), \"pd\", \"smc\" or \"smc-sat\".",
+        "controller.kind" => "The control law: \"rise\" (the paper's), \"pd\", \"smc\", \"smc-sat\" or \"position\" (MuJoCo's position actuator).",
+        "controller.position" => "The position servo's search box (kp, kv), instead of [pso]'s.",
         "controller.pd" => "PD's search box (kp, kd), instead of [pso]'s.",
-        "controller.pd.lower" | "controller.smc.lower" | "controller.smc-sat.lower" => "Lower bounds of the kind's gains.",
-        "controller.pd.upper" | "controller.smc.upper" | "controller.smc-sat.upper" => "Upper bounds of the kind's gains.",
+        "controller.pd.lower" | "controller.smc.lower" | "controller.smc-sat.lower" | "controller.position.lower" => "Lower bounds of the kind's gains.",
+        "controller.pd.upper" | "controller.smc.upper" | "controller.smc-sat.upper" | "controller.position.upper" => "Upper bounds of the kind's gains.",
         "controller.smc" => "SMC's search box (lambda, k, eta), instead of [pso]'s.",
         "controller.smc-sat" => "SMC-sat's search box (lambda, k, eta, phi), instead of [pso]'s.",
         "controller.torque_limit" => "Per-joint torque limits L [N m]: the arm receives clamp(tau, -L, L).",
         "controller.anti_windup" => "\"none\" (nu integrates as in eq. 8) or \"conditional\" (nu_j held while clamped and pushing further).",
         "controller.sample_period" => "Zero-order-hold controller: sample period Ts [s], a whole multiple of dt.",
+        "controller.hold" => "What is held over a sample period: \"torque\" (the default) or \"setpoint\" (q_d and qdot_d; the feedback evaluated at every RK4 stage).",
         "scenario.noise" => "Gaussian noise on what the sampled controller measures (not on the MRSE).",
         "scenario.noise.q" => "Standard deviation per joint of the measured q [rad].",
         "scenario.noise.qdot" => "Standard deviation per joint of the measured qdot [rad/s].",

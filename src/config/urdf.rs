@@ -379,6 +379,7 @@ fn load_urdf(
         torque_limit,
         anti_windup: base.controller.anti_windup == AntiWindup::Conditional,
         sample_period: base.controller.sample_period,
+        hold: base.controller.hold,
         per_joint,
     };
     let task = ChainTask {

@@ -18,8 +18,9 @@ use crate::pso::PsoSettings;
 use crate::study::{run_waves, Waves};
 
 /// The order `compare` tunes in when no list is given: RISE first, then its rivals from the
-/// smoothest to the plainest.
-pub const DEFAULT_KINDS: [Kind; 4] = Kind::ALL;
+/// smoothest to the plainest. The position servo (MuJoCo's actuator law) is compared when
+/// named (`--kinds ...,position`): the paper's comparison is of these four.
+pub const DEFAULT_KINDS: [Kind; 4] = [Kind::Rise, Kind::SmcSat, Kind::Smc, Kind::Pd];
 
 /// A comma-separated list of controller kinds, each once (`rise,smc-sat,smc,pd`); the error is
 /// one line naming the bad entry.

@@ -146,6 +146,11 @@ pub fn real_arm_variants(base: &Config) -> Vec<(&'static str, Config, bool)> {
             false,
         ),
         ("pd", with(&|c| c.controller.kind = Kind::Pd), false),
+        (
+            "position",
+            with(&|c| c.controller.kind = Kind::Position),
+            false,
+        ),
         ("smc", with(&|c| c.controller.kind = Kind::Smc), false),
         (
             "smc-sat",
@@ -188,12 +193,12 @@ pub fn time_variant(
 
 /// `n` gain sets of `kind` for the benchmark, from the same stream as [`bench_gains`]: RISE's
 /// are `bench_gains`; the others' are uniform in a box where none diverges (so that every
-/// particle-step is work): PD Kp ∈ [50, 300], Kd ∈ [10, 60]; SMC λ ∈ [1, 10], k ∈ [10, 40],
+/// particle-step is work): PD (and the position servo) Kp ∈ [50, 300], Kd ∈ [10, 60]; SMC λ ∈ [1, 10], k ∈ [10, 40],
 /// η ∈ [1, 20]; SMC-sat the same and φ ∈ [0.01, 0.5].
 pub fn bench_gains_of(kind: Kind, n: usize, seed: u64) -> Vec<Gains> {
     let (lower, upper): (Vec<f64>, Vec<f64>) = match kind {
         Kind::Rise => return bench_gains(n, seed),
-        Kind::Pd => (vec![50.0, 10.0], vec![300.0, 60.0]),
+        Kind::Pd | Kind::Position => (vec![50.0, 10.0], vec![300.0, 60.0]),
         Kind::Smc => (vec![1.0, 10.0, 1.0], vec![10.0, 40.0, 20.0]),
         Kind::SmcSat => (vec![1.0, 10.0, 1.0, 0.01], vec![10.0, 40.0, 20.0, 0.5]),
     };

@@ -8,6 +8,7 @@ use super::gpu::{ChainGpuEvaluator, GpuContext, GpuEvaluator, GpuOptions};
 use super::{Ensemble, Evaluator, Precision};
 use crate::error::Result;
 use crate::sim::chain::ChainEnsemble;
+use crate::sim::setpoint_elsewhere;
 
 /// What a backend is built from: the plants of one robot, whatever its dynamics (the paper's
 /// closed-form arm, an [`Ensemble`]; a chain read from a file, a [`ChainEnsemble`]). The
@@ -27,10 +28,16 @@ impl Plants for Ensemble {
         self.plants()
     }
     fn cpu(&self, threads: Option<usize>, precision: Precision) -> Result<Box<dyn Evaluator>> {
+        if precision == Precision::F32 && self.first().setpoint_steps().is_some() {
+            return Err(setpoint_elsewhere("the paper arm's f32 kernel"));
+        }
         let ev = CpuEvaluator::with_precision(self.clone(), threads, precision)?;
         Ok(Box::new(ev))
     }
     fn gpu(&self, ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Box<dyn Evaluator>> {
+        if self.first().setpoint_steps().is_some() {
+            return Err(setpoint_elsewhere("the GPU"));
+        }
         Ok(Box::new(GpuEvaluator::on(ctx, self.clone(), options)?))
     }
 }
@@ -44,6 +51,9 @@ impl Plants for ChainEnsemble {
         Ok(Box::new(ev))
     }
     fn gpu(&self, ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Box<dyn Evaluator>> {
+        if self.first().setpoint_steps().is_some() {
+            return Err(setpoint_elsewhere("the GPU"));
+        }
         Ok(Box::new(ChainGpuEvaluator::on(ctx, self.clone(), options)?))
     }
 }

@@ -5,7 +5,9 @@
 //! - `pd`: τ = Kp e1 + Kd ė1 (Kp, Kd scalar per joint, as RISE's gains are);
 //! - `smc`: s = ė1 + λ e1, τ = k s + η sgn(s) (λ, k, η);
 //! - `smc-sat`: the boundary-layer form, τ = k s + η sat(s/φ), sat = clamp to [−1, 1]
-//!   (λ, k, η, φ).
+//!   (λ, k, η, φ);
+//! - `position`: MuJoCo's `<position kp kv>` actuator, τ = kp (q_d − q) − kv q̇ (kp, kv): a
+//!   PD on the position error whose damping acts on the velocity itself, not on its error.
 //!
 //! The PD and sliding-mode laws have no state of their own: between samples or stages the
 //! torque is a function of the measured error alone.
@@ -34,6 +36,9 @@ pub enum Kind {
     /// Sliding mode with a boundary layer: τ = k s + η sat(s/φ).
     #[serde(rename = "smc-sat")]
     SmcSat,
+    /// MuJoCo's position servo: τ = kp (q_d − q) − kv q̇.
+    #[serde(rename = "position")]
+    Position,
 }
 
 impl Kind {
@@ -43,7 +48,13 @@ impl Kind {
     }
 
     /// Every kind, RISE first.
-    pub const ALL: [Kind; 4] = [Kind::Rise, Kind::SmcSat, Kind::Smc, Kind::Pd];
+    pub const ALL: [Kind; 5] = [
+        Kind::Rise,
+        Kind::SmcSat,
+        Kind::Smc,
+        Kind::Pd,
+        Kind::Position,
+    ];
 
     /// The name the configuration and the command line use.
     pub fn name(self) -> &'static str {
@@ -52,6 +63,7 @@ impl Kind {
             Kind::Pd => "pd",
             Kind::Smc => "smc",
             Kind::SmcSat => "smc-sat",
+            Kind::Position => "position",
         }
     }
 
@@ -62,6 +74,7 @@ impl Kind {
             Kind::Pd => &["kp", "kd"],
             Kind::Smc => &["lambda", "k", "eta"],
             Kind::SmcSat => &["lambda", "k", "eta", "phi"],
+            Kind::Position => &["kp", "kv"],
         }
     }
 
@@ -79,13 +92,16 @@ impl Kind {
     /// - SMC: λ ∈ [0, 30] (as RISE's α1 bounds), k ∈ [0, 50] (RISE's ks + 1 at most 31),
     ///   η ∈ [0, 30] (RISE's β1);
     /// - SMC-sat: the same, and φ ∈ [0.001, 1] rad/s (a boundary layer from 1 mrad/s, below
-    ///   the noise, to 1 rad/s, the trajectory's speed).
+    ///   the noise, to 1 rad/s, the trajectory's speed);
+    /// - position: PD's box (kv damps q̇ as Kd damps ė1). A robot's actuators may ship gains
+    ///   beyond it (Menagerie's Panda: kp up to 4500): `[controller.position]` widens it.
     pub fn default_box(self) -> (Vec<f64>, Vec<f64>) {
         match self {
             Kind::Rise => (RISE_LOWER.to_vec(), RISE_UPPER.to_vec()),
             Kind::Pd => (vec![0.0, 0.0], vec![1000.0, 100.0]),
             Kind::Smc => (vec![0.0; 3], vec![30.0, 50.0, 30.0]),
             Kind::SmcSat => (vec![0.0, 0.0, 0.0, 0.001], vec![30.0, 50.0, 30.0, 1.0]),
+            Kind::Position => (vec![0.0, 0.0], vec![1000.0, 100.0]),
         }
     }
 
@@ -96,6 +112,7 @@ impl Kind {
             Kind::Pd => 1,
             Kind::Smc => 2,
             Kind::SmcSat => 3,
+            Kind::Position => 4,
         }
     }
 
@@ -153,7 +170,9 @@ impl FromStr for Kind {
         Kind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown controller '{s}' (expected rise, pd, smc or smc-sat)"))
+            .ok_or_else(|| {
+                format!("unknown controller '{s}' (expected rise, pd, smc, smc-sat or position)")
+            })
     }
 }
 
@@ -182,6 +201,8 @@ pub enum StaticKind {
     Smc,
     /// τ = k s + η sat(s/φ).
     SmcSat,
+    /// τ = kp e1 − kv q̇.
+    Position,
 }
 
 impl Kind {
@@ -192,6 +213,7 @@ impl Kind {
             Kind::Pd => Some(StaticKind::Pd),
             Kind::Smc => Some(StaticKind::Smc),
             Kind::SmcSat => Some(StaticKind::SmcSat),
+            Kind::Position => Some(StaticKind::Position),
         }
     }
 }
@@ -202,9 +224,9 @@ impl Kind {
 pub struct StaticLaw<T, G = Same<T>> {
     /// Which law.
     pub kind: StaticKind,
-    /// Kp (PD) or λ (SMC).
+    /// Kp (PD, position) or λ (SMC).
     pub a: G,
-    /// Kd (PD) or k (SMC).
+    /// Kd (PD), kv (position) or k (SMC).
     pub b: G,
     /// η (SMC).
     pub c: G,
@@ -240,14 +262,20 @@ impl<T: Real, G: JointValues<T>> StaticLaw<T, G> {
         }
     }
 
-    /// τ from the (measured) errors e1, ė1 of N joints (plain loops: see `model::rise`).
+    /// τ from the (measured) errors e1, ė1 and velocity q̇ of N joints (plain loops: see
+    /// `model::rise`).
     #[inline(always)]
-    pub fn torque<const N: usize>(&self, e1: &[T; N], e1_dot: &[T; N]) -> [T; N] {
+    pub fn torque<const N: usize>(&self, e1: &[T; N], e1_dot: &[T; N], qdot: &[T; N]) -> [T; N] {
         let mut tau = [T::default(); N];
         match self.kind {
             StaticKind::Pd => {
                 for j in 0..N {
                     tau[j] = self.a.at(j) * e1[j] + self.b.at(j) * e1_dot[j];
+                }
+            }
+            StaticKind::Position => {
+                for j in 0..N {
+                    tau[j] = self.a.at(j) * e1[j] - self.b.at(j) * qdot[j];
                 }
             }
             StaticKind::Smc => {
@@ -453,12 +481,19 @@ pub struct ControllerParams {
     /// the law is evaluated continuously, at every RK4 stage (the paper's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_period: Option<f64>,
-    /// The control law: `rise` (the paper's), `pd`, `smc` or `smc-sat` (`model::controller`).
+    /// What is held over a sample period: the torque (the default), or the setpoint.
+    #[serde(skip_serializing_if = "Hold::is_torque")]
+    pub hold: Hold,
+    /// The control law: `rise` (the paper's), `pd`, `smc`, `smc-sat` or `position`
+    /// (`model::controller`).
     #[serde(skip_serializing_if = "Kind::is_rise")]
     pub kind: Kind,
     /// PD's search box (Kp, Kd); absent: [`Kind::default_box`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pd: Option<KindBox>,
+    /// The position servo's search box (kp, kv).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position: Option<KindBox>,
     /// SMC's search box (λ, k, η).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub smc: Option<KindBox>,
@@ -485,6 +520,26 @@ impl AntiWindup {
     }
 }
 
+/// What a sampled controller holds between its samples (`controller.hold`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Hold {
+    /// The torque computed at the sample (a zero-order hold on τ: a digital controller that
+    /// commands torques).
+    #[default]
+    Torque,
+    /// q_d and q̇_d of the sample; the feedback on q and q̇ is continuous, evaluated at every
+    /// RK4 stage: a drive that closes its loop internally on a setpoint streamed at the sample
+    /// rate, as MuJoCo's actuators do with ctrl held over a step.
+    Setpoint,
+}
+
+impl Hold {
+    fn is_torque(&self) -> bool {
+        *self == Hold::Torque
+    }
+}
+
 impl Default for ControllerParams {
     fn default() -> Self {
         ControllerParams {
@@ -492,8 +547,10 @@ impl Default for ControllerParams {
             torque_limit: None,
             anti_windup: AntiWindup::None,
             sample_period: None,
+            hold: Hold::Torque,
             kind: Kind::Rise,
             pd: None,
+            position: None,
             smc: None,
             smc_sat: None,
         }
@@ -537,9 +594,14 @@ impl ControllerParams {
                     "sample_period must be a finite number > 0 s, got {ts}"
                 )));
             }
+        } else if self.hold == Hold::Setpoint {
+            return Err(Error::config(
+                "controller.hold = \"setpoint\" needs sample_period: the setpoint is held over each sample period",
+            ));
         }
         for (kind, b) in [
             (Kind::Pd, &self.pd),
+            (Kind::Position, &self.position),
             (Kind::Smc, &self.smc),
             (Kind::SmcSat, &self.smc_sat),
         ] {
@@ -556,6 +618,7 @@ impl ControllerParams {
         let given = match self.kind {
             Kind::Rise => None,
             Kind::Pd => self.pd.as_ref(),
+            Kind::Position => self.position.as_ref(),
             Kind::Smc => self.smc.as_ref(),
             Kind::SmcSat => self.smc_sat.as_ref(),
         };

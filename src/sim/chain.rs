@@ -11,7 +11,7 @@ use std::sync::Arc;
 use crate::error::{Error, Result};
 use crate::model::chain::{Chain, ChainModel, MAX_JOINTS};
 use crate::model::chain_task::ChainTask;
-use crate::model::controller::{Gains, Kind, RISE_UPPER};
+use crate::model::controller::{Gains, Hold, Kind, RISE_UPPER};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::scenario::Start;
 use crate::model::uncertainty::{Aggregate, ChainUncertainty, Perturbation};
@@ -73,6 +73,8 @@ pub struct ChainController {
     pub anti_windup: bool,
     /// The sample period of a zero-order-hold controller (None: continuous).
     pub sample_period: Option<f64>,
+    /// What it holds between samples: the torque, or the setpoint.
+    pub hold: Hold,
     /// One value of each gain per joint (gain by gain: ks_1..ks_N, beta1_1..beta1_N, ...)
     /// instead of gains the joints share.
     pub per_joint: bool,
@@ -137,6 +139,16 @@ impl ChainLoop {
             }
         }
         cost.validate()?;
+        if controller.hold == Hold::Setpoint {
+            if controller.sample_period.is_none() {
+                return Err(Error::config(
+                    "controller.hold = \"setpoint\" needs sample_period: the setpoint is held over each sample period",
+                ));
+            }
+            if task.noise.is_some() {
+                return Err(super::setpoint_noise());
+            }
+        }
         let noise = match (&task.noise, controller.sample_period) {
             (None, _) => None,
             (Some(_), None) => {
@@ -280,9 +292,19 @@ impl ChainLoop {
         (self.task.horizon / self.task.dt).round() as u64
     }
 
+    /// Steps per sample of a held torque (None: continuous, or a held setpoint).
     fn sample_steps(&self) -> Option<u64> {
         self.controller
             .sample_period
+            .filter(|_| self.controller.hold == Hold::Torque)
+            .map(|ts| (ts / self.task.dt).round() as u64)
+    }
+
+    /// Steps per sample of a held setpoint (None: another control).
+    pub fn setpoint_steps(&self) -> Option<u64> {
+        self.controller
+            .sample_period
+            .filter(|_| self.controller.hold == Hold::Setpoint)
             .map(|ts| (ts / self.task.dt).round() as u64)
     }
 
@@ -327,6 +349,7 @@ impl ChainLoop {
             limit,
             anti_windup: self.controller.anti_windup,
             sample_steps: self.sample_steps(),
+            setpoint_steps: self.setpoint_steps(),
             ts: self.controller.sample_period.unwrap_or(0.0),
             noise: self.noise.as_deref(),
             steps: self.steps(),

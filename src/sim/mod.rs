@@ -29,7 +29,7 @@ use std::sync::Arc;
 
 use crate::error::{Error, Result};
 use crate::model::controller::StaticLaw;
-use crate::model::controller::{AntiWindup, ControllerParams, Gains};
+use crate::model::controller::{AntiWindup, ControllerParams, Gains, Hold};
 use crate::model::cost::{Cost, Metrics};
 use crate::model::real::Lanes;
 use crate::model::real::Same;
@@ -73,6 +73,9 @@ impl ClosedLoop {
             None => None,
             Some(ts) => Some(sample_steps(ts, scenario.dt, scenario.horizon)?),
         };
+        if scenario.noise.is_some() && controller.hold == Hold::Setpoint {
+            return Err(setpoint_noise());
+        }
         let noise = match (&scenario.noise, sample_steps) {
             (None, _) => None,
             (Some(_), None) => {
@@ -107,10 +110,17 @@ impl ClosedLoop {
         self.scenario.steps()
     }
 
-    /// Steps per controller sample, Ts/dt; None for the paper's continuous law.
+    /// Steps per controller sample of a held torque, Ts/dt; None for the paper's continuous
+    /// law and for a held setpoint.
     pub fn sample_steps(&self) -> Option<u64> {
         let ts = self.controller.sample_period?;
-        Some((ts / self.scenario.dt).round() as u64)
+        (self.controller.hold == Hold::Torque).then(|| (ts / self.scenario.dt).round() as u64)
+    }
+
+    /// Steps per sample of a held setpoint (`hold = "setpoint"`), Ts/dt; None otherwise.
+    pub fn setpoint_steps(&self) -> Option<u64> {
+        let ts = self.controller.sample_period?;
+        (self.controller.hold == Hold::Setpoint).then(|| (ts / self.scenario.dt).round() as u64)
     }
 
     /// Whether this is the paper's closed loop: continuous, unlimited control scored by the
@@ -121,6 +131,20 @@ impl ClosedLoop {
             && self.cost.is_mrse()
             && self.controller.kind.is_rise()
     }
+}
+
+/// The refusal of sensor noise with a held setpoint.
+pub(crate) fn setpoint_noise() -> Error {
+    Error::config(
+        "scenario.noise needs controller.hold = \"torque\": the noise is drawn per sample of what a sampled law measures, and a held setpoint's feedback is continuous",
+    )
+}
+
+/// The refusal of a held setpoint on a backend that does not have it.
+pub(crate) fn setpoint_elsewhere(backend: &str) -> Error {
+    Error::config(format!(
+        "controller.hold = \"setpoint\" runs on the CPU's loop (--backend cpu; a robot from a file in f32 too), not on {backend}"
+    ))
 }
 
 /// Ts/dt, refused unless Ts is a whole multiple of dt no longer than the horizon.
@@ -209,6 +233,7 @@ impl ClosedLoop {
             limit: self.controller.torque_limit,
             anti_windup: self.controller.anti_windup == AntiWindup::Conditional,
             sample_steps: self.sample_steps(),
+            setpoint_steps: self.setpoint_steps(),
             ts: self.controller.sample_period.unwrap_or(0.0),
             noise: self.noise.as_deref().map(|n| n.as_flattened()),
             steps: self.steps(),

@@ -86,7 +86,7 @@ impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for RiseLaw<T, N, G> 
 
 impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for StaticLaw<T, G> {
     const STATEFUL: bool = false;
-    /// τ from e1 = q_d − q and ė1 = q̇_d − q̇; ν̇ = 0.
+    /// τ from e1 = q_d − q, ė1 = q̇_d − q̇ and q̇; ν̇ = 0.
     #[inline(always)]
     fn command(&self, r: &Ref<T, N>, q: &[T; N], qdot: &[T; N], _: &[T; N]) -> ([T; N], [T; N]) {
         let mut e1 = [T::default(); N];
@@ -95,7 +95,7 @@ impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for StaticLaw<T, G> {
             e1[j] = r.qd[j] - q[j];
             e1_dot[j] = r.qd_dot[j] - qdot[j];
         }
-        (self.torque(&e1, &e1_dot), [T::splat(0.0); N])
+        (self.torque(&e1, &e1_dot, qdot), [T::splat(0.0); N])
     }
 }
 

@@ -66,11 +66,26 @@ fn sat<L: Lane>(x: L) -> L {
     select(select(x, one, x.gt(one)), -one, x.lt(-one))
 }
 
-/// A stateless law's torque from the (measured) errors.
+/// A stateless law's torque from the (measured) errors and q̇_d (the position servo's
+/// −kv q̇ = kv (ė1 − q̇_d)).
 #[inline(always)]
-fn static_torque<L: Lane>(f: &Features, g: &GainLanes<L>, e1: J3<L>, e1_dot: J3<L>) -> J3<L> {
+fn static_torque<L: Lane>(
+    f: &Features,
+    g: &GainLanes<L>,
+    e1: J3<L>,
+    e1_dot: J3<L>,
+    qd_dot: V3,
+) -> J3<L> {
     if f.kind == 1 {
         return add(scale(g.ks, e1), scale(g.beta1, e1_dot));
+    }
+    if f.kind == 4 {
+        let pd = add(scale(g.ks, e1), scale(g.beta1, e1_dot));
+        return J3 {
+            x: pd.x - g.beta1 * L::splat(qd_dot[0]),
+            y: pd.y - g.beta1 * L::splat(qd_dot[1]),
+            z: pd.z - g.beta1 * L::splat(qd_dot[2]),
+        };
     }
     let s = add(e1_dot, scale(g.ks, e1));
     if f.kind == 2 {
@@ -107,7 +122,7 @@ fn arm_rhs<L: Lane>(
     let mut tau = held;
     let mut nu = j3([ZERO; 3]);
     if !f.sampled && f.kind != 0 {
-        let absolute = static_torque(f, g, x.e1, x.e1_dot);
+        let absolute = static_torque(f, g, x.e1, x.e1_dot, qd_dot);
         tau = sub_ref(absolute, tau_nom);
         if f.limited {
             tau = applied_dev(f, tau, absolute, tau_nom);
@@ -205,6 +220,7 @@ fn sample_at<L: Lane>(
     e1_dot: J3<L>,
     mu: Acc<L>,
     tau_nom: V3,
+    qd_dot: V3,
     noise: Option<&[f32; 8]>,
 ) -> Sampled<L> {
     let mut e1m = e1;
@@ -214,7 +230,7 @@ fn sample_at<L: Lane>(
         e1_dot_m = sub_ref(e1_dot, [n[4], n[5], n[6]]);
     }
     if f.kind != 0 {
-        let absolute = static_torque(f, g, e1m, e1_dot_m);
+        let absolute = static_torque(f, g, e1m, e1_dot_m, qd_dot);
         let mut held = sub_ref(absolute, tau_nom);
         if f.limited {
             held = applied_dev(f, held, absolute, tau_nom);
@@ -253,13 +269,14 @@ pub(super) struct ArmLoop<L: Lane> {
 }
 
 /// The lanes' loops at t = 0 (`arm_load` with segment.first = 1); `noise` is the plant's
-/// noise table (two vec4 per controller sample).
+/// noise table (two vec4 per controller sample), `qd_dot0` q̇_d(0).
 #[inline(always)]
 pub(super) fn arm_start<L: Lane>(
     f: &Features,
     p: &PlantParams,
     g: &GainLanes<L>,
     noise: &[[f32; 8]],
+    qd_dot0: V3,
 ) -> ArmLoop<L> {
     let zero = L::splat(ZERO);
     let zero3 = j3([ZERO; 3]);
@@ -289,7 +306,17 @@ pub(super) fn arm_start<L: Lane>(
             beta1: g.beta1,
             e2_0,
         };
-        let s = sample_at(f, &law, g, e1.x, e1_dot.x, mu, tau_nom0, noise.first());
+        let s = sample_at(
+            f,
+            &law,
+            g,
+            e1.x,
+            e1_dot.x,
+            mu,
+            tau_nom0,
+            qd_dot0,
+            noise.first(),
+        );
         held = s.held;
         mu = s.mu;
     }
@@ -401,7 +428,17 @@ pub(super) fn arm_advance<L: Lane>(
     };
     if f.sampled && (i + 1).is_multiple_of(f.sample_steps) {
         let k = (i + 1) / f.sample_steps;
-        let sm = sample_at(f, law, g, e1.x, e1_dot.x, mu, r.tau_nom1, noise.get(k));
+        let sm = sample_at(
+            f,
+            law,
+            g,
+            e1.x,
+            e1_dot.x,
+            mu,
+            r.tau_nom1,
+            r.qd_dot1,
+            noise.get(k),
+        );
         held = sm.held;
         mu = sm.mu;
     }

@@ -259,7 +259,7 @@ fn run_chunk_body<L: Lane>(
         let here = b * width..b * width + lanes;
         let mut a = if step0 == 0 {
             match &setup.features {
-                Some(f) => arm_start(f, &t.plant, &g, noise),
+                Some(f) => arm_start(f, &t.plant, &g, noise, node_at(&t, 0).qd_dot),
                 None => ArmLoop::around(start_loop(&t.plant, &g)),
             }
         } else {

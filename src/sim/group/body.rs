@@ -8,7 +8,7 @@ use crate::model::real::LaneVec;
 
 use super::{Observer, Outputs, Problem, BLOCKS};
 use crate::sim::step::{
-    l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, Held, Law, Limit, Live, State,
+    l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, Held, Law, Limit, Live, Ref, State,
 };
 
 /// The running sums of the metrics of one lane vector (see `model::cost`).
@@ -92,11 +92,27 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
     let h = p.dt;
     let hl = V::splat(h);
     let bound = p.divergence_bound;
+    // The setpoint held since the last sample (`hold = "setpoint"`).
+    let mut setpoint = ref0;
     for i in 0..n {
         let t0 = i as f64 * h;
         let t1 = (i + 1) as f64 * h;
         let refh = (p.reference)(t0 + 0.5 * h).splat::<V>();
         let ref1 = (p.reference)(t1).splat::<V>();
+        // What the law sees at the stages: the reference there, or the held setpoint with the
+        // disturbance of the stage's time.
+        let held_stages: [Ref<V, N>; 3];
+        let stages = match p.setpoint_steps {
+            None => [&ref0, &refh, &ref1],
+            Some(_) => {
+                held_stages = [&ref0, &refh, &ref1].map(|r| Ref {
+                    qd: setpoint.qd,
+                    qd_dot: setpoint.qd_dot,
+                    tau_d: r.tau_d,
+                });
+                [&held_stages[0], &held_stages[1], &held_stages[2]]
+            }
+        };
         // A sampled controller samples again at t_{i+1}: sample k.
         let sample_k = p
             .sample_steps
@@ -121,7 +137,7 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
                     law: &laws[b],
                     limit: &limit,
                 };
-                rk4(&f, &ref0, &refh, &ref1, &x[b], hl, torque)
+                rk4(&f, stages[0], stages[1], stages[2], &x[b], hl, torque)
             };
             let tau = if sampled && torque {
                 held[b]
@@ -152,6 +168,9 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
         }
         if live_blocks == 0 {
             break;
+        }
+        if p.setpoint_steps.is_some_and(|m| (i + 1) % m == 0) {
+            setpoint = ref1;
         }
         ref0 = ref1;
     }

@@ -44,8 +44,12 @@ pub struct Problem<'a, D, const N: usize> {
     pub limit: Option<[f64; N]>,
     /// Conditional anti-windup on clamped joints.
     pub anti_windup: bool,
-    /// Steps per controller sample; None for continuous control.
+    /// Steps per controller sample of a law whose torque is held; None for continuous
+    /// control.
     pub sample_steps: Option<u64>,
+    /// Steps per sample of a setpoint held over the sample period (`hold = "setpoint"`): the
+    /// law is evaluated at every stage, on q_d and q̇_d of the last sample.
+    pub setpoint_steps: Option<u64>,
     /// The sample period Ts \[s\] (0 for continuous control).
     pub ts: f64,
     /// The measurement noise of sample k: 2N values from 2N·k, n_q then n_q̇.
