@@ -1287,3 +1287,46 @@ fn compare_on_the_paper_arm_as_urdf_equals_the_built_in_arm() {
     assert!(o.status.success(), "{}", common::stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("robot 'paper_arm'"));
 }
+
+/// f32 on a robot with Coulomb friction says so in one line and checks every would-be best
+/// in f64 (the best cost is then the reference's, bit for bit); without friction it does not.
+#[test]
+fn f32_on_a_robot_with_dry_friction_says_so_and_verifies_the_best() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(paper_urdf_path()).unwrap().replace(
+        "</joint>",
+        "<dynamics damping=\"0.1\" friction=\"1.0\"/></joint>",
+    );
+    let dry = dir.path().join("dry.urdf");
+    std::fs::write(&dry, text).unwrap();
+    let tune = |urdf: &str| {
+        let o = common::run(&[
+            "tune",
+            "--urdf",
+            urdf,
+            "--backend",
+            "cpu",
+            "--precision",
+            "f32",
+            "--particles",
+            "8",
+            "--iterations",
+            "3",
+            "--horizon",
+            "0.5",
+            "--format",
+            "json",
+        ]);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (common::stderr(&o), v)
+    };
+    let (e, v) = tune(dry.to_str().unwrap());
+    let notes: Vec<&str> = e.lines().filter(|l| l.contains("Coulomb")).collect();
+    assert_eq!(notes.len(), 1, "{e}");
+    assert!(notes[0].contains("joint1, joint2, joint3") && notes[0].contains("verify_best"));
+    assert_eq!(v["best_cost"], v["best_cost_f64"], "{v}");
+    let (e, v) = tune(&paper_urdf_path());
+    assert!(!e.contains("Coulomb"), "{e}");
+    assert_ne!(v["best_cost"], v["best_cost_f64"], "{v}");
+}

@@ -159,8 +159,12 @@ pub fn run(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Re
             .map(|t| setup.evaluator(&backends, Which::Set(t)))
             .transpose()?;
         let cfg = setup.config();
+        let (pso, note) = setup.pso_for(tune.as_ref());
+        if let Some(w) = &note {
+            a.backend.notify.warn(w);
+        }
         let runs = tune_kind(
-            &cfg.pso,
+            &pso,
             &seeds,
             KindEvaluators {
                 tune: tune.as_mut(),

@@ -162,6 +162,37 @@ impl Setup {
         }
     }
 
+    /// The PSO settings an evaluator `ev` tunes with, and a note when they differ from the
+    /// configuration's: f32 on a robot with Coulomb friction (f sgn(q̇), a URDF's `<dynamics
+    /// friction>` or an MJCF's `frictionloss`) misses the f32 accuracy criterion, because the
+    /// sign flips on rounding near rest, so every would-be best is checked on the f64 reference
+    /// first (`verify_best`), as `--verify-best` does.
+    pub fn pso_for(&self, ev: &dyn Evaluator) -> (crate::pso::PsoSettings, Option<String>) {
+        let mut pso = self.config().pso.clone();
+        let Setup::Urdf(u) = self else {
+            return (pso, None);
+        };
+        let dry: Vec<&str> = u
+            .closed_loop
+            .model
+            .bodies
+            .iter()
+            .filter(|b| b.friction != 0.0)
+            .map(|b| b.joint.as_str())
+            .collect();
+        if ev.precision() != "f32" || dry.is_empty() {
+            return (pso, None);
+        }
+        let note = (!pso.verify_best).then(|| {
+            format!(
+                "f32 on a robot with Coulomb friction (joints {}): its sign flips on rounding near rest, so f32 costs miss the f64 ones by more than the f32 criterion; every would-be best is checked in f64 (verify_best on)",
+                dry.join(", ")
+            )
+        });
+        pso.verify_best = true;
+        (pso, note)
+    }
+
     /// With RISE on a chain, whether the box's largest ks is too stiff for RK4 at dt
     /// ([`ChainLoop::stiffness_warning`]); the paper's arm is not.
     pub fn stiffness_warning(&self) -> Option<String> {

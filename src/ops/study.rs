@@ -242,7 +242,11 @@ fn study_point(ctx: &Ctx, setup: &Setup, out: Option<&Path>) -> Result<Summary> 
             threads: a.backend.threads,
             stop: &stop,
         };
-        run_waves(&cfg.pso, &todo, &waves, ev.as_mut(), |r| {
+        let (pso, note) = setup.pso_for(ev.as_ref());
+        if let Some(w) = &note {
+            a.backend.notify.warn(w);
+        }
+        run_waves(&pso, &todo, &waves, ev.as_mut(), |r| {
             if let Some(dir) = &out {
                 append_run(dir, r)?;
             }

@@ -86,9 +86,13 @@ pub fn run(
     // and gives the tuned gains' reference cost.
     let mut reference = ev.f64_reference(a.backend.threads)?;
     let cfg = setup.config().clone();
+    let (pso, note) = setup.pso_for(ev.as_ref());
+    if let Some(w) = &note {
+        a.backend.notify.warn(w);
+    }
     let bar = progress(quiet, cfg.pso.iterations as u64, "tune");
     let r = crate::drive::swarm::tune_until(
-        &cfg.pso,
+        &pso,
         a.pso.seed,
         ev.as_mut(),
         reference.as_mut().map(|r| r.as_mut() as &mut dyn Evaluator),
