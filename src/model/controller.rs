@@ -18,7 +18,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::real::{JointValues, Real, Same};
+pub use crate::model::static_law::{StaticKind, StaticLaw};
 
 /// Which control law closes the loop.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -191,20 +191,6 @@ pub const RISE_LOWER: [f64; 3] = [0.0; 3];
 /// The upper corner of RISE's search box (ks, β1, α2): the paper's Table 2.
 pub const RISE_UPPER: [f64; 3] = [30.0; 3];
 
-/// A law without a state of its own.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum StaticKind {
-    /// τ = Kp e1 + Kd ė1.
-    #[default]
-    Pd,
-    /// τ = k s + η sgn(s).
-    Smc,
-    /// τ = k s + η sat(s/φ).
-    SmcSat,
-    /// τ = kp e1 − kv q̇.
-    Position,
-}
-
 impl Kind {
     /// The stateless law of a kind other than RISE.
     pub fn static_kind(self) -> Option<StaticKind> {
@@ -215,84 +201,6 @@ impl Kind {
             Kind::SmcSat => Some(StaticKind::SmcSat),
             Kind::Position => Some(StaticKind::Position),
         }
-    }
-}
-
-/// The gains of a stateless law (PD, SMC, SMC-sat) per lane, from a gain set's slots; shared
-/// by the joints (`G = Same<T>`) or one per joint (`G = [T; N]`).
-#[derive(Clone, Copy, Debug)]
-pub struct StaticLaw<T, G = Same<T>> {
-    /// Which law.
-    pub kind: StaticKind,
-    /// Kp (PD, position) or λ (SMC).
-    pub a: G,
-    /// Kd (PD), kv (position) or k (SMC).
-    pub b: G,
-    /// η (SMC).
-    pub c: G,
-    /// 1/φ (SMC-sat).
-    pub inv_phi: G,
-    _real: std::marker::PhantomData<T>,
-}
-
-impl<T: Real, G: JointValues<T>> Default for StaticLaw<T, G> {
-    fn default() -> Self {
-        let zero = || G::from_fn(|_| T::default());
-        StaticLaw {
-            kind: StaticKind::default(),
-            a: zero(),
-            b: zero(),
-            c: zero(),
-            inv_phi: zero(),
-            _real: std::marker::PhantomData,
-        }
-    }
-}
-
-impl<T: Real, G: JointValues<T>> StaticLaw<T, G> {
-    /// The law of `kind` with its gains in the slots (ks, beta1, alpha2, alpha1) of a gain set.
-    pub fn new(kind: StaticKind, a: G, b: G, c: G, phi: G) -> Self {
-        StaticLaw {
-            kind,
-            a,
-            b,
-            c,
-            inv_phi: G::from_fn(|j| T::splat(1.0) / phi.at(j)),
-            _real: std::marker::PhantomData,
-        }
-    }
-
-    /// τ from the (measured) errors e1, ė1 and velocity q̇ of N joints (plain loops: see
-    /// `model::rise`).
-    #[inline(always)]
-    pub fn torque<const N: usize>(&self, e1: &[T; N], e1_dot: &[T; N], qdot: &[T; N]) -> [T; N] {
-        let mut tau = [T::default(); N];
-        match self.kind {
-            StaticKind::Pd => {
-                for j in 0..N {
-                    tau[j] = self.a.at(j) * e1[j] + self.b.at(j) * e1_dot[j];
-                }
-            }
-            StaticKind::Position => {
-                for j in 0..N {
-                    tau[j] = self.a.at(j) * e1[j] - self.b.at(j) * qdot[j];
-                }
-            }
-            StaticKind::Smc => {
-                for j in 0..N {
-                    let s = e1_dot[j] + self.a.at(j) * e1[j];
-                    tau[j] = self.b.at(j) * s + self.c.at(j) * s.sgn();
-                }
-            }
-            StaticKind::SmcSat => {
-                for j in 0..N {
-                    let s = e1_dot[j] + self.a.at(j) * e1[j];
-                    tau[j] = self.b.at(j) * s
-                        + self.c.at(j) * (s * self.inv_phi.at(j)).clamp_abs(T::splat(1.0));
-                }
-            }
-        }
-        tau
     }
 }
 

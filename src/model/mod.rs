@@ -20,6 +20,7 @@ pub mod robot;
 pub mod scenario;
 pub mod spatial;
 pub mod spline;
+pub mod static_law;
 pub mod trajectory;
 pub mod uncertainty;
 pub mod urdf;

@@ -92,26 +92,17 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
     let h = p.dt;
     let hl = V::splat(h);
     let bound = p.divergence_bound;
-    // The setpoint held since the last sample (`hold = "setpoint"`).
     let mut setpoint = ref0;
     for i in 0..n {
         let t0 = i as f64 * h;
         let t1 = (i + 1) as f64 * h;
         let refh = (p.reference)(t0 + 0.5 * h).splat::<V>();
         let ref1 = (p.reference)(t1).splat::<V>();
-        // What the law sees at the stages: the reference there, or the held setpoint with the
-        // disturbance of the stage's time.
-        let held_stages: [Ref<V, N>; 3];
-        let stages = match p.setpoint_steps {
+        // What the law sees at the stages: the reference there, or the held setpoint.
+        let at_setpoint = held_setpoint(p.setpoint_steps, i, &mut setpoint, [&ref0, &refh, &ref1]);
+        let stages = match &at_setpoint {
             None => [&ref0, &refh, &ref1],
-            Some(_) => {
-                held_stages = [&ref0, &refh, &ref1].map(|r| Ref {
-                    qd: setpoint.qd,
-                    qd_dot: setpoint.qd_dot,
-                    tau_d: r.tau_d,
-                });
-                [&held_stages[0], &held_stages[1], &held_stages[2]]
-            }
+            Some(s) => [&s[0], &s[1], &s[2]],
         };
         // A sampled controller samples again at t_{i+1}: sample k.
         let sample_k = p
@@ -169,12 +160,29 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
         if live_blocks == 0 {
             break;
         }
-        if p.setpoint_steps.is_some_and(|m| (i + 1) % m == 0) {
-            setpoint = ref1;
-        }
         ref0 = ref1;
     }
     write_outputs(p, out, &sum, &alive, &sums, with_metrics);
+}
+
+/// Step i's stages' references under a setpoint held over `steps` steps (`hold =
+/// "setpoint"`; None: the reference itself): q_d and q̇_d of the last sample, which step i
+/// takes when it is one, and τ_d of the stage's own time.
+#[inline(always)]
+fn held_setpoint<V: LaneVec, const N: usize>(
+    steps: Option<u64>,
+    i: u64,
+    setpoint: &mut Ref<V, N>,
+    stages: [&Ref<V, N>; 3],
+) -> Option<[Ref<V, N>; 3]> {
+    if i % steps? == 0 {
+        *setpoint = *stages[0];
+    }
+    Some(stages.map(|r| Ref {
+        qd: setpoint.qd,
+        qd_dot: setpoint.qd_dot,
+        tau_d: r.tau_d,
+    }))
 }
 
 impl<V: LaneVec, const N: usize> MetricSums<V, N> {

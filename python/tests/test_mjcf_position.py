@@ -1,0 +1,105 @@
+"""MuJoCo's actuator law in rise-pso against MuJoCo stepping it (PyPI `mujoco`).
+
+What is compared with what:
+
+- `rise-pso simulate --mjcf panda_nohand.xml` with `controller.kind = "position"` (per joint,
+  the gains the file's actuators ship, from `robot --format json`), `hold = "setpoint"` and
+  sample_period = dt: every sample of q against MuJoCo's own rollout of the same file, its
+  integrator set to RK4 and its timestep to dt, with ctrl = q_d(t_k) written before each
+  mj_step (MuJoCo holds ctrl over the RK4 step and evaluates the actuators at every stage).
+  Joint limits and contacts are disabled in MuJoCo (rise-pso has neither); the Panda has no
+  frictionloss; damping and armature are on in both. The run starts at q = 0, away from q_d, so
+  the force ranges (±87 N m, ±12 on joints 5-7) clamp in part of it: 1e-9 relative.
+- The same with a second set of gains, a quarter of the shipped ones, and with rise-pso's
+  default `hold = "torque"` for contrast: that one differs from MuJoCo's rollout by far more
+  than 1e-9, so the comparison above can fail.
+
+mujoco and numpy must be installed (python/ci.sh installs them).
+"""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import DATA, cli, cli_json
+
+PANDA = DATA / "mjcf" / "panda_nohand.xml"
+TOL = 1e-9
+
+
+def shipped_gains():
+    robot = cli_json("robot", "--mjcf", PANDA, "--format", "json")
+    acts = robot["actuators"]
+    kp = [a["kp"] for a in acts]
+    kv = [a["kv"] for a in acts]
+    return kp, kv
+
+
+def simulate(tmp_path, kp, kv, hold, horizon=0.6):
+    cfg = tmp_path / f"position-{hold}.toml"
+    cfg.write_text(
+        f'[robot]\nmjcf = "{PANDA}"\n'
+        f'[controller]\nkind = "position"\nper_joint = true\nsample_period = 0.002\nhold = "{hold}"\n'
+        f'[scenario]\nhorizon = {horizon}\ndt = 0.002\nstart = "zero"\n'
+    )
+    gains = ",".join(repr(float(x)) for x in list(kp) + list(kv))
+    text = cli("simulate", "--config", cfg, "--gains", gains)
+    lines = [ln for ln in text.splitlines() if ln and not ln.startswith("rise-pso")]
+    header = lines[0].split(",")
+    rows = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
+    n = sum(1 for h in header if h.startswith("q_") and not h.startswith("q_des"))
+    q = rows[:, 1:1 + n]
+    qd = rows[:, 1 + n:1 + 2 * n]
+    tau = rows[:, [i for i, h in enumerate(header) if h.startswith("tau_")]]
+    return rows[:, 0], q, qd, tau
+
+
+def mujoco_rollout(qd, kp, kv, dt=0.002):
+    spec = mujoco.MjSpec.from_file(str(PANDA))
+    for a, p, v in zip(spec.actuators, kp, kv):
+        a.gainprm[0] = p
+        a.biasprm[1] = -p
+        a.biasprm[2] = -v
+    m = spec.compile()
+    m.opt.integrator = int(mujoco.mjtIntegrator.mjINT_RK4)
+    m.opt.timestep = dt
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_LIMIT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    assert np.all(m.dof_frictionloss == 0.0)
+    d = mujoco.MjData(m)
+    d.qpos[:] = 0.0
+    d.qvel[:] = 0.0
+    out = [d.qpos.copy()]
+    for k in range(len(qd) - 1):
+        d.ctrl[:] = qd[k]
+        mujoco.mj_step(m, d)
+        out.append(d.qpos.copy())
+    return np.array(out), m
+
+
+def rel(a, b):
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.25])
+def test_position_servo_with_held_setpoint_equals_mujoco_rk4(tmp_path, scale):
+    kp, kv = shipped_gains()
+    kp = [scale * x for x in kp]
+    kv = [scale * x for x in kv]
+    t, q, qd, tau = simulate(tmp_path, kp, kv, "setpoint")
+    assert math.isclose(t[1] - t[0], 0.002, rel_tol=1e-12)
+    mj, m = mujoco_rollout(qd, kp, kv)
+    # The force ranges clamp in part of the run.
+    limits = np.abs(m.actuator_forcerange[:, 1])
+    clamped = np.isclose(np.abs(tau), limits[None, :], rtol=0, atol=1e-12)
+    assert clamped.any() and not clamped.all(), "the force ranges must clamp in part of the run"
+    e = rel(q, mj)
+    assert e <= TOL, f"scale {scale}: max relative difference {e:.2e}"
+
+
+def test_held_torque_is_not_what_mujoco_steps(tmp_path):
+    kp, kv = shipped_gains()
+    _, q, qd, _ = simulate(tmp_path, kp, kv, "torque")
+    mj, _ = mujoco_rollout(qd, kp, kv)
+    assert rel(q, mj) > 1e-6
