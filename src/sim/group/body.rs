@@ -175,7 +175,7 @@ fn held_setpoint<V: LaneVec, const N: usize>(
     setpoint: &mut Ref<V, N>,
     stages: [&Ref<V, N>; 3],
 ) -> Option<[Ref<V, N>; 3]> {
-    if i % steps? == 0 {
+    if i.is_multiple_of(steps?) {
         *setpoint = *stages[0];
     }
     Some(stages.map(|r| Ref {
