@@ -13,6 +13,8 @@ pub mod controller;
 pub mod cost;
 pub mod dynamics;
 pub mod inertia;
+pub(crate) mod links;
+pub mod mjcf;
 pub mod noise;
 pub mod real;
 pub mod rise;

@@ -7,26 +7,7 @@ use std::collections::HashMap;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::model::inertia;
-
-/// A rigid transform: a frame's orientation and origin in its parent's frame.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Pose {
-    pub(super) r: Matrix3<f64>,
-    pub(super) p: Vector3<f64>,
-}
-
-impl Pose {
-    pub(super) const IDENTITY: Pose = Pose {
-        r: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
-        p: Vector3::new(0.0, 0.0, 0.0),
-    };
-    pub(super) fn then(&self, o: &Pose) -> Pose {
-        Pose {
-            r: self.r * o.r,
-            p: self.r * o.p + self.p,
-        }
-    }
-}
+use crate::model::links::{Elements, Inertial, Joint, Pose};
 
 /// R = Rz(yaw) Ry(pitch) Rx(roll), URDF's fixed-axis roll-pitch-yaw.
 fn rpy(v: [f64; 3]) -> Matrix3<f64> {
@@ -38,42 +19,6 @@ fn rpy(v: [f64; 3]) -> Matrix3<f64> {
     let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
     let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
     rz * ry * rx
-}
-
-/// A `<link>`'s `<inertial>`.
-pub(super) struct Inertial {
-    pub(super) mass: f64,
-    /// The centre of mass and the inertia about it, in the link frame (R I Rᵀ).
-    pub(super) com: Vector3<f64>,
-    pub(super) inertia: Matrix3<f64>,
-}
-
-/// A `<joint>`.
-pub(super) struct Joint {
-    pub(super) name: String,
-    pub(super) kind: String,
-    pub(super) parent: String,
-    pub(super) child: String,
-    pub(super) origin: Pose,
-    pub(super) axis: Vector3<f64>,
-    pub(super) effort: Option<f64>,
-    pub(super) limits: Option<(f64, f64)>,
-    pub(super) damping: f64,
-    pub(super) friction: f64,
-}
-
-impl Joint {
-    pub(super) fn moving(&self) -> bool {
-        self.kind != "fixed"
-    }
-}
-
-/// What a `<robot>` holds: its `<link>`s in the order of the file, the inertials of those that
-/// have one, and its `<joint>`s.
-pub(super) struct Elements {
-    pub(super) links: Vec<String>,
-    pub(super) inertials: HashMap<String, Inertial>,
-    pub(super) joints: Vec<Joint>,
 }
 
 /// The `<link>`s and `<joint>`s of `robot`.
@@ -271,5 +216,6 @@ fn joint(n: &roxmltree::Node) -> std::result::Result<Joint, String> {
         limits,
         damping,
         friction,
+        armature: 0.0,
     })
 }
