@@ -22,7 +22,7 @@ class Evaluator:
     uncertainty set), on the CPU in f64 or on the GPU (wgpu) in f32/f64.
 
     config: a TOML file's path, or a dict with the TOML's sections and keys; keyword arguments
-    override it as the CLI's flags do. urdf, tip: a robot from its URDF file (chain from the
+    override it as the CLI's flags do. urdf, mjcf, tip: a robot from its URDF or MJCF file (chain from the
     root link to `tip`) instead of the paper's arm, on the CPU in f64; per_joint: its gains one
     per joint (rows of 3N values for RISE: ks_1..ks_N, beta1_1..beta1_N, alpha2_1..alpha2_N).
     backend: "auto", "cpu" or "gpu".
@@ -33,6 +33,7 @@ class Evaluator:
         config: ConfigLike = None,
         *,
         urdf: Optional[PathLike] = None,
+        mjcf: Optional[PathLike] = None,
         tip: Optional[str] = None,
         per_joint: bool = False,
         start: Optional[str] = None,
@@ -79,6 +80,7 @@ def tune(
     config: ConfigLike = None,
     *,
     urdf: Optional[PathLike] = None,
+    mjcf: Optional[PathLike] = None,
     tip: Optional[str] = None,
     per_joint: bool = False,
     start: Optional[str] = None,
@@ -118,6 +120,7 @@ def study(
     out: Optional[PathLike] = None,
     resume: bool = False,
     urdf: Optional[PathLike] = None,
+    mjcf: Optional[PathLike] = None,
     tip: Optional[str] = None,
     per_joint: bool = False,
     shard: Optional[str] = None,
@@ -160,6 +163,7 @@ def compare(
     test: Optional[PathLike] = None,
     out: Optional[PathLike] = None,
     urdf: Optional[PathLike] = None,
+    mjcf: Optional[PathLike] = None,
     tip: Optional[str] = None,
     per_joint: bool = False,
     start: Optional[str] = None,

@@ -164,8 +164,9 @@ impl Batch {
 /// Args:
 ///     config: a TOML file's path, or a dict with the TOML's sections and keys (unknown keys
 ///         are refused); None: the paper's settings.
-///     urdf, tip: a robot from its URDF file instead of the paper's arm, its chain ending at
-///         the link `tip` (the CLI's --urdf and --tip; or robot.urdf / robot.tip in config).
+///     urdf, mjcf, tip: a robot from its URDF or MuJoCo MJCF file instead of the paper's arm,
+///         its chain ending at the link or body `tip` (the CLI's --urdf, --mjcf and --tip; or
+///         robot.urdf / robot.mjcf / robot.tip in config).
 ///         A URDF robot runs on the CPU reference in f64.
 ///     start, alpha1, horizon, dt, uncertainty, aggregate: override the config as the CLI's
 ///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
@@ -229,7 +230,7 @@ impl PyEvaluator {
 #[pymethods]
 impl PyEvaluator {
     #[new]
-    #[pyo3(signature = (config=None, *, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
+    #[pyo3(signature = (config=None, *, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
         horizon=None, dt=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
         adapter=None, threads=None))]
     #[allow(clippy::too_many_arguments)]
@@ -237,6 +238,7 @@ impl PyEvaluator {
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
         urdf: Option<PathBuf>,
+        mjcf: Option<PathBuf>,
         tip: Option<String>,
         per_joint: bool,
         start: Option<String>,
@@ -254,6 +256,7 @@ impl PyEvaluator {
         let s = Settings {
             config,
             urdf,
+            mjcf,
             tip,
             per_joint,
             start,
@@ -418,7 +421,7 @@ impl PyEvaluator {
         // paper arm's [robot].
         let d = json_loads(py, &to_json(self.setup.config()).map_err(to_py)?)?;
         let robot = self.setup.robot();
-        if robot.urdf.is_some() {
+        if robot.urdf.is_some() || robot.mjcf.is_some() {
             d.set_item("robot", json_loads(py, &to_json(&robot).map_err(to_py)?)?)?;
         }
         Ok(d)

@@ -49,12 +49,12 @@ fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 
 /// One PSO, as `rise-pso tune --format json` prints it: a dict with the best gains (ks, beta1,
 /// alpha2, alpha1), best_cost, history (best cost after each iteration), evaluations, stop, the
-/// backend and every setting (for a URDF robot, `urdf=`/`tip=` or robot.urdf: the robot's
+/// backend and every setting (for a URDF or MJCF robot, `urdf=`/`mjcf=`/`tip=` or robot.urdf/robot.mjcf: the robot's
 /// summary in place of the settings, as `rise-pso tune --urdf`). Keyword arguments are the
 /// CLI's flags (config as in Evaluator).
 /// Ctrl-C stops it between iterations with KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (config=None, *, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
+#[pyo3(signature = (config=None, *, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
     horizon=None, dt=None, uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
     vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
     stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
@@ -64,6 +64,7 @@ fn tune<'py>(
     py: Python<'py>,
     config: Option<&Bound<'py, PyAny>>,
     urdf: Option<PathBuf>,
+    mjcf: Option<PathBuf>,
     tip: Option<String>,
     per_joint: bool,
     start: Option<String>,
@@ -96,6 +97,7 @@ fn tune<'py>(
     let s = Settings {
         config,
         urdf,
+        mjcf,
         tip,
         per_joint,
         start,
@@ -140,7 +142,7 @@ fn tune<'py>(
 /// (with `out`, the finished waves stay in out/runs.jsonl).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, runs, runs_per_batch=None, out=None, resume=false,
-    shard=None, sweep=None, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
+    shard=None, sweep=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
     topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
     stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
@@ -156,6 +158,7 @@ fn study<'py>(
     shard: Option<String>,
     sweep: Option<&Bound<'py, PyAny>>,
     urdf: Option<PathBuf>,
+    mjcf: Option<PathBuf>,
     tip: Option<String>,
     per_joint: bool,
     start: Option<String>,
@@ -188,6 +191,7 @@ fn study<'py>(
     let s = Settings {
         config,
         urdf,
+        mjcf,
         tip,
         per_joint,
         start,
@@ -239,7 +243,7 @@ fn study<'py>(
 /// smc, pd; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, controllers="rise,smc-sat,smc,pd".to_string(), runs=None,
-    test=None, out=None, urdf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    test=None, out=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, vmax=None, seed=None, topology=None,
     neighbors=None, inertia_end=None, boundary=None, stall_iterations=None, stall_tolerance=None,
     verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0], backend="auto",
@@ -253,6 +257,7 @@ fn compare<'py>(
     test: Option<PathBuf>,
     out: Option<PathBuf>,
     urdf: Option<PathBuf>,
+    mjcf: Option<PathBuf>,
     tip: Option<String>,
     per_joint: bool,
     start: Option<String>,
@@ -282,6 +287,7 @@ fn compare<'py>(
     let s = Settings {
         config,
         urdf,
+        mjcf,
         tip,
         per_joint,
         start,
@@ -346,6 +352,7 @@ fn paper<'py>(
     let s = Settings {
         config: None,
         urdf: None,
+        mjcf: None,
         tip: None,
         per_joint: false,
         start: None,

@@ -156,6 +156,7 @@ impl Settings<'_, '_> {
             config: path,
             table,
             urdf: self.urdf.clone(),
+            mjcf: self.mjcf.clone(),
             tip: self.tip.clone(),
             per_joint: self.per_joint,
             start: parsed("start", self.start.clone(), str::parse)?,

@@ -81,10 +81,14 @@ pub struct ScenarioArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// A robot from its URDF file instead of the paper's arm (over the config's robot.urdf).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "mjcf")]
     pub urdf: Option<PathBuf>,
-    /// The link the URDF robot's chain ends at (over robot.tip; optional when the moving
-    /// joints form one chain).
+    /// A robot from its MuJoCo MJCF file instead of the paper's arm (over the config's
+    /// robot.mjcf).
+    #[arg(long, value_name = "FILE")]
+    pub mjcf: Option<PathBuf>,
+    /// The link (URDF) or body (MJCF) the robot's chain ends at (over robot.tip; optional
+    /// when the moving joints form one chain).
     #[arg(long, value_name = "LINK")]
     pub tip: Option<String>,
     /// A URDF robot's gains one per joint, gain by gain (ks_1..ks_N, beta1_1..beta1_N,
@@ -203,6 +207,7 @@ impl ScenarioArgs {
             config: self.config.clone(),
             table: None,
             urdf: self.urdf.clone(),
+            mjcf: self.mjcf.clone(),
             tip: self.tip.clone(),
             per_joint: self.per_joint,
             start: self.start,

@@ -1,4 +1,4 @@
-//! `rise-pso robot`: what rise-pso reads from a URDF file (chain, masses, limits, the torque
+//! `rise-pso robot`: what rise-pso reads from a URDF or MJCF file (chain, masses, limits, the torque
 //! limits and task it would run), and with `--states` the dynamics it computes there:
 //! M(q) + diag(a), h(q, q̇) and q̈, to check against another library.
 
@@ -69,7 +69,7 @@ pub fn exec(a: RobotArgs) -> Result<()> {
     let report = RobotReport {
         n: cl.joints(),
         joints: cl.model.joint_names(),
-        robot: RobotSummary::of(&u.urdf, cl),
+        robot: RobotSummary::of(u),
         states,
         warning: cl
             .controller

@@ -1,8 +1,9 @@
 //! The whole configuration: robot, scenario, controller and PSO settings, each with the
 //! paper's defaults. Loaded from TOML; command-line flags override it.
 
+pub mod chain;
+mod robot_file;
 pub mod template;
-pub mod urdf;
 
 use std::path::Path;
 

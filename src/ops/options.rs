@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use crate::choice::Choice;
-use crate::config::urdf::{load_setup, RobotFlags, Setup, Source};
+use crate::config::chain::{load_setup, RobotFlags, Setup, Source};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
@@ -56,6 +56,9 @@ pub struct ScenarioOptions {
     pub table: Option<toml::Table>,
     /// A robot from its URDF file instead of the paper's arm (over the config's robot.urdf).
     pub urdf: Option<PathBuf>,
+    /// A robot from its MuJoCo MJCF file instead of the paper's arm (over the config's
+    /// robot.mjcf).
+    pub mjcf: Option<PathBuf>,
     /// The link the URDF robot's chain ends at (over robot.tip).
     pub tip: Option<String>,
     /// One gain per joint for a URDF robot (true: over controller.per_joint).
@@ -100,6 +103,7 @@ impl ScenarioOptions {
     pub fn robot_flags(&self) -> RobotFlags<'_> {
         RobotFlags {
             urdf: self.urdf.as_deref(),
+            mjcf: self.mjcf.as_deref(),
             tip: self.tip.as_deref(),
             per_joint: self.per_joint,
             uncertainty: self.uncertainty.as_deref(),

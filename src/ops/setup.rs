@@ -20,7 +20,7 @@ use crate::sim::chain::{ChainEnsemble, ChainLoop, ChainSample};
 use crate::sim::group::GainSets;
 use crate::sim::simulate_recorded;
 
-pub use crate::config::urdf::{Setup, UrdfConfig};
+pub use crate::config::chain::{ChainConfig, Setup};
 
 /// Which plants of a setup an evaluator is built on.
 #[derive(Clone, Copy, Debug)]
@@ -49,7 +49,7 @@ impl Setup {
     pub fn warnings(&self) -> &[String] {
         match self {
             Setup::Paper(_) => &[],
-            Setup::Urdf(u) => &u.closed_loop.model.warnings,
+            Setup::Chain(u) => &u.closed_loop.model.warnings,
         }
     }
 
@@ -59,7 +59,7 @@ impl Setup {
     pub fn config(&self) -> &Config {
         match self {
             Setup::Paper(c) => c,
-            Setup::Urdf(u) => &u.base,
+            Setup::Chain(u) => &u.base,
         }
     }
 
@@ -72,7 +72,7 @@ impl Setup {
     pub fn per_joint(&self) -> bool {
         match self {
             Setup::Paper(_) => false,
-            Setup::Urdf(u) => u.closed_loop.controller.per_joint,
+            Setup::Chain(u) => u.closed_loop.controller.per_joint,
         }
     }
 
@@ -80,7 +80,7 @@ impl Setup {
     pub fn joints(&self) -> usize {
         match self {
             Setup::Paper(_) => 3,
-            Setup::Urdf(u) => u.closed_loop.joints(),
+            Setup::Chain(u) => u.closed_loop.joints(),
         }
     }
 
@@ -88,7 +88,7 @@ impl Setup {
     pub fn aggregate(&self) -> Option<Aggregate> {
         match self {
             Setup::Paper(c) => c.uncertainty.as_ref().map(|u| u.aggregate),
-            Setup::Urdf(u) => u.uncertainty.as_ref().map(|x| x.aggregate),
+            Setup::Chain(u) => u.uncertainty.as_ref().map(|x| x.aggregate),
         }
     }
 
@@ -97,7 +97,7 @@ impl Setup {
     pub fn load_plant_set(&self, path: &Path) -> Result<PlantSet> {
         let set = match self {
             Setup::Paper(_) => PlantSet::ClosedForm(Uncertainty::load(path)?),
-            Setup::Urdf(_) => PlantSet::Chain(ChainUncertainty::load(path)?),
+            Setup::Chain(_) => PlantSet::Chain(ChainUncertainty::load(path)?),
         };
         self.plants(Which::Set(&set)).map_err(|e| match e {
             Error::Config(m) if !m.contains(&path.display().to_string()) => {
@@ -120,11 +120,11 @@ impl Setup {
                 }
                 .ensemble()?,
             ),
-            (Setup::Urdf(u), Which::Fitness) => Box::new(u.ensemble()?),
-            (Setup::Urdf(u), Which::Nominal) => {
+            (Setup::Chain(u), Which::Fitness) => Box::new(u.ensemble()?),
+            (Setup::Chain(u), Which::Nominal) => {
                 Box::new(ChainEnsemble::nominal(u.closed_loop.clone()))
             }
-            (Setup::Urdf(u), Which::Set(PlantSet::Chain(set))) => {
+            (Setup::Chain(u), Which::Set(PlantSet::Chain(set))) => {
                 Box::new(ChainEnsemble::new(&u.closed_loop, set)?)
             }
             (_, Which::Set(_)) => {
@@ -142,11 +142,11 @@ impl Setup {
 
     /// The PSO's overrides over `[pso]`, checked: the box of a gain set the joints share, or
     /// with per-joint gains one bound per gain (repeated for each joint) or one per gain and
-    /// joint ([`UrdfConfig::joint_box`]).
+    /// joint ([`ChainConfig::joint_box`]).
     pub fn apply_pso(&mut self, a: &PsoOptions) -> Result<()> {
         match self {
             Setup::Paper(c) => a.apply_checked(c),
-            Setup::Urdf(u) => {
+            Setup::Chain(u) => {
                 let dim = a.dim_for(u.base.controller.kind)?;
                 a.apply(&mut u.base.pso)?;
                 if u.closed_loop.controller.per_joint {
@@ -165,7 +165,7 @@ impl Setup {
     /// With RISE on a chain, whether the box's largest ks is too stiff for RK4 at dt
     /// ([`ChainLoop::stiffness_warning`]); the paper's arm is not.
     pub fn stiffness_warning(&self) -> Option<String> {
-        let Setup::Urdf(u) = self else { return None };
+        let Setup::Chain(u) = self else { return None };
         if !u.base.controller.kind.is_rise() {
             return None;
         }
@@ -196,7 +196,7 @@ impl Setup {
                 }
                 names
             }
-            Setup::Urdf(u) => u.gain_names(dim),
+            Setup::Chain(u) => u.gain_names(dim),
         }
     }
 
@@ -225,7 +225,7 @@ impl Setup {
     pub fn check_dim(&self, dim: usize) -> Result<()> {
         match self {
             Setup::Paper(_) => crate::model::controller::check_shared_dim(dim),
-            Setup::Urdf(u) => crate::eval::chain::check_dim(&u.closed_loop, dim),
+            Setup::Chain(u) => crate::eval::chain::check_dim(&u.closed_loop, dim),
         }
     }
 
@@ -263,7 +263,7 @@ impl Setup {
     pub fn robot(&self) -> RobotSummary {
         match self {
             Setup::Paper(c) => RobotSummary::paper(c),
-            Setup::Urdf(u) => RobotSummary::of(&u.urdf, &u.closed_loop),
+            Setup::Chain(u) => RobotSummary::of(u),
         }
     }
 
@@ -273,7 +273,7 @@ impl Setup {
             config: self.config().clone(),
             uncertainty: match self {
                 Setup::Paper(_) => None,
-                Setup::Urdf(u) => u.uncertainty.clone(),
+                Setup::Chain(u) => u.uncertainty.clone(),
             },
         }
     }
@@ -282,7 +282,7 @@ impl Setup {
     /// (every number printed so that it reads back exactly) and its uncertainty set; None for
     /// the paper's arm, whose configuration says all.
     pub fn fingerprint_extra(&self) -> Option<String> {
-        let Setup::Urdf(u) = self else { return None };
+        let Setup::Chain(u) = self else { return None };
         let mut read = format!("{:?}", u.closed_loop);
         if let Some(x) = &u.uncertainty {
             read.push_str(&format!("{x:?}"));
@@ -301,7 +301,7 @@ impl Setup {
                 cfg.ensemble()?;
                 Setup::Paper(Box::new(cfg))
             }
-            Setup::Urdf(u) => {
+            Setup::Chain(u) => {
                 let mut cl = u.closed_loop.clone();
                 cl.controller.alpha1 = cfg.controller.alpha1;
                 cl.controller.sample_period = cfg.controller.sample_period;
@@ -323,7 +323,7 @@ impl Setup {
                 point.ensemble()?;
                 cfg.pso.validate(cfg.pso.dim())?;
                 point.base = cfg;
-                Setup::Urdf(Box::new(point))
+                Setup::Chain(Box::new(point))
             }
         };
         Ok(point)
@@ -346,13 +346,13 @@ impl Setup {
                 c.scenario.horizon = steps as f64 * c.scenario.dt;
                 Setup::Paper(Box::new(c))
             }
-            Setup::Urdf(u) => {
+            Setup::Chain(u) => {
                 let mut u = (**u).clone();
                 let mut cl = u.closed_loop;
                 cl.task.horizon = steps as f64 * cl.task.dt;
                 u.base.scenario.horizon = cl.task.horizon;
                 u.closed_loop = ChainLoop::new(cl.model, cl.task, cl.controller, cl.cost)?;
-                Setup::Urdf(Box::new(u))
+                Setup::Chain(Box::new(u))
             }
         })
     }
@@ -362,17 +362,17 @@ impl Setup {
     pub fn closed_form(&self, refusal: &str) -> Result<&Config> {
         match self {
             Setup::Paper(c) => Ok(c),
-            Setup::Urdf(_) => Err(Error::config(refusal)),
+            Setup::Chain(_) => Err(Error::config(refusal)),
         }
     }
 
     /// A chain's configuration, for what only a chain read from a file has (`robot`); `what`
     /// names the command in the refusal.
-    pub fn chain(&self, what: &str) -> Result<&UrdfConfig> {
+    pub fn chain(&self, what: &str) -> Result<&ChainConfig> {
         match self {
-            Setup::Urdf(u) => Ok(u),
+            Setup::Chain(u) => Ok(u),
             Setup::Paper(_) => Err(Error::config(format!(
-                "{what} needs a URDF robot (--urdf FILE or robot.urdf in the config)"
+                "{what} needs a URDF or MJCF robot (--urdf FILE, --mjcf FILE, or robot.urdf or robot.mjcf in the config)"
             ))),
         }
     }
@@ -413,7 +413,7 @@ impl Setup {
                     metrics,
                 })
             }
-            Setup::Urdf(u) => {
+            Setup::Chain(u) => {
                 let cl = match plant {
                     None => u.closed_loop.clone(),
                     Some(k) => plant_of(u.ensemble()?.loops, k, flag)?,

@@ -1,13 +1,12 @@
-//! `robot`: what was read from a URDF file, and its dynamics at given states.
-
-use std::path::Path;
+//! `robot`: what was read from a URDF or MJCF file, and its dynamics at given states.
 
 use serde::Serialize;
 
 use super::num;
+use crate::config::chain::{ChainConfig, RobotFile};
 use crate::config::Config;
 use crate::model::chain::JointKind;
-use crate::sim::chain::{ChainLoop, DynamicsAt};
+use crate::sim::chain::DynamicsAt;
 
 /// One joint as read.
 #[derive(Serialize)]
@@ -33,7 +32,31 @@ pub struct JointSummary {
     pub friction: f64,
 }
 
-/// The robot a command ran on: a URDF robot as read (file, names, chain), or the paper's
+/// One MJCF actuator as read.
+#[derive(Serialize)]
+pub struct ActuatorSummary {
+    /// Its name.
+    pub name: String,
+    /// The joint it drives.
+    pub joint: String,
+    /// `motor`, `position`, `velocity` or `general`.
+    pub kind: String,
+    /// Its gear.
+    pub gear: f64,
+    /// A position servo's joint-space kp and kv (None: not a servo; `servo` says why).
+    pub kp: Option<f64>,
+    /// See `kp`.
+    pub kv: Option<f64>,
+    /// Why it is not a position servo, if it is not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub servo: Option<String>,
+    /// Its force range, if limited.
+    pub forcerange: Option<(f64, f64)>,
+    /// Its control range, if limited.
+    pub ctrlrange: Option<(f64, f64)>,
+}
+
+/// The robot a command ran on: a URDF or MJCF robot as read (file, names, chain), or the paper's
 /// closed-form arm in the same words.
 #[derive(Serialize)]
 pub struct RobotSummary {
@@ -42,8 +65,20 @@ pub struct RobotSummary {
     /// Where its dynamics come from: `urdf` (the chain's articulated-body algorithm) or
     /// `closed-form` (the paper's arm, Section II).
     pub model: &'static str,
-    /// The URDF file (null for the paper's arm).
+    /// The URDF file (null for the paper's arm and an MJCF robot).
     pub urdf: Option<String>,
+    /// The MJCF file (absent for the others).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mjcf: Option<String>,
+    /// An MJCF's timestep \[s\] and integrator, as written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timestep: Option<f64>,
+    /// See `timestep`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub integrator: Option<String>,
+    /// An MJCF's actuators on the chain's joints, base to tip.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actuators: Option<Vec<ActuatorSummary>>,
     /// The root link (fixed base) and the tip link.
     pub root: String,
     /// See `root`.
@@ -66,9 +101,12 @@ impl RobotSummary {
         )
     }
 
-    /// The URDF file, or `the paper's closed form`.
+    /// The URDF or MJCF file, or `the paper's closed form`.
     pub fn source(&self) -> &str {
-        self.urdf.as_deref().unwrap_or("the paper's closed form")
+        self.urdf
+            .as_deref()
+            .or(self.mjcf.as_deref())
+            .unwrap_or("the paper's closed form")
     }
 
     /// The paper's arm of `cfg` in a URDF robot's words: three revolute joints from `base` to
@@ -80,6 +118,10 @@ impl RobotSummary {
             name: "paper".to_string(),
             model: "closed-form",
             urdf: None,
+            mjcf: None,
+            timestep: None,
+            integrator: None,
+            actuators: None,
             root: "base".to_string(),
             tip: "link3".to_string(),
             gravity: r.gravity,
@@ -99,13 +141,40 @@ impl RobotSummary {
         }
     }
 
-    /// The summary of `cl`'s chain, read from `urdf`.
-    pub fn of(urdf: &Path, cl: &ChainLoop) -> RobotSummary {
+    /// The summary of a chain robot's configuration: its closed loop's chain, read from its
+    /// file.
+    pub fn of(u: &ChainConfig) -> RobotSummary {
+        let cl = &u.closed_loop;
         let m = &cl.model;
+        let file = Some(u.robot.path().display().to_string());
+        let is_mjcf = matches!(u.robot, RobotFile::Mjcf(_));
         RobotSummary {
             name: m.name.clone(),
-            model: "urdf",
-            urdf: Some(urdf.display().to_string()),
+            model: if is_mjcf { "mjcf" } else { "urdf" },
+            urdf: file.clone().filter(|_| !is_mjcf),
+            mjcf: file.filter(|_| is_mjcf),
+            timestep: u.mjcf.as_ref().map(|x| x.timestep),
+            integrator: u.mjcf.as_ref().map(|x| x.integrator.clone()),
+            actuators: u.mjcf.as_ref().map(|x| {
+                x.actuators
+                    .iter()
+                    .flatten()
+                    .map(|a| {
+                        let servo = a.shipped_position();
+                        ActuatorSummary {
+                            name: a.name.clone(),
+                            joint: a.joint.clone(),
+                            kind: a.kind.clone(),
+                            gear: a.gear,
+                            kp: servo.as_ref().ok().map(|s| s.0),
+                            kv: servo.as_ref().ok().map(|s| s.1),
+                            servo: servo.err(),
+                            forcerange: a.forcerange,
+                            ctrlrange: a.ctrlrange,
+                        }
+                    })
+                    .collect()
+            }),
             root: m.root.clone(),
             tip: m.tip.clone(),
             gravity: m.gravity,
@@ -161,6 +230,25 @@ impl RobotSummary {
                 num(b.armature),
                 num(b.damping),
                 num(b.friction)
+            ));
+        }
+        for a in self.actuators.iter().flatten() {
+            let range = |r: Option<(f64, f64)>| {
+                r.map_or("-".to_string(), |(lo, hi)| {
+                    format!("[{}, {}]", num(lo), num(hi))
+                })
+            };
+            let servo = match (a.kp, a.kv) {
+                (Some(kp), Some(kv)) => format!(", position servo kp {} kv {}", num(kp), num(kv)),
+                _ => String::new(),
+            };
+            s.push_str(&format!(
+                "    actuator {} on {} (<{}>, gear {}){servo}, force range {}\n",
+                a.name,
+                a.joint,
+                a.kind,
+                num(a.gear),
+                range(a.forcerange)
             ));
         }
         s

@@ -1,13 +1,17 @@
-//! A configuration whose `[robot]` names a URDF file (or a command line with `--urdf`): the
-//! chain read from it, and the sections that mean the same as for the paper's arm.
+//! A configuration whose `[robot]` names a URDF or MJCF file (or a command line with `--urdf`
+//! or `--mjcf`): the chain read from it, and the sections that mean the same as for the paper's
+//! arm.
 //!
-//! `[robot]` takes `urdf` (relative to the config file's folder), `tip`, `gravity` (9.81),
-//! `friction` (true: the URDF's `<dynamics damping friction>`), `armature` (a number or one
-//! per joint; 0) and `payload` (\[kg\] at the tip link's origin; 0). Lists of the other
+//! `[robot]` takes `urdf` or `mjcf` (relative to the config file's folder), `tip`, `gravity`
+//! (9.81 for a URDF; an MJCF's `<option gravity>`), `friction` (true: the URDF's `<dynamics
+//! damping friction>`, the MJCF's joint damping and frictionloss), `armature` (a number or one
+//! per joint; a URDF's 0, an MJCF's joint armature) and `payload` (\[kg\] at the tip's origin;
+//! 0). For an MJCF robot `[scenario] dt` defaults to its `<option timestep>`. Lists of the other
 //! sections are N long: `[scenario.desired]` amplitude, frequency, phase and offset (absent:
 //! [`JointSinusoids::default_for`]), `[scenario.disturbance]` amplitude, frequency and phase
-//! (absent: none), `[controller] torque_limit` = `"urdf"` (the default: each joint's `<limit
-//! effort>`, none where it is absent or 0), `[]` (none) or N numbers. Everything else (`[scenario]` horizon, dt, start,
+//! (absent: none), `[controller] torque_limit` = `"file"` or `"urdf"` (the default: each joint's
+//! limit in the file, a URDF's `<limit effort>` or an MJCF's force ranges, none where it is
+//! absent or 0), `[]` (none) or N numbers. Everything else (`[scenario]` horizon, dt, start,
 //! divergence_bound; `[controller]` kind, alpha1, anti_windup, sample_period and the boxes;
 //! `[pso]`; `[cost]`) is read as for the paper's arm. `[scenario.initial_offset]` and `[scenario.noise]`
 //! take lists of N (`JointOffsets`, `JointNoise`), `[uncertainty]` lists of N per plant
@@ -18,6 +22,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::needs_uncertainty;
+use super::robot_file::{read_mjcf, robot_file};
+pub use super::robot_file::{MjcfExtras, RobotFile};
 use super::Config;
 use crate::error::{Error, Result};
 use crate::model::chain_task::{
@@ -29,13 +35,14 @@ use crate::model::urdf::{self, UrdfOptions};
 use crate::pso::PsoSettings;
 use crate::sim::chain::{ChainController, ChainEnsemble, ChainLoop};
 
-/// What a configuration describes: the paper's arm, or a robot from its URDF.
+/// What a configuration describes: the paper's arm, or a chain robot from its URDF or MJCF
+/// file.
 #[derive(Debug)]
 pub enum Setup {
     /// The paper's planar arm (or a perturbed one).
     Paper(Box<Config>),
-    /// A robot from its URDF.
-    Urdf(Box<UrdfConfig>),
+    /// A robot from its URDF or MJCF file.
+    Chain(Box<ChainConfig>),
 }
 
 /// Where a configuration comes from.
@@ -51,13 +58,13 @@ pub enum Source<'a> {
     Table(&'a toml::Table),
 }
 
-/// A URDF robot's configuration.
+/// A chain robot's configuration.
 #[derive(Clone, Debug)]
-pub struct UrdfConfig {
-    /// The URDF file read.
-    pub urdf: PathBuf,
-    /// How it was read.
-    pub options: UrdfOptions,
+pub struct ChainConfig {
+    /// The file read.
+    pub robot: RobotFile,
+    /// An MJCF's actuators, timestep and integrator (None for a URDF).
+    pub mjcf: Option<MjcfExtras>,
     /// The closed loop: chain, task, controller, cost.
     pub closed_loop: ChainLoop,
     /// The uncertainty set (lists of one value per joint), if any.
@@ -67,7 +74,7 @@ pub struct UrdfConfig {
     pub base: Config,
 }
 
-impl UrdfConfig {
+impl ChainConfig {
     /// The plants a gain set is evaluated on: the nominal closed loop, or the uncertainty
     /// set's M.
     pub fn ensemble(&self) -> Result<ChainEnsemble> {
@@ -121,24 +128,20 @@ impl UrdfConfig {
     }
 }
 
-/// `[robot]` of a URDF robot.
+/// `[robot]` of a chain robot.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RobotSection {
-    urdf: Option<PathBuf>,
+pub(super) struct RobotSection {
+    pub(super) urdf: Option<PathBuf>,
+    pub(super) mjcf: Option<PathBuf>,
     tip: Option<String>,
-    #[serde(default = "default_gravity")]
-    gravity: f64,
+    gravity: Option<f64>,
     #[serde(default = "yes")]
     friction: bool,
     #[serde(default)]
     armature: Numbers,
     #[serde(default)]
     payload: f64,
-}
-
-fn default_gravity() -> f64 {
-    9.81
 }
 
 fn yes() -> bool {
@@ -184,11 +187,14 @@ fn parse_value<T: for<'de> Deserialize<'de>>(v: toml::Value, what: &str) -> Resu
 }
 
 /// What the command line (or Python) says about the robot and its plants over the
-/// configuration: `--urdf`, `--tip`, `--per-joint`, `--uncertainty` and `--aggregate`.
+/// configuration: `--urdf` or `--mjcf`, `--tip`, `--per-joint`, `--uncertainty` and
+/// `--aggregate`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RobotFlags<'a> {
-    /// A URDF file (over robot.urdf).
+    /// A URDF file (over robot.urdf or robot.mjcf).
     pub urdf: Option<&'a Path>,
+    /// An MJCF file (over robot.urdf or robot.mjcf).
+    pub mjcf: Option<&'a Path>,
     /// The chain's tip link (over robot.tip).
     pub tip: Option<&'a str>,
     /// One gain per joint (true: over controller.per_joint).
@@ -216,7 +222,7 @@ impl RobotFlags<'_> {
 
     /// A URDF robot's configuration with the uncertainty file (over its `[uncertainty]`) and
     /// the aggregate over either; the file's errors name the file.
-    fn with_chain_uncertainty(&self, mut u: UrdfConfig) -> Result<UrdfConfig> {
+    fn with_chain_uncertainty(&self, mut u: ChainConfig) -> Result<ChainConfig> {
         if let Some(path) = self.uncertainty {
             u.uncertainty = Some(ChainUncertainty::load(path)?);
         }
@@ -233,12 +239,12 @@ impl RobotFlags<'_> {
     fn refuse_for_the_paper_arm(&self) -> Result<()> {
         if self.tip.is_some() {
             return Err(Error::config(
-                "--tip needs a URDF robot (--urdf FILE or robot.urdf)",
+                "--tip needs a URDF or MJCF robot (--urdf FILE, --mjcf FILE, robot.urdf or robot.mjcf)",
             ));
         }
         if self.per_joint {
             return Err(Error::config(
-                "--per-joint needs a URDF robot (--urdf FILE or robot.urdf); the paper's arm shares its gains",
+                "--per-joint needs a URDF or MJCF robot (--urdf FILE, --mjcf FILE, robot.urdf or robot.mjcf); the paper's arm shares its gains",
             ));
         }
         Ok(())
@@ -279,14 +285,15 @@ pub fn load_setup(
             }
         },
     };
-    let in_file = section(&mut table, "robot").is_some_and(|r| r.contains_key("urdf"));
-    if flags.urdf.is_none() && !in_file {
+    let in_file = section(&mut table, "robot")
+        .is_some_and(|r| r.contains_key("urdf") || r.contains_key("mjcf"));
+    if flags.urdf.is_none() && flags.mjcf.is_none() && !in_file {
         flags.refuse_for_the_paper_arm()?;
         let c = paper_config(source, &text, &dir).map_err(named)?;
         return Ok(Setup::Paper(Box::new(flags.with_uncertainty(over(c)?)?)));
     }
-    let u = load_urdf(table, &dir, flags, over).map_err(named)?;
-    Ok(Setup::Urdf(Box::new(flags.with_chain_uncertainty(u)?)))
+    let u = load_chain(table, &dir, flags, over).map_err(named)?;
+    Ok(Setup::Chain(Box::new(flags.with_chain_uncertainty(u)?)))
 }
 
 /// The paper arm's configuration from `source` (`text`: a file's text, read in `dir`).
@@ -301,19 +308,22 @@ fn paper_config(source: Source, text: &str, dir: &Path) -> Result<Config> {
     }
 }
 
-fn load_urdf(
+fn load_chain(
     mut table: toml::Table,
     dir: &Path,
     flags: RobotFlags,
     over: impl FnOnce(Config) -> Result<Config>,
-) -> Result<UrdfConfig> {
-    let (urdf_flag, tip_flag) = (flags.urdf, flags.tip);
-    let robot: RobotSection = parse_value(
-        table
-            .remove("robot")
-            .unwrap_or(toml::Value::Table(toml::Table::new())),
-        "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
-    )?;
+) -> Result<ChainConfig> {
+    let tip_flag = flags.tip;
+    let robot_value = table
+        .remove("robot")
+        .unwrap_or(toml::Value::Table(toml::Table::new()));
+    let what = match robot_value.get("mjcf").is_some() || flags.mjcf.is_some() {
+        true => "[robot] of an MJCF robot (mjcf, tip, gravity, friction, armature, payload)",
+        false => "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
+    };
+    let robot: RobotSection = parse_value(robot_value, what)?;
+    let file = robot_file(flags, &robot, dir)?;
     let (mut desired, mut disturbance) = (None, None);
     let (mut initial_offset, mut noise) = (None, None);
     if let Some(s) = section(&mut table, "scenario") {
@@ -349,17 +359,9 @@ fn load_urdf(
         )?),
         None => None,
     };
-    let base: Config = parse_value(toml::Value::Table(table), "configuration")?;
-    let base = over(base)?;
-    let path = match (urdf_flag, &robot.urdf) {
-        (Some(p), _) => p.to_path_buf(),
-        (None, Some(p)) if p.is_relative() => dir.join(p),
-        (None, Some(p)) => p.clone(),
-        (None, None) => unreachable!("load_setup checked that there is a URDF"),
-    };
     let options = UrdfOptions {
         tip: tip_flag.map(str::to_string).or(robot.tip),
-        gravity: robot.gravity,
+        gravity: robot.gravity.unwrap_or(9.81),
         friction: robot.friction,
         armature: match robot.armature {
             Numbers::Absent => Vec::new(),
@@ -368,7 +370,23 @@ fn load_urdf(
         },
         payload: robot.payload,
     };
-    let model = urdf::load(&path, &options)?;
+    let read = match &file {
+        RobotFile::Mjcf(p) => Some(read_mjcf(p, &options, robot.gravity, &mut table)?),
+        RobotFile::Urdf(_) => None,
+    };
+    let base: Config = parse_value(toml::Value::Table(table), "configuration")?;
+    let base = over(base)?;
+    let (model, mjcf) = match read {
+        Some(r) => (
+            r.model,
+            Some(MjcfExtras {
+                actuators: r.actuators,
+                timestep: r.timestep,
+                integrator: r.integrator,
+            }),
+        ),
+        None => (urdf::load(file.path(), &options)?, None),
+    };
     let n = model.joints();
     let q_d = desired_of(desired, &model, dir)?;
     let tau_d = disturbance_of(disturbance, n)?;
@@ -392,9 +410,9 @@ fn load_urdf(
         divergence_bound: base.scenario.divergence_bound,
     };
     let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
-    Ok(UrdfConfig {
-        urdf: path,
-        options,
+    Ok(ChainConfig {
+        robot: file,
+        mjcf,
         closed_loop,
         uncertainty,
         base,
@@ -483,7 +501,7 @@ fn torque_limit_of(
             v,
             "controller.torque_limit (\"urdf\", [] or one limit per joint)",
         )? {
-            TorqueLimit::Named(s) if s == "urdf" => effort_limits(model)?,
+            TorqueLimit::Named(s) if s == "urdf" || s == "file" => effort_limits(model)?,
             TorqueLimit::Named(s) => {
                 return Err(Error::config(format!(
                     "controller.torque_limit = \"{s}\": give \"urdf\", [] or one limit per joint"
