@@ -50,6 +50,7 @@ pub(crate) fn seed(v: &Bound<'_, PyAny>) -> PyResult<u64> {
 pub(crate) struct Settings<'a, 'py> {
     pub config: Option<&'a Bound<'py, PyAny>>,
     pub urdf: Option<PathBuf>,
+    pub mjcf: Option<PathBuf>,
     pub tip: Option<String>,
     pub per_joint: bool,
     pub start: Option<String>,

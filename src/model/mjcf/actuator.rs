@@ -56,7 +56,8 @@ impl Actuator {
             ));
         }
         let g2 = self.gear * self.gear;
-        Ok((g2 * kp, -g2 * b2))
+        // 0 − g² b₂, not −(g² b₂): a servo without damping has kv +0.
+        Ok((g2 * kp, 0.0 - g2 * b2))
     }
 }
 
