@@ -230,8 +230,8 @@ pub fn parse(
 
 /// The bodies as links and joints: a body with one hinge or slide joint hangs from its parent
 /// on a revolute or prismatic joint whose frame is the body's moved to the joint's pos; any
-/// other (no joint, a free or ball joint, two joints) on a fixed one, which [`checks`] refuses
-/// on the chain.
+/// with no joint or a free or ball joint on a fixed one, which [`checks`] refuses on the chain;
+/// one with several joints on the first (refused on the chain too).
 fn elements(bodies: &[MBody]) -> std::result::Result<Elements, String> {
     let shift = |b: &MBody| match b.joints.as_slice() {
         [j] if matches!(j.kind, JointType::Hinge | JointType::Slide) => j.pos,
@@ -270,6 +270,9 @@ fn elements(bodies: &[MBody]) -> std::result::Result<Elements, String> {
         let (kind, axis, j) = match b.joints.as_slice() {
             [j] if j.kind == JointType::Hinge => ("revolute", j.axis, Some(j)),
             [j] if j.kind == JointType::Slide => ("prismatic", j.axis, Some(j)),
+            // Two or more joints move the body: a moving joint, so that a tip past it finds
+            // it on the chain (where checks refuses it); off the chain it is locked anyway.
+            [j, _, ..] => ("revolute", j.axis, Some(j)),
             _ => ("fixed", Vector3::x(), None),
         };
         joints.push(Joint {
