@@ -580,7 +580,7 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
         ),
         (
             vec!["evaluate", "--tip", "link3", "--gains", "1,1,1"],
-            "--tip needs a URDF robot",
+            "--tip needs a URDF or MJCF robot",
         ),
         (
             vec![
@@ -596,7 +596,7 @@ fn urdf_robots_refuse_what_they_do_not_have_yet_in_one_line() {
             vec!["robot", "--urdf", &urdf, "--tip", "nowhere"],
             "not in the URDF",
         ),
-        (vec!["robot"], "needs a URDF robot"),
+        (vec!["robot"], "needs a URDF or MJCF robot"),
         (
             vec!["bench", "--urdf", &urdf, "--real-arm"],
             "--real-arm is for the paper's arm",
@@ -1083,7 +1083,7 @@ fn a_per_joint_tune_and_study_name_every_gain_and_bad_counts_are_one_line() {
         ),
         (
             vec!["evaluate", "--per-joint", "--gains", "1,2,3"],
-            "--per-joint needs a URDF robot",
+            "--per-joint needs a URDF or MJCF robot",
         ),
         (
             vec![

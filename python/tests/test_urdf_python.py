@@ -144,8 +144,8 @@ def test_tune_urdf_keyword(tmp_path):
 
 @pytest.mark.parametrize("call,message", [
     (lambda: rise_pso.study(urdf=PANDA, tip="panda_hand", runs=2, sweep={"dt": [0.003]}), "whole number of steps"),
-    (lambda: rise_pso.Evaluator(tip="panda_hand"), "needs a URDF robot"),
-    (lambda: rise_pso.Evaluator({"controller": {"kind": "pd"}}, tip="x"), "tip needs a URDF robot"),
+    (lambda: rise_pso.Evaluator(tip="panda_hand"), "needs a URDF or MJCF robot"),
+    (lambda: rise_pso.Evaluator({"controller": {"kind": "pd"}}, tip="x"), "tip needs a URDF or MJCF robot"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="nowhere"), "nowhere"),
     (lambda: rise_pso.Evaluator(urdf="/nonexistent.urdf"), "nonexistent"),
     (lambda: rise_pso.Evaluator(urdf=PANDA, tip="panda_hand").evaluate([[1.0, 2.0]]), "shape"),
