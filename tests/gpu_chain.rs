@@ -9,7 +9,7 @@ mod common;
 
 use std::path::Path;
 
-use rise_pso::config::urdf::{load_setup, RobotFlags, Source, UrdfConfig};
+use rise_pso::config::chain::{load_setup, ChainConfig, RobotFlags, Source};
 use rise_pso::eval::chain::ChainEvaluator;
 use rise_pso::eval::gpu::{list_adapters, ChainGpuEvaluator, GpuOptions, Precision};
 use rise_pso::sim::chain::ChainEnsemble;
@@ -37,16 +37,16 @@ const ROBOTS: [(&str, &str, &str, f64); 3] = [
 
 /// The URDF robot `robot` (of [`ROBOTS`]) with armature 0.1, the URDF's effort limits and
 /// `extra` TOML appended (whole sections).
-fn setup(dir: &Path, robot: &str, extra: &str) -> UrdfConfig {
+fn setup(dir: &Path, robot: &str, extra: &str) -> ChainConfig {
     setup_with(dir, robot, "", extra)
 }
 
 /// [`setup`] with `scenario` added to the `[scenario]` section; returns the config file too.
-fn setup_with(dir: &Path, robot: &str, scenario: &str, extra: &str) -> UrdfConfig {
+fn setup_with(dir: &Path, robot: &str, scenario: &str, extra: &str) -> ChainConfig {
     load(&write_config(dir, robot, scenario, extra))
 }
 
-fn load(path: &Path) -> UrdfConfig {
+fn load(path: &Path) -> ChainConfig {
     let setup = load_setup(Source::File(path), RobotFlags::default(), Ok).unwrap();
     setup.chain("this test").unwrap().clone()
 }

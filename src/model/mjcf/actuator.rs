@@ -103,12 +103,10 @@ fn partial<const N: usize>(
 ) -> Result<(), String> {
     let Some(t) = text else { return Ok(()) };
     let v = numbers(t, what)?;
-    if v.len() > N {
-        if v[N..].iter().any(|x| *x != 0.0) {
-            return Err(format!(
-                "{what}: only the first {N} values are read, and the rest must be 0"
-            ));
-        }
+    if v.len() > N && v[N..].iter().any(|x| *x != 0.0) {
+        return Err(format!(
+            "{what}: only the first {N} values are read, and the rest must be 0"
+        ));
     }
     for (d, s) in to.iter_mut().zip(v) {
         *d = s;
