@@ -50,6 +50,7 @@ pub(crate) fn seed(v: &Bound<'_, PyAny>) -> PyResult<u64> {
 pub(crate) struct Settings<'a, 'py> {
     pub config: Option<&'a Bound<'py, PyAny>>,
     pub urdf: Option<PathBuf>,
+    pub mjcf: Option<PathBuf>,
     pub tip: Option<String>,
     pub per_joint: bool,
     pub start: Option<String>,
@@ -156,6 +157,7 @@ impl Settings<'_, '_> {
             config: path,
             table,
             urdf: self.urdf.clone(),
+            mjcf: self.mjcf.clone(),
             tip: self.tip.clone(),
             per_joint: self.per_joint,
             start: parsed("start", self.start.clone(), str::parse)?,
