@@ -10,9 +10,10 @@ What is compared with what:
   Joint limits and contacts are disabled in MuJoCo (rise-pso has neither); the Panda has no
   frictionloss; damping and armature are on in both. The run starts at q = 0, away from q_d, so
   the force ranges (±87 N m, ±12 on joints 5-7) clamp in part of it: 1e-9 relative.
-- The same with a second set of gains, a quarter of the shipped ones, and with rise-pso's
-  default `hold = "torque"` for contrast: that one differs from MuJoCo's rollout by far more
-  than 1e-9, so the comparison above can fail.
+- Cases: the shipped gains at dt = 0.5 ms, and a quarter of them at Menagerie's 2 ms (the
+  shipped gains at 2 ms are chaotic under RK4: see CASES). And rise-pso's default
+  `hold = "torque"` for contrast: that one differs from MuJoCo's rollout by far more than
+  1e-9, so the comparison above can fail.
 
 mujoco and numpy must be installed (python/ci.sh installs them).
 """
@@ -30,19 +31,19 @@ TOL = 1e-9
 
 
 def shipped_gains():
-    robot = cli_json("robot", "--mjcf", PANDA, "--format", "json")
-    acts = robot["actuators"]
+    robot = cli_json("robot", "--mjcf", PANDA)
+    acts = robot["robot"]["actuators"]
     kp = [a["kp"] for a in acts]
     kv = [a["kv"] for a in acts]
     return kp, kv
 
 
-def simulate(tmp_path, kp, kv, hold, horizon=0.6):
-    cfg = tmp_path / f"position-{hold}.toml"
+def simulate(tmp_path, kp, kv, hold, dt, horizon=0.6):
+    cfg = tmp_path / f"position-{hold}-{dt}.toml"
     cfg.write_text(
         f'[robot]\nmjcf = "{PANDA}"\n'
-        f'[controller]\nkind = "position"\nper_joint = true\nsample_period = 0.002\nhold = "{hold}"\n'
-        f'[scenario]\nhorizon = {horizon}\ndt = 0.002\nstart = "zero"\n'
+        f'[controller]\nkind = "position"\nper_joint = true\nsample_period = {dt}\nhold = "{hold}"\n'
+        f'[scenario]\nhorizon = {horizon}\ndt = {dt}\nstart = "zero"\n'
     )
     gains = ",".join(repr(float(x)) for x in list(kp) + list(kv))
     text = cli("simulate", "--config", cfg, "--gains", gains)
@@ -56,7 +57,7 @@ def simulate(tmp_path, kp, kv, hold, horizon=0.6):
     return rows[:, 0], q, qd, tau
 
 
-def mujoco_rollout(qd, kp, kv, dt=0.002):
+def mujoco_rollout(qd, kp, kv, dt):
     spec = mujoco.MjSpec.from_file(str(PANDA))
     for a, p, v in zip(spec.actuators, kp, kv):
         a.gainprm[0] = p
@@ -82,14 +83,24 @@ def rel(a, b):
     return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-300))
 
 
-@pytest.mark.parametrize("scale", [1.0, 0.25])
-def test_position_servo_with_held_setpoint_equals_mujoco_rk4(tmp_path, scale):
+# (gain scale, dt): the shipped gains at 0.5 ms, and a quarter of them at Menagerie's 2 ms. The
+# shipped gains at 2 ms are beyond RK4's reach on joint 1 (kv dt / I about 1.3: the stages'
+# torques alternate between the force range's ends, and a 1e-16 difference grows a
+# hundredfold per ten steps), a chaotic run that no two implementations follow to 1e-9; the
+# test checks that each case it compares is not one (gains changed by 1e-12 move q by < 1e-11).
+CASES = [(1.0, 0.0005), (0.25, 0.002)]
+
+
+@pytest.mark.parametrize("scale,dt", CASES)
+def test_position_servo_with_held_setpoint_equals_mujoco_rk4(tmp_path, scale, dt):
     kp, kv = shipped_gains()
     kp = [scale * x for x in kp]
     kv = [scale * x for x in kv]
-    t, q, qd, tau = simulate(tmp_path, kp, kv, "setpoint")
-    assert math.isclose(t[1] - t[0], 0.002, rel_tol=1e-12)
-    mj, m = mujoco_rollout(qd, kp, kv)
+    t, q, qd, tau = simulate(tmp_path, kp, kv, "setpoint", dt)
+    assert math.isclose(t[1] - t[0], dt, rel_tol=1e-12)
+    _, q2, _, _ = simulate(tmp_path, [x * (1 + 1e-12) for x in kp], kv, "setpoint", dt)
+    assert rel(q2, q) < 1e-11, "a chaotic case: no comparison to 1e-9 is meaningful"
+    mj, m = mujoco_rollout(qd, kp, kv, dt)
     # The force ranges clamp in part of the run.
     limits = np.abs(m.actuator_forcerange[:, 1])
     clamped = np.isclose(np.abs(tau), limits[None, :], rtol=0, atol=1e-12)
@@ -100,6 +111,6 @@ def test_position_servo_with_held_setpoint_equals_mujoco_rk4(tmp_path, scale):
 
 def test_held_torque_is_not_what_mujoco_steps(tmp_path):
     kp, kv = shipped_gains()
-    _, q, qd, _ = simulate(tmp_path, kp, kv, "torque")
-    mj, _ = mujoco_rollout(qd, kp, kv)
+    _, q, qd, _ = simulate(tmp_path, kp, kv, "torque", 0.0005)
+    mj, _ = mujoco_rollout(qd, kp, kv, 0.0005)
     assert rel(q, mj) > 1e-6

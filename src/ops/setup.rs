@@ -169,7 +169,7 @@ impl Setup {
     /// first (`verify_best`), as `--verify-best` does.
     pub fn pso_for(&self, ev: &dyn Evaluator) -> (crate::pso::PsoSettings, Option<String>) {
         let mut pso = self.config().pso.clone();
-        let Setup::Urdf(u) = self else {
+        let Setup::Chain(u) = self else {
             return (pso, None);
         };
         let dry: Vec<&str> = u
