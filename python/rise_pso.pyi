@@ -47,7 +47,11 @@ class Evaluator:
         precision: str | None = None,
         adapter: Optional[str] = None,
         threads: Optional[int] = None,
+        shipped: bool = False,
     ) -> None: ...
+    @property
+    def shipped_gains(self) -> Optional[npt.NDArray[np.float64]]:
+        """With shipped=True: the MJCF actuators' kp_1..kp_N, kv_1..kv_N (the position servo)."""
     def evaluate(self, gains: GainsLike) -> npt.NDArray[np.float64]:
         """Fitness of each row of `gains` (P, 3) or (P, 4) (alpha1 4th): shape (P,), inf = diverged."""
     def evaluate_each(self, gains: GainsLike) -> npt.NDArray[np.float64]:

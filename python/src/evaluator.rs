@@ -175,6 +175,9 @@ impl Batch {
 ///         CPU, "f32" runs the shader's arithmetic natively on 16 (AVX-512) or 8 (AVX2) lanes.
 ///     adapter: the GPU adapter whose name contains this (see devices()).
 ///     threads: CPU threads (default: every hardware thread).
+///     shipped: an MJCF robot's own actuators as the controller: the position servo, per
+///         joint, with the gains its actuators ship in `shipped_gains` (the CLI's evaluate
+///         --shipped).
 #[pyclass(module = "rise_pso", name = "Evaluator", frozen)]
 pub(crate) struct PyEvaluator {
     inner: Mutex<Box<dyn rise_pso::eval::Evaluator>>,
@@ -184,6 +187,7 @@ pub(crate) struct PyEvaluator {
     device: String,
     precision: &'static str,
     plants: usize,
+    shipped: Option<Vec<f64>>,
 }
 
 /// With per-joint gains, the lengths of a gain set (k·N, and 4·N for RISE with α1) and their
@@ -232,7 +236,7 @@ impl PyEvaluator {
     #[new]
     #[pyo3(signature = (config=None, *, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
         horizon=None, dt=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
-        adapter=None, threads=None))]
+        adapter=None, threads=None, shipped=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -252,6 +256,7 @@ impl PyEvaluator {
         precision: Option<&str>,
         adapter: Option<String>,
         threads: Option<&Bound<'_, PyAny>>,
+        shipped: bool,
     ) -> PyResult<Self> {
         let s = Settings {
             config,
@@ -271,7 +276,13 @@ impl PyEvaluator {
             adapter,
             threads,
         };
-        let (setup, _, backend) = s.resolve()?;
+        let (mut setup, _, backend) = s.resolve()?;
+        let mut gains = None;
+        if shipped {
+            let (servo, g) = setup.shipped().map_err(to_py)?;
+            setup = servo;
+            gains = Some(g);
+        }
         let ev = py
             .detach(|| setup.evaluator(&Backends::new(&backend), Which::Fitness))
             .map_err(to_py)?;
@@ -283,6 +294,7 @@ impl PyEvaluator {
             plants: ev.plants(),
             inner: Mutex::new(ev),
             setup,
+            shipped: gains,
         })
     }
 
@@ -407,6 +419,14 @@ impl PyEvaluator {
     #[getter]
     fn precision(&self) -> &'static str {
         self.precision
+    }
+    /// With shipped=True, the actuators' gains kp_1..kp_N, kv_1..kv_N as one row (shape
+    /// (2N,)); None otherwise.
+    #[getter]
+    fn shipped_gains<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.shipped
+            .as_ref()
+            .map(|g| PyArray1::from_vec(py, g.clone()))
     }
     /// M, the plants every gain set is evaluated on (1: the nominal arm).
     #[getter]

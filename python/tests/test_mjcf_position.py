@@ -114,3 +114,21 @@ def test_held_torque_is_not_what_mujoco_steps(tmp_path):
     _, q, qd, _ = simulate(tmp_path, kp, kv, "torque", 0.0005)
     mj, _ = mujoco_rollout(qd, kp, kv, 0.0005)
     assert rel(q, mj) > 1e-6
+
+
+def test_python_shipped_equals_cli():
+    """Evaluator(mjcf=..., shipped=True): the actuators' gains and their metrics, as
+    `rise-pso evaluate --shipped --metrics` prints them."""
+    import rise_pso
+
+    ev = rise_pso.Evaluator(mjcf=PANDA, shipped=True, backend="cpu", horizon=0.5)
+    kp, kv = shipped_gains()
+    assert list(ev.shipped_gains) == kp + kv
+    got = ev.metrics(ev.shipped_gains[None, :])
+    text = cli("evaluate", "--mjcf", PANDA, "--shipped", "--metrics", "--backend", "cpu", "--horizon", "0.5")
+    header, row = text.splitlines()[:2]
+    want = dict(zip(header.split(","), map(float, row.split(","))))
+    for k in ("mrse", "rms_tau", "peak_tau", "tv_tau", "max_e"):
+        assert float(got[k][0][0]) == want[k], k
+    with pytest.raises(ValueError, match="a URDF has no actuators"):
+        rise_pso.Evaluator(urdf=DATA / "urdf" / "paper_arm.urdf", shipped=True, backend="cpu")

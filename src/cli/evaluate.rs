@@ -32,6 +32,10 @@ pub struct EvaluateArgs {
     /// tv_tau (the chattering index) and max_e (one row per plant with an uncertainty set).
     #[arg(long)]
     metrics: bool,
+    /// The gains an MJCF robot's actuators ship (its <position kp kv> servos, or <general>
+    /// ones of that form), evaluated as the position servo, per joint, instead of --gains.
+    #[arg(long, conflicts_with_all = ["gains", "gains_file"])]
+    shipped: bool,
 }
 
 /// Evaluates the gain sets and prints the CSV.
@@ -43,6 +47,7 @@ pub fn exec(a: EvaluateArgs) -> Result<()> {
         gains_file: a.gains_file,
         per_plant: a.per_plant,
         metrics: a.metrics,
+        shipped: a.shipped,
     };
     let setup = super::args::load_setup(&o.scenario)?;
     print_stdout(&run(&o, &setup)?)

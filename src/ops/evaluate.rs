@@ -27,11 +27,27 @@ pub struct EvaluateOptions {
     pub per_plant: bool,
     /// Every metric of every plant.
     pub metrics: bool,
+    /// The gains the robot's actuators ship instead ([`Setup::shipped`]).
+    pub shipped: bool,
 }
 
 /// Evaluates the gain sets of `a` on `setup`: what `evaluate` prints, as CSV. The gain sets
 /// are read and checked before the evaluator is built.
 pub fn run(a: &EvaluateOptions, setup: &Setup) -> Result<String> {
+    if a.shipped {
+        if !a.gains.is_empty() || a.gains_file.is_some() {
+            return Err(Error::input(
+                "--shipped evaluates the actuators' own gains: give it without --gains or --gains-file",
+            ));
+        }
+        let (servo, gains) = setup.shipped()?;
+        let a = EvaluateOptions {
+            gains: vec![GainValues(gains)],
+            shipped: false,
+            ..a.clone()
+        };
+        return run(&a, &servo);
+    }
     if a.per_plant && setup.aggregate().is_none() {
         return Err(needs_uncertainty("--per-plant"));
     }

@@ -408,6 +408,47 @@ impl Setup {
         }
     }
 
+    /// The gains the robot's actuators ship, as the position servo they are (`evaluate
+    /// --shipped`): this setup with `controller.kind = "position"` and per-joint gains, and
+    /// kp_1..kp_N, kv_1..kv_N. Refused in one line for a robot without actuators (the paper's
+    /// arm, a URDF), a joint without one or with one that is not a servo, and another
+    /// controller asked for (the default, RISE, is replaced).
+    pub fn shipped(&self) -> Result<(Setup, Vec<f64>)> {
+        let u = self.chain("--shipped")?;
+        let Some(m) = &u.mjcf else {
+            return Err(Error::config(
+                "--shipped needs an MJCF robot: a URDF has no actuators and so ships no gains",
+            ));
+        };
+        let kind = u.base.controller.kind;
+        if !matches!(kind, Kind::Rise | Kind::Position) {
+            return Err(Error::config(format!(
+                "--shipped evaluates the position servo the actuators ship, not controller.kind = \"{kind}\""
+            )));
+        }
+        let mut kp = Vec::new();
+        let mut kv = Vec::new();
+        for (b, a) in u.closed_loop.model.bodies.iter().zip(&m.actuators) {
+            let Some(a) = a else {
+                return Err(Error::config(format!(
+                    "--shipped: joint '{}' has no actuator, so ships no gains",
+                    b.joint
+                )));
+            };
+            let (p, v) = a
+                .shipped_position()
+                .map_err(|e| Error::config(format!("--shipped: {e}")))?;
+            kp.push(p);
+            kv.push(v);
+        }
+        let mut c = u.clone();
+        c.base.controller.kind = Kind::Position;
+        c.closed_loop.controller.kind = Kind::Position;
+        c.closed_loop.controller.per_joint = true;
+        kp.extend(kv);
+        Ok((Setup::Chain(Box::new(c)), kp))
+    }
+
     /// One gain set (`--gains`: the controller's values, or with per-joint gains each of
     /// them per joint), recorded step by step on the nominal plant or on plant `plant` of the
     /// uncertainty set (the f64 CPU reference).
