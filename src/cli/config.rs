@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::model::mjcf::MjcfOptions;
 use crate::model::urdf::UrdfOptions;
 use crate::report::print_stdout;
 
@@ -19,7 +20,11 @@ pub struct ConfigArgs {
     /// the limits read, lists of one value per joint).
     #[arg(long, value_name = "FILE")]
     urdf: Option<PathBuf>,
-    /// The link the URDF robot's chain ends at.
+    /// With --print-default: a commented template for this MuJoCo MJCF robot instead (its
+    /// joints, the limits read, the file's timestep and gravity).
+    #[arg(long, value_name = "FILE", conflicts_with = "urdf")]
+    mjcf: Option<PathBuf>,
+    /// The link (URDF) or body (MJCF) the robot's chain ends at.
     #[arg(long, value_name = "LINK")]
     tip: Option<String>,
 }
@@ -41,8 +46,22 @@ pub fn exec(a: ConfigArgs) -> Result<()> {
         super::args::warn(&model.warnings);
         return print_stdout(&crate::config::template::urdf(urdf, &model));
     }
+    if let Some(mjcf) = &a.mjcf {
+        let options = MjcfOptions {
+            tip: a.tip.clone(),
+            friction: true,
+            ..MjcfOptions::default()
+        };
+        let robot = crate::model::mjcf::load(mjcf, &options)?;
+        super::args::warn(&robot.model.warnings);
+        return print_stdout(&crate::config::template::mjcf(
+            mjcf,
+            &robot.model,
+            robot.timestep,
+        ));
+    }
     if a.tip.is_some() {
-        return Err(Error::config("--tip needs --urdf FILE"));
+        return Err(Error::config("--tip needs --urdf FILE or --mjcf FILE"));
     }
     let text = Config::default()
         .to_commented_toml()

@@ -32,7 +32,7 @@ pub struct EvaluateArgs {
     /// tv_tau (the chattering index) and max_e (one row per plant with an uncertainty set).
     #[arg(long)]
     metrics: bool,
-    /// The gains an MJCF robot's actuators ship (its <position kp kv> servos, or <general>
+    /// The gains an MJCF robot's actuators ship (its `<position kp kv>` servos, or `<general>`
     /// ones of that form), evaluated as the position servo, per joint, instead of --gains.
     #[arg(long, conflicts_with_all = ["gains", "gains_file"])]
     shipped: bool,

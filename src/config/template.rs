@@ -1,5 +1,5 @@
 //! The commented configuration of a robot read from a file, every default written out: what
-//! `rise-pso config --print-default --urdf FILE` prints.
+//! `rise-pso config --print-default --urdf FILE` (or `--mjcf FILE`) prints.
 
 use std::path::Path;
 
@@ -12,9 +12,73 @@ fn list(v: &[f64]) -> String {
     format!("[{}]", items.join(", "))
 }
 
+/// What a robot's template says of its file: a URDF, or an MJCF with its timestep.
+#[derive(Clone, Copy, Debug)]
+pub enum Format {
+    /// A URDF file.
+    Urdf,
+    /// An MJCF file and its `<option timestep>` \[s\].
+    Mjcf(f64),
+}
+
 /// The commented configuration of a URDF robot with every default written out (`rise-pso
 /// config --print-default --urdf FILE`).
 pub fn urdf(urdf: &Path, m: &ChainModel) -> String {
+    template(urdf, m, Format::Urdf)
+}
+
+/// The commented configuration of an MJCF robot (`config --print-default --mjcf FILE`).
+pub fn mjcf(mjcf: &Path, m: &ChainModel, timestep: f64) -> String {
+    template(mjcf, m, Format::Mjcf(timestep))
+}
+
+/// The `[robot]` section's lines that depend on the file's format.
+fn robot_lines(format: Format, m: &ChainModel) -> String {
+    match format {
+        Format::Urdf => "\
+# The URDF file (relative to this file's folder) and the link its chain ends at.\n\
+urdf = {file:?}\n\
+tip = {tip:?}\n\
+# Gravitational acceleration along -z of the root link [m/s^2].\n\
+gravity = 9.81\n\
+# Whether the URDF's <dynamics damping friction> are part of the plant.\n\
+friction = true\n\
+# Armature (rotor inertia through the gearbox) per joint [kg m^2; kg on a prismatic joint]:\n\
+# one number or a list. URDF has none; without it a light wrist makes RISE too stiff for RK4.\n\
+armature = 0.0\n"
+            .to_string(),
+        Format::Mjcf(_) => {
+            let a: Vec<f64> = m.bodies.iter().map(|b| b.armature).collect();
+            format!(
+                "\
+# The MJCF file (relative to this file's folder) and the body its chain ends at.\n\
+mjcf = {{file:?}}\n\
+tip = {{tip:?}}\n\
+# Gravitational acceleration along -z [m/s^2] (the file's <option gravity>).\n\
+gravity = {g:?}\n\
+# Whether the joints' damping and frictionloss (as f sgn(qdot)) are part of the plant.\n\
+friction = true\n\
+# Armature per joint [kg m^2; kg on a slide joint]: absent, the file's ({a}).\n\
+# armature = {a}\n",
+                g = m.gravity,
+                a = list(&a),
+            )
+        }
+    }
+}
+
+fn template(file: &Path, m: &ChainModel, format: Format) -> String {
+    let canonical = std::fs::canonicalize(file)
+        .unwrap_or_else(|_| file.to_path_buf())
+        .display()
+        .to_string();
+    let robot = robot_lines(format, m)
+        .replace("{file:?}", &format!("{canonical:?}"))
+        .replace("{tip:?}", &format!("{:?}", m.tip));
+    let (dt, dt_note) = match format {
+        Format::Urdf => (0.001, ""),
+        Format::Mjcf(ts) => (ts, " (the file's <option timestep>)"),
+    };
     let n = m.joints();
     let names: Vec<String> = m.joint_names();
     let limits: Vec<String> = m
@@ -33,24 +97,15 @@ pub fn urdf(urdf: &Path, m: &ChainModel) -> String {
          # [pso] and [cost] are as `rise-pso config --print-default` shows them.\n\
          \n\
          [robot]\n\
-         # The URDF file (relative to this file's folder) and the link its chain ends at.\n\
-         urdf = {file:?}\n\
-         tip = {tip:?}\n\
-         # Gravitational acceleration along -z of the root link [m/s^2].\n\
-         gravity = 9.81\n\
-         # Whether the URDF's <dynamics damping friction> are part of the plant.\n\
-         friction = true\n\
-         # Armature (rotor inertia through the gearbox) per joint [kg m^2; kg on a prismatic joint]:\n\
-         # one number or a list. URDF has none; without it a light wrist makes RISE too stiff for RK4.\n\
-         armature = 0.0\n\
+         {robot}\
          # A point mass at the origin of the tip link [kg].\n\
          payload = 0.0\n\
          \n\
          [scenario]\n\
          # Horizon T [s].\n\
          horizon = 10.0\n\
-         # RK4 step and MRSE sampling period [s]; T/dt must be a whole number.\n\
-         dt = 0.001\n\
+         # RK4 step and MRSE sampling period [s]{dt_note}; T/dt must be a whole number.\n\
+         dt = {dt:?}\n\
          # Initial state: \"zero\" (q = qdot = 0) or \"trajectory\" (on q_d).\n\
          start = \"zero\"\n\
          # A run diverges (fitness inf) once |q|, |qdot| or |nu| exceeds this.\n\
@@ -83,10 +138,7 @@ pub fn urdf(urdf: &Path, m: &ChainModel) -> String {
          # seed = 1\n\
          \n",
         name = m.name,
-        file = std::fs::canonicalize(urdf)
-            .unwrap_or_else(|_| urdf.to_path_buf())
-            .display()
-            .to_string(),
+        file = canonical,
         root = m.root,
         tip = m.tip,
         joints = names.join(", "),
@@ -97,11 +149,11 @@ pub fn urdf(urdf: &Path, m: &ChainModel) -> String {
         offset = list(&q.offset),
         zeros = list(&vec![0.0; n]),
         ones = list(&vec![1.0; n]),
-    ) + &controller_and_uncertainty(m)
+    ) + &controller_and_uncertainty(m, format)
 }
 
 /// The `[controller]` and `[uncertainty]` sections of [`urdf`]'s template.
-fn controller_and_uncertainty(m: &ChainModel) -> String {
+fn controller_and_uncertainty(m: &ChainModel, format: Format) -> String {
     let n = m.joints();
     let efforts: Vec<String> = m
         .bodies
@@ -112,18 +164,22 @@ fn controller_and_uncertainty(m: &ChainModel) -> String {
         })
         .collect();
     let c = crate::model::controller::ControllerParams::default();
+    let (limit, from) = match format {
+        Format::Urdf => ("urdf", "each joint's <limit effort>"),
+        Format::Mjcf(_) => ("file", "the actuators' force ranges x gear"),
+    };
     format!(
         "[controller]\n\
-         # The control law: rise, pd, smc or smc-sat.\n\
+         # The control law: rise, pd, smc, smc-sat or position (MuJoCo's position servo).\n\
          kind = \"rise\"\n\
          # Gains shared by the joints (false), or one of each gain per joint (true: the gain set\n\
          # is ks_1..ks_N, beta1_1..beta1_N, alpha2_1..alpha2_N, each in its gain's box).\n\
          per_joint = false\n\
          # a in alpha1 = a I (eq. 6).\n\
          alpha1 = {alpha1:?}\n\
-         # Per-joint torque limits: \"urdf\" (each joint's <limit effort>: {efforts}), [] for none,\n\
+         # Per-joint torque limits: \"{limit}\" ({from}: {efforts}), [] for none,\n\
          # or one limit per joint [N m; N].\n\
-         torque_limit = \"urdf\"\n\
+         torque_limit = \"{limit}\"\n\
          # What nu does while a joint's torque is clamped: \"none\" or \"conditional\".\n\
          anti_windup = \"none\"\n\
          \n\

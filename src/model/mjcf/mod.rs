@@ -1,6 +1,6 @@
 //! A robot from its MuJoCo MJCF file: the serial chain from the world to a tip body as a
 //! [`ChainModel`], read the way a URDF is ([`crate::model::urdf`]; both are assembled by
-//! [`crate::model::links`]), with its actuators, timestep and integrator.
+//! `model::links`), with its actuators, timestep and integrator.
 //!
 //! What is read (geoms, meshes, materials, sites, cameras, lights, keyframes, sensors and
 //! contacts are ignored): `<include file>` (spliced in place, relative to the including file's

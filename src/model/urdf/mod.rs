@@ -22,7 +22,7 @@
 //! not positive definite. A link whose principal moments break the triangle inequality is
 //! accepted with a warning in [`ChainModel::warnings`].
 //!
-//! `elements.rs` reads the file's elements; [`crate::model::links`] makes the chain of them.
+//! `elements.rs` reads the file's elements; `model::links` makes the chain of them.
 
 use std::path::Path;
 

@@ -1,5 +1,6 @@
-//! `evaluate --shipped`: the gains an MJCF robot's actuators ship, evaluated as the position
-//! servo per joint, and what it refuses (one line each, nothing on stdout).
+//! MJCF robots through the commands: `evaluate --shipped` (the gains the actuators ship,
+//! evaluated as the position servo per joint, and what it refuses, one line each), and
+//! `config --print-default --mjcf`.
 
 mod common;
 
@@ -110,4 +111,42 @@ fn shipped_refuses_what_ships_no_servo_gains() {
         assert_eq!(e.trim_end().lines().count(), 1, "{args:?}: {e}");
         assert!(e.contains(want), "{args:?}: {e}");
     }
+}
+
+/// `config --print-default --mjcf` writes a template that loads back as the defaults: the same
+/// costs as the flag alone, the file's timestep and armature shown.
+#[test]
+fn the_mjcf_template_loads_back_as_the_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = panda();
+    let o = common::run(&["config", "--print-default", "--mjcf", &p]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let text = common::stdout(&o);
+    assert!(
+        text.contains("dt = 0.002\n") && text.contains("torque_limit = \"file\""),
+        "{text}"
+    );
+    assert!(
+        text.contains("# armature = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]"),
+        "{text}"
+    );
+    let cfg = dir.path().join("panda.toml");
+    std::fs::write(&cfg, &text).unwrap();
+    let c = cfg.display().to_string();
+    let eval = |src: &[&str]| {
+        let mut args = vec![
+            "evaluate",
+            "--backend",
+            "cpu",
+            "--horizon",
+            "1",
+            "--gains",
+            "20,5,10",
+        ];
+        args.extend(src);
+        let o = common::run(&args);
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        common::stdout(&o)
+    };
+    assert_eq!(eval(&["--config", &c]), eval(&["--mjcf", &p]));
 }
