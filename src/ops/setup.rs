@@ -314,7 +314,9 @@ impl Setup {
     /// the paper's arm, whose configuration says all.
     pub fn fingerprint_extra(&self) -> Option<String> {
         let Setup::Chain(u) = self else { return None };
-        let mut read = format!("{:?}", u.closed_loop);
+        // The default hold is left out, so that a study begun before `controller.hold` existed
+        // resumes with the same fingerprint.
+        let mut read = format!("{:?}", u.closed_loop).replace(", hold: Torque", "");
         if let Some(x) = &u.uncertainty {
             read.push_str(&format!("{x:?}"));
         }
