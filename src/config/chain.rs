@@ -323,7 +323,11 @@ fn load_chain(
         false => "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
     };
     let robot: RobotSection = parse_value(robot_value, what)?;
-    let file = robot_file(flags, &robot, dir)?;
+    let file = robot_file(
+        (flags.urdf, flags.mjcf),
+        (robot.urdf.as_ref(), robot.mjcf.as_ref()),
+        dir,
+    )?;
     let (mut desired, mut disturbance) = (None, None);
     let (mut initial_offset, mut noise) = (None, None);
     if let Some(s) = section(&mut table, "scenario") {

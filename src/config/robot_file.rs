@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use super::chain::{RobotFlags, RobotSection};
 use crate::error::{Error, Result};
 use crate::model::mjcf::{self, Actuator, MjcfOptions};
 use crate::model::urdf::UrdfOptions;
@@ -37,8 +36,13 @@ pub struct MjcfExtras {
     pub integrator: String,
 }
 
-/// The robot's file: the flag's (`--urdf` or `--mjcf`) over `[robot]`'s, relative to `dir`.
-pub(super) fn robot_file(flags: RobotFlags, robot: &RobotSection, dir: &Path) -> Result<RobotFile> {
+/// The robot's file: the flag's (`--urdf` or `--mjcf`, `flags`) over `[robot]`'s (`urdf` and
+/// `mjcf`, `keys`, relative to `dir`).
+pub(super) fn robot_file(
+    flags: (Option<&Path>, Option<&Path>),
+    keys: (Option<&PathBuf>, Option<&PathBuf>),
+    dir: &Path,
+) -> Result<RobotFile> {
     let in_dir = |p: &PathBuf| {
         if p.is_relative() {
             dir.join(p)
@@ -46,7 +50,7 @@ pub(super) fn robot_file(flags: RobotFlags, robot: &RobotSection, dir: &Path) ->
             p.clone()
         }
     };
-    Ok(match (flags.urdf, flags.mjcf, &robot.urdf, &robot.mjcf) {
+    Ok(match (flags.0, flags.1, keys.0, keys.1) {
         (Some(_), Some(_), _, _) => return Err(Error::config("--urdf or --mjcf, not both")),
         (Some(p), None, _, _) => RobotFile::Urdf(p.to_path_buf()),
         (None, Some(p), _, _) => RobotFile::Mjcf(p.to_path_buf()),

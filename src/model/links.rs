@@ -16,7 +16,34 @@ use nalgebra::{Matrix3, Vector3};
 use crate::error::{Error, Result};
 use crate::model::chain::{Body, ChainModel, JointKind};
 use crate::model::inertia;
-use crate::model::urdf::UrdfOptions;
+
+/// What the file does not say (a URDF) or what is taken over it: the tip, gravity, whether
+/// damping and friction count, the armature and a payload (`model::urdf` names it so).
+#[derive(Clone, Debug, PartialEq)]
+pub struct UrdfOptions {
+    /// The link the chain ends at (None: the moving joints must form one chain).
+    pub tip: Option<String>,
+    /// g along −z of the root link [m/s²].
+    pub gravity: f64,
+    /// Whether the URDF's `<dynamics damping friction>` are part of the plant.
+    pub friction: bool,
+    /// The armature: one number for every joint, or one per joint (empty: 0).
+    pub armature: Vec<f64>,
+    /// A point mass at the tip link's origin \[kg\].
+    pub payload: f64,
+}
+
+impl Default for UrdfOptions {
+    fn default() -> Self {
+        UrdfOptions {
+            tip: None,
+            gravity: 9.81,
+            friction: true,
+            armature: Vec::new(),
+            payload: 0.0,
+        }
+    }
+}
 
 /// How errors name a file's parts: URDF's links, MJCF's bodies.
 #[derive(Clone, Copy, Debug)]

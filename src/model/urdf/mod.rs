@@ -34,33 +34,7 @@ mod elements;
 
 use elements::elements;
 
-/// What the URDF does not say: the tip, gravity, whether damping and friction count, the
-/// armature and a payload.
-#[derive(Clone, Debug, PartialEq)]
-pub struct UrdfOptions {
-    /// The link the chain ends at (None: the moving joints must form one chain).
-    pub tip: Option<String>,
-    /// g along −z of the root link [m/s²].
-    pub gravity: f64,
-    /// Whether the URDF's `<dynamics damping friction>` are part of the plant.
-    pub friction: bool,
-    /// The armature: one number for every joint, or one per joint (empty: 0).
-    pub armature: Vec<f64>,
-    /// A point mass at the tip link's origin \[kg\].
-    pub payload: f64,
-}
-
-impl Default for UrdfOptions {
-    fn default() -> Self {
-        UrdfOptions {
-            tip: None,
-            gravity: 9.81,
-            friction: true,
-            armature: Vec::new(),
-            payload: 0.0,
-        }
-    }
-}
+pub use crate::model::links::UrdfOptions;
 
 /// Reads `path` (see the module's documentation).
 pub fn load(path: &Path, options: &UrdfOptions) -> Result<ChainModel> {
