@@ -19,7 +19,7 @@ use crate::study::{run_waves, Waves};
 
 /// The order `compare` tunes in when no list is given: RISE first, then its rivals from the
 /// smoothest to the plainest. The position servo (MuJoCo's actuator law) is compared when
-/// named (`--kinds ...,position`): the paper's comparison is of these four.
+/// named (`--controllers ...,position`): the paper's comparison is of these four.
 pub const DEFAULT_KINDS: [Kind; 4] = [Kind::Rise, Kind::SmcSat, Kind::Smc, Kind::Pd];
 
 /// A comma-separated list of controller kinds, each once (`rise,smc-sat,smc,pd`); the error is
