@@ -84,10 +84,11 @@ def rel(a, b):
 
 
 # (gain scale, dt): the shipped gains at 0.5 ms, and a quarter of them at Menagerie's 2 ms. The
-# shipped gains at 2 ms are beyond RK4's reach on joint 1 (kv dt / I about 1.3: the stages'
-# torques alternate between the force range's ends, and a 1e-16 difference grows a
-# hundredfold per ten steps), a chaotic run that no two implementations follow to 1e-9; the
-# test checks that each case it compares is not one (gains changed by 1e-12 move q by < 1e-11).
+# shipped gains at 2 ms are beyond RK4's reach on joint 1 (the stages' torques alternate
+# between the force range's ends), a chaotic run that no two implementations follow to 1e-9
+# (test_shipped_gains_at_2ms_are_chaotic_under_rk4); the test checks that each case it
+# compares is not one (gains changed by 1e-12 move q by < 1e-11). `pytest -s` prints the
+# differences docs/urdf.md quotes.
 CASES = [(1.0, 0.0005), (0.25, 0.002)]
 
 
@@ -106,13 +107,30 @@ def test_position_servo_with_held_setpoint_equals_mujoco_rk4(tmp_path, scale, dt
     clamped = np.isclose(np.abs(tau), limits[None, :], rtol=0, atol=1e-12)
     assert clamped.any() and not clamped.all(), "the force ranges must clamp in part of the run"
     e = rel(q, mj)
+    print(f"scale {scale}, dt {dt}: q against MuJoCo's RK4 {e:.2e}, "
+          f"moved by a 1e-12 change of kp {rel(q2, q):.2e}")
     assert e <= TOL, f"scale {scale}: max relative difference {e:.2e}"
+
+
+def test_shipped_gains_at_2ms_are_chaotic_under_rk4(tmp_path):
+    """The case the comparison above leaves out, measured: at 2 ms a 1e-12 change of kp moves q
+    by far more than 1e-9, and MuJoCo's rollout leaves rise-pso's by as much within 0.1 s."""
+    kp, kv = shipped_gains()
+    t, q, qd, _ = simulate(tmp_path, kp, kv, "setpoint", 0.002)
+    _, q2, _, _ = simulate(tmp_path, [x * (1 + 1e-12) for x in kp], kv, "setpoint", 0.002)
+    mj, _ = mujoco_rollout(qd, kp, kv, 0.002)
+    k = int(round(0.1 / 0.002))
+    own, against = rel(q2, q), rel(q[:k + 1], mj[:k + 1])
+    print(f"shipped gains at 2 ms: a 1e-12 change of kp moves q by {own:.2e}; "
+          f"MuJoCo's RK4 leaves rise-pso's by {against:.2e} within 0.1 s")
+    assert own > 1e-7 and against > 1e-7
 
 
 def test_held_torque_is_not_what_mujoco_steps(tmp_path):
     kp, kv = shipped_gains()
     _, q, qd, _ = simulate(tmp_path, kp, kv, "torque", 0.0005)
     mj, _ = mujoco_rollout(qd, kp, kv, 0.0005)
+    print(f"hold = torque against MuJoCo's RK4: {rel(q, mj):.2e}")
     assert rel(q, mj) > 1e-6
 
 

@@ -446,6 +446,13 @@ impl Hold {
     fn is_torque(&self) -> bool {
         *self == Hold::Torque
     }
+
+    /// The refusal of a held setpoint without a sample period.
+    pub fn needs_period() -> Error {
+        Error::config(
+            "controller.hold = \"setpoint\" needs sample_period: the setpoint is held over each sample period",
+        )
+    }
 }
 
 impl Default for ControllerParams {
@@ -503,9 +510,7 @@ impl ControllerParams {
                 )));
             }
         } else if self.hold == Hold::Setpoint {
-            return Err(Error::config(
-                "controller.hold = \"setpoint\" needs sample_period: the setpoint is held over each sample period",
-            ));
+            return Err(Hold::needs_period());
         }
         for (kind, b) in [
             (Kind::Pd, &self.pd),

@@ -141,9 +141,7 @@ impl ChainLoop {
         cost.validate()?;
         if controller.hold == Hold::Setpoint {
             if controller.sample_period.is_none() {
-                return Err(Error::config(
-                    "controller.hold = \"setpoint\" needs sample_period: the setpoint is held over each sample period",
-                ));
+                return Err(Hold::needs_period());
             }
             if task.noise.is_some() {
                 return Err(super::setpoint_noise());
