@@ -18,8 +18,8 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 python3 -m venv "$tmp/venv"
 py="$tmp/venv/bin/python"
-echo "python/ci.sh: pip install ./python pytest numpy scipy pyswarms matplotlib pin==4.1.0 example-robot-data mujoco==4.2.0"
-"$py" -m pip install --quiet --disable-pip-version-check ./python pytest numpy scipy pyswarms matplotlib pin==4.1.0 example-robot-data mujoco==4.2.0
+echo "python/ci.sh: pip install ./python pytest numpy scipy pyswarms matplotlib pin==4.1.0 example-robot-data mujoco==4.2.0 pyyaml"
+"$py" -m pip install --quiet --disable-pip-version-check ./python pytest numpy scipy pyswarms matplotlib pin==4.1.0 example-robot-data mujoco==4.2.0 pyyaml
 
 # From the temporary folder, so that `import rise_pso` is the installed wheel.
 cd "$tmp"

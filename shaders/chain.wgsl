@@ -3,12 +3,13 @@
 // and limits of sim/step.rs and the batched loop of sim/group/, reduced to the fitness and the
 // metrics on the device.
 //
-// The twin of `Chain::articulated_body`, `rk4`, `sample`, `applied_torque` and `run_body`: the
-// same operations in the same order on the same numbers (rows of 3×3 matrices, sums left to
-// right), so that with the f64 prelude the results are the CPU reference's to rounding. Unlike
-// the paper's kernel (closed_loop.wgsl) nothing is carried as a deviation from the reference:
-// the state is x = [q, q̇, ν] itself. With the f32 prelude every update of x and every sum is
-// Kahan-compensated (KAHAN), so that f32 rounds the increments, not the accumulated state.
+// The twin of `Chain::articulated_body`, `rk4`, `semi_implicit`, `sample`, `applied_torque` and
+// `run_body`: the same operations in the same order on the same numbers (rows of 3×3 matrices,
+// sums left to right), so that with the f64 prelude the results are the CPU reference's to
+// rounding. Unlike the paper's kernel (closed_loop.wgsl) nothing is carried as a deviation from
+// the reference: the state is x = [q, q̇, ν] itself. With the f32 prelude every update of x and
+// every sum is Kahan-compensated (KAHAN), so that f32 rounds the increments, not the accumulated
+// state.
 //
 // Bindings (ChainParams, Segment and ChainCounts generated from src/sim/records.rs; the
 // buffers as src/eval/gpu/chain.rs fills them): the numbers, the dispatch's segment, the gain sets (4·NJ slots each,
@@ -46,6 +47,9 @@ override DISTURBED: bool = false;
 override METRICS: bool = false;
 // Compensated updates and sums (the f32 kernel).
 override KAHAN: bool = false;
+// How a step is integrated (Integrator::shader_index): 0 classic RK4, 1 MuJoCo's semi-implicit
+// Euler (the damping implicit), 2 implicitfast (the `position` law's kv implicit too).
+override INTEGRATOR: u32 = 0u;
 override WORKGROUP_SIZE: u32 = 64u;
 
 alias J = array<real, NJ>;
@@ -189,10 +193,12 @@ fn sgn(x: real) -> real {
 
 // q̈ by the articulated-body algorithm in world coordinates (Chain::articulated_body): an
 // articulated inertia is added to its parent's as it is, so only the child's is kept (`ia`).
+// `extra` (a semi-implicit step's h·(b + kv)) is added to each joint's armature, unless RK4:
+// RK4 reads none of it.
 struct Pass1 { sa: vec3<real>, sl: vec3<real>, ca: vec3<real>, cl: vec3<real>,
                pa: vec3<real>, pl: vec3<real>, mc: vec3<real>, a: S3 }
 
-fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J) -> J {
+fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J, extra: J) -> J {
     var p1: array<Pass1, NJ>;
     let z3 = vec3<real>(ZERO);
     var orot = M3(vec3<real>(ONE, ZERO, ZERO), vec3<real>(ZERO, ONE, ZERO),
@@ -275,7 +281,11 @@ fn forward_dynamics(q: J, qdot: J, tau: J, tau_d: J) -> J {
             d = dot3(b.sl, uu.f);
             ui = un - dot3(b.sl, tl);
         }
-        let di = ONE / (d + l.armature);
+        var armature = l.armature;
+        if (INTEGRATOR != 0u) {
+            armature = l.armature + extra[i];
+        }
+        let di = ONE / (d + armature);
         ut[i] = uu.n;
         ub[i] = uu.f;
         dinv[i] = di;
@@ -312,7 +322,9 @@ struct Law { a: J, b: J, c: J, alpha1: J, ks1: J, inv_phi: J, e2_0: J }
 // The reference at one instant.
 struct Ref { qd: J, qd_dot: J, tau_d: J }
 
-struct Command { tau: J, rate: J }
+// The limited τ, ν̇, and (implicitfast's `position` law only, else 0) 1 on each joint whose
+// commanded τ is inside its limit (|τ| < L, before the clamp), 0 on a clamped one.
+struct Command { tau: J, rate: J, inside: J }
 
 fn clamp_abs(x: real, l: real) -> real {
     let y = select(x, l, x > l);
@@ -324,10 +336,11 @@ fn unless_winding(rate: real, tau: real, l: real) -> real {
 }
 
 // The law's (τ, ν̇) at the measured (q, q̇) with state ν, then the limit (Law::command,
-// Limit::apply).
+// Limit::apply), and where implicitfast needs it Limit::inside.
 fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
     var tau: J;
     var rate: J;
+    var inside: J;
     for (var j = 0u; j < NJ; j++) {
         let e1 = r.qd[j] - q[j];
         let e1_dot = r.qd_dot[j] - qdot[j];
@@ -349,8 +362,14 @@ fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
                 t = law.b[j] * s + law.c[j] * clamp_abs(s * law.inv_phi[j], ONE);
             }
         }
+        if (INTEGRATOR == 2u && KIND == 4u) {
+            inside[j] = ONE;
+        }
         if (LIMITED) {
             let lim = links[j].limit;
+            if (INTEGRATOR == 2u && KIND == 4u) {
+                inside[j] = select(ZERO, ONE, abs(t) < lim);
+            }
             if (ANTI_WINDUP) {
                 rt = unless_winding(rt, t, lim);
             }
@@ -359,7 +378,7 @@ fn command(law: Law, r: Ref, q: J, qdot: J, nu: J) -> Command {
         tau[j] = t;
         rate[j] = rt;
     }
-    return Command(tau, rate);
+    return Command(tau, rate, inside);
 }
 
 // x = [q, q̇, ν].
@@ -369,12 +388,12 @@ struct X { q: J, qdot: J, nu: J }
 struct Rate { k: X, tau: J }
 
 fn rhs(law: Law, held: J, r: Ref, x: X) -> Rate {
+    var zero: J;
     if (SAMPLED) {
-        var zero: J;
-        return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, held, r.tau_d), zero), held);
+        return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, held, r.tau_d, zero), zero), held);
     }
     let c = command(law, r, x.q, x.qdot, x.nu);
-    return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, c.tau, r.tau_d), c.rate), c.tau);
+    return Rate(X(x.qdot, forward_dynamics(x.q, x.qdot, c.tau, r.tau_d, zero), c.rate), c.tau);
 }
 
 fn plus(x: X, h: real, k: X) -> X {
@@ -436,6 +455,46 @@ fn rk4(law: Law, held: J, r0: Ref, rh: Ref, r1: Ref, x: X, c: Comp) -> Stepped {
         yc.q[j] = q.c;
         y.qdot[j] = qd.s;
         yc.qdot[j] = qd.c;
+        y.nu[j] = nu.s;
+        yc.nu[j] = nu.c;
+    }
+    return Stepped(y, yc, tau);
+}
+
+// One step of MuJoCo's semi-implicit Euler (step.rs's semi_implicit, Rhs::implicit_rhs): the
+// law once, at the step's start (r0; the held torque when SAMPLED), q̈ from the ABA with
+// h·b_j added to joint j's armature, plus h·kv_j where implicitfast's `position` law has
+// joint j inside its limit; then q̇' = q̇ + h q̈, q' = q + h q̇' (the new velocity), ν' = ν + h ν̇,
+// each through `acc`. The torque is the applied one at the start.
+fn semi_implicit(law: Law, held: J, r0: Ref, x: X, c: Comp) -> Stepped {
+    let h = params.step.x;
+    var tau = held;
+    var rate: J;
+    var extra: J;
+    for (var j = 0u; j < NJ; j++) {
+        extra[j] = h * links[j].damping;
+    }
+    if (!SAMPLED) {
+        let cmd = command(law, r0, x.q, x.qdot, x.nu);
+        tau = cmd.tau;
+        rate = cmd.rate;
+        if (INTEGRATOR == 2u && KIND == 4u) {
+            for (var j = 0u; j < NJ; j++) {
+                extra[j] = extra[j] + h * (law.b[j] * cmd.inside[j]);
+            }
+        }
+    }
+    let qddot = forward_dynamics(x.q, x.qdot, tau, r0.tau_d, extra);
+    var y = x;
+    var yc = c;
+    for (var j = 0u; j < NJ; j++) {
+        let qd = acc(Sum2(x.qdot[j], c.qdot[j]), h * qddot[j]);
+        let q = acc(Sum2(x.q[j], c.q[j]), h * qd.s);
+        let nu = acc(Sum2(x.nu[j], c.nu[j]), h * rate[j]);
+        y.qdot[j] = qd.s;
+        yc.qdot[j] = qd.c;
+        y.q[j] = q.s;
+        yc.q[j] = q.c;
         y.nu[j] = nu.s;
         yc.nu[j] = nu.c;
     }
@@ -627,7 +686,12 @@ fn closed_loop_chain(@builtin(workgroup_id) wid: vec3<u32>,
         let i = segment.step0 + k;
         let rh = reference(n0 + k, 1u, dist_base);
         let r1 = reference(n0 + k + 1u, 0u, dist_base);
-        let st = rk4(law_e, l.held, r0, rh, r1, l.x, l.c);
+        var st: Stepped;
+        if (INTEGRATOR == 0u) {
+            st = rk4(law_e, l.held, r0, rh, r1, l.x, l.c);
+        } else {
+            st = semi_implicit(law_e, l.held, r0, l.x, l.c);
+        }
         var x = st.x;
         var c = st.c;
         if (SAMPLED) {

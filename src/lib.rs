@@ -93,6 +93,7 @@ pub mod config;
 pub mod drive;
 pub mod error;
 pub mod eval;
+pub mod export;
 pub mod files;
 mod isa;
 pub mod model;

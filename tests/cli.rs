@@ -297,7 +297,7 @@ fn simulate_writes_a_trajectory() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,q_1,q_2,q_3,q_des_1,q_des_2,q_des_3,e1_1,e1_2,e1_3,tau_1,tau_2,tau_3"
+        "t,q_1,q_2,q_3,q_des_1,q_des_2,q_des_3,e1_1,e1_2,e1_3,tau_1,tau_2,tau_3,qdot_1,qdot_2,qdot_3,qdot_des_1,qdot_des_2,qdot_des_3"
     );
     assert_eq!(lines.count(), 1001);
 }

@@ -350,75 +350,90 @@ type Make = dyn Fn(ChainEnsemble) -> Box<dyn Evaluator>;
 fn f32_criterion(name: &str, make: &Make) {
     let dir = tempfile::tempdir().unwrap();
     let gains = common::random_gains(2024, 300);
-    let eps = 2f64.powi(-25);
     for (robot, ..) in ROBOTS {
         let u = setup(dir.path(), robot, "");
-        let plants = u.ensemble().unwrap();
-        let mut c = cpu(plants.clone());
-        let f = make(plants).evaluate(&gains).unwrap();
-        let c0 = c.evaluate(&gains).unwrap();
-        let mut lo = c0.clone();
-        let mut hi = c0.clone();
-        for (a, b, d) in [
-            (1.0, 1.0, 1.0),
-            (-1.0, -1.0, -1.0),
-            (1.0, -1.0, 1.0),
-            (-1.0, 1.0, -1.0),
-        ] {
-            let moved: Vec<Gains> = gains
-                .iter()
-                .map(|g| {
-                    Gains::new(
-                        g.ks * (1.0 + a * eps),
-                        g.beta1 * (1.0 + b * eps),
-                        g.alpha2 * (1.0 + d * eps),
-                    )
-                })
-                .collect();
-            for (i, v) in c.evaluate(&moved).unwrap().into_iter().enumerate() {
-                lo[i] = lo[i].min(v);
-                hi[i] = hi[i].max(v);
-            }
-        }
-        let mut rel = Vec::new();
-        let mut flips = 0;
-        for i in 0..gains.len() {
-            assert!(!f[i].is_nan());
-            if c0[i] < 1.0 && hi[i] < 1.0 {
-                assert!(
-                    f[i].is_finite(),
-                    "{robot} {:?}: cpu {}, f32 diverged",
-                    gains[i],
-                    c0[i]
-                );
-                let out = (lo[i] - f[i]).max(f[i] - hi[i]).max(0.0);
-                rel.push(out / c0[i]);
-            } else if c0[i].is_infinite() != f[i].is_infinite() {
-                let finite = if c0[i].is_finite() { c0[i] } else { f[i] };
-                assert!(
-                    finite >= 1.0 || hi[i].is_infinite(),
-                    "{robot} {:?}: cpu {}, f32 {}",
-                    gains[i],
-                    c0[i],
-                    f[i]
-                );
-                flips += 1;
-            }
-        }
-        rel.sort_by(f64::total_cmp);
-        let (worst, p95, median) = (
-            rel[rel.len() - 1],
-            rel[rel.len() * 95 / 100],
-            rel[rel.len() / 2],
+        f32_against(
+            &format!("{robot} {name}"),
+            u.ensemble().unwrap(),
+            &gains,
+            make,
         );
-        eprintln!(
-            "{robot} {name} f32: {} runs compared, worst {worst:.2e}, p95 {p95:.2e}, median {median:.2e} outside the f64 range; {flips} verdict flips",
-            rel.len()
-        );
-        assert!(rel.len() >= 150);
-        assert!(worst <= 5e-3 && p95 <= 5e-3 && median <= 2e-4, "{robot}");
-        assert!(flips <= 15, "{robot}: {flips} verdict flips");
     }
+}
+
+/// The accepted criterion (see `f32_kernel_meets_the_accepted_criterion`) for `make`'s
+/// evaluator on `plants` and `gains`: at least half the runs compared, at most one in twenty
+/// verdicts flipped.
+fn f32_against(what: &str, plants: ChainEnsemble, gains: &[Gains], make: &Make) {
+    let eps = 2f64.powi(-25);
+    let mut c = cpu(plants.clone());
+    let f = make(plants).evaluate(gains).unwrap();
+    let c0 = c.evaluate(gains).unwrap();
+    let mut lo = c0.clone();
+    let mut hi = c0.clone();
+    for (a, b, d) in [
+        (1.0, 1.0, 1.0),
+        (-1.0, -1.0, -1.0),
+        (1.0, -1.0, 1.0),
+        (-1.0, 1.0, -1.0),
+    ] {
+        let moved: Vec<Gains> = gains
+            .iter()
+            .map(|g| {
+                Gains::new(
+                    g.ks * (1.0 + a * eps),
+                    g.beta1 * (1.0 + b * eps),
+                    g.alpha2 * (1.0 + d * eps),
+                )
+            })
+            .collect();
+        for (i, v) in c.evaluate(&moved).unwrap().into_iter().enumerate() {
+            lo[i] = lo[i].min(v);
+            hi[i] = hi[i].max(v);
+        }
+    }
+    let mut rel = Vec::new();
+    let mut flips = 0;
+    for i in 0..gains.len() {
+        assert!(!f[i].is_nan());
+        if c0[i] < 1.0 && hi[i] < 1.0 {
+            assert!(
+                f[i].is_finite(),
+                "{what} {:?}: cpu {}, f32 diverged",
+                gains[i],
+                c0[i]
+            );
+            let out = (lo[i] - f[i]).max(f[i] - hi[i]).max(0.0);
+            rel.push(out / c0[i]);
+        } else if c0[i].is_infinite() != f[i].is_infinite() {
+            let finite = if c0[i].is_finite() { c0[i] } else { f[i] };
+            assert!(
+                finite >= 1.0 || hi[i].is_infinite(),
+                "{what} {:?}: cpu {}, f32 {}",
+                gains[i],
+                c0[i],
+                f[i]
+            );
+            flips += 1;
+        }
+    }
+    rel.sort_by(f64::total_cmp);
+    let (worst, p95, median) = (
+        rel[rel.len() - 1],
+        rel[rel.len() * 95 / 100],
+        rel[rel.len() / 2],
+    );
+    eprintln!(
+        "{what} f32: {} runs compared, worst {worst:.2e}, p95 {p95:.2e}, median {median:.2e} outside the f64 range; {flips} verdict flips",
+        rel.len()
+    );
+    assert!(
+        rel.len() * 2 >= gains.len(),
+        "{what}: {} compared",
+        rel.len()
+    );
+    assert!(worst <= 5e-3 && p95 <= 5e-3 && median <= 2e-4, "{what}");
+    assert!(flips * 20 <= gains.len(), "{what}: {flips} verdict flips");
 }
 
 #[test]
@@ -577,5 +592,219 @@ fn cpu_f32_is_deterministic_and_has_every_feature() {
         }
         eprintln!("{what}: cpu f32 within {worst:.2e} of f64 on 40 tracking gain sets");
         assert!(worst <= 5e-3, "{what}: {worst}");
+    }
+}
+
+// ---- MuJoCo's integrators: euler and implicitfast ------------------------------------------
+
+/// The laws the integrators are compared under: name, `[controller]` TOML (torque limits the
+/// file's, 87 N m and 12 N m, but RISE's 30 N m and 5 N m), and the gain sets. The position servo from 0.3 rad off the
+/// trajectory saturates while it closes the gap, then tracks inside the limits.
+fn integrator_cases() -> Vec<(&'static str, &'static str, Vec<Gains>)> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(77);
+    let mut log = |lo: f64, hi: f64| rng.random_range(lo.ln()..hi.ln()).exp();
+    // kp up to 5000 and kv up to 500: past what explicit damping keeps stable at 1 ms on the
+    // wrist (kv h ≫ its inertia), which implicitfast takes.
+    let position: Vec<Gains> = (0..300)
+        .map(|_| Gains::new(log(10.0, 5000.0), log(1.0, 500.0), 0.0))
+        .collect();
+    let pd: Vec<Gains> = (0..300)
+        .map(|_| Gains::new(log(5.0, 1000.0), log(0.5, 60.0), 0.0))
+        .collect();
+    let mut rise = common::random_gains(2025, 300);
+    for (i, g) in rise.iter_mut().enumerate().filter(|(i, _)| i % 10 == 9) {
+        g.ks = 300.0 + 97.0 * i as f64;
+    }
+    vec![
+        (
+            "position, limited",
+            "[controller]\nkind = \"position\"\n",
+            position,
+        ),
+        (
+            "pd sampled",
+            "[controller]\nkind = \"pd\"\nsample_period = 0.002\n",
+            pd,
+        ),
+        (
+            "rise, limited, anti-windup",
+            "[controller]\nanti_windup = \"conditional\"\n\
+             torque_limit = [30.0, 30.0, 30.0, 30.0, 5.0, 5.0, 5.0]\n",
+            rise,
+        ),
+    ]
+}
+
+/// Menagerie's Panda (damping 1, armature 0.1 per joint) at dt = 1 ms under `integrator`, 0.3 rad
+/// off its trajectory on four joints, with `controller`.
+fn mjcf_setup(dir: &Path, integrator: &str, controller: &str) -> ChainConfig {
+    let path = dir.join(format!("mjcf-{integrator}.toml"));
+    let text = format!(
+        "[robot]\nmjcf = {:?}\n[scenario]\nhorizon = 0.3\ndt = 0.001\nstart = \"trajectory\"\n\
+         integrator = \"{integrator}\"\ndivergence_bound = 1000.0\n\
+         [scenario.initial_offset]\nq = [0.3, -0.3, 0.3, -0.3, 0, 0, 0]\n{controller}",
+        common::data("mjcf/panda_nohand.xml").display().to_string()
+    );
+    std::fs::write(&path, text).unwrap();
+    load(&path)
+}
+
+#[test]
+fn euler_and_implicitfast_in_f64_equal_the_cpu_reference() {
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut diverged = 0;
+    for integrator in ["euler", "implicitfast"] {
+        for (law, controller, gains) in integrator_cases() {
+            let u = mjcf_setup(dir.path(), integrator, controller);
+            assert_eq!(u.closed_loop.task.integrator.name(), integrator);
+            let plants = u.ensemble().unwrap();
+            let mut g = gpu(plants.clone(), Precision::F64, GpuOptions::default());
+            let what = format!("{integrator}, {law}");
+            let (compared, d, _) = check_f64(&mut cpu(plants.clone()), &mut g, &gains, &what);
+            assert!(compared >= 100, "{what}: {compared} compared");
+            diverged += d;
+            // The metrics read the torque at each step's start (the held one when sampled);
+            // compared where a one-ulp change of the gains moves none of them by 1e-12.
+            let some = &gains[..24];
+            let mut c = cpu(plants);
+            let cm = c.evaluate_metrics(some).unwrap();
+            let cn = c.evaluate_metrics(&nudged(some)).unwrap();
+            let gm = g.evaluate_metrics(some).unwrap();
+            // The limits act: some run's peak torque is the first joints' limit.
+            assert!(
+                !law.contains("limited")
+                    || cm.iter().any(|m| [87.0, 30.0].contains(&m.values()[2])),
+                "{what}: no run reached its torque limit"
+            );
+            let (mut worst, mut n) = (0.0f64, 0);
+            for ((a, a2), b) in cm.iter().zip(&cn).zip(&gm) {
+                let (a, a2, b) = (a.values(), a2.values(), b.values());
+                if (0..5).any(|k| !close(a[k], a2[k], 1e-12)) {
+                    continue;
+                }
+                n += 1;
+                for k in 0..5 {
+                    assert!(
+                        close(a[k], b[k], 1e-12),
+                        "{what}: metric {k}: cpu {}, gpu {}",
+                        a[k],
+                        b[k]
+                    );
+                    if a[k].is_finite() && a[k] != 0.0 {
+                        worst = worst.max(((a[k] - b[k]) / a[k]).abs());
+                    }
+                }
+            }
+            eprintln!(
+                "{what}: metrics of {n} of 24 gain sets, worst relative difference {worst:.2e}"
+            );
+            assert!(n >= 12, "{what}: metrics of {n} gain sets compared");
+        }
+    }
+    assert!(
+        diverged >= 20,
+        "the sample must include diverging runs ({diverged})"
+    );
+}
+
+#[test]
+fn euler_and_implicitfast_in_f32_meet_the_accepted_criterion() {
+    if !gpu_available(Precision::F32) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for integrator in ["euler", "implicitfast"] {
+        for (law, controller, gains) in integrator_cases() {
+            let u = mjcf_setup(dir.path(), integrator, controller);
+            f32_against(
+                &format!("{integrator}, {law}, gpu"),
+                u.ensemble().unwrap(),
+                &gains,
+                &|p| Box::new(gpu(p, Precision::F32, GpuOptions::default())),
+            );
+        }
+    }
+}
+
+/// The chain's GPU kernel runs euler from the command line as the CPU does; the paper's arm's
+/// kernels (GPU, and the CPU's f32) refuse it in one line.
+#[test]
+fn the_cli_runs_euler_on_a_chain_and_refuses_it_on_the_paper_arms_kernels() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = dir.path().join("paper.toml");
+    std::fs::write(
+        &paper,
+        "[scenario]\nhorizon = 0.1\nintegrator = \"euler\"\n",
+    )
+    .unwrap();
+    let eval = |cfg: &Path, extra: &[&str]| {
+        let args: Vec<&str> = ["evaluate", "--quiet", "--config", cfg.to_str().unwrap()]
+            .iter()
+            .chain(extra)
+            .copied()
+            .collect();
+        common::run(&args)
+    };
+    let mut refusals = vec![(
+        &["--backend", "cpu", "--precision", "f32"][..],
+        "not on the paper arm's f32 kernel",
+    )];
+    if gpu_available(Precision::F32) {
+        refusals.push((
+            &["--backend", "gpu"][..],
+            "not on the paper arm's GPU kernels",
+        ));
+    }
+    for (backend, says) in refusals {
+        let out = eval(&paper, &[backend, &["--gains", "10,1,5"]].concat());
+        let err = common::stderr(&out);
+        assert!(
+            !out.status.success() && err.contains(says) && err.contains("\"euler\""),
+            "{backend:?}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!err.contains("panicked"));
+    }
+    if !gpu_available(Precision::F64) {
+        return;
+    }
+    let u = dir.path().join("mjcf.toml");
+    std::fs::write(
+        &u,
+        format!(
+            "[robot]\nmjcf = {:?}\n[controller]\nkind = \"position\"\n\
+             [scenario]\nhorizon = 0.1\nintegrator = \"euler\"\n",
+            common::data("mjcf/panda_nohand.xml").display().to_string()
+        ),
+    )
+    .unwrap();
+    let g = ["--gains", "300,20", "--gains", "1000,60"];
+    let c = eval(&u, &[&["--backend", "cpu"][..], &g].concat());
+    let d = eval(
+        &u,
+        &[&["--backend", "gpu", "--precision", "f64"][..], &g].concat(),
+    );
+    assert!(
+        c.status.success() && d.status.success(),
+        "{}",
+        common::stderr(&d)
+    );
+    // kp,kv,mrse rows.
+    let mrse = |o: &std::process::Output| -> Vec<f64> {
+        let text = common::stdout(o);
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("kp,kv,mrse"), "{text}");
+        lines
+            .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+            .collect()
+    };
+    let (c, d) = (mrse(&c), mrse(&d));
+    assert_eq!(c.len(), 2);
+    for (a, b) in c.iter().zip(&d) {
+        assert!(close(*a, *b, 1e-12), "cpu {a}, gpu {b}");
     }
 }

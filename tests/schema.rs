@@ -2,6 +2,8 @@
 //! a URDF robot (tests/data/urdf/paper_arm.urdf, three joints) with short horizons, and their
 //! JSON has the same keys, recursively (gains are objects in both, their names the law's);
 //! their CSV the same header; their text the same lines. docs/usage.md writes the shapes down.
+//! `settings` is the configuration that reloads: the same sections for every robot, each
+//! section's keys the robot's own (the paper's arm has masses, a chain its file).
 
 mod common;
 
@@ -21,6 +23,13 @@ fn keys(v: &Value, path: &str, out: &mut BTreeSet<String>) {
             for (k, x) in m {
                 let p = format!("{path}.{k}");
                 out.insert(p.clone());
+                if k == "settings" {
+                    let m = x
+                        .as_object()
+                        .unwrap_or_else(|| panic!("{p} is not an object: {x}"));
+                    out.extend(m.keys().map(|s| format!("{p}.{s}")));
+                    continue;
+                }
                 if GAIN_OBJECTS.contains(&k.as_str()) {
                     // robust's runs still list their gains in the law's order (docs/usage.md).
                     if p == ".methods[].runs[].gains" {
@@ -313,7 +322,7 @@ fn every_command_has_one_shape_for_every_robot() {
     );
     assert_eq!(
         sims[0].0.lines().next().unwrap(),
-        "t,q_1,q_2,q_3,q_des_1,q_des_2,q_des_3,e1_1,e1_2,e1_3,tau_1,tau_2,tau_3"
+        "t,q_1,q_2,q_3,q_des_1,q_des_2,q_des_3,e1_1,e1_2,e1_3,tau_1,tau_2,tau_3,qdot_1,qdot_2,qdot_3,qdot_des_1,qdot_des_2,qdot_des_3"
     );
     assert_eq!(
         sims[0].0.lines().next().unwrap(),

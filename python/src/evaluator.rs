@@ -168,8 +168,9 @@ impl Batch {
 ///         its chain ending at the link or body `tip` (the CLI's --urdf, --mjcf and --tip; or
 ///         robot.urdf / robot.mjcf / robot.tip in config).
 ///         A URDF robot runs on the CPU reference in f64.
-///     start, alpha1, horizon, dt, uncertainty, aggregate: override the config as the CLI's
-///         --start, --alpha1, --horizon, --dt, --uncertainty FILE and --aggregate do.
+///     start, alpha1, horizon, dt, integrator, uncertainty, aggregate: override the config as
+///         the CLI's --start, --alpha1, --horizon, --dt, --integrator, --uncertainty FILE and
+///         --aggregate do.
 ///     backend: "auto" (a real GPU if one is found, else cpu), "cpu" or "gpu".
 ///     precision: "f32" or "f64"; None: f32 on a GPU, f64 (the reference) on the CPU. On the
 ///         CPU, "f32" runs the shader's arithmetic natively on 16 (AVX-512) or 8 (AVX2) lanes.
@@ -235,7 +236,7 @@ impl PyEvaluator {
 impl PyEvaluator {
     #[new]
     #[pyo3(signature = (config=None, *, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
-        horizon=None, dt=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
+        horizon=None, dt=None, integrator=None, uncertainty=None, aggregate=None, backend="auto", precision=None,
         adapter=None, threads=None, shipped=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -250,6 +251,7 @@ impl PyEvaluator {
         controller: Option<String>,
         horizon: Option<f64>,
         dt: Option<f64>,
+        integrator: Option<String>,
         uncertainty: Option<PathBuf>,
         aggregate: Option<String>,
         backend: &str,
@@ -269,6 +271,7 @@ impl PyEvaluator {
             controller,
             horizon,
             dt,
+            integrator,
             uncertainty,
             aggregate,
             backend,
@@ -384,13 +387,22 @@ impl PyEvaluator {
             "t",
             PyArray1::from_vec(py, r.samples.iter().map(|s| s.t).collect()),
         )?;
-        let columns: [(&str, Column); 4] = [
+        let columns: [(&str, Column); 8] = [
             ("q", |s| &s.q),
+            ("qdot", |s| &s.qdot),
             ("q_des", |s| &s.qd),
+            ("qdot_des", |s| &s.qd_dot),
             ("e1", |s| &s.e1),
             ("tau", |s| &s.tau),
+            ("q_meas", |s| &s.q_meas),
+            ("qdot_meas", |s| &s.qdot_meas),
         ];
+        // The measured values are there with sensor noise alone.
+        let noisy = r.samples.first().is_some_and(|s| !s.q_meas.is_empty());
         for (name, get) in columns {
+            if name.ends_with("_meas") && !noisy {
+                continue;
+            }
             let v: Vec<f64> = r
                 .samples
                 .iter()

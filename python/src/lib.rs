@@ -55,7 +55,7 @@ fn devices(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// Ctrl-C stops it between iterations with KeyboardInterrupt.
 #[pyfunction]
 #[pyo3(signature = (config=None, *, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None,
-    horizon=None, dt=None, uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
+    horizon=None, dt=None, integrator=None, uncertainty=None, aggregate=None, particles=None, iterations=None, lower=None, upper=None,
     vmax=None, seed=None, topology=None, neighbors=None, inertia_end=None, boundary=None,
     stall_iterations=None, stall_tolerance=None, verify_best=false, tune_alpha1=false,
     alpha1_bounds=vec![0.1, 30.0], backend="auto", precision=None, adapter=None, threads=None))]
@@ -72,6 +72,7 @@ fn tune<'py>(
     controller: Option<String>,
     horizon: Option<f64>,
     dt: Option<f64>,
+    integrator: Option<String>,
     uncertainty: Option<PathBuf>,
     aggregate: Option<String>,
     particles: Option<&Bound<'py, PyAny>>,
@@ -105,6 +106,7 @@ fn tune<'py>(
         controller,
         horizon,
         dt,
+        integrator,
         uncertainty,
         aggregate,
         backend,
@@ -142,7 +144,7 @@ fn tune<'py>(
 /// (with `out`, the finished waves stay in out/runs.jsonl).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, runs, runs_per_batch=None, out=None, resume=false,
-    shard=None, sweep=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None, horizon=None, dt=None, uncertainty=None,
+    shard=None, sweep=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, controller=None, horizon=None, dt=None, integrator=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, lower=None, upper=None, vmax=None, seed=None,
     topology=None, neighbors=None, inertia_end=None, boundary=None, stall_iterations=None,
     stall_tolerance=None, verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0],
@@ -166,6 +168,7 @@ fn study<'py>(
     controller: Option<String>,
     horizon: Option<f64>,
     dt: Option<f64>,
+    integrator: Option<String>,
     uncertainty: Option<PathBuf>,
     aggregate: Option<String>,
     particles: Option<&Bound<'py, PyAny>>,
@@ -199,6 +202,7 @@ fn study<'py>(
         controller,
         horizon,
         dt,
+        integrator,
         uncertainty,
         aggregate,
         backend,
@@ -243,7 +247,7 @@ fn study<'py>(
 /// smc, pd, position; `out`: also write the CLI's files (compare.json, compare.csv, the figures...).
 #[pyfunction]
 #[pyo3(signature = (config=None, *, controllers="rise,smc-sat,smc,pd".to_string(), runs=None,
-    test=None, out=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, uncertainty=None,
+    test=None, out=None, urdf=None, mjcf=None, tip=None, per_joint=false, start=None, alpha1=None, horizon=None, dt=None, integrator=None, uncertainty=None,
     aggregate=None, particles=None, iterations=None, vmax=None, seed=None, topology=None,
     neighbors=None, inertia_end=None, boundary=None, stall_iterations=None, stall_tolerance=None,
     verify_best=false, tune_alpha1=false, alpha1_bounds=vec![0.1, 30.0], backend="auto",
@@ -264,6 +268,7 @@ fn compare<'py>(
     alpha1: Option<f64>,
     horizon: Option<f64>,
     dt: Option<f64>,
+    integrator: Option<String>,
     uncertainty: Option<PathBuf>,
     aggregate: Option<String>,
     particles: Option<&Bound<'py, PyAny>>,
@@ -295,6 +300,7 @@ fn compare<'py>(
         controller: None,
         horizon,
         dt,
+        integrator,
         uncertainty,
         aggregate,
         backend,
@@ -360,6 +366,7 @@ fn paper<'py>(
         controller: None,
         horizon: None,
         dt: None,
+        integrator: None,
         uncertainty: None,
         aggregate: None,
         backend,
@@ -371,8 +378,41 @@ fn paper<'py>(
     commands::paper(py, seed.unwrap_or(&seven), alpha1, out, s)
 }
 
+/// A tune result's law written where it runs, as `rise-pso export` writes it: `tuned` is what
+/// `tune` returns (a dict) or its JSON text; `format` is `ros2-control`, `mjcf` or `c`;
+/// `mjcf`: an MJCF to write the gains into instead of the robot's own; `controller`: of what
+/// `compare` returns, the controller whose best gains are exported. Returns the text.
+#[pyfunction]
+#[pyo3(signature = (tuned, format, mjcf=None, controller=None))]
+fn export(
+    py: Python<'_>,
+    tuned: &Bound<'_, PyAny>,
+    format: &str,
+    mjcf: Option<PathBuf>,
+    controller: Option<&str>,
+) -> PyResult<String> {
+    let json: String = match tuned.extract::<String>() {
+        Ok(s) => s,
+        Err(_) => py
+            .import("json")?
+            .call_method1("dumps", (tuned,))
+            .map_err(|_| {
+                PyValueError::new_err("tuned must be what tune returns (a dict) or its JSON text")
+            })?
+            .extract()?,
+    };
+    let format: rise_pso::export::Format = format.parse().map_err(PyValueError::new_err)?;
+    let controller = controller
+        .map(str::parse::<rise_pso::model::controller::Kind>)
+        .transpose()
+        .map_err(PyValueError::new_err)?;
+    let o = rise_pso::ops::export::ExportOptions { mjcf, controller };
+    py.detach(|| rise_pso::ops::export::text(&json, "tuned", format, &o))
+        .map_err(to_py)
+}
+
 #[pymodule]
-#[pyo3(name = "rise_pso")]
+#[pyo3(name = "_native")]
 fn rise_pso_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PyEvaluator>()?;
@@ -381,5 +421,6 @@ fn rise_pso_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(study, m)?)?;
     m.add_function(wrap_pyfunction!(paper, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(export, m)?)?;
     Ok(())
 }

@@ -58,6 +58,7 @@ pub(crate) struct Settings<'a, 'py> {
     pub controller: Option<String>,
     pub horizon: Option<f64>,
     pub dt: Option<f64>,
+    pub integrator: Option<String>,
     pub uncertainty: Option<PathBuf>,
     pub aggregate: Option<String>,
     pub backend: &'a str,
@@ -165,6 +166,7 @@ impl Settings<'_, '_> {
             controller: parsed("controller", self.controller.clone(), str::parse)?,
             horizon: self.horizon,
             dt: self.dt,
+            integrator: parsed("integrator", self.integrator.clone(), str::parse)?,
             uncertainty: self.uncertainty.clone(),
             aggregate: parsed("aggregate", self.aggregate.clone(), str::parse)?,
         };

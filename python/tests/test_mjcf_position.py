@@ -43,7 +43,7 @@ def simulate(tmp_path, kp, kv, hold, dt, horizon=0.6):
     cfg.write_text(
         f'[robot]\nmjcf = "{PANDA}"\n'
         f'[controller]\nkind = "position"\nper_joint = true\nsample_period = {dt}\nhold = "{hold}"\n'
-        f'[scenario]\nhorizon = {horizon}\ndt = {dt}\nstart = "zero"\n'
+        f'[scenario]\nhorizon = {horizon}\ndt = {dt}\nstart = "zero"\nintegrator = "rk4"\n'
     )
     gains = ",".join(repr(float(x)) for x in list(kp) + list(kv))
     text = cli("simulate", "--config", cfg, "--gains", gains)

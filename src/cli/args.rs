@@ -11,7 +11,7 @@ use crate::choice::Choice;
 use crate::error::Result;
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
-use crate::model::scenario::Start;
+use crate::model::scenario::{Integrator, Start};
 use crate::model::uncertainty::Aggregate;
 use crate::ops::options::{BackendOptions, Notify, PsoOptions, ScenarioOptions};
 use crate::ops::Setup;
@@ -109,9 +109,13 @@ pub struct ScenarioArgs {
     /// Horizon T [s].
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub horizon: Option<f64>,
-    /// RK4 step and sampling period [s].
+    /// Integration step and sampling period [s].
     #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
+    /// How each step is integrated: rk4 (the law at every stage), or MuJoCo's euler or
+    /// implicitfast (the law once per step); default rk4, an MJCF robot's its file's.
+    #[arg(long, value_name = "NAME")]
+    pub integrator: Option<Integrator>,
     /// Evaluate every gain set on the perturbed plants of this TOML file (the keys of the
     /// config's [uncertainty] section) instead of the nominal arm alone.
     #[arg(long, value_name = "FILE")]
@@ -216,6 +220,7 @@ impl ScenarioArgs {
             controller: self.controller,
             horizon: self.horizon,
             dt: self.dt,
+            integrator: self.integrator,
             uncertainty: self.uncertainty.clone(),
             aggregate: self.aggregate,
         }

@@ -54,10 +54,13 @@ pub fn exec(a: ConfigArgs) -> Result<()> {
         };
         let robot = crate::model::mjcf::load(mjcf, &options)?;
         super::args::warn(&robot.model.warnings);
+        let (integrator, _) = crate::model::scenario::Integrator::of_mjcf(&robot.integrator)
+            .map_err(|e| Error::config(format!("{}: {e}", mjcf.display())))?;
         return print_stdout(&crate::config::template::mjcf(
             mjcf,
             &robot.model,
             robot.timestep,
+            integrator,
         ));
     }
     if a.tip.is_some() {

@@ -12,6 +12,7 @@ pub mod compare;
 pub mod config;
 pub mod devices;
 pub mod evaluate;
+pub mod export;
 pub mod merge;
 pub mod paper;
 pub mod robot;
@@ -66,6 +67,9 @@ enum Command {
     /// Tune RISE, SMC-sat, SMC and PD alike (same seeds, PSO, arm and task, each in its own
     /// box) and compare their tracking and chattering.
     Compare(compare::CompareArgs),
+    /// Write a tune result's gains where they run: a ros2_control parameter file, the robot's
+    /// MJCF, or a C header of the sampled law.
+    Export(export::ExportArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -121,5 +125,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Robust(a) => robust::exec(a, q),
         Command::Compare(a) => compare::exec(a, q),
         Command::Robot(a) => robot::exec(a),
+        Command::Export(a) => export::exec(a),
     }
 }

@@ -24,6 +24,7 @@ use serde::Deserialize;
 use super::needs_uncertainty;
 use super::robot_file::{read_mjcf, robot_file};
 pub use super::robot_file::{MjcfExtras, RobotFile};
+use super::sections::ChainSections;
 use super::Config;
 use crate::error::{Error, Result};
 use crate::model::chain_task::{
@@ -72,6 +73,8 @@ pub struct ChainConfig {
     /// The sections read as for the paper's arm, with the flags applied (`pso`, the
     /// controller's kind and boxes, the scenario's scalars, the cost).
     pub base: Config,
+    /// The chain's own keys as the configuration gave them (for `settings`).
+    pub sections: ChainSections,
 }
 
 impl ChainConfig {
@@ -322,6 +325,7 @@ fn load_chain(
         true => "[robot] of an MJCF robot (mjcf, tip, gravity, friction, armature, payload)",
         false => "[robot] of a URDF robot (urdf, tip, gravity, friction, armature, payload)",
     };
+    let mut sections = ChainSections::given(&robot_value, &table, dir);
     let robot: RobotSection = parse_value(robot_value, what)?;
     let file = robot_file(
         (flags.urdf, flags.mjcf),
@@ -392,6 +396,7 @@ fn load_chain(
         None => (urdf::load(file.path(), &options)?, None),
     };
     let n = model.joints();
+    sections.resolved(&file, &model.tip, per_joint);
     let q_d = desired_of(desired, &model, dir)?;
     let tau_d = disturbance_of(disturbance, n)?;
     let torque_limit = torque_limit_of(limit, &model)?;
@@ -413,6 +418,7 @@ fn load_chain(
         initial_offset: initial_offset.unwrap_or_default(),
         noise,
         divergence_bound: base.scenario.divergence_bound,
+        integrator: base.scenario.integrator,
     };
     let closed_loop = ChainLoop::new(model, task, controller, base.cost)?;
     Ok(ChainConfig {
@@ -421,6 +427,7 @@ fn load_chain(
         closed_loop,
         uncertainty,
         base,
+        sections,
     })
 }
 

@@ -3,6 +3,7 @@
 
 pub mod chain;
 mod robot_file;
+pub mod sections;
 pub mod template;
 
 use std::path::Path;
@@ -51,15 +52,40 @@ pub fn needs_uncertainty(flag: &str) -> Error {
 
 /// `settings` in the reports: every setting after the flags, and a URDF robot's uncertainty
 /// set (lists of one value per joint) where the paper's arm has its own, so that both robots'
-/// `settings` have the same keys.
-#[derive(Clone, Debug, serde::Serialize)]
+/// `settings` have the same keys. A robot read from a file writes its own sections
+/// (`chain`: [`sections::chain_settings`]), so that its `settings` reload as its configuration.
+#[derive(Clone, Debug)]
 pub struct Settings<C> {
-    /// The configuration (a URDF robot's: the sections read as for the paper's arm).
-    #[serde(flatten)]
+    /// The configuration (a chain robot's: the sections read as for the paper's arm).
     pub config: C,
     /// A URDF robot's uncertainty set.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<crate::model::uncertainty::ChainUncertainty>,
+    /// A chain robot's settings as they reload, written in place of `config`.
+    pub chain: Option<serde_json::Value>,
+}
+
+impl<C: Serialize> Serialize for Settings<C> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Written<'a, C> {
+            #[serde(flatten)]
+            config: &'a C,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            uncertainty: &'a Option<crate::model::uncertainty::ChainUncertainty>,
+        }
+        match &self.chain {
+            None => Written {
+                config: &self.config,
+                uncertainty: &self.uncertainty,
+            }
+            .serialize(s),
+            Some(v) => Written {
+                config: v,
+                uncertainty: &self.uncertainty,
+            }
+            .serialize(s),
+        }
+    }
 }
 
 impl Config {
@@ -246,6 +272,7 @@ fn comment(key: &str) -> Option<&'static str> {
         "scenario" => "The simulated task (Section V).",
         "scenario.horizon" => "Horizon T [s].",
         "scenario.dt" => "RK4 step and MRSE sampling period [s]; T/dt must be a whole number.",
+        "scenario.integrator" => "How each step is integrated: \"rk4\" (the law at every stage), or MuJoCo's \"euler\" (damping implicit) or \"implicitfast\" (damping and the position law's kv implicit), the law once per step.",
         "scenario.start" => "Initial state: \"zero\" (q = qdot = 0, the paper's) or \"trajectory\" (on q_d).",
         "scenario.initial_offset" => "Added to the initial state that start chooses.",
         "scenario.initial_offset.q" => "Offset of q(0) [rad].",

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::model::mjcf::{self, Actuator, MjcfOptions};
+use crate::model::scenario::Integrator;
 use crate::model::urdf::UrdfOptions;
 
 /// The file a chain robot was read from.
@@ -90,6 +91,13 @@ pub(super) fn read_mjcf(
         .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     if let Some(s) = scenario.as_table_mut() {
         s.entry("dt").or_insert(toml::Value::Float(robot.timestep));
+        if !s.contains_key("integrator") {
+            // `implicit` is run as implicitfast: the reports say both (the robot's integrator
+            // as written, the settings' as run), docs/menagerie.md says what differs.
+            let (integrator, _) = Integrator::of_mjcf(&robot.integrator)
+                .map_err(|e| Error::config(format!("{}: {e}", path.display())))?;
+            s.insert("integrator".into(), integrator.name().into());
+        }
     }
     Ok(robot)
 }

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::model::chain::ChainModel;
 use crate::model::chain_task::JointSinusoids;
+use crate::model::scenario::Integrator;
 
 /// A list of numbers as TOML.
 fn list(v: &[f64]) -> String {
@@ -12,13 +13,15 @@ fn list(v: &[f64]) -> String {
     format!("[{}]", items.join(", "))
 }
 
-/// What a robot's template says of its file: a URDF, or an MJCF with its timestep.
+/// What a robot's template says of its file: a URDF, or an MJCF with its timestep and
+/// integrator.
 #[derive(Clone, Copy, Debug)]
 pub enum Format {
     /// A URDF file.
     Urdf,
-    /// An MJCF file and its `<option timestep>` \[s\].
-    Mjcf(f64),
+    /// An MJCF file, its `<option timestep>` \[s\] and the integrator its `<option
+    /// integrator>` is run with.
+    Mjcf(f64, Integrator),
 }
 
 /// The commented configuration of a URDF robot with every default written out (`rise-pso
@@ -28,8 +31,8 @@ pub fn urdf(urdf: &Path, m: &ChainModel) -> String {
 }
 
 /// The commented configuration of an MJCF robot (`config --print-default --mjcf FILE`).
-pub fn mjcf(mjcf: &Path, m: &ChainModel, timestep: f64) -> String {
-    template(mjcf, m, Format::Mjcf(timestep))
+pub fn mjcf(mjcf: &Path, m: &ChainModel, timestep: f64, integrator: Integrator) -> String {
+    template(mjcf, m, Format::Mjcf(timestep, integrator))
 }
 
 /// The `[robot]` section's lines that depend on the file's format.
@@ -47,7 +50,7 @@ friction = true\n\
 # one number or a list. URDF has none; without it a light wrist makes RISE too stiff for RK4.\n\
 armature = 0.0\n"
             .to_string(),
-        Format::Mjcf(_) => {
+        Format::Mjcf(..) => {
             let a: Vec<f64> = m.bodies.iter().map(|b| b.armature).collect();
             format!(
                 "\
@@ -75,9 +78,15 @@ fn template(file: &Path, m: &ChainModel, format: Format) -> String {
     let robot = robot_lines(format, m)
         .replace("{file:?}", &format!("{canonical:?}"))
         .replace("{tip:?}", &format!("{:?}", m.tip));
-    let (dt, dt_note) = match format {
-        Format::Urdf => (0.001, ""),
-        Format::Mjcf(ts) => (ts, " (the file's <option timestep>)"),
+    let (dt, dt_note, integrator, integrator_note) = match format {
+        Format::Urdf => (0.001, "", Integrator::Rk4, ""),
+        Format::Mjcf(ts, i) => (
+            ts,
+            " (the file's <option timestep>)",
+            i,
+            " (the file's <option integrator>; MuJoCo's implicit\n\
+             # is run as implicitfast, without its Coriolis derivatives)",
+        ),
     };
     let n = m.joints();
     let names: Vec<String> = m.joint_names();
@@ -104,8 +113,12 @@ fn template(file: &Path, m: &ChainModel, format: Format) -> String {
          [scenario]\n\
          # Horizon T [s].\n\
          horizon = 10.0\n\
-         # RK4 step and MRSE sampling period [s]{dt_note}; T/dt must be a whole number.\n\
+         # Integration step and MRSE sampling period [s]{dt_note}; T/dt must be a whole number.\n\
          dt = {dt:?}\n\
+         # How each step is integrated{integrator_note}: \"rk4\" (the law at every stage), or\n\
+         # MuJoCo's \"euler\" (damping implicit) or \"implicitfast\" (damping and the position law's kv\n\
+         # implicit), the law once per step.\n\
+         integrator = \"{integrator}\"\n\
          # Initial state: \"zero\" (q = qdot = 0) or \"trajectory\" (on q_d).\n\
          start = \"zero\"\n\
          # A run diverges (fitness inf) once |q|, |qdot| or |nu| exceeds this.\n\
@@ -166,7 +179,7 @@ fn controller_and_uncertainty(m: &ChainModel, format: Format) -> String {
     let c = crate::model::controller::ControllerParams::default();
     let (limit, from) = match format {
         Format::Urdf => ("urdf", "each joint's <limit effort>"),
-        Format::Mjcf(_) => ("file", "the actuators' force ranges x gear"),
+        Format::Mjcf(..) => ("file", "the actuators' force ranges x gear"),
     };
     format!(
         "[controller]\n\

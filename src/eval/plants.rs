@@ -8,7 +8,7 @@ use super::gpu::{ChainGpuEvaluator, GpuContext, GpuEvaluator, GpuOptions};
 use super::{Ensemble, Evaluator, Precision};
 use crate::error::Result;
 use crate::sim::chain::ChainEnsemble;
-use crate::sim::setpoint_elsewhere;
+use crate::sim::{integrator_elsewhere, setpoint_elsewhere};
 
 /// What a backend is built from: the plants of one robot, whatever its dynamics (the paper's
 /// closed-form arm, an [`Ensemble`]; a chain read from a file, a [`ChainEnsemble`]). The
@@ -31,12 +31,26 @@ impl Plants for Ensemble {
         if precision == Precision::F32 && self.first().setpoint_steps().is_some() {
             return Err(setpoint_elsewhere("the paper arm's f32 kernel"));
         }
+        let integrator = self.first().scenario.integrator;
+        if precision == Precision::F32 && !integrator.is_rk4() {
+            return Err(integrator_elsewhere(
+                integrator,
+                "the paper arm's f32 kernel",
+            ));
+        }
         let ev = CpuEvaluator::with_precision(self.clone(), threads, precision)?;
         Ok(Box::new(ev))
     }
     fn gpu(&self, ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Box<dyn Evaluator>> {
         if self.first().setpoint_steps().is_some() {
             return Err(setpoint_elsewhere("the GPU"));
+        }
+        let integrator = self.first().scenario.integrator;
+        if !integrator.is_rk4() {
+            return Err(integrator_elsewhere(
+                integrator,
+                "the paper arm's GPU kernels",
+            ));
         }
         Ok(Box::new(GpuEvaluator::on(ctx, self.clone(), options)?))
     }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::model::chain::{ChainModel, JointKind};
-use crate::model::scenario::{Start, MAX_STEPS};
+use crate::model::scenario::{Integrator, Start, MAX_STEPS};
 use crate::model::spline::CubicSpline;
 use crate::model::trajectory::parse_samples;
 
@@ -263,6 +263,8 @@ pub struct ChainTask {
     pub noise: Option<JointNoise>,
     /// A run is diverged once a state component exceeds this in magnitude.
     pub divergence_bound: f64,
+    /// How each step is integrated.
+    pub integrator: Integrator,
 }
 
 impl ChainTask {

@@ -20,4 +20,19 @@ pub trait Dynamics<const N: usize> {
         tau: &[T; N],
         tau_d: &[T; N],
     ) -> [T; N];
+
+    /// q̈ of (M(q) + diag(`extra`)) q̈ + h(q, q̇) + τ_d = τ: the solve of an implicit
+    /// integrator's step, `extra` the step times the velocity derivatives it takes implicitly
+    /// (damping, an actuator's kv).
+    fn forward_dynamics_implicit<T: Real>(
+        &self,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+        extra: &[T; N],
+    ) -> [T; N];
+
+    /// Joint j's viscous damping b \[N m s/rad\] (0 for an arm without).
+    fn damping(&self, j: usize) -> f64;
 }

@@ -250,15 +250,15 @@ pub fn solve_inertia<T: Real>(m: &Inertia<T>, b: &[T; 3]) -> [T; 3] {
     ]
 }
 
-/// q̈ = M(q)⁻¹ (τ − C(q,q̇)q̇ − G(q) − τ_d): eq. (1) solved for the acceleration.
+/// M(q) and the force τ − C(q,q̇)q̇ − G(q) − τ_d it is solved against: what both solves share.
 #[inline(always)]
-pub fn forward_dynamics<T: Real>(
+fn inertia_and_force<T: Real>(
     p: &Plant,
     q: &[T; 3],
     qdot: &[T; 3],
     tau: &[T; 3],
     tau_d: &[T; 3],
-) -> [T; 3] {
+) -> (Inertia<T>, [T; 3]) {
     let t = Trig::new(q);
     let m = inertia(p, &t);
     let cq = coriolis_times_qdot(p, &t, qdot);
@@ -268,6 +268,36 @@ pub fn forward_dynamics<T: Real>(
         tau[1] - cq[1] - g[1] - tau_d[1],
         tau[2] - cq[2] - g[2] - tau_d[2],
     ];
+    (m, b)
+}
+
+/// q̈ = M(q)⁻¹ (τ − C(q,q̇)q̇ − G(q) − τ_d): eq. (1) solved for the acceleration.
+#[inline(always)]
+pub fn forward_dynamics<T: Real>(
+    p: &Plant,
+    q: &[T; 3],
+    qdot: &[T; 3],
+    tau: &[T; 3],
+    tau_d: &[T; 3],
+) -> [T; 3] {
+    let (m, b) = inertia_and_force(p, q, qdot, tau, tau_d);
+    solve_inertia(&m, &b)
+}
+
+/// q̈ = (M(q) + diag(extra))⁻¹ (τ − C(q,q̇)q̇ − G(q) − τ_d): an implicit step's solve.
+#[inline(always)]
+pub fn forward_dynamics_implicit<T: Real>(
+    p: &Plant,
+    q: &[T; 3],
+    qdot: &[T; 3],
+    tau: &[T; 3],
+    tau_d: &[T; 3],
+    extra: &[T; 3],
+) -> [T; 3] {
+    let (mut m, b) = inertia_and_force(p, q, qdot, tau, tau_d);
+    m.m11 = m.m11 + extra[0];
+    m.m22 = m.m22 + extra[1];
+    m.m33 = m.m33 + extra[2];
     solve_inertia(&m, &b)
 }
 
@@ -282,6 +312,21 @@ impl Dynamics<3> for Plant {
         tau_d: &[T; 3],
     ) -> [T; 3] {
         forward_dynamics(self, q, qdot, tau, tau_d)
+    }
+    #[inline(always)]
+    fn forward_dynamics_implicit<T: Real>(
+        &self,
+        q: &[T; 3],
+        qdot: &[T; 3],
+        tau: &[T; 3],
+        tau_d: &[T; 3],
+        extra: &[T; 3],
+    ) -> [T; 3] {
+        forward_dynamics_implicit(self, q, qdot, tau, tau_d, extra)
+    }
+    /// The paper's arm has no viscous damping.
+    fn damping(&self, _: usize) -> f64 {
+        0.0
     }
 }
 

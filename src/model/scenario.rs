@@ -79,6 +79,93 @@ fn disturbance_or_paper<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Sinuso
     Ok(PartialSinusoids::deserialize(d)?.over(Sinusoids::paper_disturbance()))
 }
 
+/// How a step of the closed loop is integrated: classic RK4 (the paper's), or one of MuJoCo's
+/// first-order integrators, each semi-implicit Euler (q̇ first, then q with the new q̇) with
+/// the law evaluated once per step, at its start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Classic fourth-order Runge–Kutta, the law evaluated at every stage.
+    #[default]
+    Rk4,
+    /// MuJoCo's `Euler`: the joints' viscous damping b taken implicitly, (M + h·diag(b)) q̈ =
+    /// the net force at the step's start.
+    Euler,
+    /// MuJoCo's `implicitfast`: as `Euler`, with the velocity gain kv of the `position` law
+    /// taken implicitly too on every joint whose commanded torque is inside its limit,
+    /// (M + h·diag(b + kv·[|τ| < L])) q̈ = the net force (Coriolis derivatives left out, as
+    /// MuJoCo's "fast" leaves them).
+    #[serde(rename = "implicitfast")]
+    ImplicitFast,
+}
+
+impl Integrator {
+    /// The name the configuration uses: `rk4`, `euler` or `implicitfast`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Rk4 => "rk4",
+            Integrator::Euler => "euler",
+            Integrator::ImplicitFast => "implicitfast",
+        }
+    }
+
+    /// The override constant `INTEGRATOR` of `shaders/chain.wgsl`.
+    pub fn shader_index(self) -> u32 {
+        match self {
+            Integrator::Rk4 => 0,
+            Integrator::Euler => 1,
+            Integrator::ImplicitFast => 2,
+        }
+    }
+
+    /// Whether this is RK4 (the default, left out of the reports).
+    pub fn is_rk4(&self) -> bool {
+        *self == Integrator::Rk4
+    }
+
+    /// The integrator of an MJCF file's `<option integrator>` (`Euler` where absent, as in
+    /// MuJoCo), and a note where it is read as another: MuJoCo's `implicit` is run as
+    /// `implicitfast`, which leaves out the Coriolis derivatives `implicit` takes implicitly
+    /// (the reports show both: the robot's integrator as written, the settings' as run).
+    pub fn of_mjcf(written: &str) -> std::result::Result<(Integrator, Option<String>), String> {
+        match written {
+            "Euler" => Ok((Integrator::Euler, None)),
+            "RK4" => Ok((Integrator::Rk4, None)),
+            "implicitfast" => Ok((Integrator::ImplicitFast, None)),
+            "implicit" => Ok((
+                Integrator::ImplicitFast,
+                Some(
+                    "<option integrator=\"implicit\"> is run as implicitfast: its Coriolis derivatives are left out (give scenario.integrator to choose)"
+                        .into(),
+                ),
+            )),
+            other => Err(format!(
+                "<option> integrator \"{other}\" is not one of MuJoCo's (Euler, RK4, implicit, implicitfast)"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for Integrator {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Integrator {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s {
+            "rk4" => Ok(Integrator::Rk4),
+            "euler" => Ok(Integrator::Euler),
+            "implicitfast" => Ok(Integrator::ImplicitFast),
+            _ => Err(format!(
+                "unknown integrator '{s}' (expected rk4, euler or implicitfast)"
+            )),
+        }
+    }
+}
+
 /// An offset of the initial state \[rad\], [rad/s].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -115,6 +202,9 @@ pub struct Scenario {
     /// Gaussian noise on what a sampled controller measures (absent: exact measurements).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub noise: Option<Noise>,
+    /// How each step is integrated (RK4 unless given; an MJCF robot's `<option integrator>`).
+    #[serde(skip_serializing_if = "Integrator::is_rk4")]
+    pub integrator: Integrator,
 }
 
 impl Default for Scenario {
@@ -128,6 +218,7 @@ impl Default for Scenario {
             disturbance: Sinusoids::paper_disturbance(),
             divergence_bound: 1e6,
             noise: None,
+            integrator: Integrator::Rk4,
         }
     }
 }

@@ -192,7 +192,7 @@ pub fn run(a: &CompareOptions, stop: &dyn Fn() -> Result<()>, quiet: bool) -> Re
         kinds_out.push(KindResult {
             kind,
             gain_names: setup.gain_names(cfg.pso.dim()),
-            settings: setup.settings(),
+            settings: setup.settings()?,
             runs,
             summary,
         });

@@ -9,6 +9,7 @@ pub mod backends;
 pub mod bench;
 pub mod compare;
 pub mod evaluate;
+pub mod export;
 pub mod options;
 pub mod paper;
 pub mod robust;

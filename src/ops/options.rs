@@ -11,7 +11,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::eval::gpu::{GpuOptions, Precision};
 use crate::model::controller::Kind;
-use crate::model::scenario::Start;
+use crate::model::scenario::{Integrator, Start};
 use crate::model::uncertainty::Aggregate;
 use crate::pso::{self, PsoSettings};
 
@@ -71,8 +71,10 @@ pub struct ScenarioOptions {
     pub controller: Option<Kind>,
     /// Horizon T \[s\].
     pub horizon: Option<f64>,
-    /// RK4 step and sampling period \[s\].
+    /// Integration step and sampling period \[s\].
     pub dt: Option<f64>,
+    /// How each step is integrated.
+    pub integrator: Option<Integrator>,
     /// An uncertainty file: every gain set is evaluated on its perturbed plants.
     pub uncertainty: Option<PathBuf>,
     /// The fitness over the plants (needs an uncertainty set).
@@ -129,6 +131,9 @@ impl ScenarioOptions {
         }
         if let Some(v) = self.dt {
             c.scenario.dt = v;
+        }
+        if let Some(v) = self.integrator {
+            c.scenario.integrator = v;
         }
         c.resolve_controller_box()?;
         Ok(c)

@@ -135,7 +135,7 @@ pub fn run(
         test_plants,
         aggregate: aggregate.to_string(),
         robot: setup.robot(),
-        settings: setup.settings(),
+        settings: setup.settings()?,
         test_set,
         warnings: setup.warnings().to_vec(),
         methods,

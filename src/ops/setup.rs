@@ -7,18 +7,20 @@ use std::path::Path;
 
 use super::backends::Backends;
 use super::options::{needs_uncertainty, PsoOptions};
+use crate::config::sections::chain_settings;
 use crate::config::Config;
 use crate::config::Settings;
 use crate::error::{Error, Result};
 use crate::eval::{Ensemble, Evaluator, Plants};
-use crate::model::controller::{GainValues, Gains, Kind};
+use crate::export::LawSettings;
+use crate::model::controller::{AntiWindup, GainValues, Gains, Kind};
 use crate::model::cost::Metrics;
 use crate::model::uncertainty::{Aggregate, ChainUncertainty, PlantSet, Uncertainty};
 use crate::report::robot::RobotSummary;
 use crate::report::{self, num};
 use crate::sim::chain::{ChainEnsemble, ChainLoop, ChainSample};
 use crate::sim::group::GainSets;
-use crate::sim::simulate_recorded;
+use crate::sim::{simulate_recorded, with_measured};
 
 pub use crate::config::chain::{ChainConfig, Setup};
 
@@ -299,14 +301,22 @@ impl Setup {
     }
 
     /// `settings` in the reports.
-    pub fn settings(&self) -> Settings<Config> {
-        Settings {
+    pub fn settings(&self) -> Result<Settings<Config>> {
+        Ok(Settings {
             config: self.config().clone(),
             uncertainty: match self {
                 Setup::Paper(_) => None,
                 Setup::Chain(u) => u.uncertainty.clone(),
             },
-        }
+            chain: match self {
+                Setup::Paper(_) => None,
+                Setup::Chain(u) => Some(chain_settings(
+                    &u.base,
+                    &u.sections,
+                    u.closed_loop.task.integrator.name(),
+                )?),
+            },
+        })
     }
 
     /// What a study's fingerprint holds beyond the settings: a chain's closed loop as read
@@ -314,9 +324,12 @@ impl Setup {
     /// the paper's arm, whose configuration says all.
     pub fn fingerprint_extra(&self) -> Option<String> {
         let Setup::Chain(u) = self else { return None };
-        // The default hold is left out, so that a study begun before `controller.hold` existed
+        // The default hold and integrator are left out, so that a study begun before
+        // `controller.hold` and `scenario.integrator` existed
         // resumes with the same fingerprint.
-        let mut read = format!("{:?}", u.closed_loop).replace(", hold: Torque", "");
+        let mut read = format!("{:?}", u.closed_loop)
+            .replace(", hold: Torque", "")
+            .replace(", integrator: Rk4", "");
         if let Some(x) = &u.uncertainty {
             read.push_str(&format!("{x:?}"));
         }
@@ -471,16 +484,22 @@ impl Setup {
                     Some(k) => plant_of(c.ensemble()?.loops, k, flag)?,
                 };
                 let (samples, metrics) = simulate_recorded(&cl, &shared);
-                let samples = samples
+                let mut samples: Vec<ChainSample> = samples
                     .into_iter()
                     .map(|s| ChainSample {
                         t: s.t,
                         q: s.q.to_vec(),
+                        qdot: s.qdot.to_vec(),
                         qd: s.qd.to_vec(),
+                        qd_dot: s.qd_dot.to_vec(),
                         e1: s.e1.to_vec(),
                         tau: s.tau.to_vec(),
+                        ..ChainSample::default()
                     })
                     .collect();
+                if let (Some(z), Some(k)) = (&cl.noise, cl.sample_steps()) {
+                    with_measured(&mut samples, z.as_flattened(), k as usize, 3);
+                }
                 Ok(Recorded {
                     joints,
                     samples,
@@ -503,12 +522,44 @@ impl Setup {
                 } else {
                     GainSets::Shared(&shared)
                 };
-                let (samples, metrics) = cl.simulate_recorded_set(sets)?;
+                let (mut samples, metrics) = cl.simulate_recorded_set(sets)?;
+                if let (Some(z), Some(k)) = (cl.device_noise(), cl.sample_steps_of()) {
+                    with_measured(&mut samples, &z, k as usize, joints);
+                }
                 Ok(Recorded {
                     joints,
                     samples,
                     metrics,
                 })
+            }
+        }
+    }
+}
+
+impl Setup {
+    /// The controller's settings beside its gains, as the closed loop runs them (what an
+    /// export writes).
+    pub fn law_settings(&self) -> LawSettings {
+        let (cfg, c) = (self.config(), &self.config().controller);
+        match self {
+            Setup::Paper(_) => LawSettings {
+                limit: c.torque_limit.map(|l| l.to_vec()),
+                anti_windup: c.anti_windup == AntiWindup::Conditional,
+                sample_period: c.sample_period,
+                hold: c.hold,
+                dt: cfg.scenario.dt,
+                integrator: cfg.scenario.integrator,
+            },
+            Setup::Chain(u) => {
+                let (c, t) = (&u.closed_loop.controller, &u.closed_loop.task);
+                LawSettings {
+                    limit: c.torque_limit.clone(),
+                    anti_windup: c.anti_windup,
+                    sample_period: c.sample_period,
+                    hold: c.hold,
+                    dt: t.dt,
+                    integrator: t.integrator,
+                }
             }
         }
     }

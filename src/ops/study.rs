@@ -211,7 +211,7 @@ fn study_point(ctx: &Ctx, setup: &Setup, out: Option<&Path>) -> Result<Summary> 
             precision: ev.precision(),
             adapter: ev.device(),
             shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.of)),
-            settings: setup.settings(),
+            settings: setup.settings()?,
             robot: &setup.robot(),
             gain_names: gain_names.as_deref(),
         };

@@ -147,7 +147,7 @@ pub fn run(
         warning,
         version: env!("CARGO_PKG_VERSION"),
         alpha1_label,
-        settings: setup.settings(),
+        settings: setup.settings()?,
     };
     Ok(Tuned {
         report,

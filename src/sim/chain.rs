@@ -18,6 +18,7 @@ use crate::model::uncertainty::{Aggregate, ChainUncertainty, Perturbation};
 
 use super::group::{simulate_problem_any, GainSets, Observer, Outputs, Problem, GROUP};
 use super::step::{applied_torque, Clamped, Ref, State};
+pub use super::ChainSample;
 use crate::model::controller::StaticLaw;
 use crate::model::real::{LaneVec, Lanes};
 
@@ -350,6 +351,7 @@ impl ChainLoop {
             setpoint_steps: self.setpoint_steps(),
             ts: self.controller.sample_period.unwrap_or(0.0),
             noise: self.noise.as_deref(),
+            integrator: self.task.integrator,
             steps: self.steps(),
             dt: self.task.dt,
             horizon: self.task.horizon,
@@ -395,9 +397,12 @@ impl ChainLoop {
             samples.push(ChainSample {
                 t: 0.0,
                 q: q0[..n].to_vec(),
+                qdot: qdot0[..n].to_vec(),
                 qd: r0.qd[..n].to_vec(),
+                qd_dot: r0.qd_dot[..n].to_vec(),
                 e1: (0..n).map(|j| r0.qd[j] - q0[j]).collect(),
                 tau: tau0[..n].to_vec(),
+                ..ChainSample::default()
             });
             let mut obs = |t: f64,
                            x: &super::step::State<Lanes, N>,
@@ -406,9 +411,12 @@ impl ChainLoop {
                 samples.push(ChainSample {
                     t,
                     q: (0..n).map(|j| x.q[j].0[0]).collect(),
+                    qdot: (0..n).map(|j| x.qdot[j].0[0]).collect(),
                     qd: (0..n).map(|j| r.qd[j].0[0]).collect(),
+                    qd_dot: (0..n).map(|j| r.qd_dot[j].0[0]).collect(),
                     e1: (0..n).map(|j| r.qd[j].0[0] - x.q[j].0[0]).collect(),
                     tau: (0..n).map(|j| tau[j].0[0]).collect(),
+                    ..ChainSample::default()
                 });
             };
             self.group::<N, Lanes>(
@@ -518,21 +526,6 @@ pub struct DynamicsAt {
     pub bias: Vec<f64>,
     /// q̈ = (M + diag(a))⁻¹ (τ − h − b q̇ − f sgn q̇) by the articulated-body algorithm.
     pub qddot: Vec<f64>,
-}
-
-/// One sample of a chain's recorded trajectory.
-#[derive(Clone, Debug)]
-pub struct ChainSample {
-    /// t \[s\].
-    pub t: f64,
-    /// q.
-    pub q: Vec<f64>,
-    /// q_d.
-    pub qd: Vec<f64>,
-    /// e1 = q_d − q.
-    pub e1: Vec<f64>,
-    /// The torque the arm receives.
-    pub tau: Vec<f64>,
 }
 
 /// The plants of a URDF robot every gain set is evaluated on, and how their costs become one

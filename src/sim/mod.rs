@@ -35,7 +35,7 @@ use crate::model::real::Lanes;
 use crate::model::real::Same;
 use crate::model::rise::errors;
 use crate::model::robot::{Plant, RobotParams};
-use crate::model::scenario::Scenario;
+use crate::model::scenario::{Integrator, Scenario};
 use group::{simulate_problem, Problem};
 pub use group::{Observer, Outputs, BLOCKS, GROUP};
 use step::{sample, Ref, State, Unlimited};
@@ -147,6 +147,13 @@ pub(crate) fn setpoint_elsewhere(backend: &str) -> Error {
     ))
 }
 
+/// The refusal of an integrator other than RK4 on a backend that does not have it.
+pub(crate) fn integrator_elsewhere(integrator: Integrator, backend: &str) -> Error {
+    Error::config(format!(
+        "scenario.integrator = \"{integrator}\" runs on the CPU's f64 loop, and for a robot from a URDF or MJCF file in f32 and on the GPU too; not on {backend} (use --backend cpu, or rk4)"
+    ))
+}
+
 /// Ts/dt, refused unless Ts is a whole multiple of dt no longer than the horizon.
 fn sample_steps(ts: f64, dt: f64, horizon: f64) -> Result<u64> {
     let m = ts / dt;
@@ -174,12 +181,54 @@ pub struct Sample {
     pub t: f64,
     /// Joint angles q \[rad\].
     pub q: [f64; 3],
+    /// Joint velocities q̇ [rad/s].
+    pub qdot: [f64; 3],
     /// Desired joint angles q_d \[rad\].
     pub qd: [f64; 3],
+    /// Desired joint velocities q̇_d [rad/s].
+    pub qd_dot: [f64; 3],
     /// Tracking error e1 = q_d − q \[rad\] (eq. 5).
     pub e1: [f64; 3],
     /// Control torque τ [N m] (eq. 8).
     pub tau: [f64; 3],
+}
+
+/// One sample of a chain's recorded trajectory.
+#[derive(Clone, Debug, Default)]
+pub struct ChainSample {
+    /// t \[s\].
+    pub t: f64,
+    /// q.
+    pub q: Vec<f64>,
+    /// q̇.
+    pub qdot: Vec<f64>,
+    /// q_d.
+    pub qd: Vec<f64>,
+    /// q̇_d.
+    pub qd_dot: Vec<f64>,
+    /// e1 = q_d − q.
+    pub e1: Vec<f64>,
+    /// The torque the arm receives.
+    pub tau: Vec<f64>,
+    /// With sensor noise: the q the controller measured at its last sample (empty without).
+    pub q_meas: Vec<f64>,
+    /// With sensor noise: the q̇ it measured there.
+    pub qdot_meas: Vec<f64>,
+}
+
+/// Fills the measured q and q̇ of each sample of a recorded run from the noise realization
+/// `noise` (n values of n_q then n of n_q̇ per controller sample, every `steps` steps): what
+/// the controller saw at its last sample, q(t_k) + n_q(k) and q̇(t_k) + n_q̇(k).
+pub fn with_measured(samples: &mut [ChainSample], noise: &[f64], steps: usize, n: usize) {
+    for i in 0..samples.len() {
+        let k = i / steps;
+        let at = &samples[k * steps];
+        let z = &noise[2 * n * k..2 * n * (k + 1)];
+        let q: Vec<f64> = (0..n).map(|j| at.q[j] + z[j]).collect();
+        let qdot: Vec<f64> = (0..n).map(|j| at.qdot[j] + z[n + j]).collect();
+        samples[i].q_meas = q;
+        samples[i].qdot_meas = qdot;
+    }
 }
 
 /// Integrates up to [`GROUP`] gain sets side by side and writes their fitness into `fitness`
@@ -236,6 +285,7 @@ impl ClosedLoop {
             setpoint_steps: self.setpoint_steps(),
             ts: self.controller.sample_period.unwrap_or(0.0),
             noise: self.noise.as_deref().map(|n| n.as_flattened()),
+            integrator: self.scenario.integrator,
             steps: self.steps(),
             dt: self.scenario.dt,
             horizon: self.scenario.horizon,
@@ -315,7 +365,9 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, Metric
     samples.push(Sample {
         t: 0.0,
         q: q0,
+        qdot: qdot0,
         qd: r0.qd,
+        qd_dot: r0.qd_dot,
         e1: err0.e1,
         tau: tau0,
     });
@@ -324,7 +376,9 @@ pub fn simulate_recorded(cl: &ClosedLoop, gains: &Gains) -> (Vec<Sample>, Metric
         samples.push(Sample {
             t,
             q: lane0(&x.q),
+            qdot: lane0(&x.qdot),
             qd: lane0(&r.qd),
+            qd_dot: lane0(&r.qd_dot),
             e1: std::array::from_fn(|j| r.qd[j].0[0] - x.q[j].0[0]),
             tau: lane0(tau),
         });

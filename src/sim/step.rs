@@ -11,6 +11,7 @@ use crate::model::controller::StaticLaw;
 use crate::model::dynamics::Dynamics;
 use crate::model::real::{JointValues, Real};
 use crate::model::rise::{errors, RiseLaw};
+use crate::model::static_law::StaticKind;
 
 /// x = [q, q̇, ν] of N joints.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,6 +73,12 @@ pub trait Law<T: Real, const N: usize>: Copy {
     const STATEFUL: bool;
     /// τ (before any limit) and ν̇ at the measured (q, q̇) with the law's state ν.
     fn command(&self, r: &Ref<T, N>, q: &[T; N], qdot: &[T; N], nu: &[T; N]) -> ([T; N], [T; N]);
+    /// The velocity gain kv of a law that is MuJoCo's position actuator (τ = kp e1 − kv q̇),
+    /// which `implicitfast` takes implicitly; None for every other law (a motor torque).
+    #[inline(always)]
+    fn velocity_gain(&self) -> Option<[T; N]> {
+        None
+    }
 }
 
 impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for RiseLaw<T, N, G> {
@@ -97,6 +104,16 @@ impl<T: Real, const N: usize, G: JointValues<T>> Law<T, N> for StaticLaw<T, G> {
         }
         (self.torque(&e1, &e1_dot, qdot), [T::splat(0.0); N])
     }
+    #[inline(always)]
+    fn velocity_gain(&self) -> Option<[T; N]> {
+        (self.kind == StaticKind::Position).then(|| {
+            let mut kv = [T::default(); N];
+            for (j, k) in kv.iter_mut().enumerate() {
+                *k = self.b.at(j);
+            }
+            kv
+        })
+    }
 }
 
 /// RISE or a stateless law, chosen at run time (see `group::simulate_problem_any`), its gains
@@ -118,12 +135,21 @@ impl<T: Real, const N: usize> Law<T, N> for AnyLaw<T, N> {
             AnyLaw::Static(l) => Law::<T, N>::command(l, r, q, qdot, nu),
         }
     }
+    #[inline(always)]
+    fn velocity_gain(&self) -> Option<[T; N]> {
+        match self {
+            AnyLaw::Rise(_) => None,
+            AnyLaw::Static(l) => Law::<T, N>::velocity_gain(l),
+        }
+    }
 }
 
 /// What the arm receives of a commanded torque, and what becomes of ν̇.
 pub trait Limit<T: Real, const N: usize>: Copy {
     /// (applied τ, ν̇) of a commanded (τ, ν̇).
     fn apply(&self, tau: [T; N], rate: [T; N]) -> ([T; N], [T; N]);
+    /// 1 on each joint whose commanded τ is inside its limit (|τ| < L), 0 on a clamped one.
+    fn inside(&self, tau: &[T; N]) -> [T; N];
 }
 
 /// The paper's arm: τ as commanded.
@@ -134,6 +160,10 @@ impl<T: Real, const N: usize> Limit<T, N> for Unlimited {
     #[inline(always)]
     fn apply(&self, tau: [T; N], rate: [T; N]) -> ([T; N], [T; N]) {
         (tau, rate)
+    }
+    #[inline(always)]
+    fn inside(&self, _: &[T; N]) -> [T; N] {
+        [T::splat(1.0); N]
     }
 }
 
@@ -160,12 +190,40 @@ impl<T: Real, const N: usize> Limit<T, N> for Clamped<T, N> {
         }
         (applied, rate)
     }
+    #[inline(always)]
+    fn inside(&self, tau: &[T; N]) -> [T; N] {
+        let mut m = [T::default(); N];
+        for j in 0..N {
+            m[j] = tau[j].inside(self.limit[j]);
+        }
+        m
+    }
 }
 
-/// ẋ = f(r, x): a right-hand side [`rk4`] integrates.
+/// ẋ = f(r, x): a right-hand side [`rk4`] and [`semi_implicit`] integrate.
 pub trait Rhs<T: Real, const N: usize> {
     /// ẋ at reference r and state x, and the torque the arm receives there.
     fn rhs(&self, r: &Ref<T, N>, x: &State<T, N>) -> (State<T, N>, [T; N]);
+    /// ẋ as a semi-implicit step of size h takes it at r and x: q̈ from (M + diag(h·b +
+    /// h·kv·[|τ| < L])) q̈ = the net force at x, kv the law's velocity gain where
+    /// `velocity_gains` (MuJoCo's `implicitfast`), none otherwise (`Euler`); and the torque.
+    fn implicit_rhs(
+        &self,
+        r: &Ref<T, N>,
+        x: &State<T, N>,
+        h: T,
+        velocity_gains: bool,
+    ) -> (State<T, N>, [T; N]);
+}
+
+/// h·b_j per joint: an implicit step's damping term.
+#[inline(always)]
+fn damping_term<T: Real, const N: usize, D: Dynamics<N>>(dynamics: &D, h: T) -> [T; N] {
+    let mut e = [T::default(); N];
+    for (j, x) in e.iter_mut().enumerate() {
+        *x = h * T::splat(dynamics.damping(j));
+    }
+    e
 }
 
 /// The closed loop under a law evaluated at every RK4 stage (the paper's continuous control):
@@ -196,6 +254,36 @@ impl<T: Real, const N: usize, D: Dynamics<N>, C: Law<T, N>, L: Limit<T, N>> Rhs<
         };
         (k, applied)
     }
+
+    #[inline(always)]
+    fn implicit_rhs(
+        &self,
+        r: &Ref<T, N>,
+        x: &State<T, N>,
+        h: T,
+        velocity_gains: bool,
+    ) -> (State<T, N>, [T; N]) {
+        let (tau, rate) = self.law.command(r, &x.q, &x.qdot, &x.nu);
+        let (applied, rate) = self.limit.apply(tau, rate);
+        let mut extra = damping_term(self.dynamics, h);
+        if velocity_gains {
+            if let Some(kv) = self.law.velocity_gain() {
+                let inside = self.limit.inside(&tau);
+                for j in 0..N {
+                    extra[j] = extra[j] + h * (kv[j] * inside[j]);
+                }
+            }
+        }
+        let qddot = self
+            .dynamics
+            .forward_dynamics_implicit(&x.q, &x.qdot, &applied, &r.tau_d, &extra);
+        let k = State {
+            q: x.qdot,
+            qdot: qddot,
+            nu: rate,
+        };
+        (k, applied)
+    }
 }
 
 /// The arm under a held torque (a sampled controller between samples): ν is constant.
@@ -219,6 +307,43 @@ impl<T: Real, const N: usize, D: Dynamics<N>> Rhs<T, N> for Held<'_, D, T, N> {
         };
         (k, *self.tau)
     }
+
+    /// A held torque is a motor's: only the damping is taken implicitly.
+    #[inline(always)]
+    fn implicit_rhs(&self, r: &Ref<T, N>, x: &State<T, N>, h: T, _: bool) -> (State<T, N>, [T; N]) {
+        let extra = damping_term(self.dynamics, h);
+        let qddot = self
+            .dynamics
+            .forward_dynamics_implicit(&x.q, &x.qdot, self.tau, &r.tau_d, &extra);
+        let k = State {
+            q: x.qdot,
+            qdot: qddot,
+            nu: [T::splat(0.0); N],
+        };
+        (k, *self.tau)
+    }
+}
+
+/// One step of size h of MuJoCo's semi-implicit Euler (`mj_Euler`, and `implicitfast` with
+/// `velocity_gains`): ẋ from [`Rhs::implicit_rhs`] at the step's start (reference r0, state
+/// x), then q̇' = q̇ + h q̈, q' = q + h q̇' (the new velocity), ν' = ν + h ν̇. Also returns the
+/// torque the arm received over the step: the law's at the start.
+#[inline(always)]
+pub fn semi_implicit<T: Real, const N: usize>(
+    f: &impl Rhs<T, N>,
+    r0: &Ref<T, N>,
+    x: &State<T, N>,
+    h: T,
+    velocity_gains: bool,
+) -> (State<T, N>, [T; N]) {
+    let (k, tau) = f.implicit_rhs(r0, x, h, velocity_gains);
+    let mut y = *x;
+    for j in 0..N {
+        y.qdot[j] = x.qdot[j] + h * k.qdot[j];
+        y.q[j] = x.q[j] + h * y.qdot[j];
+        y.nu[j] = x.nu[j] + h * k.nu[j];
+    }
+    (y, tau)
 }
 
 /// One classic RK4 step of size h of ẋ = `f`(r, x) (r0 = reference at t, rh at t + h/2, r1 at

@@ -65,7 +65,9 @@ impl<const N: usize> Chain<N> {
     /// coordinates about the world's origin, as Pinocchio computes it: an articulated inertia
     /// is added to its parent's as it is, with no change of frame, and each joint turns about
     /// its axis frame's z, so that its rotation is one sine and cosine. The armature is on
-    /// each joint's articulated inertia, damping and friction in the joint force.
+    /// each joint's articulated inertia, damping and friction in the joint force. `extra`
+    /// (an implicit step's h·(b + kv)) is added to the armature; None adds nothing, not even
+    /// a zero.
     #[inline(always)]
     pub fn articulated_body<T: Real>(
         &self,
@@ -73,6 +75,7 @@ impl<const N: usize> Chain<N> {
         qdot: &[T; N],
         tau: &[T; N],
         tau_d: &[T; N],
+        extra: Option<&[T; N]>,
     ) -> [T; N] {
         let u_net = self.net_force(qdot, tau, tau_d);
         // Written body by body and read back (ArrayVec: no N-long zeroing per call).
@@ -80,7 +83,7 @@ impl<const N: usize> Chain<N> {
         self.velocities(q, qdot, &mut p1);
         // Written tip to base: p2[n − 1 − i] is body i's.
         let mut p2 = ArrayVec::<Pass2<T>, N>::new();
-        self.articulated_inertias(&u_net, &mut p1, &mut p2);
+        self.articulated_inertias(&u_net, extra, &mut p1, &mut p2);
         self.accelerations(&p1, &p2)
     }
 
@@ -159,6 +162,7 @@ impl<const N: usize> Chain<N> {
     fn articulated_inertias<T: Real>(
         &self,
         u_net: &[T; N],
+        extra: Option<&[T; N]>,
         p1: &mut ArrayVec<Pass1<T>, N>,
         p2: &mut ArrayVec<Pass2<T>, N>,
     ) {
@@ -188,7 +192,11 @@ impl<const N: usize> Chain<N> {
             } else {
                 (dot(&b.sl, &ub), u_net[i] - dot(&b.sl, &tl))
             };
-            let dinv = one / (d + T::splat(l.armature));
+            let armature = match extra {
+                None => T::splat(l.armature),
+                Some(e) => T::splat(l.armature) + e[i],
+            };
+            let dinv = one / (d + armature);
             p2.push(Pass2 {
                 ut,
                 ub,

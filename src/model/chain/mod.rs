@@ -303,6 +303,24 @@ impl<const N: usize> Dynamics<N> for Chain<N> {
     ) -> [T; N] {
         aba(self, q, qdot, tau, tau_d)
     }
+
+    /// The articulated-body algorithm with `extra` added to each joint's armature: the same
+    /// solve as (M + diag(a + extra)) q̈ = τ − h − …, compiled apart from RK4's.
+    #[inline(always)]
+    fn forward_dynamics_implicit<T: Real>(
+        &self,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+        extra: &[T; N],
+    ) -> [T; N] {
+        aba_implicit(self, q, qdot, tau, tau_d, extra)
+    }
+
+    fn damping(&self, j: usize) -> f64 {
+        self.links[j].damping
+    }
 }
 
 multiversion! {
@@ -316,5 +334,20 @@ multiversion! {
         tau: &[T; N],
         tau_d: &[T; N],
     ) -> [T; N];
-    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d) }
+    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d, None) }
+}
+
+multiversion! {
+    /// [`Chain::articulated_body`] with an implicit step's extra armature, compiled per
+    /// instruction set as [`aba`] is.
+    #[inline(always)]
+    fn aba_implicit[T: Real, const N: usize](
+        c: &Chain<N>,
+        q: &[T; N],
+        qdot: &[T; N],
+        tau: &[T; N],
+        tau_d: &[T; N],
+        extra: &[T; N],
+    ) -> [T; N];
+    fma #[inline(never)] => { c.articulated_body(q, qdot, tau, tau_d, Some(extra)) }
 }

@@ -72,4 +72,7 @@ impl Real for Counted {
     fn unless_winding(self, tau: Self, limit: Self) -> Self {
         Counted(unless_winding(self.0, tau.0, limit.0))
     }
+    fn inside(self, limit: Self) -> Self {
+        Counted(inside(self.0, limit.0))
+    }
 }

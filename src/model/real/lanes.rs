@@ -4,7 +4,7 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-use super::{clamp_abs, max_of, sin_cos, unless_winding, LaneVec, Real};
+use super::{clamp_abs, inside, max_of, sin_cos, unless_winding, LaneVec, Real};
 
 /// Runs integrated side by side: 8 × f64 fills an AVX-512 register.
 pub const LANES: usize = 8;
@@ -96,6 +96,14 @@ impl Real for Lanes {
         let mut r = [0.0; LANES];
         for l in 0..LANES {
             r[l] = unless_winding(self.0[l], tau.0[l], limit.0[l]);
+        }
+        Lanes(r)
+    }
+    #[inline(always)]
+    fn inside(self, limit: Self) -> Self {
+        let mut r = [0.0; LANES];
+        for l in 0..LANES {
+            r[l] = inside(self.0[l], limit.0[l]);
         }
         Lanes(r)
     }
@@ -247,6 +255,18 @@ impl Real for Lanes32 {
         for l in 0..LANES32 {
             let hold = (tau.0[l].abs() > limit.0[l]) & (tau.0[l] * self.0[l] > 0.0);
             r[l] = if hold { 0.0 } else { self.0[l] };
+        }
+        Lanes32(r)
+    }
+    #[inline(always)]
+    fn inside(self, limit: Self) -> Self {
+        let mut r = [0.0; LANES32];
+        for l in 0..LANES32 {
+            r[l] = if self.0[l].abs() < limit.0[l] {
+                1.0
+            } else {
+                0.0
+            };
         }
         Lanes32(r)
     }

@@ -47,6 +47,9 @@ pub trait Real:
     /// limit (|τ| > L and τ·rate > 0: τ > L and rate > 0, or τ < −L and rate < 0):
     /// conditional anti-windup.
     fn unless_winding(self, tau: Self, limit: Self) -> Self;
+    /// 1 where |x| < limit, 0 elsewhere (NaN included): whether a commanded torque is inside
+    /// its limit, as MuJoCo asks before it takes an actuator's kv implicitly.
+    fn inside(self, limit: Self) -> Self;
 }
 
 // Written as selects without short-circuits, so that the lane loops vectorize.
@@ -66,6 +69,15 @@ fn max_of(a: f64, b: f64) -> f64 {
         b
     } else {
         a
+    }
+}
+
+#[inline(always)]
+fn inside(x: f64, l: f64) -> f64 {
+    if x.abs() < l {
+        1.0
+    } else {
+        0.0
     }
 }
 
@@ -117,6 +129,10 @@ impl Real for f64 {
     #[inline(always)]
     fn unless_winding(self, tau: Self, limit: Self) -> Self {
         unless_winding(self, tau, limit)
+    }
+    #[inline(always)]
+    fn inside(self, limit: Self) -> Self {
+        inside(self, limit)
     }
 }
 

@@ -7,8 +7,10 @@ use crate::model::dynamics::Dynamics;
 use crate::model::real::LaneVec;
 
 use super::{Observer, Outputs, Problem, BLOCKS};
+use crate::model::scenario::Integrator;
 use crate::sim::step::{
-    l1_diff, max_abs, rk4, sample, sum_sq, tracking_error_norm, Held, Law, Limit, Live, Ref, State,
+    l1_diff, max_abs, rk4, sample, semi_implicit, sum_sq, tracking_error_norm, Held, Law, Limit,
+    Live, Ref, State,
 };
 
 /// The running sums of the metrics of one lane vector (see `model::cost`).
@@ -116,20 +118,15 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
             // The torque the arm received over this step, where a metric or the record reads
             // it: the one held since the last sample, or the live law's stages averaged.
             let torque = with_metrics || (b == 0 && observe.is_some());
-            let (mut xn, stage_tau) = if sampled {
-                let f = Held {
-                    dynamics: p.dynamics,
-                    tau: &held[b],
-                };
-                rk4(&f, &ref0, &refh, &ref1, &x[b], hl, false)
-            } else {
-                let f = Live {
-                    dynamics: p.dynamics,
-                    law: &laws[b],
-                    limit: &limit,
-                };
-                rk4(&f, stages[0], stages[1], stages[2], &x[b], hl, torque)
-            };
+            let (mut xn, stage_tau) = step(
+                p,
+                (&laws[b], &limit, &held[b]),
+                &x[b],
+                [&ref0, &refh, &ref1],
+                stages,
+                hl,
+                (sampled, torque),
+            );
             let tau = if sampled && torque {
                 held[b]
             } else {
@@ -163,6 +160,39 @@ pub(super) fn run_body<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>,
         ref0 = ref1;
     }
     write_outputs(p, out, &sum, &alive, &sums, with_metrics);
+}
+
+/// One step of one lane vector's state x of size h, and the torque its arm received: RK4 (of
+/// the held torque between the true references `refs`, or of the live law between the
+/// references its `stages` see), or MuJoCo's semi-implicit Euler at the step's start
+/// (`implicitfast` taking the position law's kv implicitly). `(sampled, torque)`: whether the
+/// torque is held, and whether the live law's torque is wanted.
+#[inline(always)]
+fn step<D: Dynamics<N>, const N: usize, V: LaneVec, C: Law<V, N>, L: Limit<V, N>>(
+    p: &Problem<D, N>,
+    (law, limit, held): (&C, &L, &[V; N]),
+    x: &State<V, N>,
+    refs: [&Ref<V, N>; 3],
+    stages: [&Ref<V, N>; 3],
+    h: V,
+    (sampled, torque): (bool, bool),
+) -> (State<V, N>, [V; N]) {
+    let held_f = Held {
+        dynamics: p.dynamics,
+        tau: held,
+    };
+    let live_f = Live {
+        dynamics: p.dynamics,
+        law,
+        limit,
+    };
+    let kv = p.integrator == Integrator::ImplicitFast;
+    match (p.integrator, sampled) {
+        (Integrator::Rk4, true) => rk4(&held_f, refs[0], refs[1], refs[2], x, h, false),
+        (Integrator::Rk4, false) => rk4(&live_f, stages[0], stages[1], stages[2], x, h, torque),
+        (_, true) => semi_implicit(&held_f, refs[0], x, h, kv),
+        (_, false) => semi_implicit(&live_f, stages[0], x, h, kv),
+    }
 }
 
 /// Step i's stages' references under a setpoint held over `steps` steps (`hold =

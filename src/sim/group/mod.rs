@@ -14,6 +14,7 @@ use crate::model::cost::{Cost, Metrics};
 use crate::model::dynamics::Dynamics;
 use crate::model::real::{JointValues, LaneVec, Lanes, Real, Same, LANES};
 use crate::model::rise::{errors, RiseLaw};
+use crate::model::scenario::Integrator;
 
 pub use super::gains::GainSets;
 use super::step::{AnyLaw, Clamped, Law, Limit, Ref, State, Unlimited};
@@ -54,7 +55,9 @@ pub struct Problem<'a, D, const N: usize> {
     pub ts: f64,
     /// The measurement noise of sample k: 2N values from 2N·k, n_q then n_q̇.
     pub noise: Option<&'a [f64]>,
-    /// RK4 steps, each one sample of the MRSE.
+    /// How each step is integrated.
+    pub integrator: Integrator,
+    /// Steps, each one sample of the MRSE.
     pub steps: u64,
     /// The step dt \[s\].
     pub dt: f64,

@@ -160,6 +160,7 @@ impl ChainGpuEvaluator {
                 ("DISTURBED", flag(cl.disturbed())),
                 ("METRICS", flag(k == 1)),
                 ("KAHAN", flag(p == Precision::F32)),
+                ("INTEGRATOR", f64::from(cl.task.integrator.shader_index())),
             ],
         )?;
         self.pipelines[k] = Some(Pipeline { pipeline, bgl });

@@ -41,6 +41,7 @@ class Evaluator:
         controller: Optional[str] = None,
         horizon: Optional[float] = None,
         dt: Optional[float] = None,
+    integrator: Optional[str] = None,
         uncertainty: Optional[PathLike] = None,
         aggregate: Optional[str] = None,
         backend: str = "auto",
@@ -59,7 +60,9 @@ class Evaluator:
     def metrics(self, gains: GainsLike) -> Dict[str, npt.NDArray[np.float64]]:
         """mrse, rms_tau, peak_tau, tv_tau, max_e of each gain set on each plant: (P, M) each."""
     def simulate(self, gains: GainsLike, plant: Optional[int] = None) -> Dict[str, Any]:
-        """One run, recorded: arrays t (S+1,), q, q_des (the desired position), e1, tau (S+1, N joints), and the floats
+        """One run, recorded: arrays t (S+1,), q, qdot, q_des and qdot_des (the desired position and velocity), e1,
+        tau (S+1, N joints), with sensor noise q_meas and qdot_meas (what the controller measured at its last
+        sample), and the floats
         mrse, rms_tau, peak_tau, tv_tau, max_e."""
     @property
     def backend(self) -> str:
@@ -92,6 +95,7 @@ def tune(
     controller: Optional[str] = None,
     horizon: Optional[float] = None,
     dt: Optional[float] = None,
+    integrator: Optional[str] = None,
     uncertainty: Optional[PathLike] = None,
     aggregate: Optional[str] = None,
     particles: Optional[int] = None,
@@ -116,6 +120,16 @@ def tune(
 ) -> Dict[str, Any]:
     """One PSO: what `rise-pso tune --format json` prints, as a dict (gains, best_cost, history...)."""
 
+def export(
+    tuned: Dict[str, Any] | str,
+    format: str,
+    mjcf: Optional[PathLike] = None,
+    controller: Optional[str] = None,
+) -> str:
+    """A tune result's law (or, with `controller`, a compare result's best of that controller) as `rise-pso export` writes it: format `ros2-control` (a
+    joint_trajectory_controller parameter file), `mjcf` (the robot's MJCF with the tuned
+    actuators; `mjcf`: another file to write them into) or `c` (a C99 header of the sampled law)."""
+
 def study(
     config: ConfigLike = None,
     *,
@@ -134,6 +148,7 @@ def study(
     controller: Optional[str] = None,
     horizon: Optional[float] = None,
     dt: Optional[float] = None,
+    integrator: Optional[str] = None,
     uncertainty: Optional[PathLike] = None,
     aggregate: Optional[str] = None,
     particles: Optional[int] = None,
@@ -174,6 +189,7 @@ def compare(
     alpha1: Optional[float] = None,
     horizon: Optional[float] = None,
     dt: Optional[float] = None,
+    integrator: Optional[str] = None,
     uncertainty: Optional[PathLike] = None,
     aggregate: Optional[str] = None,
     particles: Optional[int] = None,
