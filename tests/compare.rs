@@ -194,3 +194,49 @@ fn bad_input_is_refused_before_any_work() {
         assert!(!out.exists(), "{extra:?} created {}", out.display());
     }
 }
+
+/// `anti_windup = "conditional"` holds RISE's integral ν; the other laws have none, so under
+/// `compare` (one controller section for every law) it is RISE's alone, on the paper's arm and
+/// on a URDF robot alike: the other laws run, and equal their runs without it.
+#[test]
+fn anti_windup_is_rises_alone_on_every_robot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let urdf = data("urdf/paper_arm.urdf");
+    let robots = [String::new(), format!("[robot]\nurdf = {:?}\n", urdf)];
+    for (i, robot) in robots.iter().enumerate() {
+        let cfg = |aw: &str, name: &str| {
+            let p = tmp.path().join(format!("{name}-{i}.toml"));
+            std::fs::write(
+                &p,
+                format!("{robot}[controller]\ntorque_limit = [20.0, 20.0, 20.0]\nanti_windup = \"{aw}\"\n"),
+            )
+            .unwrap();
+            p.to_str().unwrap().to_string()
+        };
+        let (on, off) = (cfg("conditional", "on"), cfg("none", "off"));
+        let args = compare_args(&["--runs", "1", "--controllers", "rise,pd", "--config", &on]);
+        let o = run(&args);
+        assert!(o.status.success(), "robot {i}: {}", stderr(&o));
+        for (kind, gains) in [("pd", "40,8"), ("smc", "8,20,0.5")] {
+            let eval = |c: &str| {
+                let o = run(&[
+                    "evaluate",
+                    "--backend",
+                    "cpu",
+                    "--horizon",
+                    "2",
+                    "--config",
+                    c,
+                    "--controller",
+                    kind,
+                    "--gains",
+                    gains,
+                    "--metrics",
+                ]);
+                assert!(o.status.success(), "robot {i}, {kind}: {}", stderr(&o));
+                stdout(&o)
+            };
+            assert_eq!(eval(&on), eval(&off), "robot {i}, {kind}");
+        }
+    }
+}

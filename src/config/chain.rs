@@ -351,6 +351,8 @@ fn load_chain(
         }
     }
     let limit = section(&mut table, "controller").and_then(|c| c.remove("torque_limit"));
+    // Checked against the chain's own limits (ChainLoop::new), not the base's, which has none.
+    let anti_windup = section(&mut table, "controller").and_then(|c| c.remove("anti_windup"));
     let per_joint = match section(&mut table, "controller").and_then(|c| c.remove("per_joint")) {
         None => false,
         Some(toml::Value::Boolean(b)) => b,
@@ -383,7 +385,11 @@ fn load_chain(
         RobotFile::Urdf(_) => None,
     };
     let base: Config = parse_value(toml::Value::Table(table), "configuration")?;
-    let base = over(base)?;
+    let mut base = over(base)?;
+    if let Some(v) = anti_windup {
+        base.controller.anti_windup =
+            parse_value(v, "controller.anti_windup (\"none\" or \"conditional\")")?;
+    }
     let (model, mjcf) = match read {
         Some(r) => (
             r.model,
