@@ -311,6 +311,17 @@ fn paper_config(source: Source, text: &str, dir: &Path) -> Result<Config> {
     }
 }
 
+/// `[controller] per_joint` (absent: false).
+fn per_joint_of(v: Option<toml::Value>) -> Result<bool> {
+    match v {
+        None => Ok(false),
+        Some(toml::Value::Boolean(b)) => Ok(b),
+        Some(v) => Err(Error::config(format!(
+            "controller.per_joint = {v}: give true or false"
+        ))),
+    }
+}
+
 fn load_chain(
     mut table: toml::Table,
     dir: &Path,
@@ -353,15 +364,9 @@ fn load_chain(
     let limit = section(&mut table, "controller").and_then(|c| c.remove("torque_limit"));
     // Checked against the chain's own limits (ChainLoop::new), not the base's, which has none.
     let anti_windup = section(&mut table, "controller").and_then(|c| c.remove("anti_windup"));
-    let per_joint = match section(&mut table, "controller").and_then(|c| c.remove("per_joint")) {
-        None => false,
-        Some(toml::Value::Boolean(b)) => b,
-        Some(v) => {
-            return Err(Error::config(format!(
-                "controller.per_joint = {v}: give true or false"
-            )))
-        }
-    } || flags.per_joint;
+    let per_joint =
+        per_joint_of(section(&mut table, "controller").and_then(|c| c.remove("per_joint")))?
+            || flags.per_joint;
     let uncertainty = match table.remove("uncertainty") {
         Some(v) => Some(parse_value::<ChainUncertainty>(
             v,
