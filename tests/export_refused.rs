@@ -232,3 +232,112 @@ fn a_compare_results_best_exports_by_controller() {
         );
     }
 }
+
+/// A study's folder (or its study.json) exports its best finished run: the same law as the
+/// lone tune of that run's seed, which the study's runs are. Refused in one line: a folder
+/// that holds no study, runs made with other settings.
+#[test]
+fn a_studys_best_run_exports_as_its_lone_tune() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let cfg = d.join("s.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[robot]\nurdf = {:?}\n[scenario]\nhorizon = 0.2\n[controller]\nkind = \"pd\"\nsample_period = 0.002\nper_joint = true\n[pso]\nparticles = 6\niterations = 3\n",
+            data("urdf/paper_arm.urdf")
+        ),
+    )
+    .unwrap();
+    let (cfg, out) = (cfg.to_str().unwrap(), d.join("study"));
+    let o = run(&[
+        "--quiet",
+        "study",
+        "--config",
+        cfg,
+        "--runs",
+        "4",
+        "--seed",
+        "11",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The best run, read here from runs.jsonl: least cost, the first on a tie.
+    let runs: Vec<serde_json::Value> = std::fs::read_to_string(out.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(runs.len(), 4);
+    let cost = |r: &serde_json::Value| r["best_cost"].as_f64().unwrap_or(f64::INFINITY);
+    let best = runs
+        .iter()
+        .fold(&runs[0], |b, r| if cost(r) < cost(b) { r } else { b });
+    let seed = best["seed"].as_u64().unwrap().to_string();
+    let t = run(&["tune", "--config", cfg, "--seed", &seed, "--format", "json"]);
+    assert!(t.status.success(), "{}", stderr(&t));
+    let tuned = d.join("t.json");
+    std::fs::write(&tuned, &t.stdout).unwrap();
+    // The provenance line names the input; the rest is the law.
+    let law = |input: &Path, format: &str| {
+        let o = run(&["export", input.to_str().unwrap(), "--format", format]);
+        assert!(o.status.success(), "{}: {}", input.display(), stderr(&o));
+        let text = stdout(&o);
+        let first = text.lines().next().unwrap().to_string();
+        let rest: Vec<String> = text.lines().skip(1).map(str::to_string).collect();
+        (first, rest)
+    };
+    for format in ["c", "ros2-control", "mjcf"] {
+        let (lone_first, lone) = law(&tuned, format);
+        let (first, from_dir) = law(&out, format);
+        let (_, from_file) = law(&out.join("study.json"), format);
+        assert_eq!(from_dir, lone, "{format}");
+        assert_eq!(from_file, lone, "{format}");
+        assert!(lone_first.contains("t.json"), "{lone_first}");
+        let run_no = best["run"].as_u64().unwrap();
+        assert!(
+            first.contains(&format!(
+                "run {run_no} (seed {seed}), the best of 4 finished"
+            )),
+            "{format}: {first}"
+        );
+    }
+
+    let none = d.join("empty");
+    std::fs::create_dir(&none).unwrap();
+    let written = d.join("never.h");
+    let w = written.to_str().unwrap();
+    refused(
+        &[none.to_str().unwrap(), "--format", "c", "--out", w],
+        "study.json: cannot read it",
+        &written,
+    );
+    refused(
+        &[
+            out.join("summary.json").to_str().unwrap(),
+            "--format",
+            "c",
+            "--out",
+            w,
+        ],
+        "is a study's summary, without the settings: export the study's folder",
+        &written,
+    );
+    // A run of other settings in the folder.
+    let other = d.join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::copy(out.join("study.json"), other.join("study.json")).unwrap();
+    let lines = std::fs::read_to_string(out.join("runs.jsonl")).unwrap();
+    let fp = runs[0]["fingerprint"].as_str().unwrap();
+    std::fs::write(
+        other.join("runs.jsonl"),
+        lines.replacen(fp, "0000000000000000", 1),
+    )
+    .unwrap();
+    refused(
+        &[other.to_str().unwrap(), "--format", "c", "--out", w],
+        "run 0 has fingerprint 0000000000000000",
+        &written,
+    );
+}

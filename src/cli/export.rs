@@ -1,18 +1,19 @@
-//! `rise-pso export`: a tune result's law as a ros2_control parameter file, an MJCF or a C
+//! `rise-pso export`: a tune (compare, study) result's law as a ros2_control parameter file, an MJCF or a C
 //! header.
 
 use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::export::Format;
-use crate::ops::export::{check_out, text, write, ExportOptions};
+use crate::ops::export::{check_out, read, text, write, ExportOptions};
 
 /// The flags of `rise-pso export`.
 #[derive(Args, Debug)]
 pub struct ExportArgs {
-    /// What `tune --format json` wrote.
+    /// What `tune --format json` wrote, a `compare --format json` result (with --controller),
+    /// or a study's folder (`study --out DIR`, or its study.json): its best finished run.
     #[arg(value_name = "TUNED.json")]
     tuned: PathBuf,
     /// ros2-control (a joint_trajectory_controller parameter file: PD, position), mjcf (the
@@ -39,12 +40,11 @@ pub fn exec(a: ExportArgs) -> Result<()> {
     if let Some(p) = &a.out {
         check_out(p, a.force)?;
     }
-    let json =
-        std::fs::read_to_string(&a.tuned).map_err(|e| Error::io("cannot read", &a.tuned, e))?;
+    let (json, source) = read(&a.tuned)?;
     let o = ExportOptions {
         mjcf: a.mjcf,
         controller: a.controller,
     };
-    let s = text(&json, &a.tuned.display().to_string(), a.format, &o)?;
+    let s = text(&json, &source, a.format, &o)?;
     write(&s, a.out.as_deref(), a.force)
 }

@@ -49,16 +49,7 @@ pub fn reload(tuned: &Value, source: &str) -> Result<(Setup, Vec<f64>)> {
     let gains = obj["gains"]
         .as_object()
         .ok_or_else(|| not("'gains' is not an object".into()))?;
-    let mut settings = obj["settings"]
-        .as_object()
-        .cloned()
-        .ok_or_else(|| not("'settings' is not an object".into()))?;
-    // The nominal law is exported; the training set does not change it.
-    settings.remove("uncertainty");
-    let table: toml::Table = serde_json::from_value(without_nulls(Value::Object(settings)))
-        .map_err(|e| not(format!("its settings are not a configuration ({e})")))?;
-    let setup = load_setup(Source::Table(&table), RobotFlags::default(), Ok)
-        .map_err(|e| Error::config(format!("{source}: its settings do not reload: {e}")))?;
+    let setup = reload_settings(&obj["settings"], source)?;
     let names = setup.gain_names(gains.len());
     let x = names
         .iter()
@@ -73,6 +64,103 @@ pub fn reload(tuned: &Value, source: &str) -> Result<(Setup, Vec<f64>)> {
             ))
         })?;
     Ok((setup, x))
+}
+
+/// The setup a result's `settings` reload to; `source` names the result in errors.
+fn reload_settings(settings: &Value, source: &str) -> Result<Setup> {
+    let mut settings = settings.as_object().cloned().ok_or_else(|| {
+        Error::input(format!(
+            "{source} is not a tune result (what `tune --format json` writes): 'settings' is not an object"
+        ))
+    })?;
+    // The nominal law is exported; the training set does not change it.
+    settings.remove("uncertainty");
+    let table: toml::Table = serde_json::from_value(without_nulls(Value::Object(settings)))
+        .map_err(|e| {
+            Error::input(format!(
+                "{source}: its settings are not a configuration ({e})"
+            ))
+        })?;
+    load_setup(Source::Table(&table), RobotFlags::default(), Ok)
+        .map_err(|e| Error::config(format!("{source}: its settings do not reload: {e}")))
+}
+
+/// What `export` reads from `path`: a tune or compare result (its JSON text), or a study's
+/// folder (or its study.json), whose best finished run becomes a tune result of it. Returns
+/// the JSON text and the name the result goes by in messages and in the export's comment.
+pub fn read(path: &Path) -> Result<(String, String)> {
+    let shown = path.display().to_string();
+    if path.is_dir() {
+        return study_best(path);
+    }
+    let json = std::fs::read_to_string(path).map_err(|e| Error::io("cannot read", path, e))?;
+    let v: Value = serde_json::from_str(&json).unwrap_or(Value::Null);
+    let has = |k: &str| v.get(k).is_some();
+    if has("median_history") && !has("gains") {
+        return Err(Error::input(format!(
+            "{shown} is a study's summary, without the settings: export the study's folder (its study.json has them)"
+        )));
+    }
+    match has("fingerprint") && has("settings") && !has("gains") {
+        true => study_best(path.parent().unwrap_or(Path::new(""))),
+        false => Ok((json, shown)),
+    }
+}
+
+/// The best finished run of the study in `dir` (least cost; the first run of it on a tie), as
+/// a tune result of its gains, and its name (the folder's study.json, the run, its seed).
+fn study_best(dir: &Path) -> Result<(String, String)> {
+    let file = dir.join(crate::study::STUDY_FILE);
+    let shown = file.display();
+    let text = std::fs::read_to_string(&file).map_err(|e| {
+        Error::input(format!(
+            "{shown}: cannot read it ({e}); a study's folder holds it beside runs.jsonl (a sweep: one folder per point; shards: each shard's folder)"
+        ))
+    })?;
+    let study: Value = serde_json::from_str(&text)
+        .map_err(|e| Error::input(format!("{shown} is not a study's record: not JSON ({e})")))?;
+    let runs = crate::study::read_runs(dir)?;
+    let fingerprint = study["fingerprint"].as_str().unwrap_or("?");
+    if let Some(r) = runs.iter().find(|r| r.fingerprint != fingerprint) {
+        return Err(Error::input(format!(
+            "{}: run {} has fingerprint {}, not the study's {fingerprint} (other settings)",
+            dir.join(crate::study::RUNS_FILE).display(),
+            r.run,
+            r.fingerprint
+        )));
+    }
+    let best = runs
+        .iter()
+        .filter(|r| r.best_cost.is_finite())
+        .min_by(|a, b| a.best_cost.total_cmp(&b.best_cost).then(a.run.cmp(&b.run)))
+        .ok_or_else(|| {
+            Error::input(format!(
+                "{}: no finished run with a finite cost to export",
+                dir.display()
+            ))
+        })?;
+    let source = format!(
+        "{shown}, run {} (seed {}), the best of {} finished",
+        best.run,
+        best.seed,
+        runs.len()
+    );
+    let setup = reload_settings(&study["settings"], &source)?;
+    let names = setup.gain_names(best.best.len());
+    let gains: serde_json::Map<String, Value> = names
+        .into_iter()
+        .zip(&best.best)
+        .map(|(n, v)| (n, Value::from(*v)))
+        .collect();
+    let tuned = serde_json::json!({
+        "gains": gains,
+        "controller": setup.kind().name(),
+        "robot": study["robot"],
+        "settings": study["settings"],
+        "best_cost": best.best_cost,
+        "version": study["version"],
+    });
+    Ok((tuned.to_string(), source))
 }
 
 /// `v` with every null left out (TOML has none: an absent key is what a null setting says).
