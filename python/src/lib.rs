@@ -379,7 +379,8 @@ fn paper<'py>(
 }
 
 /// A tune result's law written where it runs, as `rise-pso export` writes it: `tuned` is what
-/// `tune` returns (a dict) or its JSON text; `format` is `ros2-control`, `mjcf` or `c`;
+/// `tune` returns (a dict) or its JSON text, or a path (os.PathLike) to what `export` reads: a
+/// tune or compare JSON, or a study's folder (its best finished run); `format` is `ros2-control`, `mjcf` or `c`;
 /// `mjcf`: an MJCF to write the gains into instead of the robot's own; `controller`: of what
 /// `compare` returns, the controller whose best gains are exported. Returns the text.
 #[pyfunction]
@@ -391,7 +392,27 @@ fn export(
     mjcf: Option<PathBuf>,
     controller: Option<&str>,
 ) -> PyResult<String> {
-    let json: String = match tuned.extract::<String>() {
+    let path_like = py.import("os")?.getattr("PathLike")?;
+    let (json, source) = if tuned.is_instance(&path_like)? {
+        let p: PathBuf = tuned.extract()?;
+        py.detach(|| rise_pso::ops::export::read(&p))
+            .map_err(to_py)?
+    } else {
+        (json_text(py, tuned)?, "tuned".to_string())
+    };
+    let format: rise_pso::export::Format = format.parse().map_err(PyValueError::new_err)?;
+    let controller = controller
+        .map(str::parse::<rise_pso::model::controller::Kind>)
+        .transpose()
+        .map_err(PyValueError::new_err)?;
+    let o = rise_pso::ops::export::ExportOptions { mjcf, controller };
+    py.detach(|| rise_pso::ops::export::text(&json, &source, format, &o))
+        .map_err(to_py)
+}
+
+/// A tune result given as a dict or as its JSON text, as JSON text.
+fn json_text(py: Python<'_>, tuned: &Bound<'_, PyAny>) -> PyResult<String> {
+    Ok(match tuned.extract::<String>() {
         Ok(s) => s,
         Err(_) => py
             .import("json")?
@@ -400,15 +421,7 @@ fn export(
                 PyValueError::new_err("tuned must be what tune returns (a dict) or its JSON text")
             })?
             .extract()?,
-    };
-    let format: rise_pso::export::Format = format.parse().map_err(PyValueError::new_err)?;
-    let controller = controller
-        .map(str::parse::<rise_pso::model::controller::Kind>)
-        .transpose()
-        .map_err(PyValueError::new_err)?;
-    let o = rise_pso::ops::export::ExportOptions { mjcf, controller };
-    py.detach(|| rise_pso::ops::export::text(&json, "tuned", format, &o))
-        .map_err(to_py)
+    })
 }
 
 #[pymodule]

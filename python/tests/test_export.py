@@ -207,6 +207,22 @@ def test_refusals(tmp_path):
         rise_pso.export(held, format="mjcf", mjcf=bad)
 
 
+def test_a_studys_folder_exports_its_best_run(tmp_path):
+    """A path to a study's folder exports its best finished run: the law of the lone tune of
+    that run's seed (the first line, the provenance, names the input)."""
+    cfg = config({"urdf": str(PANDA_URDF), "tip": "panda_hand"}, "pd", hold="torque", horizon=0.2)
+    out = tmp_path / "study"
+    s = rise_pso.study(config=cfg, runs=3, out=str(out), seed=21, backend="cpu")
+    best = min(s["results"], key=lambda r: (r["best_cost"], r["run"]))
+    lone = rise_pso.tune(config=cfg, seed=best["seed"], backend="cpu")
+    for fmt in ["c", "ros2-control"]:
+        from_study = rise_pso.export(out, format=fmt)
+        assert from_study.splitlines()[1:] == rise_pso.export(lone, format=fmt).splitlines()[1:]
+        assert f"run {best['run']} (seed {best['seed']})" in from_study.splitlines()[0]
+    with pytest.raises(ValueError, match="study's summary"):
+        rise_pso.export(out / "summary.json", format="c")
+
+
 def test_cli_refuses_in_one_line_and_writes_nothing(tmp_path):
     exe = os.environ.get("RISE_PSO_BIN", "rise-pso")
     tuned = rise_pso.tune(config=config({"mjcf": str(PANDA_MJCF)}, "position", hold="torque", horizon=0.2),

@@ -121,14 +121,16 @@ def tune(
     """One PSO: what `rise-pso tune --format json` prints, as a dict (gains, best_cost, history...)."""
 
 def export(
-    tuned: Dict[str, Any] | str,
+    tuned: Dict[str, Any] | str | os.PathLike[str],
     format: str,
     mjcf: Optional[PathLike] = None,
     controller: Optional[str] = None,
 ) -> str:
     """A tune result's law (or, with `controller`, a compare result's best of that controller) as `rise-pso export` writes it: format `ros2-control` (a
     joint_trajectory_controller parameter file), `mjcf` (the robot's MJCF with the tuned
-    actuators; `mjcf`: another file to write them into) or `c` (a C99 header of the sampled law)."""
+    actuators; `mjcf`: another file to write them into) or `c` (a C99 header of the sampled law).
+    `tuned`: the result as a dict or JSON text, or a path to a tune or compare JSON or to a
+    study's folder (its best finished run)."""
 
 def study(
     config: ConfigLike = None,
